@@ -1,0 +1,61 @@
+//! The pipeline's one error type. Failed detections are not errors: an
+//! image with no trajectory yields an empty result with diagnostics.
+
+use thiserror::Error;
+
+/// Everything that can stop a measurement before it starts.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+    /// The rig file is not valid TOML or does not have the expected fields.
+    #[error("rig file: {0}")]
+    RigParse(String),
+    /// A field holds a value outside its allowed range.
+    #[error("{field} = {value} is out of range: allowed {allowed}")]
+    InvalidField {
+        field: String,
+        value: String,
+        allowed: String,
+    },
+    /// The image could not be decoded.
+    #[error("image {path}: {message}")]
+    ImageDecode { path: String, message: String },
+    /// The image does not match the rig it is measured with.
+    #[error("image is {got_w} × {got_h} px but the rig's [image] says {want_w} × {want_h} px")]
+    ImageSizeMismatch {
+        got_w: u32,
+        got_h: u32,
+        want_w: u32,
+        want_h: u32,
+    },
+    /// The examined ring does not overlap the image.
+    #[error("the ring about the disc centre ({inner_px:.1}–{outer_px:.1} px about {center}) does not overlap the image: {why}")]
+    RingOutsideImage {
+        inner_px: f64,
+        outer_px: f64,
+        center: String,
+        why: String,
+    },
+    /// Options that cannot work together.
+    #[error("invalid option {field} = {value}: allowed {allowed}")]
+    InvalidOption {
+        field: String,
+        value: String,
+        allowed: String,
+    },
+}
+
+/// Checks `lo <= value <= hi` (and finiteness), naming the field otherwise.
+pub fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(Error::InvalidField {
+            field: field.into(),
+            value: format!("{value}"),
+            allowed: format!("[{lo}, {hi}]"),
+        })
+    }
+}

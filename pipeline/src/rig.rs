@@ -1,0 +1,367 @@
+//! The rig (calibration) file: everything the measurement knows about a
+//! setup, and nothing it could only know from a simulator. A user writes it
+//! by hand for a real camera (OpenCV's camera matrix and distortion, the
+//! disc's geometry and speed); the renderer writes the same format.
+//!
+//! ```toml
+//! [image]
+//! width_px = 1008
+//! height_px = 1018
+//!
+//! [camera]
+//! fx_px = 944.44
+//! fy_px = 944.44
+//! cx_px = 503.5
+//! cy_px = 508.5
+//! dist = [-0.08, 0.01, 0.0, 0.0, 0.0]   # OpenCV order k1, k2, p1, p2, k3
+//! pixel_pitch_m = 9e-6
+//! focal_length_m = 8.5e-3
+//! height_above_ejection_plane_m = 1.0
+//!
+//! [disc]
+//! center_px = [503.5, 508.5]            # image of the axle in the ejection plane, raw pixels
+//! speed_rpm = 800.0
+//! sense = "ccw"                         # seen from above (from the camera)
+//! vane_radius_m = 0.391
+//! vane_pitch_deg = -3.518
+//! cone_angle_deg = 10.7
+//!
+//! [measurement]                          # optional
+//! theta_out_min_deg = 15.0
+//! theta_out_max_deg = 75.0
+//! ring_inner_px = 390.0
+//! ring_width_px = 300.0
+//! ```
+
+use std::path::Path;
+
+use nalgebra::Point2;
+use serde::{Deserialize, Serialize};
+
+use crate::camera::{Distortion, Intrinsics, Lens, RawPixel};
+use crate::error::{Error, check_range};
+use crate::kinematics::VaneGeometry;
+
+/// Rotation sense of the disc, seen from above.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Sense {
+    /// Counter-clockwise seen from above: the positive sense of the model.
+    #[default]
+    Ccw,
+    /// Clockwise seen from above: handled as the mirror image of `Ccw`.
+    Cw,
+}
+
+impl Sense {
+    /// +1 for ccw, −1 for cw.
+    pub fn sign(self) -> f64 {
+        match self {
+            Sense::Ccw => 1.0,
+            Sense::Cw => -1.0,
+        }
+    }
+}
+
+/// `[image]`: the sensor size the calibration belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageSection {
+    pub width_px: u32,
+    pub height_px: u32,
+}
+
+/// `[camera]`: OpenCV intrinsics plus the physical quantities the paper's
+/// geometry uses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    pub fx_px: f64,
+    pub fy_px: f64,
+    pub cx_px: f64,
+    pub cy_px: f64,
+    /// OpenCV's `[k1, k2, p1, p2, k3]`.
+    pub dist: [f64; 5],
+    pub pixel_pitch_m: f64,
+    pub focal_length_m: f64,
+    /// Height of the optical centre above the ejection plane Π.
+    pub height_above_ejection_plane_m: f64,
+}
+
+/// `[disc]`: the spinner as measured on the setup.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiscSection {
+    /// Image of the axle's point in the ejection plane, raw (distorted) pixels.
+    pub center_px: [f64; 2],
+    pub speed_rpm: f64,
+    pub sense: Sense,
+    pub vane_radius_m: f64,
+    /// Horizontal pitch α at the tip; positive when the tip trails the root.
+    pub vane_pitch_deg: f64,
+    /// Vertical angle Ω of the vanes; 0 for a flat disc.
+    pub cone_angle_deg: f64,
+}
+
+/// `[measurement]`: optional settings; anything left out takes its default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct MeasurementSection {
+    /// Smallest plausible horizontal outlet angle (default 15°).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub theta_out_min_deg: Option<f64>,
+    /// Largest plausible horizontal outlet angle (default 75°).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub theta_out_max_deg: Option<f64>,
+    /// Inner radius of the examined ring about the disc centre, ideal pixels
+    /// (default: 1.05 × the vane radius in pixels).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ring_inner_px: Option<f64>,
+    /// Width of the examined ring, pixels (default 300).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ring_width_px: Option<f64>,
+}
+
+/// A whole rig file. Construct with [`Rig::from_toml_str`] or [`Rig::load`],
+/// which validate every field; a `Rig` built by hand should be passed
+/// through [`Rig::validate`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rig {
+    pub image: ImageSection,
+    pub camera: CameraSection,
+    pub disc: DiscSection,
+    #[serde(default)]
+    pub measurement: MeasurementSection,
+}
+
+/// Default bounds of the horizontal outlet angle, degrees.
+pub const DEFAULT_THETA_OUT_MIN_DEG: f64 = 15.0;
+pub const DEFAULT_THETA_OUT_MAX_DEG: f64 = 75.0;
+/// Default ring width, pixels (the paper's "about 300 pixels").
+pub const DEFAULT_RING_WIDTH_PX: f64 = 300.0;
+/// Default inner ring radius as a multiple of the vane radius in pixels:
+/// just outside the tips, so the turning vanes' blurred arcs stay out.
+pub const DEFAULT_RING_INNER_FACTOR: f64 = 1.05;
+
+impl Rig {
+    /// Parses and validates a rig file's text.
+    pub fn from_toml_str(text: &str) -> Result<Rig, Error> {
+        let rig: Rig = toml::from_str(text).map_err(|e| Error::RigParse(e.to_string()))?;
+        rig.validate()?;
+        Ok(rig)
+    }
+
+    /// Reads, parses and validates a rig file.
+    pub fn load(path: &Path) -> Result<Rig, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Rig::from_toml_str(&text)
+    }
+
+    /// The rig file's text.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("a rig always serialises")
+    }
+
+    /// Checks every field against its allowed range.
+    pub fn validate(&self) -> Result<(), Error> {
+        let i = &self.image;
+        check_range("image.width_px", i.width_px as f64, 16.0, 65536.0)?;
+        check_range("image.height_px", i.height_px as f64, 16.0, 65536.0)?;
+        let c = &self.camera;
+        check_range("camera.fx_px", c.fx_px, 1.0, 1e6)?;
+        check_range("camera.fy_px", c.fy_px, 1.0, 1e6)?;
+        check_range("camera.cx_px", c.cx_px, 0.0, i.width_px as f64)?;
+        check_range("camera.cy_px", c.cy_px, 0.0, i.height_px as f64)?;
+        for (k, name) in c.dist.iter().zip(["k1", "k2", "p1", "p2", "k3"]) {
+            check_range(&format!("camera.dist ({name})"), *k, -10.0, 10.0)?;
+        }
+        check_range("camera.pixel_pitch_m", c.pixel_pitch_m, 1e-7, 1e-3)?;
+        check_range("camera.focal_length_m", c.focal_length_m, 1e-4, 1.0)?;
+        check_range(
+            "camera.height_above_ejection_plane_m",
+            c.height_above_ejection_plane_m,
+            0.05,
+            100.0,
+        )?;
+        let nominal = c.focal_length_m / c.pixel_pitch_m;
+        if (c.fx_px - nominal).abs() > 0.1 * nominal {
+            return Err(Error::InvalidField {
+                field: "camera.fx_px".into(),
+                value: format!("{}", c.fx_px),
+                allowed: format!(
+                    "within 10 % of focal_length_m / pixel_pitch_m = {nominal:.2} (the two must describe the same lens)"
+                ),
+            });
+        }
+        let d = &self.disc;
+        let (w, h) = (i.width_px as f64, i.height_px as f64);
+        check_range("disc.center_px (u)", d.center_px[0], -2.0 * w, 3.0 * w)?;
+        check_range("disc.center_px (v)", d.center_px[1], -2.0 * h, 3.0 * h)?;
+        check_range_open("disc.speed_rpm", d.speed_rpm, 0.0, 10000.0)?;
+        check_range_open("disc.vane_radius_m", d.vane_radius_m, 0.0, 5.0)?;
+        check_range("disc.vane_pitch_deg", d.vane_pitch_deg, -60.0, 60.0)?;
+        check_range_half_open("disc.cone_angle_deg", d.cone_angle_deg, 0.0, 45.0)?;
+        let m = &self.measurement;
+        let lo = m.theta_out_min_deg.unwrap_or(DEFAULT_THETA_OUT_MIN_DEG);
+        let hi = m.theta_out_max_deg.unwrap_or(DEFAULT_THETA_OUT_MAX_DEG);
+        check_range_open("measurement.theta_out_min_deg", lo, 0.0, 90.0)?;
+        check_range_open("measurement.theta_out_max_deg", hi, lo, 90.0)?;
+        if let Some(r) = m.ring_inner_px {
+            check_range_open("measurement.ring_inner_px", r, 0.0, 1e5)?;
+        }
+        if let Some(r) = m.ring_width_px {
+            check_range_open("measurement.ring_width_px", r, 0.0, 1e5)?;
+        }
+        Ok(())
+    }
+
+    /// The lens (sensor size, camera matrix, distortion).
+    pub fn lens(&self) -> Lens {
+        Lens {
+            width_px: self.image.width_px,
+            height_px: self.image.height_px,
+            intrinsics: Intrinsics {
+                fx_px: self.camera.fx_px,
+                fy_px: self.camera.fy_px,
+                cx_px: self.camera.cx_px,
+                cy_px: self.camera.cy_px,
+            },
+            distortion: Distortion::from_array(self.camera.dist),
+        }
+    }
+
+    /// The disc centre's image as recorded.
+    pub fn center_raw(&self) -> RawPixel {
+        RawPixel(Point2::new(self.disc.center_px[0], self.disc.center_px[1]))
+    }
+
+    /// Vane geometry for the kinematics.
+    pub fn vane_geometry(&self) -> VaneGeometry {
+        VaneGeometry {
+            vane_radius_m: self.disc.vane_radius_m,
+            pitch_rad: self.disc.vane_pitch_deg.to_radians(),
+            cone_rad: self.disc.cone_angle_deg.to_radians(),
+        }
+    }
+
+    /// Angular speed magnitude, rad/s.
+    pub fn omega_rad_s(&self) -> f64 {
+        self.disc.speed_rpm * std::f64::consts::TAU / 60.0
+    }
+
+    /// `f / Δp` in pixels, taken from the calibrated camera matrix (the
+    /// mean of fx and fy; square pixels are assumed, as in the paper).
+    pub fn f_over_dp(&self) -> f64 {
+        0.5 * (self.camera.fx_px + self.camera.fy_px)
+    }
+
+    /// The vane radius in ideal pixels: `r_vane · f / (Δp · H)` (MODEL.md §6).
+    pub fn vane_radius_px(&self) -> f64 {
+        self.disc.vane_radius_m * self.f_over_dp() / self.camera.height_above_ejection_plane_m
+    }
+
+    /// θ_out bounds in radians.
+    pub fn theta_out_bounds_rad(&self) -> (f64, f64) {
+        let m = &self.measurement;
+        (
+            m.theta_out_min_deg
+                .unwrap_or(DEFAULT_THETA_OUT_MIN_DEG)
+                .to_radians(),
+            m.theta_out_max_deg
+                .unwrap_or(DEFAULT_THETA_OUT_MAX_DEG)
+                .to_radians(),
+        )
+    }
+
+    /// Ring `(inner, outer)` radii in ideal pixels.
+    pub fn ring_px(&self) -> (f64, f64) {
+        let m = &self.measurement;
+        let inner = m
+            .ring_inner_px
+            .unwrap_or(DEFAULT_RING_INNER_FACTOR * self.vane_radius_px());
+        let width = m.ring_width_px.unwrap_or(DEFAULT_RING_WIDTH_PX);
+        (inner, inner + width)
+    }
+}
+
+fn check_range_open(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
+    if value.is_finite() && value > lo && value < hi {
+        Ok(())
+    } else {
+        Err(Error::InvalidField {
+            field: field.into(),
+            value: format!("{value}"),
+            allowed: format!("({lo}, {hi}) exclusive"),
+        })
+    }
+}
+
+fn check_range_half_open(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
+    if value.is_finite() && value >= lo && value < hi {
+        Ok(())
+    } else {
+        Err(Error::InvalidField {
+            field: field.into(),
+            value: format!("{value}"),
+            allowed: format!("[{lo}, {hi})"),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) const EXAMPLE: &str = r#"
+[image]
+width_px = 1008
+height_px = 1018
+
+[camera]
+fx_px = 944.44
+fy_px = 944.44
+cx_px = 503.5
+cy_px = 508.5
+dist = [-0.08, 0.01, 0.0, 0.0, 0.0]
+pixel_pitch_m = 9e-6
+focal_length_m = 8.5e-3
+height_above_ejection_plane_m = 1.0
+
+[disc]
+center_px = [503.5, 508.5]
+speed_rpm = 800.0
+sense = "ccw"
+vane_radius_m = 0.391
+vane_pitch_deg = -3.518
+cone_angle_deg = 10.7
+"#;
+
+    #[test]
+    fn example_parses_and_round_trips() {
+        let rig = Rig::from_toml_str(EXAMPLE).unwrap();
+        assert_eq!(rig.image.width_px, 1008);
+        assert!((rig.vane_radius_px() - 0.391 * 944.44).abs() < 1e-9);
+        let again = Rig::from_toml_str(&rig.to_toml_string()).unwrap();
+        assert_eq!(rig, again);
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        let cases = [
+            ("speed_rpm = 800.0", "speed_rpm = -5.0", "disc.speed_rpm"),
+            ("cone_angle_deg = 10.7", "cone_angle_deg = 50.0", "disc.cone_angle_deg"),
+            ("fx_px = 944.44", "fx_px = 2000.0", "camera.fx_px"),
+            ("width_px = 1008", "width_px = 4", "image.width_px"),
+        ];
+        for (from, to, field) in cases {
+            let err = Rig::from_toml_str(&EXAMPLE.replace(from, to)).unwrap_err();
+            assert!(err.to_string().contains(field), "{err}");
+        }
+        let err = Rig::from_toml_str(&EXAMPLE.replace("[disc]", "[disc]\nbogus = 1")).unwrap_err();
+        assert!(err.to_string().contains("bogus"), "{err}");
+    }
+}

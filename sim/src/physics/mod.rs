@@ -1,0 +1,1 @@
+//! Granule physics (stub).

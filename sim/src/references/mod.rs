@@ -1,0 +1,1 @@
+//! The rope and impact-screen references (stub).

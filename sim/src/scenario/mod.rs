@@ -1,0 +1,2 @@
+//! Scenario files (stub).
+pub mod optics;

@@ -1,0 +1,9 @@
+//! One module per subcommand; each returns the process exit code.
+
+pub mod check;
+pub mod measure;
+pub mod output;
+pub mod render;
+pub mod simulate;
+pub mod sweep;
+pub mod validate;

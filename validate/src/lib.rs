@@ -1,0 +1,1 @@
+//! # validate: end-to-end accuracy of the imaging system against ground truth
