@@ -1,1 +1,140 @@
-fn main() {}
+//! The pipeline on a full 1008 × 1018 synthetic exposure (150 streaks
+//! radiating as a spreader's do, Gaussian profile, noise, textured
+//! background) with the paper's rig and a 300 px ring: the whole
+//! measurement and each stage.
+//!
+//! `cargo bench -p pipeline --bench pipeline`; prefix with
+//! `RAYON_NUM_THREADS=1` for the one-core figures.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use pipeline::extract::{ExtractOptions, FramePoint, extract};
+use pipeline::lines::{LineOptions, detect_lines, strength};
+use pipeline::rig::Rig;
+use pipeline::ziou::{ZiouFilter, responses};
+use pipeline::{MeasureOptions, measure};
+use std::hint::black_box;
+
+const RIG: &str = r#"
+[image]
+width_px = 1008
+height_px = 1018
+
+[camera]
+fx_px = 944.44
+fy_px = 944.44
+cx_px = 503.5
+cy_px = 508.5
+dist = [-0.08, 0.01, 0.0, 0.0, 0.0]
+pixel_pitch_m = 9e-6
+focal_length_m = 8.5e-3
+height_above_ejection_plane_m = 1.0
+
+[disc]
+center_px = [503.5, 508.5]
+speed_rpm = 800.0
+sense = "ccw"
+vane_radius_m = 0.391
+vane_pitch_deg = -3.518
+cone_angle_deg = 10.7
+
+[measurement]
+ring_inner_px = 360.0
+ring_width_px = 300.0
+"#;
+
+fn bench(c: &mut Criterion) {
+    let rig = Rig::from_toml_str(RIG).expect("bench rig");
+    let lens = rig.lens();
+    let a = lens.ideal_from_raw(rig.center_raw()).0;
+    let (img, _) = pipeline::synth::spreader_exposure(
+        &lens,
+        [a.x, a.y],
+        rig.vane_radius_px(),
+        150,
+        (20f64.to_radians(), 70f64.to_radians()),
+        420.0,
+        1,
+    );
+    let opts = MeasureOptions::default();
+    let m = measure(&img, &rig, &opts).expect("bench measurement");
+    eprintln!(
+        "bench exposure: {} trajectories, {} ring line pixels, window {:?}, stage times {:?}",
+        m.trajectories.len(),
+        m.summary.detection.ring_line_pixels,
+        m.summary.detection.window_px,
+        m.timings_ms
+    );
+    let mut g = c.benchmark_group("pipeline");
+    g.sample_size(30);
+    g.bench_function("measure_full_frame", |b| b.iter(|| measure(black_box(&img), &rig, &opts).unwrap()));
+    let fast = MeasureOptions {
+        refine: false,
+        ..opts
+    };
+    g.bench_function("measure_full_frame_no_refine", |b| b.iter(|| measure(black_box(&img), &rig, &fast).unwrap()));
+
+    // Stages on the same window the measurement filters.
+    let [x0, y0, ww, wh] = m.summary.detection.window_px;
+    let mut window = Vec::with_capacity(ww * wh);
+    for v in y0..y0 + wh {
+        window.extend_from_slice(&img.data[v * 1008 + x0..v * 1008 + x0 + ww]);
+    }
+    let filter = ZiouFilter::new(opts.alpha, opts.omega);
+    g.bench_function("stage_filter", |b| {
+        b.iter(|| {
+            let r = responses(&filter, black_box(&window), ww, wh, None);
+            strength(&r)
+        })
+    });
+    let resp = responses(&filter, &window, ww, wh, None);
+    let lam = strength(&resp);
+    let (inner, outer) = rig.ring_px();
+    let region = |x: usize, y: usize| {
+        let r = ((x + x0) as f64 - a.x).hypot((y + y0) as f64 - a.y);
+        r >= inner && r <= outer
+    };
+    g.bench_function("stage_nms_hysteresis", |b| {
+        b.iter(|| detect_lines(&resp, black_box(&lam), (x0, y0), &region, 100.0, &LineOptions::default()))
+    });
+    let det = detect_lines(&resp, &lam, (x0, y0), &region, 100.0, &LineOptions::default());
+    let points: Vec<FramePoint> = det
+        .pixels
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| region(p.iu as usize - x0, p.iv as usize - y0))
+        .map(|(k, p)| FramePoint {
+            x: p.u - a.x,
+            y: -(p.v - a.y),
+            w: p.strength as f64,
+            index: k,
+        })
+        .collect();
+    let r_vane = rig.vane_radius_px();
+    let (tmin, tmax) = rig.theta_out_bounds_rad();
+    let ex = |refine: bool| ExtractOptions {
+        theta_cell_rad: opts.theta_cell_deg.to_radians(),
+        rho_cell_px: opts.rho_cell_px,
+        rho_min_px: r_vane * tmax.cos(),
+        rho_max_px: r_vane * tmin.cos(),
+        min_pixels: opts.min_segment_px,
+        peak_k: opts.peak_k,
+        band_px: opts.band_px,
+        refine_band_px: opts.refine_band_px,
+        refine,
+        min_fill: opts.min_fill,
+        max_rms_px: opts.max_rms_px,
+        max_lines: opts.max_trajectories,
+    };
+    let (_, st) = extract(&points, &ex(true));
+    eprintln!("extraction: {st:?}");
+    g.bench_function("stage_hough_only", |b| b.iter(|| extract(black_box(&points), &ex(false))));
+    g.bench_function("stage_hough_and_refine", |b| b.iter(|| extract(black_box(&points), &ex(true))));
+    let map = pipeline::undistort::UndistortMap::new(&lens, -0.5, -0.5, 1007.5, 1017.5, 16.0);
+    g.bench_function("stage_undistort_pixels", |b| {
+        b.iter(|| det.pixels.iter().map(|p| map.exact(p.u, p.v)[0]).sum::<f64>())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

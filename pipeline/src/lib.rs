@@ -22,7 +22,18 @@
 
 pub mod camera;
 pub mod error;
+pub mod extract;
+pub mod gray;
+pub mod hough;
 pub mod kinematics;
+pub mod lines;
+pub mod measure;
+pub mod report;
 pub mod rig;
+pub mod synth;
+pub mod undistort;
+pub mod ziou;
 
 pub use error::Error;
+pub use gray::{BinaryImage, GrayImage, encode_png16, load_image};
+pub use measure::{MeasureOptions, Measurement, StageTimings, Summary, Trajectory, measure};

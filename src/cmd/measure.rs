@@ -1,6 +1,39 @@
+//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine]`: measures one
+//! exposure and writes `trajectories.csv`, `summary.json`, `overlay.png`,
+//! `binary.png` and `velocity.svg` into DIR (each whole or not at all).
+
 use std::path::Path;
 use std::process::ExitCode;
 
-pub fn run(_image: &Path, _rig: &Path, _out: &Path, _no_refine: bool) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("measure: not implemented yet")
+use anyhow::Context;
+
+use crate::cmd::output::write_atomic;
+
+pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Result<ExitCode> {
+    let rig = pipeline::rig::Rig::load(rig).context("reading the rig file")?;
+    let img = pipeline::load_image(image).context("reading the image")?;
+    let opts = pipeline::MeasureOptions {
+        refine: !no_refine,
+        ..pipeline::MeasureOptions::default()
+    };
+    let m = pipeline::measure(&img, &rig, &opts).context("measuring")?;
+    for (name, bytes) in pipeline::report::output_files(&img, &m, &rig.lens())? {
+        write_atomic(&out.join(name), &bytes)?;
+    }
+    let s = &m.summary;
+    match (s.speed.mean, s.speed.std) {
+        (Some(mean), std) => println!(
+            "{} trajectories, speed {:.2} ± {:.2} m/s, {:.1} ms → {}",
+            s.count,
+            mean,
+            std.unwrap_or(0.0),
+            m.timings_ms.total_ms,
+            out.display()
+        ),
+        (None, _) => println!("no trajectory found ({:.1} ms) → {}", m.timings_ms.total_ms, out.display()),
+    }
+    for d in &m.diagnostics {
+        eprintln!("note: {d}");
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,6 +1,72 @@
+//! `spreadcam render SCENARIO --out DIR [--images N]`: renders N
+//! motion-blurred exposures of a scenario and writes, each file whole or not
+//! at all:
+//! - `DIR/exposure-000.png`, …: 8-bit or 16-bit grayscale (a 12-bit sensor
+//!   is stored in 16 bits, scaled by 16);
+//! - `DIR/rig.toml`: the calibration a user would write for the camera;
+//! - `DIR/truth.json`: `{ "exposures": [{ "index", "t0_s", "duration_s",
+//!   "granules": [GranuleTruth fields + optional "streak"], "ropes"? }] }`;
+//! - for an `impact-screen` scenario, also `DIR/impacts.csv` and
+//!   `DIR/impact-screen.json` (the reference mean Ω_out beside the truth).
+
 use std::path::Path;
 use std::process::ExitCode;
 
-pub fn run(_scenario: &Path, _out: &Path, _images: usize) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("render: not implemented yet")
+use anyhow::{Context, Result, bail};
+use sim::render::{TruthFile, render_exposure, rig_for};
+use sim::scenario::{Kind, Scenario};
+
+use crate::cmd::output::write_atomic;
+
+pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
+    if images == 0 || images > 10_000 {
+        bail!("--images = {images} is out of range: allowed 1 to 10000");
+    }
+    let s = Scenario::load(scenario)?;
+    let rig = rig_for(&s)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut exposures = Vec::with_capacity(images);
+    for i in 0..images {
+        let r = render_exposure(&s, i)?;
+        let path = out.join(format!("exposure-{i:03}.png"));
+        write_atomic(&path, &r.png_bytes()?)?;
+        let streaks = r.truth.granules.iter().filter(|g| g.streak.is_some()).count();
+        eprintln!(
+            "{}: {} granules, {} streaks in frame{}",
+            path.display(),
+            r.truth.granules.len(),
+            streaks,
+            if r.truth.ropes.is_empty() {
+                String::new()
+            } else {
+                format!(", {} ropes", r.truth.ropes.len())
+            }
+        );
+        exposures.push(r.truth);
+    }
+    write_atomic(&out.join("rig.toml"), rig.to_toml_string().as_bytes())?;
+    let truth = serde_json::to_vec_pretty(&TruthFile { exposures })?;
+    write_atomic(&out.join("truth.json"), &truth)?;
+    if s.kind == Kind::ImpactScreen {
+        let result = sim::references::impact_screen(&s)?;
+        write_atomic(&out.join("impacts.csv"), result.to_csv().as_bytes())?;
+        let summary = serde_json::json!({
+            "thrown": result.thrown,
+            "impacts": result.impacts.len(),
+            "mean_height_m": result.mean_height_m,
+            "mean_speed_m_s": result.mean_speed_m_s,
+            "mean_theta_out_deg": result.mean_theta_out_deg,
+            "horizontal_distance_m": result.horizontal_distance_m,
+            "reference_mean_omega_out_deg": result.reference_mean_omega_out_deg,
+            "true_mean_omega_out_deg": result.true_mean_omega_out_deg,
+        });
+        write_atomic(&out.join("impact-screen.json"), &serde_json::to_vec_pretty(&summary)?)?;
+        eprintln!(
+            "impact screen: {} impacts, reference mean Ω_out {:.3}°, true {:.3}°",
+            result.impacts.len(),
+            result.reference_mean_omega_out_deg,
+            result.true_mean_omega_out_deg
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,6 +1,47 @@
+//! `spreadcam validate SCENARIO --out DIR [--images N]`: renders, measures
+//! and matches N exposures and writes the report files into DIR.
+
 use std::path::Path;
 use std::process::ExitCode;
 
-pub fn run(_scenario: &Path, _out: &Path, _images: usize) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("validate: not implemented yet")
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::cmd::output::write_atomic;
+
+pub fn run(scenario: &Path, out: &Path, images: usize) -> anyhow::Result<ExitCode> {
+    let s = sim::scenario::Scenario::load(scenario).context("reading the scenario")?;
+    let opts = validate::run::ValidateOptions {
+        images,
+        ..Default::default()
+    };
+    let bar = ProgressBar::new(images as u64).with_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} images, ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message("validating");
+    let run = validate::run::validate_scenario(&s, &opts, &|done| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    let name = scenario
+        .file_stem()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_else(|| "scenario".into());
+    for (file, bytes) in validate::report::report_files(&name, &run)? {
+        write_atomic(&out.join(file), &bytes)?;
+    }
+    let r = &run.report;
+    let e = &r.errors;
+    println!(
+        "{}: {} trajectories, {} matched, detection {:.1} %, {} false; θ_out error RMS {:.3}° (max {:.3}°), speed error std {:.2} % → {}",
+        name,
+        r.trajectories,
+        r.matched,
+        100.0 * r.detection_rate,
+        r.false_detections,
+        e.theta_out_deg.rms,
+        e.theta_out_deg.max_abs,
+        e.speed_pct.std,
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,1 +1,12 @@
 //! # validate: end-to-end accuracy of the imaging system against ground truth
+
+pub mod error;
+pub mod matching;
+pub mod run;
+pub mod checks;
+pub mod plots;
+pub mod report;
+pub mod stats;
+pub mod sweep;
+
+pub use error::Error;

@@ -1,0 +1,331 @@
+//! Trajectory lines from line pixels: iterative Hough peak extraction and
+//! inertia-axis refinement (MODEL.md §8.3).
+//!
+//! Main types:
+//! - [`FramePoint`]: a line pixel in the frame seen from above (origin A_i,
+//!   mirrored for a cw disc), with its strength;
+//! - [`ExtractOptions`]: Hough cells, thresholds, refinement windows;
+//! - [`FittedLine`]: one identified line with its member pixels.
+//!
+//! The loop takes the accumulator's global maximum (a lazy max-heap: votes
+//! only ever decrease, so a popped cell whose count is still current is the
+//! true maximum), gathers the unassigned pixels in a band about the cell's
+//! line, refines the line by the principal axis of those pixels (weighted by
+//! strength, at their sub-pixel positions), re-gathers in a thinner band,
+//! and on acceptance subtracts the members' votes before the next peak.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+use crate::hough::HoughSpace;
+
+/// A line pixel in the ccw frame seen from above, in ideal pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FramePoint {
+    pub x: f64,
+    pub y: f64,
+    /// Line strength: the weight of the pixel in the refinement.
+    pub w: f64,
+    /// Index of the pixel in the caller's list.
+    pub index: usize,
+}
+
+/// Settings of the extraction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExtractOptions {
+    /// Hough θ cell, radians.
+    pub theta_cell_rad: f64,
+    /// Hough ρ cell, pixels.
+    pub rho_cell_px: f64,
+    /// ρ range from the outlet-angle bounds, pixels.
+    pub rho_min_px: f64,
+    pub rho_max_px: f64,
+    /// Fewest member pixels of an accepted line.
+    pub min_pixels: usize,
+    /// Peak threshold in Poisson σ above the mean count of the non-empty
+    /// cells: `μ + k √μ`.
+    pub peak_k: f64,
+    /// Half-width of the band gathered about a Hough cell's line, pixels.
+    pub band_px: f64,
+    /// Half-width of the band about a refined line, pixels.
+    pub refine_band_px: f64,
+    /// Inertia-axis refinement (false: keep the Hough cell's line).
+    pub refine: bool,
+    /// Smallest ratio of member pixels to the segment's length in pixels:
+    /// a streak is a continuous line, accidental alignments are sparse.
+    pub min_fill: f64,
+    /// Largest RMS distance of the members from the refined line, pixels.
+    pub max_rms_px: f64,
+    /// Stop after this many lines.
+    pub max_lines: usize,
+}
+
+/// One identified line, `x cos θ_T + y sin θ_T = ρ`, members moving along
+/// `d = (−sin θ_T, cos θ_T)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedLine {
+    pub theta_t: f64,
+    pub rho: f64,
+    /// Indices (into the caller's pixel list) of the members.
+    pub members: Vec<usize>,
+    /// Range of `λ = p·d` over the members.
+    pub lam_min: f64,
+    pub lam_max: f64,
+    /// RMS distance of the members from the line, pixels.
+    pub rms_px: f64,
+    /// Votes of the Hough cell the line came from.
+    pub votes: u32,
+}
+
+/// What the extraction did, for diagnostics.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExtractStats {
+    pub total_votes: u64,
+    pub cell_threshold: f64,
+    pub peaks_examined: usize,
+    pub peaks_rejected: usize,
+    pub hough_ms: f64,
+    pub refine_ms: f64,
+}
+
+struct Sorted {
+    phi: Vec<f64>,
+    order: Vec<usize>,
+    r_lo: f64,
+    r_hi: f64,
+}
+
+impl Sorted {
+    fn new(points: &[FramePoint]) -> Self {
+        let mut order: Vec<usize> = (0..points.len()).collect();
+        let phis: Vec<f64> = points.iter().map(|p| p.y.atan2(p.x)).collect();
+        order.sort_by(|&a, &b| phis[a].total_cmp(&phis[b]).then(a.cmp(&b)));
+        let phi = order.iter().map(|&k| phis[k]).collect();
+        let (mut r_lo, mut r_hi) = (f64::INFINITY, 0.0f64);
+        for p in points {
+            let r = p.x.hypot(p.y);
+            r_lo = r_lo.min(r);
+            r_hi = r_hi.max(r);
+        }
+        Sorted { phi, order, r_lo, r_hi }
+    }
+
+    /// Point indices whose polar angle can put them on the line's λ > 0
+    /// branch within `band` pixels.
+    fn candidates(&self, theta: f64, rho: f64, band: f64, out: &mut Vec<usize>) {
+        out.clear();
+        if self.phi.is_empty() {
+            return;
+        }
+        let r_lo = self.r_lo.max(rho.abs() + 1e-9);
+        let lo = theta + (rho / r_lo).clamp(-1.0, 1.0).acos() - (band + 2.0) / r_lo - 1e-9;
+        let hi = theta + (rho / self.r_hi.max(r_lo)).clamp(-1.0, 1.0).acos() + (band + 2.0) / r_lo + 1e-9;
+        let pi = std::f64::consts::PI;
+        // Normalise lo into (−π, π]; the range may wrap once.
+        let shift = ((lo + pi) / std::f64::consts::TAU).floor() * std::f64::consts::TAU;
+        let (lo, hi) = (lo - shift, hi - shift);
+        let mut take = |a: f64, b: f64| {
+            let s = self.phi.partition_point(|&p| p < a);
+            let e = self.phi.partition_point(|&p| p <= b);
+            out.extend_from_slice(&self.order[s..e.max(s)]);
+        };
+        if hi - lo >= std::f64::consts::TAU {
+            take(-pi - 1.0, pi + 1.0);
+        } else if hi <= pi {
+            take(lo, hi);
+        } else {
+            take(lo, pi + 1.0);
+            take(-pi - 1.0, hi - std::f64::consts::TAU);
+        }
+    }
+}
+
+/// Members of the line `(θ, ρ)`: unassigned candidates with `λ > 0` within
+/// `band` of it.
+fn gather(points: &[FramePoint], assigned: &[bool], cand: &[usize], theta: f64, rho: f64, band: f64) -> Vec<usize> {
+    let (s, c) = theta.sin_cos();
+    let mut m: Vec<usize> = cand
+        .iter()
+        .copied()
+        .filter(|&k| {
+            let p = &points[k];
+            !assigned[k] && (p.x * c + p.y * s - rho).abs() <= band && -p.x * s + p.y * c > 0.0
+        })
+        .collect();
+    m.sort_unstable();
+    m
+}
+
+/// Principal axis of weighted points: `(θ_T, ρ)` with `ρ ≥ 0`.
+pub fn principal_axis(points: &[FramePoint], members: &[usize]) -> Option<(f64, f64)> {
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for &k in members {
+        let p = &points[k];
+        sw += p.w;
+        sx += p.w * p.x;
+        sy += p.w * p.y;
+    }
+    if !(sw > 0.0) || members.len() < 2 {
+        return None;
+    }
+    let (cx, cy) = (sx / sw, sy / sw);
+    let (mut cxx, mut cyy, mut cxy) = (0.0, 0.0, 0.0);
+    for &k in members {
+        let p = &points[k];
+        let (dx, dy) = (p.x - cx, p.y - cy);
+        cxx += p.w * dx * dx;
+        cyy += p.w * dy * dy;
+        cxy += p.w * dx * dy;
+    }
+    // Direction of largest inertia: the line's direction d = (cos β, sin β).
+    let beta = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+    // d = (−sin θ, cos θ) ⇒ θ = β − π/2.
+    let mut theta = beta - std::f64::consts::FRAC_PI_2;
+    let mut rho = cx * theta.cos() + cy * theta.sin();
+    if rho < 0.0 {
+        theta += std::f64::consts::PI;
+        rho = -rho;
+    }
+    // The granules move outward along +d: the centroid has λ > 0.
+    let lam = -cx * theta.sin() + cy * theta.cos();
+    if lam < 0.0 {
+        // Same line, other direction of travel: not a ccw outlet path.
+        return Some((f64::NAN, f64::NAN));
+    }
+    Some((theta.rem_euclid(std::f64::consts::TAU), rho))
+}
+
+fn line_stats(points: &[FramePoint], members: &[usize], theta: f64, rho: f64) -> (f64, f64, f64) {
+    let (s, c) = theta.sin_cos();
+    let (mut lo, mut hi, mut ss) = (f64::INFINITY, f64::NEG_INFINITY, 0.0);
+    for &k in members {
+        let p = &points[k];
+        let lam = -p.x * s + p.y * c;
+        lo = lo.min(lam);
+        hi = hi.max(lam);
+        let e = p.x * c + p.y * s - rho;
+        ss += e * e;
+    }
+    (lo, hi, (ss / members.len().max(1) as f64).sqrt())
+}
+
+/// Runs the extraction on the points.
+pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>, ExtractStats) {
+    let mut stats = ExtractStats::default();
+    let t0 = Instant::now();
+    let mut hs = HoughSpace::new(opts.theta_cell_rad, opts.rho_min_px, opts.rho_max_px, opts.rho_cell_px);
+    let xy: Vec<[f64; 2]> = points.iter().map(|p| [p.x, p.y]).collect();
+    stats.total_votes = hs.accumulate(&xy);
+    let (mut nz, mut sum) = (0usize, 0u64);
+    for &a in &hs.acc {
+        if a > 0 {
+            nz += 1;
+            sum += a as u64;
+        }
+    }
+    let mu = if nz > 0 { sum as f64 / nz as f64 } else { 0.0 };
+    let thr = (0.5 * opts.min_pixels as f64).max(mu + opts.peak_k * mu.sqrt());
+    stats.cell_threshold = thr;
+    let mut heap: BinaryHeap<(u32, Reverse<usize>)> = hs
+        .acc
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| **a as f64 >= thr)
+        .map(|(k, a)| (*a, Reverse(k)))
+        .collect();
+    let sorted = Sorted::new(points);
+    let mut assigned = vec![false; points.len()];
+    let mut rejected = vec![false; hs.acc.len()];
+    let mut lines = Vec::new();
+    let mut cand = Vec::new();
+    let mut cells = Vec::new();
+    let mut refine_time = 0.0;
+    while let Some((count, Reverse(cell))) = heap.pop() {
+        if lines.len() >= opts.max_lines {
+            break;
+        }
+        let now = hs.acc[cell];
+        if now != count {
+            if now as f64 >= thr {
+                heap.push((now, Reverse(cell)));
+            }
+            continue;
+        }
+        if rejected[cell] {
+            continue;
+        }
+        stats.peaks_examined += 1;
+        let (i, j) = (cell / hs.n_rho, cell % hs.n_rho);
+        let (mut theta, mut rho) = (hs.theta(i), hs.rho(j));
+        let tr = Instant::now();
+        sorted.candidates(theta, rho, opts.band_px.max(opts.refine_band_px), &mut cand);
+        let mut members = gather(points, &assigned, &cand, theta, rho, opts.band_px);
+        let mut ok = members.len() >= opts.min_pixels;
+        if ok && opts.refine {
+            for _ in 0..4 {
+                match principal_axis(points, &members) {
+                    Some((t, r)) if t.is_finite() => {
+                        theta = t;
+                        rho = r;
+                    }
+                    _ => {
+                        ok = false;
+                        break;
+                    }
+                }
+                sorted.candidates(theta, rho, opts.refine_band_px, &mut cand);
+                let next = gather(points, &assigned, &cand, theta, rho, opts.refine_band_px);
+                let stable = next == members;
+                members = next;
+                if members.len() < opts.min_pixels {
+                    ok = false;
+                    break;
+                }
+                if stable {
+                    break;
+                }
+            }
+            if ok {
+                match principal_axis(points, &members) {
+                    Some((t, r)) if t.is_finite() => {
+                        theta = t;
+                        rho = r;
+                    }
+                    _ => ok = false,
+                }
+            }
+        }
+        let (lam_min, lam_max, rms) = line_stats(points, &members, theta, rho);
+        if ok {
+            let fill = members.len() as f64 / (lam_max - lam_min + 1.0);
+            ok = members.len() >= opts.min_pixels && fill >= opts.min_fill && rms <= opts.max_rms_px;
+        }
+        refine_time += tr.elapsed().as_secs_f64();
+        if !ok {
+            rejected[cell] = true;
+            stats.peaks_rejected += 1;
+            continue;
+        }
+        for &k in &members {
+            assigned[k] = true;
+            hs.cells_of(points[k].x, points[k].y, &mut cells);
+            for &c in &cells {
+                hs.acc[c] -= 1;
+            }
+        }
+        lines.push(FittedLine {
+            theta_t: theta,
+            rho,
+            members,
+            lam_min,
+            lam_max,
+            rms_px: rms,
+            votes: count,
+        });
+    }
+    let total = t0.elapsed().as_secs_f64();
+    stats.refine_ms = refine_time * 1e3;
+    stats.hough_ms = (total - refine_time) * 1e3;
+    (lines, stats)
+}

@@ -1,0 +1,214 @@
+//! The polar Hough transform about the disc centre (MODEL.md §8.3).
+//!
+//! Points are given in the frame "seen from above" with origin at the disc
+//! centre's image A_i, mirrored for a clockwise disc so the geometry is
+//! always that of a ccw disc. A line `(θ_T, ρ)` has normal
+//! `n = (cos θ_T, sin θ_T)` and direction `d = (−sin θ_T, cos θ_T)`; a
+//! granule leaving the vane circle moves along `+d`, so a streak's points
+//! have `λ = p·d > 0`. ρ is bounded by the outlet-angle bounds, so a point
+//! at polar `(r, φ)` votes only over the narrow window
+//! `θ_T = φ − acos(ρ / r)`, `ρ ∈ [ρ_min, ρ_max]`.
+//!
+//! Main types: [`HoughSpace`] (cells and accumulator), with
+//! [`HoughSpace::vote`] (the fast windowed vote) and
+//! [`HoughSpace::vote_reference`] (votes over every θ_T, for tests).
+
+use std::f64::consts::TAU;
+
+/// The accumulator: `n_theta` cells over `[0, 2π)`, `n_rho` cells over
+/// `[rho_min, rho_max)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HoughSpace {
+    pub n_theta: usize,
+    pub theta_cell: f64,
+    pub rho_min: f64,
+    pub rho_max: f64,
+    pub rho_cell: f64,
+    pub n_rho: usize,
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+    /// Votes, `acc[i_theta * n_rho + i_rho]`.
+    pub acc: Vec<u32>,
+}
+
+impl HoughSpace {
+    /// Cells of about `theta_cell` radians and `rho_cell` pixels.
+    pub fn new(theta_cell: f64, rho_min: f64, rho_max: f64, rho_cell: f64) -> Self {
+        let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
+        let theta_cell = TAU / n_theta as f64;
+        let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
+        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n_theta).map(|i| Self::theta_of(theta_cell, i).sin_cos()).unzip();
+        HoughSpace {
+            n_theta,
+            theta_cell,
+            rho_min,
+            rho_max,
+            rho_cell,
+            n_rho,
+            cos,
+            sin,
+            acc: vec![0; n_theta * n_rho],
+        }
+    }
+
+    fn theta_of(cell: f64, i: usize) -> f64 {
+        (i as f64 + 0.5) * cell
+    }
+
+    /// Centre angle of θ cell `i`.
+    pub fn theta(&self, i: usize) -> f64 {
+        Self::theta_of(self.theta_cell, i)
+    }
+
+    /// Centre distance of ρ cell `j`.
+    pub fn rho(&self, j: usize) -> f64 {
+        self.rho_min + (j as f64 + 0.5) * self.rho_cell
+    }
+
+    /// The cell a point votes for in θ column `i`, if any.
+    #[inline]
+    fn cell(&self, i: usize, x: f64, y: f64, inv_cell: f64) -> Option<usize> {
+        let (c, s) = (self.cos[i], self.sin[i]);
+        let rho = x * c + y * s;
+        let lam = -x * s + y * c;
+        if lam <= 0.0 || rho < self.rho_min || rho >= self.rho_max {
+            return None;
+        }
+        let j = ((rho - self.rho_min) * inv_cell) as usize;
+        (j < self.n_rho).then_some(j)
+    }
+
+    /// θ columns the point can vote in: those of `φ − acos(ρ/r)` for
+    /// `ρ ∈ [rho_min, min(rho_max, r)]`, widened by one cell each side so
+    /// the per-cell test decides at the edges. Returns the first column
+    /// (possibly negative: columns wrap) and the count.
+    #[inline]
+    fn window(&self, x: f64, y: f64) -> (i64, i64) {
+        let r = x.hypot(y);
+        if r <= self.rho_min.max(0.0) {
+            return (0, 0);
+        }
+        let phi = y.atan2(x);
+        let lo = phi - (self.rho_min.max(0.0) / r).min(1.0).acos();
+        let hi = phi - (self.rho_max / r).min(1.0).acos();
+        let i_lo = (lo / self.theta_cell - 0.5).floor() as i64 - 1;
+        let i_hi = (hi / self.theta_cell - 0.5).ceil() as i64 + 1;
+        (i_lo, (i_hi - i_lo + 1).clamp(0, self.n_theta as i64))
+    }
+
+    /// Adds (`delta = 1`) or removes (`delta = −1`) a point's votes.
+    pub fn vote(&mut self, x: f64, y: f64, delta: i32) {
+        let mut buf = Vec::new();
+        self.cells_of(x, y, &mut buf);
+        for c in buf {
+            self.acc[c] = self.acc[c].wrapping_add_signed(delta);
+        }
+    }
+
+    /// The cells a point votes for (fast window), in θ order.
+    pub fn cells_of(&self, x: f64, y: f64, out: &mut Vec<usize>) {
+        out.clear();
+        let (i_lo, count) = self.window(x, y);
+        let n = self.n_theta as i64;
+        let inv = 1.0 / self.rho_cell;
+        for k in i_lo..i_lo + count {
+            let i = k.rem_euclid(n) as usize;
+            if let Some(j) = self.cell(i, x, y, inv) {
+                out.push(i * self.n_rho + j);
+            }
+        }
+    }
+
+    /// The plain reference: votes over every θ column.
+    pub fn vote_reference(&mut self, x: f64, y: f64) {
+        let inv = 1.0 / self.rho_cell;
+        for i in 0..self.n_theta {
+            if let Some(j) = self.cell(i, x, y, inv) {
+                self.acc[i * self.n_rho + j] += 1;
+            }
+        }
+    }
+
+    /// Accumulates all points; returns the total number of votes. Chunks
+    /// of points vote into their own accumulators on rayon's threads, summed
+    /// afterwards: integer counts, so the result is the same whatever the
+    /// thread count.
+    pub fn accumulate(&mut self, points: &[[f64; 2]]) -> u64 {
+        use rayon::prelude::*;
+        let chunk = points.len().div_ceil(rayon::current_num_threads().max(1)).max(1024);
+        let this = &*self;
+        let parts: Vec<(Vec<u32>, u64)> = points
+            .par_chunks(chunk)
+            .map(|pts| {
+                let mut acc = vec![0u32; this.acc.len()];
+                let mut buf = Vec::new();
+                let mut total = 0u64;
+                for p in pts {
+                    this.cells_of(p[0], p[1], &mut buf);
+                    for &c in &buf {
+                        acc[c] += 1;
+                    }
+                    total += buf.len() as u64;
+                }
+                (acc, total)
+            })
+            .collect();
+        let mut total = 0;
+        for (acc, t) in parts {
+            total += t;
+            for (a, b) in self.acc.iter_mut().zip(&acc) {
+                *a += *b;
+            }
+        }
+        total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn fast_vote_equals_reference(
+            pts in proptest::collection::vec((-700.0f64..700.0, -700.0f64..700.0), 1..40),
+            cell_deg in 0.1f64..1.0,
+            rho_min in 20.0f64..150.0,
+            span in 50.0f64..300.0,
+            rho_cell in 0.5f64..3.0,
+        ) {
+            let mut fast = HoughSpace::new(cell_deg.to_radians(), rho_min, rho_min + span, rho_cell);
+            let mut slow = fast.clone();
+            let points: Vec<[f64; 2]> = pts.iter().map(|&(x, y)| [x, y]).collect();
+            fast.accumulate(&points);
+            for p in &points {
+                slow.vote_reference(p[0], p[1]);
+            }
+            prop_assert_eq!(&fast.acc, &slow.acc);
+            for p in &points {
+                fast.vote(p[0], p[1], -1);
+            }
+            prop_assert!(fast.acc.iter().all(|&a| a == 0));
+        }
+    }
+
+    #[test]
+    fn points_of_a_line_meet_in_its_cell() {
+        let (theta, rho) = (1.234_f64, 211.3);
+        let (n, d) = ((theta.cos(), theta.sin()), (-theta.sin(), theta.cos()));
+        let pts: Vec<[f64; 2]> = (0..200)
+            .map(|k| {
+                let lam = 300.0 + k as f64;
+                [rho * n.0 + lam * d.0, rho * n.1 + lam * d.1]
+            })
+            .collect();
+        let mut h = HoughSpace::new(0.25_f64.to_radians(), 90.0, 360.0, 1.0);
+        h.accumulate(&pts);
+        let (best, _) = h.acc.iter().enumerate().max_by_key(|(k, a)| (**a, std::cmp::Reverse(*k))).unwrap();
+        let (i, j) = (best / h.n_rho, best % h.n_rho);
+        assert!((h.theta(i) - theta).abs() <= h.theta_cell, "{} vs {theta}", h.theta(i));
+        assert!((h.rho(j) - rho).abs() <= 1.0 + 200.0 * h.theta_cell, "{} vs {rho}", h.rho(j));
+    }
+}

@@ -1,0 +1,335 @@
+//! From filter responses to line pixels: line strength and orientation,
+//! non-maximum suppression across the line, hysteresis thresholding.
+//!
+//! Main types:
+//! - [`LineOptions`]: hysteresis thresholds (absolute overrides or multiples
+//!   of the response's robust noise level);
+//! - [`LinePixel`]: one pixel of a line axis, with the sub-pixel position of
+//!   the ridge (parabolic fit of the strength across the line);
+//! - [`LineDetection`]: the pixels and the thresholds actually used.
+//!
+//! The strength of a bright line is the largest eigenvalue of the matrix
+//! `[[r_x, m], [m, r_y]]`, where `r_x`, `r_y` are Ziou's responses across
+//! columns and across rows and `m = −∂²S/∂x∂y` is the mixed second
+//! difference of the smoothed image `S`: the two responses alone give the
+//! normal's direction only up to the sign of a diagonal, the mixed term
+//! resolves it. The eigenvector is the line's normal.
+
+use rayon::prelude::*;
+
+use crate::ziou::Responses;
+
+/// Hysteresis settings. The defaults derive both thresholds from the image:
+/// `median + k · σ` of the strength over the examined region, with `σ`
+/// the robust noise level `1.4826 · MAD`, so dark and cluttered backgrounds
+/// need no hand tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineOptions {
+    /// Absolute high threshold (strength units), overriding `high_k`.
+    pub high: Option<f32>,
+    /// Absolute low threshold (strength units), overriding `low_k`.
+    pub low: Option<f32>,
+    /// High threshold in robust noise levels above the median.
+    pub high_k: f32,
+    /// Low threshold in robust noise levels above the median.
+    pub low_k: f32,
+}
+
+impl Default for LineOptions {
+    fn default() -> Self {
+        LineOptions {
+            high: None,
+            low: None,
+            high_k: 8.0,
+            low_k: 4.0,
+        }
+    }
+}
+
+/// One pixel of a line axis, in window coordinates plus the window origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinePixel {
+    /// Integer pixel (raw image coordinates).
+    pub iu: u32,
+    pub iv: u32,
+    /// Sub-pixel ridge position (raw image coordinates).
+    pub u: f64,
+    pub v: f64,
+    /// Line strength at the pixel.
+    pub strength: f32,
+}
+
+/// Result of [`detect_lines`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineDetection {
+    pub pixels: Vec<LinePixel>,
+    pub high: f32,
+    pub low: f32,
+    /// Median and robust σ of the strength over the sampled region.
+    pub median: f32,
+    pub sigma: f32,
+    /// Pixels that survived non-maximum suppression above the low threshold.
+    pub candidates: usize,
+}
+
+/// Line strength (largest eigenvalue, clamped at 0) of every window pixel.
+/// The outermost row and column of the window, where the mixed difference is
+/// undefined, get 0.
+pub fn strength(resp: &Responses<f32>) -> Vec<f32> {
+    let (w, h) = (resp.w, resp.h);
+    let mut out = vec![0.0f32; w * h];
+    if w < 3 || h < 3 {
+        return out;
+    }
+    let s = &resp.smooth;
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        if y == 0 || y + 1 >= h {
+            return;
+        }
+        for x in 1..w - 1 {
+            let (rx, ry, m) = tensor(resp, s, x, y);
+            let half = 0.5 * (rx - ry);
+            let lam = 0.5 * (rx + ry) + (half * half + m * m).sqrt();
+            row[x] = lam.max(0.0);
+        }
+    });
+    out
+}
+
+#[inline]
+fn tensor(resp: &Responses<f32>, s: &[f32], x: usize, y: usize) -> (f32, f32, f32) {
+    let w = resp.w;
+    let i = y * w + x;
+    let m = -0.25 * (s[i + w + 1] - s[i + w - 1] - s[i - w + 1] + s[i - w - 1]);
+    (resp.across_columns[i], resp.across_rows[i], m)
+}
+
+/// The NMS step (one of four directions) of the line normal at `(x, y)`.
+#[inline]
+fn normal_step(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> (isize, isize) {
+    let (rx, ry, m) = tensor(resp, &resp.smooth, x, y);
+    // Eigenvector of the largest eigenvalue: pick the better conditioned form.
+    let (a, b) = (m, lam - rx);
+    let (c, d) = (lam - ry, m);
+    let (nx, ny) = if a * a + b * b >= c * c + d * d { (a, b) } else { (c, d) };
+    let (ax, ay) = (nx.abs(), ny.abs());
+    const TAN_22_5: f32 = 0.414_213_57;
+    if ay <= TAN_22_5 * ax {
+        (1, 0)
+    } else if ax <= TAN_22_5 * ay {
+        (0, 1)
+    } else if nx * ny > 0.0 {
+        (1, 1)
+    } else {
+        (1, -1)
+    }
+}
+
+/// Median of a sample (destroys its order).
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let k = v.len() / 2;
+    v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    v[k]
+}
+
+/// Non-maximum suppression and hysteresis. `origin` is the window's top-left
+/// pixel in the image; `in_region(x, y)` (window coordinates) says which
+/// pixels belong to the examined region, for the statistics, and which may
+/// hold line pixels; `level` is the magnitude of the image's values (e.g.
+/// their largest absolute value), for the floor of the noise level.
+pub fn detect_lines(
+    resp: &Responses<f32>,
+    lam: &[f32],
+    origin: (usize, usize),
+    in_region: &(dyn Fn(usize, usize) -> bool + Sync),
+    level: f32,
+    opts: &LineOptions,
+) -> LineDetection {
+    let (w, h) = (resp.w, resp.h);
+    // Robust statistics over a regular subsample of the region.
+    let mut sample: Vec<f32> = Vec::new();
+    for y in (1..h.saturating_sub(1)).step_by(2) {
+        for x in (1..w.saturating_sub(1)).step_by(2) {
+            if in_region(x, y) {
+                sample.push(lam[y * w + x]);
+            }
+        }
+    }
+    let med = median(&mut sample);
+    let mut dev: Vec<f32> = sample.iter().map(|v| (v - med).abs()).collect();
+    // A noise-free image has MAD 0: floor σ at a small fraction of the
+    // strongest response, and at the f32 rounding level of the image's
+    // values, so rounding residue is not taken for lines.
+    let peak = sample.iter().fold(0.0f32, |m, v| m.max(*v));
+    let sigma = (1.4826 * median(&mut dev))
+        .max(1e-3 * peak)
+        .max(1e-5 * level)
+        .max(f32::MIN_POSITIVE);
+    let high = opts.high.unwrap_or(med + opts.high_k * sigma);
+    let low = opts.low.unwrap_or(med + opts.low_k * sigma).min(high);
+    // A threshold of zero would keep flat regions: demand a positive ridge.
+    let low = low.max(f32::MIN_POSITIVE);
+    let high = high.max(low);
+
+    // NMS per row, in parallel; each row's candidates in column order.
+    let rows: Vec<Vec<(usize, f32, f64, f64)>> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let mut out = Vec::new();
+            if y < 2 || y + 2 >= h {
+                return out;
+            }
+            for x in 2..w.saturating_sub(2) {
+                let l0 = lam[y * w + x];
+                if l0 < low || !in_region(x, y) {
+                    continue;
+                }
+                let (sx, sy) = normal_step(resp, x, y, l0);
+                let ip = ((y as isize + sy) as usize) * w + (x as isize + sx) as usize;
+                let im = ((y as isize - sy) as usize) * w + (x as isize - sx) as usize;
+                let (lp, lm) = (lam[ip], lam[im]);
+                if !(l0 > lm && l0 >= lp) {
+                    continue;
+                }
+                // Parabola through (−1, lm), (0, l0), (1, lp) along the step.
+                let den = lm as f64 - 2.0 * l0 as f64 + lp as f64;
+                let t = if den < 0.0 {
+                    (0.5 * (lm as f64 - lp as f64) / den).clamp(-0.5, 0.5)
+                } else {
+                    0.0
+                };
+                out.push((x, l0, x as f64 + t * sx as f64, y as f64 + t * sy as f64));
+            }
+            out
+        })
+        .collect();
+
+    // Hysteresis: 8-connected flood fill from strong candidates.
+    let mut state = vec![0u8; w * h];
+    let mut index = vec![u32::MAX; w * h];
+    let mut cand: Vec<(usize, usize, f32, f64, f64)> = Vec::new();
+    for (y, row) in rows.iter().enumerate() {
+        for &(x, l, u, v) in row {
+            let i = y * w + x;
+            state[i] = if l >= high { 2 } else { 1 };
+            index[i] = cand.len() as u32;
+            cand.push((x, y, l, u, v));
+        }
+    }
+    let mut keep = vec![false; cand.len()];
+    let mut stack: Vec<usize> = Vec::new();
+    for (k, c) in cand.iter().enumerate() {
+        if c.2 >= high && !keep[k] {
+            keep[k] = true;
+            stack.push(k);
+            while let Some(j) = stack.pop() {
+                let (x, y) = (cand[j].0, cand[j].1);
+                for dy in -1isize..=1 {
+                    for dx in -1isize..=1 {
+                        let (nx, ny) = (x as isize + dx, y as isize + dy);
+                        if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                            continue;
+                        }
+                        let i = ny as usize * w + nx as usize;
+                        if state[i] != 0 {
+                            let n = index[i] as usize;
+                            if !keep[n] {
+                                keep[n] = true;
+                                stack.push(n);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let (ox, oy) = origin;
+    let pixels = cand
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(c, _)| LinePixel {
+            iu: (c.0 + ox) as u32,
+            iv: (c.1 + oy) as u32,
+            u: c.3 + ox as f64,
+            v: c.4 + oy as f64,
+            strength: c.2,
+        })
+        .collect();
+    LineDetection {
+        pixels,
+        high,
+        low,
+        median: med,
+        sigma,
+        candidates: cand.len(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth;
+    use crate::ziou::{ZiouFilter, responses};
+
+    fn detect(img: &crate::GrayImage) -> LineDetection {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let resp = responses(&ZiouFilter::new(0.75, 0.01), &img.data, w, h, None);
+        let lam = strength(&resp);
+        detect_lines(&resp, &lam, (0, 0), &|_, _| true, 100.0, &LineOptions::default())
+    }
+
+    #[test]
+    fn nms_output_is_one_pixel_wide_at_every_angle() {
+        for k in 0..24 {
+            let ang = (k as f64 * 7.5 + 1.3).to_radians();
+            let mut img = crate::GrayImage::filled(96, 96, 10.0);
+            let (c, s) = (ang.cos(), ang.sin());
+            synth::draw_line(&mut img, [48.0 - 45.0 * c, 48.0 - 45.0 * s], [48.0 + 45.0 * c, 48.0 + 45.0 * s], 1.0, 40.0);
+            synth::add_noise(&mut img, 1.0, k as u64);
+            let d = detect(&img);
+            let mut set = vec![false; 96 * 96];
+            for p in &d.pixels {
+                set[p.iv as usize * 96 + p.iu as usize] = true;
+            }
+            assert!(d.pixels.len() > 60, "angle {k}: only {} pixels", d.pixels.len());
+            for y in 0..95 {
+                for x in 0..95 {
+                    let block = set[y * 96 + x] && set[y * 96 + x + 1] && set[(y + 1) * 96 + x] && set[(y + 1) * 96 + x + 1];
+                    // Along the line, away from its rounded end caps.
+                    let along = ((x as f64 + 0.5 - 48.0) * c + (y as f64 + 0.5 - 48.0) * s).abs();
+                    assert!(!block || along > 40.0, "angle {:.1}°: 2×2 block at ({x},{y})", ang.to_degrees());
+                }
+            }
+            // Every pixel lies on the drawn line, to sub-pixel accuracy.
+            for p in d.pixels.iter().filter(|p| ((p.u - 48.0) * c + (p.v - 48.0) * s).abs() < 40.0) {
+                let dist = (-(p.u - 48.0) * s + (p.v - 48.0) * c).abs();
+                assert!(dist < 0.35, "angle {:.1}°: pixel {:?} at {dist:.2} px", ang.to_degrees(), p);
+            }
+        }
+    }
+
+    #[test]
+    fn sub_pixel_ridge_follows_a_shifted_line() {
+        // A horizontal line at v = 40.3: the ridge offsets recover the 0.3.
+        let mut img = crate::GrayImage::filled(80, 80, 0.0);
+        synth::draw_line(&mut img, [0.0, 40.3], [79.0, 40.3], 1.0, 50.0);
+        let d = detect(&img);
+        let inner: Vec<_> = d.pixels.iter().filter(|p| p.iu > 10 && p.iu < 70).collect();
+        assert!(inner.len() > 50);
+        for p in inner {
+            assert!((p.v - 40.3).abs() < 0.05, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn pure_noise_gives_few_strong_pixels() {
+        let mut img = crate::GrayImage::filled(128, 128, 100.0);
+        synth::add_noise(&mut img, 3.0, 5);
+        let d = detect(&img);
+        assert!(d.pixels.len() < 40, "{} pixels on pure noise", d.pixels.len());
+    }
+}

@@ -1,0 +1,552 @@
+//! Ziou's recursive line filter (MODEL.md §8.2).
+//!
+//! Two sampled kernels, `f` (line detection) and `g` (smoothing), both of
+//! the form `h(n) = (P sin ω|n| + Q cos ω|n|) e^{−α|n|}`, are applied as the
+//! sum of a causal part (`n ≥ 0`) and an anticausal part (`n ≥ 1` mirrored),
+//! each a second-order recursion with the denominator
+//! `1 − 2e^{−α}cos ω z⁻¹ + e^{−2α} z⁻²`. Main types:
+//! - [`KernelCoefficients`]: the continuous-form constants `a, b, A, B` of
+//!   the paper for given `α, ω`, and the sampled kernels;
+//! - [`Recursion`]: the recursion coefficients of one kernel, with the
+//!   steady states used at the borders;
+//! - [`ZiouFilter`]: both kernels, ready to run on `f32` images;
+//! - [`Responses`]: the 2-D outputs (smoothed image, responses across
+//!   columns and across rows) over a rectangular window.
+//!
+//! Borders are handled by replicating the edge sample to infinity: the
+//! recursions start from their exact steady state for a constant input, so
+//! the result equals direct convolution of the replicate-extended signal.
+
+use std::ops::{Add, Mul, Sub};
+
+use rayon::prelude::*;
+
+/// Scalars the recursions run on (`f32` for images, `f64` for tests).
+pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Send + Sync {
+    fn from_f64(v: f64) -> Self;
+    fn zero() -> Self {
+        Self::from_f64(0.0)
+    }
+}
+
+impl Real for f32 {
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+}
+
+impl Real for f64 {
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+}
+
+/// The paper's constants for given α and ω.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KernelCoefficients {
+    pub alpha: f64,
+    pub omega: f64,
+    /// Detection kernel `f(n) = (a sin ω|n| + b cos ω|n|) e^{−α|n|}`.
+    pub a: f64,
+    pub b: f64,
+    /// Smoothing kernel `g(n) = (A sin ω|n| + B cos ω|n|) e^{−α|n|}`.
+    pub big_a: f64,
+    pub big_b: f64,
+}
+
+impl KernelCoefficients {
+    /// MODEL.md §8.2's closed forms.
+    pub fn new(alpha: f64, omega: f64) -> Self {
+        let e1 = (-alpha).exp();
+        let e2 = (-2.0 * alpha).exp();
+        let (s, co) = omega.sin_cos();
+        let q = alpha * alpha + omega * omega;
+        let c = (1.0 - 2.0 * e1 * co + e2) * q * q
+            / (8.0 * alpha * omega * e2 * s * s + 2.0 * alpha * omega * (e2 - 1.0).powi(2));
+        let a = c * (e2 - 1.0);
+        let b = 2.0 * c * e1 * s;
+        let aw = alpha * alpha - omega * omega;
+        let big_a = -(a * aw - 2.0 * alpha * omega * b) / (q * q);
+        let big_b = -(b * aw + 2.0 * alpha * omega * a) / (q * q);
+        KernelCoefficients {
+            alpha,
+            omega,
+            a,
+            b,
+            big_a,
+            big_b,
+        }
+    }
+
+    /// The sampled detection kernel `f(n)`.
+    pub fn f(&self, n: i64) -> f64 {
+        let m = n.unsigned_abs() as f64;
+        (self.a * (self.omega * m).sin() + self.b * (self.omega * m).cos()) * (-self.alpha * m).exp()
+    }
+
+    /// The sampled smoothing kernel `g(n)`.
+    pub fn g(&self, n: i64) -> f64 {
+        let m = n.unsigned_abs() as f64;
+        (self.big_a * (self.omega * m).sin() + self.big_b * (self.omega * m).cos())
+            * (-self.alpha * m).exp()
+    }
+
+    /// Half-width beyond which both kernels are below `tol` of their peak.
+    pub fn support(&self, tol: f64) -> usize {
+        // The envelope decays as e^{−α n}; the sine term grows at most linearly.
+        let mut n = 1usize;
+        while (-self.alpha * n as f64).exp() * (1.0 + self.omega * n as f64 * 1e3) > tol && n < 100_000 {
+            n += 1;
+        }
+        n
+    }
+}
+
+/// Recursion coefficients of one symmetric kernel
+/// `h(n) = (P sin ω|n| + Q cos ω|n|) e^{−α|n|}`:
+///
+/// causal `y⁺(n) = n0 x(n) + n1 x(n−1) + d1 y⁺(n−1) + d2 y⁺(n−2)` (taps `n ≥ 0`),
+/// anticausal `y⁻(n) = m1 x(n+1) + m2 x(n+2) + d1 y⁻(n+1) + d2 y⁻(n+2)` (taps `n ≥ 1`),
+/// output `y⁺ + y⁻`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Recursion<T> {
+    pub n0: T,
+    pub n1: T,
+    pub m1: T,
+    pub m2: T,
+    pub d1: T,
+    pub d2: T,
+    /// Sum of the causal taps: the causal output for a constant unit input.
+    pub causal_gain: T,
+    /// Sum of the anticausal taps.
+    pub anticausal_gain: T,
+}
+
+impl Recursion<f64> {
+    /// From the kernel's sine and cosine weights `P, Q` and `α, ω`.
+    pub fn new(p: f64, q: f64, alpha: f64, omega: f64) -> Self {
+        let e1 = (-alpha).exp();
+        let e2 = (-2.0 * alpha).exp();
+        let (s, co) = omega.sin_cos();
+        let n0 = q;
+        let n1 = e1 * (p * s - q * co);
+        let m1 = e1 * (p * s + q * co);
+        let m2 = -q * e2;
+        let d1 = 2.0 * e1 * co;
+        let d2 = -e2;
+        let den = 1.0 - d1 - d2;
+        Recursion {
+            n0,
+            n1,
+            m1,
+            m2,
+            d1,
+            d2,
+            causal_gain: (n0 + n1) / den,
+            anticausal_gain: (m1 + m2) / den,
+        }
+    }
+
+    /// The same coefficients in another scalar type.
+    pub fn cast<T: Real>(&self) -> Recursion<T> {
+        Recursion {
+            n0: T::from_f64(self.n0),
+            n1: T::from_f64(self.n1),
+            m1: T::from_f64(self.m1),
+            m2: T::from_f64(self.m2),
+            d1: T::from_f64(self.d1),
+            d2: T::from_f64(self.d2),
+            causal_gain: T::from_f64(self.causal_gain),
+            anticausal_gain: T::from_f64(self.anticausal_gain),
+        }
+    }
+}
+
+/// Filters one signal: `out = h * x` with the edges replicated.
+pub fn filter_1d<T: Real>(r: &Recursion<T>, x: &[T], out: &mut [T]) {
+    let n = x.len();
+    assert_eq!(out.len(), n, "filter_1d: output length");
+    if n == 0 {
+        return;
+    }
+    // Causal pass, started from the steady state of a constant x[0].
+    let mut xp = x[0];
+    let mut y1 = r.causal_gain * x[0];
+    let mut y2 = y1;
+    for i in 0..n {
+        let y = r.n0 * x[i] + r.n1 * xp + r.d1 * y1 + r.d2 * y2;
+        out[i] = y;
+        xp = x[i];
+        y2 = y1;
+        y1 = y;
+    }
+    // Anticausal pass, started from the steady state of a constant x[n−1].
+    let last = x[n - 1];
+    let (mut x1, mut x2) = (last, last);
+    let mut y1 = r.anticausal_gain * last;
+    let mut y2 = y1;
+    for i in (0..n).rev() {
+        let y = r.m1 * x1 + r.m2 * x2 + r.d1 * y1 + r.d2 * y2;
+        out[i] = out[i] + y;
+        x2 = x1;
+        x1 = x[i];
+        y2 = y1;
+        y1 = y;
+    }
+}
+
+/// Filters the columns `c0..c0 + sw` of a row-major `w × h` image with each
+/// recursion in `rs`, sweeping whole row segments so memory is read in
+/// order and the inner loops vectorise. Each row interval `[r0, r1)` of
+/// `rows` is filtered on its own, its ends replicated; rows outside every
+/// interval are left at zero. Returns one `h × sw` row-major strip per
+/// recursion.
+pub fn filter_columns_strip<T: Real>(
+    rs: &[Recursion<T>],
+    src: &[T],
+    w: usize,
+    h: usize,
+    c0: usize,
+    sw: usize,
+    rows: &[(usize, usize)],
+) -> Vec<Vec<T>> {
+    let row = |r: usize| &src[r * w + c0..r * w + c0 + sw];
+    let mut outs: Vec<Vec<T>> = rs.iter().map(|_| vec![T::zero(); h * sw]).collect();
+    let mut init = vec![T::zero(); sw];
+    let mut ym1 = vec![T::zero(); sw];
+    let mut ym2 = vec![T::zero(); sw];
+    for &(r0, r1) in rows {
+        let r1 = r1.min(h);
+        if r0 >= r1 || sw == 0 {
+            continue;
+        }
+        for (rec, out) in rs.iter().zip(outs.iter_mut()) {
+            // Causal pass: rows r0−1 and r0−2 take the steady state of row r0.
+            for (i, &x) in init.iter_mut().zip(row(r0)) {
+                *i = rec.causal_gain * x;
+            }
+            for r in r0..r1 {
+                let xr = row(r);
+                let xp = row(if r > r0 { r - 1 } else { r0 });
+                let (done, rest) = out.split_at_mut(r * sw);
+                let cur = &mut rest[..sw];
+                let p1: &[T] = if r > r0 { &done[(r - 1) * sw..r * sw] } else { &init };
+                let p2: &[T] = if r > r0 + 1 { &done[(r - 2) * sw..(r - 1) * sw] } else { &init };
+                for ((((o, &x), &xq), &y1), &y2) in cur.iter_mut().zip(xr).zip(xp).zip(p1).zip(p2) {
+                    *o = rec.n0 * x + rec.n1 * xq + rec.d1 * y1 + rec.d2 * y2;
+                }
+            }
+            // Anticausal pass: rows r1 and r1+1 replicate row r1−1.
+            let xl = row(r1 - 1);
+            for ((a, b), &x) in ym1.iter_mut().zip(ym2.iter_mut()).zip(xl) {
+                *a = rec.anticausal_gain * x;
+                *b = *a;
+            }
+            for r in (r0..r1).rev() {
+                let x1 = row((r + 1).min(r1 - 1));
+                let x2 = row((r + 2).min(r1 - 1));
+                let cur = &mut out[r * sw..(r + 1) * sw];
+                // The new y⁻(r) overwrites y⁻(r+2), then the rows swap roles.
+                for ((((o, y2), &y1), &a), &b) in cur.iter_mut().zip(ym2.iter_mut()).zip(ym1.iter()).zip(x1).zip(x2) {
+                    let y = rec.m1 * a + rec.m2 * b + rec.d1 * y1 + rec.d2 * *y2;
+                    *y2 = y;
+                    *o = *o + y;
+                }
+                std::mem::swap(&mut ym1, &mut ym2);
+            }
+        }
+    }
+    outs
+}
+
+/// Both kernels of the filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZiouFilter {
+    pub coefficients: KernelCoefficients,
+    /// Detection kernel `f`.
+    pub f: Recursion<f64>,
+    /// Smoothing kernel `g`.
+    pub g: Recursion<f64>,
+}
+
+impl ZiouFilter {
+    /// The filter for given α and ω (the paper: 0.75 and 0.01).
+    pub fn new(alpha: f64, omega: f64) -> Self {
+        let k = KernelCoefficients::new(alpha, omega);
+        ZiouFilter {
+            coefficients: k,
+            f: Recursion::new(k.a, k.b, alpha, omega),
+            g: Recursion::new(k.big_a, k.big_b, alpha, omega),
+        }
+    }
+}
+
+/// The filter's outputs over a `w × h` window, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Responses<T> {
+    pub w: usize,
+    pub h: usize,
+    /// `g` along rows × `g` along columns: the smoothed image.
+    pub smooth: Vec<T>,
+    /// `f` along rows × `g` along columns: the response across columns
+    /// (large on the axis of a bright, roughly vertical line).
+    pub across_columns: Vec<T>,
+    /// `g` along rows × `f` along columns: the response across rows.
+    pub across_rows: Vec<T>,
+}
+
+/// A disc of the window that need not be filtered (the inside of the
+/// ring, less a margin): centre and radius in window pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hole {
+    pub cx: f64,
+    pub cy: f64,
+    pub radius: f64,
+}
+
+impl Hole {
+    /// Row intervals of the columns `c0..c1` (length `n`) outside the hole.
+    fn intervals(hole: Option<&Hole>, c0: usize, c1: usize, n: usize) -> Vec<(usize, usize)> {
+        let Some(hl) = hole else {
+            return vec![(0, n)];
+        };
+        // The strip column farthest from the centre bounds the hole's extent.
+        let far = ((c0 as f64 - hl.cx).abs()).max((c1 as f64 - 1.0 - hl.cx).abs());
+        let half2 = hl.radius * hl.radius - far * far;
+        if half2 <= 0.0 {
+            return vec![(0, n)];
+        }
+        let half = half2.sqrt();
+        let top = (hl.cy - half).ceil().max(0.0) as usize;
+        let bot = ((hl.cy + half).floor() + 1.0).max(0.0) as usize;
+        if bot <= top + 1 || top >= n {
+            return vec![(0, n)];
+        }
+        let mut v = Vec::new();
+        if top > 0 {
+            v.push((0, top.min(n)));
+        }
+        if bot < n {
+            v.push((bot, n));
+        }
+        v
+    }
+}
+
+/// Width of the column strips handed to the threads: wide enough for
+/// vectorised inner loops, narrow enough to stay in cache.
+const STRIP: usize = 64;
+
+/// Column passes over `src` (`w × h`), strip by strip in parallel; returns
+/// the outputs transposed (`w` rows of `h`).
+fn columns_transposed<T: Real>(rs: &[Recursion<T>], src: &[T], w: usize, h: usize, hole: Option<&Hole>) -> Vec<Vec<T>> {
+    let starts: Vec<usize> = (0..w).step_by(STRIP).collect();
+    let strips: Vec<Vec<Vec<T>>> = starts
+        .par_iter()
+        .map(|&c0| {
+            let sw = STRIP.min(w - c0);
+            let rows = Hole::intervals(hole, c0, c0 + sw, h);
+            filter_columns_strip(rs, src, w, h, c0, sw, &rows)
+        })
+        .collect();
+    let mut outs: Vec<Vec<T>> = rs.iter().map(|_| vec![T::zero(); w * h]).collect();
+    for (k, out) in outs.iter_mut().enumerate() {
+        out.par_chunks_mut(STRIP * h.max(1)).zip(strips.par_iter()).for_each(|(chunk, strip)| {
+            let s = &strip[k];
+            let sw = chunk.len() / h.max(1);
+            for (j, dst) in chunk.chunks_mut(h.max(1)).enumerate().take(sw) {
+                for (r, d) in dst.iter_mut().enumerate() {
+                    *d = s[r * sw + j];
+                }
+            }
+        });
+    }
+    outs
+}
+
+/// Runs the separable 2-D filter on a row-major `w × h` window: column
+/// passes on the window, written transposed, then column passes on those
+/// transposes (the row passes, vectorised the same way), written transposed
+/// back into the window's layout.
+/// Pixels inside `hole` are not computed (zero); outside it, the results
+/// equal those without a hole up to the replicated-border transient, which
+/// has decayed by e^{−α·margin} at a distance `margin` from the hole.
+/// Every output value is computed by the same operations whatever the
+/// rayon thread count.
+pub fn responses<T: Real>(filter: &ZiouFilter, src: &[T], w: usize, h: usize, hole: Option<Hole>) -> Responses<T> {
+    assert_eq!(src.len(), w * h, "responses: window size");
+    let f: Recursion<T> = filter.f.cast();
+    let g: Recursion<T> = filter.g.cast();
+    let hole_t = hole.map(|hl| Hole {
+        cx: hl.cy,
+        cy: hl.cx,
+        radius: hl.radius,
+    });
+    // g and f along the columns, stored transposed: `w` rows of `h`.
+    let mut cols = columns_transposed(&[g, f], src, w, h, hole.as_ref());
+    let fy_t = cols.pop().unwrap_or_default();
+    let gy_t = cols.pop().unwrap_or_default();
+    // Along the window's rows = along the columns of the transposes; the
+    // outputs come back in the window's layout.
+    let mut a = columns_transposed(&[g, f], &gy_t, h, w, hole_t.as_ref());
+    let rx = a.pop().unwrap_or_default();
+    let smooth = a.pop().unwrap_or_default();
+    let mut b = columns_transposed(&[g], &fy_t, h, w, hole_t.as_ref());
+    let ry = b.pop().unwrap_or_default();
+    Responses {
+        w,
+        h,
+        smooth,
+        across_columns: rx,
+        across_rows: ry,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> ZiouFilter {
+        ZiouFilter::new(0.75, 0.01)
+    }
+
+    /// Direct convolution with the sampled kernel over a long support, the
+    /// signal extended by replicating its ends.
+    fn direct(kernel: impl Fn(i64) -> f64, x: &[f64], half: i64) -> Vec<f64> {
+        let n = x.len() as i64;
+        (0..n)
+            .map(|i| {
+                (-half..=half)
+                    .map(|k| kernel(k) * x[(i - k).clamp(0, n - 1) as usize])
+                    .sum()
+            })
+            .collect()
+    }
+
+    fn signal(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|i| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = (s >> 11) as f64 / (1u64 << 53) as f64;
+                10.0 * noise + if i % 37 < 3 { 50.0 } else { 0.0 } + 0.1 * i as f64
+            })
+            .collect()
+    }
+
+    #[test]
+    fn kernel_sums_are_zero_and_one() {
+        let k = paper().coefficients;
+        let sf: f64 = (-2000..=2000).map(|n| k.f(n)).sum();
+        let sg: f64 = (-2000..=2000).map(|n| k.g(n)).sum();
+        assert!(sf.abs() < 1e-12, "Σf = {sf:e}");
+        assert!((sg - 1.0).abs() < 1e-12, "Σg = {sg}");
+        // A bright line gives a positive ridge with negative side lobes.
+        assert!(k.f(0) > 0.0 && k.f(3) < 0.0 && k.g(0) > 0.0);
+    }
+
+    #[test]
+    fn recursion_reproduces_the_sampled_kernels_exactly() {
+        let filt = paper();
+        let k = filt.coefficients;
+        // The impulse response of the recursion is the sampled kernel.
+        let n = 201;
+        let mut imp = vec![0.0; n];
+        imp[100] = 1.0;
+        let mut out = vec![0.0; n];
+        filter_1d(&filt.f, &imp, &mut out);
+        for i in 0..n {
+            let want = k.f(i as i64 - 100);
+            assert!((out[i] - want).abs() <= 1e-12 * k.f(0), "f({}) {} vs {want}", i as i64 - 100, out[i]);
+        }
+        filter_1d(&filt.g, &imp, &mut out);
+        for i in 0..n {
+            assert!((out[i] - k.g(i as i64 - 100)).abs() <= 1e-12 * k.g(0));
+        }
+    }
+
+    #[test]
+    fn recursion_equals_direct_convolution_with_replicated_borders() {
+        let filt = paper();
+        let k = filt.coefficients;
+        for (len, seed) in [(300usize, 1u64), (17, 2), (1, 3), (2, 4)] {
+            let x = signal(len, seed);
+            for (rec, kernel) in [
+                (filt.f, Box::new(|n| k.f(n)) as Box<dyn Fn(i64) -> f64>),
+                (filt.g, Box::new(|n| k.g(n))),
+            ] {
+                let want = direct(&kernel, &x, 200);
+                let mut got = vec![0.0; len];
+                filter_1d(&rec, &x, &mut got);
+                // Relative to the largest output the kernel could give on this
+                // signal (a constant signal gives f * x ≈ 0 exactly).
+                let l1: f64 = (-200..=200).map(|n| kernel(n).abs()).sum();
+                let scale = l1 * x.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                for i in 0..len {
+                    let err = (got[i] - want[i]).abs() / scale;
+                    assert!(err < 1e-9, "len {len} i {i}: {} vs {} (rel {err:e})", got[i], want[i]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_hole_changes_nothing_outside_its_margin() {
+        let filt = paper();
+        let (w, h) = (200usize, 180usize);
+        let img: Vec<f32> = signal(w * h, 5).iter().map(|v| *v as f32).collect();
+        let full = responses(&filt, &img, w, h, None);
+        let (cx, cy, rad) = (100.0, 90.0, 70.0);
+        let hole = Hole { cx, cy, radius: rad };
+        let holed = responses(&filt, &img, w, h, Some(hole));
+        let mut skipped = 0;
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let d = (x as f64 - cx).hypot(y as f64 - cy);
+                if d < rad && holed.smooth[i] == 0.0 {
+                    skipped += 1;
+                }
+                if d > rad + 24.0 {
+                    for (a, b) in [
+                        (full.smooth[i], holed.smooth[i]),
+                        (full.across_columns[i], holed.across_columns[i]),
+                        (full.across_rows[i], holed.across_rows[i]),
+                    ] {
+                        assert!((a - b).abs() <= 1e-4 * full.smooth[i].abs().max(1.0), "({x},{y}): {a} vs {b}");
+                    }
+                }
+            }
+        }
+        assert!(skipped > 2000, "only {skipped} pixels skipped");
+    }
+
+    #[test]
+    fn two_d_responses_equal_separable_direct_convolution() {
+        let filt = paper();
+        let k = filt.coefficients;
+        let (w, h) = (70usize, 45usize);
+        let img = signal(w * h, 9);
+        let r = responses(&filt, &img, w, h, None);
+        // Reference: direct 2-D convolution with the product kernels.
+        let at = |x: i64, y: i64| img[(y.clamp(0, h as i64 - 1) * w as i64 + x.clamp(0, w as i64 - 1)) as usize];
+        let half = 60i64;
+        for &(x, y) in &[(0i64, 0i64), (35, 20), (69, 44), (3, 40), (50, 1)] {
+            let mut want = [0.0f64; 3];
+            for dy in -half..=half {
+                for dx in -half..=half {
+                    let v = at(x - dx, y - dy);
+                    want[0] += k.g(dx) * k.g(dy) * v;
+                    want[1] += k.f(dx) * k.g(dy) * v;
+                    want[2] += k.g(dx) * k.f(dy) * v;
+                }
+            }
+            let i = y as usize * w + x as usize;
+            let got = [r.smooth[i], r.across_columns[i], r.across_rows[i]];
+            for c in 0..3 {
+                let err = (got[c] - want[c]).abs() / want[0].abs().max(1.0);
+                assert!(err < 1e-9, "({x},{y}) output {c}: {} vs {}", got[c], want[c]);
+            }
+        }
+    }
+}

@@ -1,0 +1,446 @@
+//! Ballistic flight with quadratic drag (MODEL.md §5), with dense output.
+//!
+//! [`FlightParams`] holds the drag constant K, gravity, the wind and the RK4
+//! step; [`fly_until`] integrates `dv/dt = −g k − K |v − w| (v − w)` from an
+//! initial state until a stop predicate holds or a time limit passes, and
+//! returns a [`FlightPath`]. The path stores the RK4 nodes and interpolates
+//! between them with cubic Hermite polynomials: positions from (p, v) at the
+//! nodes, velocities from (v, a), so both are continuous and accurate to the
+//! integrator's order between nodes. The stop point is root-found inside the
+//! last step and the path ends exactly there (no overshoot).
+
+use nalgebra::{Point3, Vector3};
+
+/// The constants of the flight equation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightParams {
+    /// K = 3 ρ_air C_d / (4 ρ_p d), 1/m.
+    pub drag_k_per_m: f64,
+    /// Gravity, m/s².
+    pub g_m_s2: f64,
+    /// Wind velocity in the frame of integration, m/s.
+    pub wind_m_s: Vector3<f64>,
+    /// Fixed RK4 step, s.
+    pub step_s: f64,
+}
+
+impl FlightParams {
+    /// The drag constant of a sphere of diameter `diameter_m` and density
+    /// `particle_density` in air of density `air_density` (MODEL.md §5).
+    pub fn drag_k(
+        air_density: f64,
+        drag_coefficient: f64,
+        particle_density: f64,
+        diameter_m: f64,
+    ) -> f64 {
+        3.0 * air_density * drag_coefficient / (4.0 * particle_density * diameter_m)
+    }
+
+    /// Acceleration at velocity `v`.
+    pub fn acceleration(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let rel = v - self.wind_m_s;
+        Vector3::new(0.0, 0.0, -self.g_m_s2) - self.drag_k_per_m * rel.norm() * rel
+    }
+
+    /// One classical RK4 step of length `h` from `(p, v)`.
+    fn rk4(&self, p: &Point3<f64>, v: &Vector3<f64>, h: f64) -> (Point3<f64>, Vector3<f64>) {
+        let k1v = self.acceleration(v);
+        let k1p = *v;
+        let v2 = v + 0.5 * h * k1v;
+        let k2v = self.acceleration(&v2);
+        let k2p = v2;
+        let v3 = v + 0.5 * h * k2v;
+        let k3v = self.acceleration(&v3);
+        let k3p = v3;
+        let v4 = v + h * k3v;
+        let k4v = self.acceleration(&v4);
+        let k4p = v4;
+        (
+            p + h / 6.0 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p),
+            v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+        )
+    }
+}
+
+/// One stored state of a flight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Node {
+    t: f64,
+    p: Point3<f64>,
+    v: Vector3<f64>,
+    a: Vector3<f64>,
+}
+
+/// Why a flight ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlightEnd {
+    /// The stop predicate became true (at the path's last point).
+    Stopped,
+    /// The time limit passed first.
+    TimeLimit,
+}
+
+/// A flight path with dense output over `[t_start_s, t_end_s]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlightPath {
+    nodes: Vec<Node>,
+    end: FlightEnd,
+}
+
+/// Cubic Hermite interpolation on `[0, h]` of a function with values
+/// `y0, y1` and derivatives `d0, d1` at the ends, at `tau`.
+fn hermite(
+    y0: &Vector3<f64>,
+    d0: &Vector3<f64>,
+    y1: &Vector3<f64>,
+    d1: &Vector3<f64>,
+    h: f64,
+    tau: f64,
+) -> Vector3<f64> {
+    let x = tau / h;
+    let x2 = x * x;
+    let x3 = x2 * x;
+    let h00 = 2.0 * x3 - 3.0 * x2 + 1.0;
+    let h10 = x3 - 2.0 * x2 + x;
+    let h01 = -2.0 * x3 + 3.0 * x2;
+    let h11 = x3 - x2;
+    h00 * y0 + (h10 * h) * d0 + h01 * y1 + (h11 * h) * d1
+}
+
+impl FlightPath {
+    /// Time the flight starts, s.
+    pub fn t_start_s(&self) -> f64 {
+        self.nodes[0].t
+    }
+
+    /// Time the flight ends (stop point or time limit), s.
+    pub fn t_end_s(&self) -> f64 {
+        self.nodes[self.nodes.len() - 1].t
+    }
+
+    /// Why the flight ended.
+    pub fn end(&self) -> FlightEnd {
+        self.end
+    }
+
+    /// The last point: the root-found stop point, or the state at the time limit.
+    pub fn end_point(&self) -> Point3<f64> {
+        self.nodes[self.nodes.len() - 1].p
+    }
+
+    /// The velocity at the last point.
+    pub fn end_velocity(&self) -> Vector3<f64> {
+        self.nodes[self.nodes.len() - 1].v
+    }
+
+    /// Number of stored nodes (for diagnostics and benchmarks).
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// The interval index holding `t`, or `None` outside the path.
+    fn locate(&self, t: f64) -> Option<usize> {
+        if !(t >= self.t_start_s() && t <= self.t_end_s()) {
+            return None;
+        }
+        if self.nodes.len() == 1 {
+            return Some(0);
+        }
+        // The last node whose time is ≤ t, kept inside the interval range.
+        let i = self.nodes.partition_point(|n| n.t <= t);
+        Some(i.saturating_sub(1).min(self.nodes.len() - 2))
+    }
+
+    /// Position at time `t_s`, or `None` outside `[t_start_s, t_end_s]`.
+    pub fn position_at(&self, t_s: f64) -> Option<Point3<f64>> {
+        let i = self.locate(t_s)?;
+        if self.nodes.len() == 1 {
+            return Some(self.nodes[0].p);
+        }
+        let (a, b) = (&self.nodes[i], &self.nodes[i + 1]);
+        let h = b.t - a.t;
+        Some(Point3::from(hermite(
+            &a.p.coords,
+            &a.v,
+            &b.p.coords,
+            &b.v,
+            h,
+            t_s - a.t,
+        )))
+    }
+
+    /// Velocity at time `t_s`, or `None` outside `[t_start_s, t_end_s]`.
+    pub fn velocity_at(&self, t_s: f64) -> Option<Vector3<f64>> {
+        let i = self.locate(t_s)?;
+        if self.nodes.len() == 1 {
+            return Some(self.nodes[0].v);
+        }
+        let (a, b) = (&self.nodes[i], &self.nodes[i + 1]);
+        let h = b.t - a.t;
+        Some(hermite(&a.v, &a.a, &b.v, &b.a, h, t_s - a.t))
+    }
+
+    /// The stored nodes' positions (for drawing polylines and for tests).
+    pub fn node_positions(&self) -> impl Iterator<Item = (f64, Point3<f64>)> + '_ {
+        self.nodes.iter().map(|n| (n.t, n.p))
+    }
+
+    /// Maps every stored state through `f` (used to mirror a cw disc's paths).
+    pub(crate) fn map_states(
+        &mut self,
+        f: impl Fn(
+            &Point3<f64>,
+            &Vector3<f64>,
+            &Vector3<f64>,
+        ) -> (Point3<f64>, Vector3<f64>, Vector3<f64>),
+    ) {
+        for n in &mut self.nodes {
+            let (p, v, a) = f(&n.p, &n.v, &n.a);
+            n.p = p;
+            n.v = v;
+            n.a = a;
+        }
+    }
+}
+
+/// Flies from `(p0, v0)` at `t0_s` until `stop(position)` holds or
+/// `max_time_s` (a duration, from `t0_s`) has passed. The crossing of the
+/// stop predicate is bisected inside the last step on the dense output, and
+/// the final node is then an exact RK4 step of that length, so the path ends
+/// at the stop point without overshooting. If `stop(p0)` already holds the
+/// path is the single initial point.
+pub fn fly_until(
+    p0: Point3<f64>,
+    v0: Vector3<f64>,
+    t0_s: f64,
+    params: &FlightParams,
+    max_time_s: f64,
+    stop: impl Fn(&Point3<f64>) -> bool,
+) -> FlightPath {
+    integrate(p0, v0, t0_s, params, max_time_s, &stop, |last, next, h| {
+        // Bisection to ~1e-13 of the step: at tens of m/s that places the
+        // stop point to picometres.
+        let (mut lo, mut hi) = (0.0, h);
+        while hi - lo > 1e-13 * h {
+            let mid = 0.5 * (lo + hi);
+            let p = hermite(&last.p.coords, &last.v, &next.p.coords, &next.v, h, mid);
+            if stop(&Point3::from(p)) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        hi
+    })
+}
+
+/// Like [`fly_until`], for a stop condition given as a smooth function:
+/// the flight stops where `crossing(position)` first becomes ≥ 0, and that
+/// point is root-found with a bracketing secant (Illinois) method, a few
+/// evaluations instead of a bisection's forty. Use it when the condition
+/// has a natural signed distance (a radius, a plane).
+pub fn fly_until_crossing(
+    p0: Point3<f64>,
+    v0: Vector3<f64>,
+    t0_s: f64,
+    params: &FlightParams,
+    max_time_s: f64,
+    crossing: impl Fn(&Point3<f64>) -> f64,
+) -> FlightPath {
+    let stop = |p: &Point3<f64>| crossing(p) >= 0.0;
+    integrate(p0, v0, t0_s, params, max_time_s, &stop, |last, next, h| {
+        let f = |tau: f64| {
+            crossing(&Point3::from(hermite(
+                &last.p.coords,
+                &last.v,
+                &next.p.coords,
+                &next.v,
+                h,
+                tau,
+            )))
+        };
+        let (mut a, mut fa) = (0.0, crossing(&last.p));
+        let (mut b, mut fb) = (h, crossing(&next.p));
+        let mut side = 0i8;
+        for _ in 0..60 {
+            let c = (a * fb - b * fa) / (fb - fa);
+            let c = if c.is_finite() && c > a && c < b {
+                c
+            } else {
+                0.5 * (a + b)
+            };
+            let fc = f(c);
+            if fc >= 0.0 {
+                b = c;
+                fb = fc;
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
+            } else {
+                a = c;
+                fa = fc;
+                if side == -1 {
+                    fb *= 0.5;
+                }
+                side = -1;
+            }
+            if b - a <= 1e-13 * h || fb.abs() <= 1e-15 {
+                break;
+            }
+        }
+        b
+    })
+}
+
+/// The shared RK4 loop; `locate(last, next, h)` returns the stop time
+/// inside a step whose end satisfies `stop` and whose start does not.
+fn integrate(
+    p0: Point3<f64>,
+    v0: Vector3<f64>,
+    t0_s: f64,
+    params: &FlightParams,
+    max_time_s: f64,
+    stop: &dyn Fn(&Point3<f64>) -> bool,
+    locate: impl Fn(&Node, &Node, f64) -> f64,
+) -> FlightPath {
+    let node = |t: f64, p: Point3<f64>, v: Vector3<f64>| Node {
+        t,
+        p,
+        v,
+        a: params.acceleration(&v),
+    };
+    let mut nodes = Vec::new();
+    nodes.push(node(t0_s, p0, v0));
+    if stop(&p0) {
+        return FlightPath {
+            nodes,
+            end: FlightEnd::Stopped,
+        };
+    }
+    let h_nominal = params.step_s.max(1e-9);
+    let t_limit = t0_s + max_time_s.max(0.0);
+    let steps_max = (max_time_s / h_nominal).ceil() as usize + 1;
+    for _ in 0..steps_max {
+        let last = nodes[nodes.len() - 1];
+        let remaining = t_limit - last.t;
+        if remaining <= 0.0 {
+            break;
+        }
+        let h = h_nominal.min(remaining);
+        let (p1, v1) = params.rk4(&last.p, &last.v, h);
+        let next = node(last.t + h, p1, v1);
+        if stop(&p1) {
+            // The crossing is found on the Hermite interpolant of this step,
+            // which is accurate to the integrator's order; the final node is
+            // then an exact RK4 step of that length from `last`.
+            let tau = locate(&last, &next, h);
+            let (pe, ve) = params.rk4(&last.p, &last.v, tau);
+            nodes.push(node(last.t + tau, pe, ve));
+            nodes.shrink_to_fit();
+            return FlightPath {
+                nodes,
+                end: FlightEnd::Stopped,
+            };
+        }
+        nodes.push(next);
+    }
+    nodes.shrink_to_fit();
+    FlightPath {
+        nodes,
+        end: FlightEnd::TimeLimit,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(k: f64, h: f64) -> FlightParams {
+        FlightParams {
+            drag_k_per_m: k,
+            g_m_s2: 9.81,
+            wind_m_s: Vector3::zeros(),
+            step_s: h,
+        }
+    }
+
+    #[test]
+    fn no_drag_is_a_parabola_everywhere() {
+        // Without drag RK4 is exact for a quadratic, and the Hermite cubic
+        // reproduces a parabola exactly: the dense output equals the closed form.
+        let p = params(0.0, 1e-3);
+        let p0 = Point3::new(0.3, -0.1, 0.0);
+        let v0 = Vector3::new(20.0, 5.0, 3.0);
+        let path = fly_until(p0, v0, 0.2, &p, 0.05, |_| false);
+        assert_eq!(path.end(), FlightEnd::TimeLimit);
+        assert!((path.t_end_s() - 0.25).abs() < 1e-12);
+        for i in 0..=97 {
+            let t = 0.2 + 0.05 * i as f64 / 97.0;
+            let dt = t - 0.2;
+            let want = p0 + v0 * dt + Vector3::new(0.0, 0.0, -0.5 * 9.81 * dt * dt);
+            let got = path.position_at(t).unwrap();
+            assert!((got - want).norm() < 1e-12, "t = {t}: {got} vs {want}");
+            let vwant = v0 + Vector3::new(0.0, 0.0, -9.81 * dt);
+            assert!((path.velocity_at(t).unwrap() - vwant).norm() < 1e-10);
+        }
+        assert!(path.position_at(0.19).is_none());
+        assert!(path.position_at(0.2501).is_none());
+    }
+
+    #[test]
+    fn horizontal_drag_only_matches_closed_form() {
+        // g = 0, motion along x: dv/dt = −K v², so v = v0 / (1 + K v0 t) and
+        // x = ln(1 + K v0 t) / K. Dense output must match to ~1e-6 m.
+        // A 2 ms step, twice the scenario default.
+        let mut p = params(0.07, 2e-3);
+        p.g_m_s2 = 0.0;
+        let v0 = 35.0;
+        let path = fly_until(
+            Point3::origin(),
+            Vector3::new(v0, 0.0, 0.0),
+            0.0,
+            &p,
+            0.04,
+            |_| false,
+        );
+        let k = 0.07;
+        for i in 0..=333 {
+            let t = 0.04 * i as f64 / 333.0;
+            let x = (1.0 + k * v0 * t).ln() / k;
+            let got = path.position_at(t).unwrap();
+            assert!((got.x - x).abs() < 1e-6, "t = {t}: {} vs {x}", got.x);
+            let v = v0 / (1.0 + k * v0 * t);
+            assert!((path.velocity_at(t).unwrap().x - v).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn crossing_version_agrees_with_the_predicate_version() {
+        let p = params(0.06, 1e-3);
+        let (p0, v0) = (Point3::new(0.39, 0.0, 0.0), Vector3::new(12.0, 33.0, 2.0));
+        let a = fly_until(p0, v0, 0.0, &p, 1.0, |q| q.x.hypot(q.y) >= 1.0);
+        let b = fly_until_crossing(p0, v0, 0.0, &p, 1.0, |q| q.x * q.x + q.y * q.y - 1.0);
+        assert_eq!(b.end(), FlightEnd::Stopped);
+        assert!((a.t_end_s() - b.t_end_s()).abs() < 1e-12);
+        assert!((a.end_point() - b.end_point()).norm() < 1e-10);
+        let r = b.end_point().x.hypot(b.end_point().y);
+        assert!((r - 1.0).abs() < 1e-10, "r = {r}");
+    }
+
+    #[test]
+    fn stops_exactly_at_the_radius() {
+        let p = params(0.06, 5e-4);
+        let path = fly_until(
+            Point3::new(0.39, 0.0, 0.0),
+            Vector3::new(12.0, 33.0, 2.0),
+            0.0,
+            &p,
+            1.0,
+            |q| q.x.hypot(q.y) >= 1.0,
+        );
+        assert_eq!(path.end(), FlightEnd::Stopped);
+        let r = path.end_point().x.hypot(path.end_point().y);
+        assert!((r - 1.0).abs() < 1e-9, "r = {r}");
+    }
+}

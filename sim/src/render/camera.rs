@@ -1,0 +1,219 @@
+//! From the `[camera]` section to the workspace's one camera model
+//! (`pipeline::camera::{Lens, Camera}`) and to the rig file a user would
+//! write for that camera.
+
+use nalgebra::{Point2, Point3};
+use pipeline::camera::{Attitude, Camera, Distortion, Intrinsics, Lens, RawPixel};
+use pipeline::kinematics::VaneGeometry;
+use pipeline::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection, Rig, Sense};
+
+use crate::error::Error;
+use crate::scenario::optics::CameraConfig;
+
+/// The lens the configuration describes: `f_x = f_y = f / Δp`, principal
+/// point at the sensor centre unless given.
+pub fn lens_from_config(c: &CameraConfig) -> Lens {
+    let f_px = c.focal_length_m / c.pixel_pitch_m;
+    Lens {
+        width_px: c.width_px,
+        height_px: c.height_px,
+        intrinsics: Intrinsics {
+            fx_px: f_px,
+            fy_px: f_px,
+            cx_px: c.cx_px.unwrap_or((c.width_px as f64 - 1.0) / 2.0),
+            cy_px: c.cy_px.unwrap_or((c.height_px as f64 - 1.0) / 2.0),
+        },
+        distortion: Distortion::from_array(c.dist),
+    }
+}
+
+/// The camera placed in the world: optical centre at
+/// `(offset_x_m, offset_y_m, height_m)`, attitude from the tilts and roll.
+pub fn camera_from_config(c: &CameraConfig) -> Camera {
+    Camera::new(
+        lens_from_config(c),
+        Point3::new(c.offset_x_m, c.offset_y_m, c.height_m),
+        Attitude {
+            tilt_x_deg: c.tilt_x_deg,
+            tilt_y_deg: c.tilt_y_deg,
+            roll_deg: c.roll_deg,
+        },
+    )
+}
+
+/// The disc quantities a rig file states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscFacts {
+    pub geometry: VaneGeometry,
+    pub speed_rpm: f64,
+    pub sense: Sense,
+}
+
+/// The rig (calibration) file for a camera and disc, as a user would write
+/// it: the calibrated intrinsics and distortion, the camera's height above
+/// the ejection plane, and the disc centre as seen in the raw image. For a
+/// tilted camera it still states the nominal (untilted) belief, because
+/// that is what the measurement model assumes.
+pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, Error> {
+    let cam = camera_from_config(c);
+    let centre = cam
+        .project(&Point3::origin())
+        .ok_or_else(|| Error::Camera("the disc centre is behind the camera".into()))?;
+    let k = cam.lens.intrinsics;
+    let rig = Rig {
+        image: ImageSection {
+            width_px: c.width_px,
+            height_px: c.height_px,
+        },
+        camera: CameraSection {
+            fx_px: k.fx_px,
+            fy_px: k.fy_px,
+            cx_px: k.cx_px,
+            cy_px: k.cy_px,
+            dist: c.dist,
+            pixel_pitch_m: c.pixel_pitch_m,
+            focal_length_m: c.focal_length_m,
+            height_above_ejection_plane_m: c.height_m,
+        },
+        disc: DiscSection {
+            center_px: [centre.0.x, centre.0.y],
+            speed_rpm: disc.speed_rpm,
+            sense: disc.sense,
+            vane_radius_m: disc.geometry.vane_radius_m,
+            vane_pitch_deg: disc.geometry.pitch_rad.to_degrees(),
+            cone_angle_deg: disc.geometry.cone_rad.to_degrees(),
+        },
+        measurement: MeasurementSection::default(),
+    };
+    rig.validate()
+        .map_err(|e| Error::Camera(format!("the rig this camera implies is invalid: {e}")))?;
+    Ok(rig)
+}
+
+/// Where a raw pixel's line of sight meets the horizontal plane `z = z_w`
+/// (world), or `None` if it never does in front of the camera.
+pub fn ray_to_plane(cam: &Camera, p: RawPixel, z_w: f64) -> Option<Point3<f64>> {
+    let n = cam.lens.normalized_from_raw(p).0;
+    let world_from_camera = cam.camera_from_world.inverse();
+    let origin = world_from_camera * Point3::origin();
+    let dir = world_from_camera.rotation * nalgebra::Vector3::new(n.x, n.y, 1.0);
+    if dir.z.abs() < 1e-12 {
+        return None;
+    }
+    let s = (z_w - origin.z) / dir.z;
+    if s <= 0.0 {
+        return None;
+    }
+    Some(origin + dir * s)
+}
+
+/// The raw pixel at integer column `u`, row `v`.
+pub fn pixel(u: usize, v: usize) -> RawPixel {
+    RawPixel(Point2::new(u as f64, v as f64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn nominal_projection_matches_hand_computation() {
+        // Distortion-free camera 1 m above the plane at (0, −0.42): a point
+        // at world (x, y, 0) images at u = cx + f x', v = cy − f y' with
+        // x', y' relative to the camera centre, divided by the depth.
+        let c = CameraConfig {
+            dist: [0.0; 5],
+            offset_x_m: 0.0,
+            offset_y_m: -0.42,
+            ..CameraConfig::default()
+        };
+        let cam = camera_from_config(&c);
+        let f = 8.5e-3 / 9e-6;
+        let (cx, cy) = (503.5, 508.5);
+        let cases = [
+            (0.0, 0.0, 0.0),
+            (0.2, -0.5, 0.0),
+            (-0.3, -0.1, 0.25),
+            (0.1, -0.8, -0.3),
+        ];
+        for (x, y, z) in cases {
+            let p = cam.project(&Point3::new(x, y, z)).unwrap().0;
+            let depth = 1.0 - z;
+            assert!((p.x - (cx + f * x / depth)).abs() < 1e-9);
+            assert!((p.y - (cy - f * (y + 0.42) / depth)).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn distorted_projection_matches_hand_computation() {
+        let c = CameraConfig {
+            offset_x_m: 0.0,
+            offset_y_m: -0.42,
+            ..CameraConfig::default()
+        };
+        let cam = camera_from_config(&c);
+        let f = 8.5e-3 / 9e-6;
+        let (x, y) = (0.3, -0.6);
+        // Camera frame: x_c = x, y_c = −(y − y_C), depth 1.
+        let (xn, yn) = (x, -(y + 0.42));
+        let r2 = xn * xn + yn * yn;
+        let radial = 1.0 - 0.08 * r2 + 0.01 * r2 * r2;
+        let p = cam.project(&Point3::new(x, y, 0.0)).unwrap().0;
+        assert!((p.x - (503.5 + f * xn * radial)).abs() < 1e-9);
+        assert!((p.y - (508.5 + f * yn * radial)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn rig_states_the_true_disc_centre() {
+        let c = CameraConfig {
+            offset_x_m: 0.0,
+            offset_y_m: -0.42,
+            ..CameraConfig::default()
+        };
+        let facts = DiscFacts {
+            geometry: VaneGeometry::from_offset(0.391, -0.024, 10.7_f64.to_radians()),
+            speed_rpm: 800.0,
+            sense: Sense::Ccw,
+        };
+        let rig = rig_from_parts(&c, &facts).unwrap();
+        let again = Rig::from_toml_str(&rig.to_toml_string()).unwrap();
+        assert_eq!(rig, again);
+        let f = 8.5e-3 / 9e-6;
+        let (xn, yn) = (0.0_f64, -0.42_f64);
+        let radial = 1.0 - 0.08 * (xn * xn + yn * yn) + 0.01 * (xn * xn + yn * yn).powi(2);
+        assert!((rig.disc.center_px[1] - (508.5 + f * yn * radial)).abs() < 1e-9);
+        assert!((rig.camera.fx_px - f).abs() < 1e-9);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Distortion then undistortion returns every point of the sensor.
+        #[test]
+        fn undistortion_inverts_distortion_over_the_sensor(
+            u in -0.5f64..1007.5, v in -0.5f64..1017.5,
+            k1 in -0.15f64..0.0, k2 in -0.02f64..0.05, p1 in -1e-3f64..1e-3, p2 in -1e-3f64..1e-3,
+        ) {
+            let c = CameraConfig { dist: [k1, k2, p1, p2, 0.0], ..CameraConfig::default() };
+            let lens = lens_from_config(&c);
+            let raw = RawPixel(Point2::new(u, v));
+            let back = lens.raw_from_normalized(lens.normalized_from_raw(raw));
+            prop_assert!((back.0 - raw.0).norm() < 1e-3);
+        }
+
+        /// Back-projection to a plane and projection are inverse.
+        #[test]
+        fn ray_to_plane_inverts_projection(
+            u in 0.0f64..1007.0, v in 0.0f64..1017.0, z in -0.8f64..0.3, tilt in -5.0f64..5.0,
+        ) {
+            let c = CameraConfig { tilt_x_deg: tilt, ..CameraConfig::default() };
+            let cam = camera_from_config(&c);
+            let raw = RawPixel(Point2::new(u, v));
+            let w = ray_to_plane(&cam, raw, z).unwrap();
+            prop_assert!((w.z - z).abs() < 1e-9);
+            let back = cam.project(&w).unwrap();
+            prop_assert!((back.0 - raw.0).norm() < 1e-6);
+        }
+    }
+}

@@ -1,0 +1,624 @@
+//! The streak-splatting engine: time integration of moving point sources
+//! into a floating-point exposure.
+//!
+//! A granule's contribution to a pixel is its flux (electrons per second
+//! over its whole image) times the time its image covers the pixel. The
+//! engine samples a path `t ↦ X(t)` at sub-interval midpoints spaced at most
+//! [`MAX_STEP_PX`] apart in the raw image (every sample goes through
+//! `Camera::project`, so through the distortion, with no interpolation in
+//! the image), and deposits `flux · dt` at each.
+//!
+//! For speed the footprint is applied in two separable stages:
+//! 1. each sample is deposited with a 3 × 3 separable kernel into an
+//!    *impulse layer*. Per axis, three taps at −1, 0, +1 with weights
+//!    `((v + f² − f)/2, 1 − v − f², (v + f² + f)/2)` for the sample's
+//!    sub-pixel phase `f` ∈ [−½, ½] sum to 1, have mean `f` exactly and
+//!    variance `v` exactly, for any `v` in [¼, ¾] (all weights stay ≥ 0),
+//!    so streaks keep their centroid and do not change width with their
+//!    position on the pixel grid;
+//! 2. each layer is convolved once with a separable Gaussian whose
+//!    variance is a multiple of [`LAYER_VARIANCE_STEP`]. A footprint of
+//!    variance σ² (PSF plus the granule's projected disc, d²/16 per axis)
+//!    goes to the layer of variance `L = σ² − v` with `v` ∈ (¼, ¾], so the
+//!    total variance is exactly σ² (footprints below ¼ px² are widened to
+//!    ¼ px²) with only a handful of layers.
+//!
+//! Whole images (the static scene) are added to layers of their own with an
+//! exact Gaussian kernel. All sums are done in a fixed order, so the result
+//! does not depend on the thread count.
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Point2, Point3};
+use pipeline::camera::Camera;
+use rayon::prelude::*;
+
+/// Largest image displacement between two consecutive samples of a path.
+pub const MAX_STEP_PX: f64 = 0.25;
+/// Variance step between the impulse layers' Gaussian kernels, px².
+pub const LAYER_VARIANCE_STEP: f64 = 0.5;
+/// Smallest variance per axis of the deposit kernel, px².
+pub const MIN_DEPOSIT_VARIANCE: f64 = 0.25;
+/// Border (pixels) kept around the image so that sources just outside the
+/// frame blur into it as they would on a real sensor; also the largest
+/// kernel radius.
+const MARGIN: usize = 24;
+/// Largest kernel standard deviation (its radius ⌈3.5 σ⌉ fits the margin).
+const MAX_KERNEL_SIGMA: f64 = 6.5;
+/// Target chord of a coarse step of the path sampler, pixels.
+const COARSE_CHORD_PX: f64 = 6.0;
+
+/// Where a footprint of standard deviation `sigma_px` goes: its layer and
+/// the variance of its deposit kernel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// Layer index: the layer's kernel variance is `layer · LAYER_VARIANCE_STEP`.
+    pub layer: u32,
+    /// Variance per axis of the 3-tap deposit, in [¼, ¾].
+    pub deposit_variance: f64,
+}
+
+impl Footprint {
+    /// The split of a footprint of standard deviation `sigma_px`.
+    pub fn new(sigma_px: f64) -> Self {
+        let max_var = MAX_KERNEL_SIGMA * MAX_KERNEL_SIGMA;
+        let s2 = (sigma_px * sigma_px).clamp(MIN_DEPOSIT_VARIANCE, max_var);
+        let hi = MIN_DEPOSIT_VARIANCE + LAYER_VARIANCE_STEP;
+        let layer = ((s2 - hi) / LAYER_VARIANCE_STEP).ceil().max(0.0) as u32;
+        let deposit_variance =
+            (s2 - layer as f64 * LAYER_VARIANCE_STEP).clamp(MIN_DEPOSIT_VARIANCE, hi);
+        Footprint {
+            layer,
+            deposit_variance,
+        }
+    }
+}
+
+/// A floating-point exposure being accumulated, in electrons.
+#[derive(Debug, Clone)]
+pub struct Accumulator {
+    width: usize,
+    height: usize,
+    layers: BTreeMap<u32, Vec<f64>>,
+    images: Vec<(f64, Vec<f64>)>,
+}
+
+impl Accumulator {
+    /// An empty exposure of `width × height` pixels.
+    pub fn new(width: usize, height: usize) -> Self {
+        Accumulator {
+            width,
+            height,
+            layers: BTreeMap::new(),
+            images: Vec::new(),
+        }
+    }
+
+    fn padded_width(&self) -> usize {
+        self.width + 2 * MARGIN
+    }
+
+    fn padded_height(&self) -> usize {
+        self.height + 2 * MARGIN
+    }
+
+    /// The impulse layer of index `layer`, created empty on first use.
+    pub fn layer(&mut self, layer: u32) -> Layer<'_> {
+        let (pw, ph) = (self.padded_width(), self.padded_height());
+        let data = self
+            .layers
+            .entry(layer)
+            .or_insert_with(|| vec![0.0; pw * ph]);
+        Layer { data, pw, ph }
+    }
+
+    /// Adds a whole unpadded image (row-major, `width × height`) that will be
+    /// blurred with a Gaussian of standard deviation `sigma_px`.
+    pub fn add_image(&mut self, sigma_px: f64, image: &[f64]) {
+        assert_eq!(image.len(), self.width * self.height, "image size");
+        let (w, pw) = (self.width, self.padded_width());
+        let mut data = vec![0.0; pw * self.padded_height()];
+        for (y, row) in image.chunks_exact(w).enumerate() {
+            let off = (y + MARGIN) * pw + MARGIN;
+            data[off..off + w].copy_from_slice(row);
+        }
+        self.images
+            .push((sigma_px.clamp(0.0, MAX_KERNEL_SIGMA), data));
+    }
+
+    /// Convolves every layer and image with its kernel and sums them (in a
+    /// fixed order) into the final `width × height` exposure.
+    pub fn finish(self) -> Vec<f64> {
+        let (w, h) = (self.width, self.height);
+        let pw = w + 2 * MARGIN;
+        let mut out = vec![0.0; w * h];
+        let kernels = self
+            .layers
+            .into_iter()
+            .map(|(k, d)| ((k as f64 * LAYER_VARIANCE_STEP).sqrt(), d))
+            .chain(self.images);
+        for (sigma, data) in kernels {
+            blur_add_cropped(&data, pw, w, h, sigma, &mut out);
+        }
+        out
+    }
+}
+
+/// Mutable access to one impulse layer.
+pub struct Layer<'a> {
+    data: &'a mut Vec<f64>,
+    pw: usize,
+    ph: usize,
+}
+
+impl Layer<'_> {
+    /// Deposits `weight` at raw pixel position `(u, v)` with the 3-tap
+    /// kernel of variance `variance` (in [¼, ¾]) per axis. Deposits outside
+    /// the padded frame are dropped.
+    #[inline]
+    pub fn deposit(&mut self, u: f64, v: f64, weight: f64, variance: f64) {
+        let x = u + MARGIN as f64;
+        let y = v + MARGIN as f64;
+        let ix = x.round();
+        let iy = y.round();
+        if !(ix >= 1.0 && iy >= 1.0 && ix < (self.pw - 1) as f64 && iy < (self.ph - 1) as f64) {
+            return;
+        }
+        let wx = taps3(x - ix, variance);
+        let wy = taps3(y - iy, variance);
+        let (ix, iy) = (ix as usize, iy as usize);
+        for (j, wyj) in wy.iter().enumerate() {
+            let row = (iy + j - 1) * self.pw + ix - 1;
+            let s = weight * wyj;
+            let cells = &mut self.data[row..row + 3];
+            cells[0] += s * wx[0];
+            cells[1] += s * wx[1];
+            cells[2] += s * wx[2];
+        }
+    }
+}
+
+/// Three taps at −1, 0, +1 with sum 1, mean `f` and variance `var`.
+#[inline]
+fn taps3(f: f64, var: f64) -> [f64; 3] {
+    let m2 = var + f * f;
+    [0.5 * (m2 - f), 1.0 - m2, 0.5 * (m2 + f)]
+}
+
+/// Normalised sampled Gaussian taps of standard deviation `sigma`.
+fn gaussian_taps(sigma: f64) -> Vec<f64> {
+    if sigma < 1e-6 {
+        return vec![1.0];
+    }
+    let r = (3.5 * sigma).ceil().clamp(1.0, MARGIN as f64) as i64;
+    let mut taps: Vec<f64> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let sum: f64 = taps.iter().sum();
+    taps.iter_mut().for_each(|t| *t /= sum);
+    taps
+}
+
+/// Separable Gaussian blur of a padded layer, adding the unpadded crop to
+/// `out`. Rows are independent, so the passes run in parallel with
+/// identical results; the kernel radius never exceeds the margin.
+fn blur_add_cropped(data: &[f64], pw: usize, w: usize, h: usize, sigma: f64, out: &mut [f64]) {
+    let taps = gaussian_taps(sigma);
+    let r = taps.len() / 2;
+    // Vertical pass over the rows the crop needs, horizontal after.
+    let mut vert = vec![0.0; h * pw];
+    vert.par_chunks_mut(pw).enumerate().for_each(|(y, row)| {
+        let first = y + MARGIN - r;
+        for (k, t) in taps.iter().enumerate() {
+            let src = &data[(first + k) * pw..(first + k + 1) * pw];
+            for (o, s) in row.iter_mut().zip(src) {
+                *o += t * s;
+            }
+        }
+    });
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let src = &vert[y * pw..(y + 1) * pw];
+        for (x, o) in row.iter_mut().enumerate() {
+            let window = &src[x + MARGIN - r..x + MARGIN + r + 1];
+            let acc: f64 = window.iter().zip(&taps).map(|(s, t)| s * t).sum();
+            *o += acc;
+        }
+    });
+}
+
+/// One sample of a path: the midpoint of a sub-interval of length `dt`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathSample {
+    pub t: f64,
+    pub dt: f64,
+    pub world: Point3<f64>,
+    pub raw: Point2<f64>,
+}
+
+/// Largest error (pixels) accepted at the check points of a coarse step's
+/// quadratic interpolant (see [`sample_path`]).
+pub const INTERPOLATION_TOLERANCE_PX: f64 = 0.004;
+
+/// Samples `path` over `[ta, tb]` at sub-interval midpoints whose images are
+/// at most [`MAX_STEP_PX`] apart, calling `emit` for each sample whose image
+/// lies within `margin_px` of the frame. Times where the path is undefined
+/// or behind the camera are skipped.
+///
+/// The interval is cut into coarse steps whose image arc is about
+/// [`COARSE_CHORD_PX`]. Each coarse step is projected exactly (through
+/// `Camera::project`) at its ends and middle; the sub-samples, at
+/// `n = ⌈arc / (0.95 · MAX_STEP_PX)⌉` equal time intervals, are placed on
+/// the quadratic through those three image points (and the world position
+/// on the quadratic through the three world points). Why that is within
+/// 0.01 px of the exact projection: the interpolant is also checked
+/// against exact projections at ¼ and ¾ of the step, and the step is
+/// halved until both errors are below [`INTERPOLATION_TOLERANCE_PX`]. For a
+/// path whose third derivative is nearly constant over a step (any smooth
+/// path over 6 px) the error is `c · s (s − ½)(s − 1)`, whose largest
+/// magnitude (0.048 c) exceeds its value at the check points (0.0469 c) by
+/// 3 %: the error anywhere is below 1.03 × 0.004 < 0.005 px. Paths with a
+/// kink (the outlet, where the acceleration jumps) should be sampled as
+/// two intervals.
+///
+/// A coarse step whose two ends are both beyond the same edge of the frame
+/// by more than the margin is skipped whole: a 6 px arc of a smooth path
+/// cannot reach back into the frame.
+pub fn sample_path<F, E>(cam: &Camera, path: F, ta: f64, tb: f64, margin_px: f64, mut emit: E)
+where
+    F: Fn(f64) -> Option<Point3<f64>>,
+    E: FnMut(&PathSample),
+{
+    if !(tb > ta) {
+        return;
+    }
+    let (w, h) = (cam.lens.width_px as f64, cam.lens.height_px as f64);
+    let outside = |q: &Point2<f64>| -> u8 {
+        let mut code = 0;
+        if q.x < -margin_px {
+            code |= 1;
+        }
+        if q.x > w + margin_px {
+            code |= 2;
+        }
+        if q.y < -margin_px {
+            code |= 4;
+        }
+        if q.y > h + margin_px {
+            code |= 8;
+        }
+        code
+    };
+    let project = |t: f64| -> Option<(Point3<f64>, Point2<f64>)> {
+        let p = path(t)?;
+        let q = cam.project(&p)?;
+        Some((p, q.0))
+    };
+    // Quadratic (Lagrange) interpolation through s = 0, ½, 1.
+    let quad = |a: &nalgebra::Vector3<f64>, m: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>, s: f64| {
+        let l0 = 2.0 * (s - 0.5) * (s - 1.0);
+        let l1 = -4.0 * s * (s - 1.0);
+        let l2 = 2.0 * s * (s - 0.5);
+        a * l0 + m * l1 + b * l2
+    };
+    let quad2 = |a: &Point2<f64>, m: &Point2<f64>, b: &Point2<f64>, s: f64| {
+        let l0 = 2.0 * (s - 0.5) * (s - 1.0);
+        let l1 = -4.0 * s * (s - 1.0);
+        let l2 = 2.0 * s * (s - 0.5);
+        Point2::from(a.coords * l0 + m.coords * l1 + b.coords * l2)
+    };
+    let mut t = ta;
+    let mut qa = project(ta);
+    let mut step = (tb - ta) / 32.0;
+    let min_step = (tb - ta) * 1e-7;
+    while t < tb {
+        let t1 = (t + step).min(tb);
+        let hstep = t1 - t;
+        let qm = project(t + 0.5 * hstep);
+        let q1 = project(t1);
+        match (qa, qm, q1) {
+            (Some((pa, a)), Some((pm, m)), Some((pb, b))) => {
+                let arc = (m - a).norm() + (b - m).norm();
+                if arc > 2.0 * COARSE_CHORD_PX && hstep > min_step {
+                    step = hstep * 0.5 * COARSE_CHORD_PX / arc;
+                    continue;
+                }
+                let oa = outside(&a);
+                let skip = oa != 0 && (oa & outside(&b)) != 0 && (oa & outside(&m)) != 0;
+                if !skip {
+                    let err = [0.25, 0.75]
+                        .iter()
+                        .map(|s| match project(t + s * hstep) {
+                            Some((_, q)) => (quad2(&a, &m, &b, *s) - q).norm(),
+                            None => f64::INFINITY,
+                        })
+                        .fold(0.0, f64::max);
+                    if err > INTERPOLATION_TOLERANCE_PX && hstep > min_step {
+                        step = 0.5 * hstep;
+                        continue;
+                    }
+                    let n = (arc / (0.95 * MAX_STEP_PX)).ceil().max(1.0) as usize;
+                    let dt = hstep / n as f64;
+                    for k in 0..n {
+                        let sk = (k as f64 + 0.5) / n as f64;
+                        let q = quad2(&a, &m, &b, sk);
+                        if outside(&q) == 0 {
+                            emit(&PathSample {
+                                t: t + sk * hstep,
+                                dt,
+                                world: Point3::from(quad(&pa.coords, &pm.coords, &pb.coords, sk)),
+                                raw: q,
+                            });
+                        }
+                    }
+                }
+                step = if arc > 1e-9 {
+                    (hstep * COARSE_CHORD_PX / arc).min(4.0 * hstep)
+                } else {
+                    4.0 * hstep
+                };
+            }
+            _ => {
+                // Undefined or behind the camera somewhere in the step:
+                // project every sub-sample exactly and let the per-sample
+                // checks drop what cannot be imaged.
+                let n = 64;
+                let dt = hstep / n as f64;
+                for k in 0..n {
+                    let tm = t + (k as f64 + 0.5) * dt;
+                    if let Some((p, q)) = project(tm)
+                        && outside(&q) == 0
+                    {
+                        emit(&PathSample {
+                            t: tm,
+                            dt,
+                            world: p,
+                            raw: q,
+                        });
+                    }
+                }
+            }
+        }
+        t = t1;
+        qa = q1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use pipeline::camera::{Attitude, Distortion, Intrinsics, Lens};
+    use proptest::prelude::*;
+
+    fn small_camera(dist: Distortion) -> Camera {
+        let lens = Lens {
+            width_px: 160,
+            height_px: 120,
+            intrinsics: Intrinsics {
+                fx_px: 200.0,
+                fy_px: 200.0,
+                cx_px: 79.5,
+                cy_px: 59.5,
+            },
+            distortion: dist,
+        };
+        Camera::new(lens, Point3::new(0.0, 0.0, 1.0), Attitude::default())
+    }
+
+    /// Renders a uniform-flux straight path with footprint `sigma` and
+    /// returns (image, in-frame time of its centre).
+    fn render_line(
+        cam: &Camera,
+        p0: Point3<f64>,
+        vel: Vector3<f64>,
+        t_end: f64,
+        flux: f64,
+        sigma: f64,
+    ) -> (Vec<f64>, f64) {
+        let (w, h) = (cam.lens.width_px as usize, cam.lens.height_px as usize);
+        let mut acc = Accumulator::new(w, h);
+        let fp = Footprint::new(sigma);
+        let mut in_frame = 0.0;
+        {
+            let mut layer = acc.layer(fp.layer);
+            sample_path(
+                cam,
+                |t| Some(p0 + vel * t),
+                0.0,
+                t_end,
+                20.0,
+                |s| {
+                    layer.deposit(s.raw.x, s.raw.y, flux * s.dt, fp.deposit_variance);
+                    if cam.lens.contains(pipeline::camera::RawPixel(s.raw)) {
+                        in_frame += s.dt;
+                    }
+                },
+            );
+        }
+        (acc.finish(), in_frame)
+    }
+
+    #[test]
+    fn deposit_taps_have_the_asked_mean_and_variance() {
+        for var in [0.25, 0.4, 0.75] {
+            for f in [-0.5, -0.3, 0.0, 0.17, 0.5] {
+                let w = taps3(f, var);
+                let sum: f64 = w.iter().sum();
+                let mean = w[2] - w[0];
+                let v = w[0] * (-1.0 - f).powi(2) + w[1] * f * f + w[2] * (1.0 - f).powi(2);
+                assert!(w.iter().all(|t| *t >= -1e-15));
+                assert!((sum - 1.0).abs() < 1e-15);
+                assert!((mean - f).abs() < 1e-15);
+                assert!((v - var).abs() < 1e-15);
+            }
+        }
+    }
+
+    #[test]
+    fn footprints_split_exactly() {
+        for sigma in [0.5, 0.7, 0.87, 1.0, 1.3, 2.2, 4.0] {
+            let fp = Footprint::new(sigma);
+            let total = fp.layer as f64 * LAYER_VARIANCE_STEP + fp.deposit_variance;
+            assert!((total - sigma * sigma).abs() < 1e-12, "{sigma}");
+            assert!((0.25..=0.75).contains(&fp.deposit_variance));
+        }
+    }
+
+    #[test]
+    fn samples_are_spaced_below_a_quarter_pixel() {
+        let cam = small_camera(Distortion {
+            k1: -0.1,
+            k2: 0.02,
+            ..Distortion::NONE
+        });
+        // A curved, accelerating path across the frame.
+        let path = |t: f64| {
+            Some(Point3::new(
+                -0.5 + 3.0 * t + 2.0 * t * t,
+                -0.2 + 0.1 * (8.0 * t).sin(),
+                0.1 * t,
+            ))
+        };
+        let mut prev: Option<Point2<f64>> = None;
+        let mut worst: f64 = 0.0;
+        let mut count = 0;
+        sample_path(&cam, path, 0.0, 0.4, 1e6, |s| {
+            if let Some(p) = prev {
+                worst = worst.max((s.raw - p).norm());
+            }
+            prev = Some(s.raw);
+            count += 1;
+        });
+        assert!(count > 100);
+        assert!(worst <= MAX_STEP_PX, "worst spacing {worst}");
+    }
+
+    #[test]
+    fn interpolated_samples_match_exact_projection() {
+        // A tight spiral (like a granule sliding on a vane, 60 px radius of
+        // curvature in the image) and a fast distorted straight flight.
+        let cam = small_camera(Distortion {
+            k1: -0.15,
+            k2: 0.03,
+            p1: 5e-4,
+            ..Distortion::NONE
+        });
+        let spiral = |t: f64| {
+            let r = 0.2 + 0.5 * t;
+            Some(Point3::new(r * (80.0 * t).cos(), r * (80.0 * t).sin(), -0.05 * t))
+        };
+        let flight = |t: f64| Some(Point3::new(-0.5 + 35.0 * t, -0.25 + 20.0 * t, 0.05 - 4.9 * t * t));
+        for (path, tb) in [(&spiral as &dyn Fn(f64) -> Option<Point3<f64>>, 0.04), (&flight, 0.03)] {
+            let mut worst: f64 = 0.0;
+            let mut count = 0;
+            sample_path(&cam, path, 0.0, tb, 1e6, |s| {
+                let exact = cam.project(&path(s.t).unwrap()).unwrap().0;
+                worst = worst.max((s.raw - exact).norm());
+                count += 1;
+            });
+            assert!(count > 500);
+            assert!(worst < 0.01, "worst interpolation error {worst} px");
+        }
+    }
+
+    #[test]
+    fn blur_preserves_energy_and_centroid() {
+        let mut acc = Accumulator::new(64, 48);
+        let fp = Footprint::new(1.3);
+        acc.layer(fp.layer)
+            .deposit(30.3, 20.8, 5.0, fp.deposit_variance);
+        let img = acc.finish();
+        let sum: f64 = img.iter().sum();
+        let (mut mu, mut mv) = (0.0, 0.0);
+        for (i, v) in img.iter().enumerate() {
+            mu += (i % 64) as f64 * v;
+            mv += (i / 64) as f64 * v;
+        }
+        assert!((sum - 5.0).abs() < 1e-9);
+        assert!((mu / sum - 30.3).abs() < 1e-6);
+        assert!((mv / sum - 20.8).abs() < 1e-6);
+        let var_u: f64 = img
+            .iter()
+            .enumerate()
+            .map(|(i, v)| ((i % 64) as f64 - 30.3).powi(2) * v)
+            .sum::<f64>()
+            / sum;
+        // Sampled Gaussian kernels are a hair off their nominal variance.
+        assert!((var_u.sqrt() - 1.3).abs() < 0.01, "{}", var_u.sqrt());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+
+        /// A streak's total energy is its flux times its in-frame time.
+        #[test]
+        fn streak_energy_is_flux_times_in_frame_time(
+            x0 in -0.6f64..-0.1, y0 in -0.05f64..0.05, angle in -0.15f64..0.15,
+            length in 0.3f64..1.2, speed in 2.0f64..40.0, sigma in 0.6f64..2.0, k1 in -0.1f64..0.0,
+        ) {
+            // Paths enter or leave through the left and right edges only, well
+            // away from the corners: at a corner the light a streak spills out
+            // of the frame is not balanced by the light it spills in.
+            let cam = small_camera(Distortion { k1, ..Distortion::NONE });
+            let vel = Vector3::new(angle.cos(), angle.sin(), 0.0) * speed;
+            let t_end = length / speed;
+            let flux = 1e6;
+            let (img, _) = render_line(&cam, Point3::new(x0, y0, 0.0), vel, t_end, flux, sigma);
+            let total: f64 = img.iter().sum();
+            // Independent in-frame time: bisect where the projected centre
+            // enters and leaves the sensor along the straight line.
+            let inside = |t: f64| cam.project(&(Point3::new(x0, y0, 0.0) + vel * t))
+                .is_some_and(|q| cam.lens.contains(q));
+            let mut times = Vec::new();
+            let n = 4000;
+            let mut prev = inside(0.0);
+            for i in 1..=n {
+                let t = t_end * i as f64 / n as f64;
+                let now = inside(t);
+                if now != prev {
+                    let (mut lo, mut hi) = (t - t_end / n as f64, t);
+                    for _ in 0..60 {
+                        let mid = 0.5 * (lo + hi);
+                        if inside(mid) == prev { lo = mid } else { hi = mid }
+                    }
+                    times.push(0.5 * (lo + hi));
+                    prev = now;
+                }
+            }
+            let mut in_frame = 0.0;
+            let mut state = inside(0.0);
+            let mut last = 0.0;
+            for t in times.iter().chain(std::iter::once(&t_end)) {
+                if state { in_frame += t - last; }
+                last = *t;
+                state = !state;
+            }
+            prop_assume!(in_frame > 0.1 * t_end);
+            let expected = flux * in_frame;
+            prop_assert!((total - expected).abs() < 0.005 * expected,
+                "total {total} expected {expected}");
+        }
+
+        /// Doubling the speed halves the per-pixel brightness of a streak.
+        #[test]
+        fn doubling_speed_halves_brightness(
+            y0 in -0.15f64..0.15, angle in -0.5f64..0.5, speed in 5.0f64..30.0, sigma in 0.7f64..1.6,
+        ) {
+            let cam = small_camera(Distortion { k1: -0.05, ..Distortion::NONE });
+            let dir = Vector3::new(angle.cos(), angle.sin(), 0.0);
+            let p0 = Point3::new(-0.6, y0, 0.0);
+            // Same geometric path (1.2 m long) at two speeds.
+            let (slow, _) = render_line(&cam, p0, dir * speed, 1.2 / speed, 1e6, sigma);
+            let (fast, _) = render_line(&cam, p0, dir * (2.0 * speed), 0.6 / speed, 1e6, sigma);
+            let peak_slow = slow.iter().cloned().fold(0.0, f64::max);
+            // Compare on the pixels the streak clearly covers.
+            let mut worst: f64 = 0.0;
+            for (s, f) in slow.iter().zip(&fast) {
+                if *s > 0.3 * peak_slow {
+                    worst = worst.max((f / s - 0.5).abs() / 0.5);
+                }
+            }
+            prop_assert!(worst < 0.02, "worst relative deviation {worst}");
+        }
+    }
+}
