@@ -80,13 +80,20 @@ fn bench(c: &mut Criterion) {
         window.extend_from_slice(&img.data[v * 1008 + x0..v * 1008 + x0 + ww]);
     }
     let filter = ZiouFilter::new(opts.alpha, opts.omega);
+    // As `measure` does: the inside of the ring less a margin is skipped
+    // (slightly smaller here, for the lens's barrel distortion).
+    let hole = Some(pipeline::ziou::Hole {
+        cx: rig.center_raw().0.x - x0 as f64,
+        cy: rig.center_raw().0.y - y0 as f64,
+        radius: rig.ring_px().0 - 40.0,
+    });
     g.bench_function("stage_filter", |b| {
         b.iter(|| {
-            let r = responses(&filter, black_box(&window), ww, wh, None);
+            let r = responses(&filter, black_box(&window), ww, wh, hole);
             strength(&r)
         })
     });
-    let resp = responses(&filter, &window, ww, wh, None);
+    let resp = responses(&filter, &window, ww, wh, hole);
     let lam = strength(&resp);
     let (inner, outer) = rig.ring_px();
     let region = |x: usize, y: usize| {
@@ -106,6 +113,7 @@ fn bench(c: &mut Criterion) {
             x: p.u - a.x,
             y: -(p.v - a.y),
             w: p.strength as f64,
+            normal: (-p.normal_rad.sin()).atan2(p.normal_rad.cos()),
             index: k,
         })
         .collect();
@@ -124,6 +132,7 @@ fn bench(c: &mut Criterion) {
         min_fill: opts.min_fill,
         max_rms_px: opts.max_rms_px,
         max_lines: opts.max_trajectories,
+        orientation_tol_rad: opts.orientation_tol_deg.map(f64::to_radians),
     };
     let (_, st) = extract(&points, &ex(true));
     eprintln!("extraction: {st:?}");

@@ -18,7 +18,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use crate::hough::HoughSpace;
+use crate::hough::{HoughSpace, Vote};
 
 /// A line pixel in the ccw frame seen from above, in ideal pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,6 +27,8 @@ pub struct FramePoint {
     pub y: f64,
     /// Line strength: the weight of the pixel in the refinement.
     pub w: f64,
+    /// Angle of the local line normal in the frame (modulo π), NaN if unknown.
+    pub normal: f64,
     /// Index of the pixel in the caller's list.
     pub index: usize,
 }
@@ -59,6 +61,9 @@ pub struct ExtractOptions {
     pub max_rms_px: f64,
     /// Stop after this many lines.
     pub max_lines: usize,
+    /// Each pixel votes only for θ_T within this of its local normal
+    /// (radians; `None`: over the whole ρ window).
+    pub orientation_tol_rad: Option<f64>,
 }
 
 /// One identified line, `x cos θ_T + y sin θ_T = ρ`, members moving along
@@ -215,8 +220,16 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
     let mut stats = ExtractStats::default();
     let t0 = Instant::now();
     let mut hs = HoughSpace::new(opts.theta_cell_rad, opts.rho_min_px, opts.rho_max_px, opts.rho_cell_px);
-    let xy: Vec<[f64; 2]> = points.iter().map(|p| [p.x, p.y]).collect();
-    stats.total_votes = hs.accumulate(&xy);
+    hs.orientation_tol = opts.orientation_tol_rad;
+    let votes: Vec<Vote> = points
+        .iter()
+        .map(|p| Vote {
+            x: p.x,
+            y: p.y,
+            normal: p.normal,
+        })
+        .collect();
+    stats.total_votes = hs.accumulate(&votes);
     let (mut nz, mut sum) = (0usize, 0u64);
     for &a in &hs.acc {
         if a > 0 {
@@ -309,7 +322,7 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
         }
         for &k in &members {
             assigned[k] = true;
-            hs.cells_of(points[k].x, points[k].y, &mut cells);
+            hs.cells_of(&votes[k], &mut cells);
             for &c in &cells {
                 hs.acc[c] -= 1;
             }

@@ -29,6 +29,19 @@ pub struct HoughSpace {
     sin: Vec<f64>,
     /// Votes, `acc[i_theta * n_rho + i_rho]`.
     pub acc: Vec<u32>,
+    /// When set, a point with a known normal angle β votes only for θ_T
+    /// within this many radians of β (modulo π): the local orientation of
+    /// the line pixel, which cuts the votes several-fold.
+    pub orientation_tol: Option<f64>,
+}
+
+/// One voting point: position in the frame and the angle of its local
+/// normal (modulo π; NaN when unknown).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vote {
+    pub x: f64,
+    pub y: f64,
+    pub normal: f64,
 }
 
 impl HoughSpace {
@@ -48,6 +61,19 @@ impl HoughSpace {
             cos,
             sin,
             acc: vec![0; n_theta * n_rho],
+            orientation_tol: None,
+        }
+    }
+
+    /// True when θ column `i` agrees with the normal angle `beta`.
+    #[inline]
+    fn orientation_ok(&self, i: usize, beta: f64) -> bool {
+        match self.orientation_tol {
+            Some(tol) if beta.is_finite() => {
+                let d = (self.theta(i) - beta).rem_euclid(std::f64::consts::PI);
+                d.min(std::f64::consts::PI - d) <= tol
+            }
+            _ => true,
         }
     }
 
@@ -83,47 +109,67 @@ impl HoughSpace {
     /// the per-cell test decides at the edges. Returns the first column
     /// (possibly negative: columns wrap) and the count.
     #[inline]
-    fn window(&self, x: f64, y: f64) -> (i64, i64) {
-        let r = x.hypot(y);
+    fn window(&self, x: f64, y: f64, beta: f64) -> (i64, i64) {
+        let r = (x * x + y * y).sqrt();
         if r <= self.rho_min.max(0.0) {
             return (0, 0);
         }
         let phi = y.atan2(x);
-        let lo = phi - (self.rho_min.max(0.0) / r).min(1.0).acos();
-        let hi = phi - (self.rho_max / r).min(1.0).acos();
+        let mut lo = phi - (self.rho_min.max(0.0) / r).min(1.0).acos();
+        let mut hi = phi - (self.rho_max / r).min(1.0).acos();
+        // The orientation window β + kπ ± tol nearest the ρ window; only one
+        // can meet it while tol < π/4 (the ρ window is narrower than π/2).
+        if let Some(tol) = self.orientation_tol
+            && beta.is_finite()
+            && tol < std::f64::consts::FRAC_PI_4
+        {
+            let pi = std::f64::consts::PI;
+            let k = ((0.5 * (lo + hi) - beta) / pi).round();
+            let b = beta + k * pi;
+            lo = lo.max(b - tol);
+            hi = hi.min(b + tol);
+            if hi < lo - 2.0 * self.theta_cell {
+                return (0, 0);
+            }
+        }
         let i_lo = (lo / self.theta_cell - 0.5).floor() as i64 - 1;
         let i_hi = (hi / self.theta_cell - 0.5).ceil() as i64 + 1;
         (i_lo, (i_hi - i_lo + 1).clamp(0, self.n_theta as i64))
     }
 
     /// Adds (`delta = 1`) or removes (`delta = −1`) a point's votes.
-    pub fn vote(&mut self, x: f64, y: f64, delta: i32) {
+    pub fn vote(&mut self, p: &Vote, delta: i32) {
         let mut buf = Vec::new();
-        self.cells_of(x, y, &mut buf);
+        self.cells_of(p, &mut buf);
         for c in buf {
             self.acc[c] = self.acc[c].wrapping_add_signed(delta);
         }
     }
 
     /// The cells a point votes for (fast window), in θ order.
-    pub fn cells_of(&self, x: f64, y: f64, out: &mut Vec<usize>) {
+    pub fn cells_of(&self, p: &Vote, out: &mut Vec<usize>) {
         out.clear();
-        let (i_lo, count) = self.window(x, y);
+        let (x, y) = (p.x, p.y);
+        let (i_lo, count) = self.window(x, y, p.normal);
         let n = self.n_theta as i64;
         let inv = 1.0 / self.rho_cell;
         for k in i_lo..i_lo + count {
             let i = k.rem_euclid(n) as usize;
-            if let Some(j) = self.cell(i, x, y, inv) {
+            if let Some(j) = self.cell(i, x, y, inv)
+                && self.orientation_ok(i, p.normal)
+            {
                 out.push(i * self.n_rho + j);
             }
         }
     }
 
     /// The plain reference: votes over every θ column.
-    pub fn vote_reference(&mut self, x: f64, y: f64) {
+    pub fn vote_reference(&mut self, p: &Vote) {
         let inv = 1.0 / self.rho_cell;
         for i in 0..self.n_theta {
-            if let Some(j) = self.cell(i, x, y, inv) {
+            if let Some(j) = self.cell(i, p.x, p.y, inv)
+                && self.orientation_ok(i, p.normal)
+            {
                 self.acc[i * self.n_rho + j] += 1;
             }
         }
@@ -133,7 +179,7 @@ impl HoughSpace {
     /// of points vote into their own accumulators on rayon's threads, summed
     /// afterwards: integer counts, so the result is the same whatever the
     /// thread count.
-    pub fn accumulate(&mut self, points: &[[f64; 2]]) -> u64 {
+    pub fn accumulate(&mut self, points: &[Vote]) -> u64 {
         use rayon::prelude::*;
         let chunk = points.len().div_ceil(rayon::current_num_threads().max(1)).max(1024);
         let this = &*self;
@@ -144,7 +190,7 @@ impl HoughSpace {
                 let mut buf = Vec::new();
                 let mut total = 0u64;
                 for p in pts {
-                    this.cells_of(p[0], p[1], &mut buf);
+                    this.cells_of(p, &mut buf);
                     for &c in &buf {
                         acc[c] += 1;
                     }
@@ -173,22 +219,30 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(64))]
         #[test]
         fn fast_vote_equals_reference(
-            pts in proptest::collection::vec((-700.0f64..700.0, -700.0f64..700.0), 1..40),
+            pts in proptest::collection::vec((-700.0f64..700.0, -700.0f64..700.0, -10.0f64..10.0), 1..40),
             cell_deg in 0.1f64..1.0,
             rho_min in 20.0f64..150.0,
             span in 50.0f64..300.0,
             rho_cell in 0.5f64..3.0,
+            tol_deg in proptest::option::of(0.5f64..50.0),
+            unknown in 0usize..4,
         ) {
             let mut fast = HoughSpace::new(cell_deg.to_radians(), rho_min, rho_min + span, rho_cell);
+            fast.orientation_tol = tol_deg.map(f64::to_radians);
             let mut slow = fast.clone();
-            let points: Vec<[f64; 2]> = pts.iter().map(|&(x, y)| [x, y]).collect();
+            // Some points without an orientation (NaN) vote over the whole window.
+            let points: Vec<Vote> = pts
+                .iter()
+                .enumerate()
+                .map(|(k, &(x, y, b))| Vote { x, y, normal: if k % 4 == unknown { f64::NAN } else { b } })
+                .collect();
             fast.accumulate(&points);
             for p in &points {
-                slow.vote_reference(p[0], p[1]);
+                slow.vote_reference(p);
             }
             prop_assert_eq!(&fast.acc, &slow.acc);
             for p in &points {
-                fast.vote(p[0], p[1], -1);
+                fast.vote(p, -1);
             }
             prop_assert!(fast.acc.iter().all(|&a| a == 0));
         }
@@ -198,13 +252,14 @@ mod tests {
     fn points_of_a_line_meet_in_its_cell() {
         let (theta, rho) = (1.234_f64, 211.3);
         let (n, d) = ((theta.cos(), theta.sin()), (-theta.sin(), theta.cos()));
-        let pts: Vec<[f64; 2]> = (0..200)
+        let pts: Vec<Vote> = (0..200)
             .map(|k| {
                 let lam = 300.0 + k as f64;
-                [rho * n.0 + lam * d.0, rho * n.1 + lam * d.1]
+                Vote { x: rho * n.0 + lam * d.0, y: rho * n.1 + lam * d.1, normal: theta + 0.01 }
             })
             .collect();
         let mut h = HoughSpace::new(0.25_f64.to_radians(), 90.0, 360.0, 1.0);
+        h.orientation_tol = Some(3f64.to_radians());
         h.accumulate(&pts);
         let (best, _) = h.acc.iter().enumerate().max_by_key(|(k, a)| (**a, std::cmp::Reverse(*k))).unwrap();
         let (i, j) = (best / h.n_rho, best % h.n_rho);

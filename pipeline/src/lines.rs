@@ -57,6 +57,9 @@ pub struct LinePixel {
     pub v: f64,
     /// Line strength at the pixel.
     pub strength: f32,
+    /// Angle of the line's normal in image axes (u right, v down), radians,
+    /// defined modulo π.
+    pub normal_rad: f64,
 }
 
 /// Result of [`detect_lines`].
@@ -104,9 +107,10 @@ fn tensor(resp: &Responses<f32>, s: &[f32], x: usize, y: usize) -> (f32, f32, f3
     (resp.across_columns[i], resp.across_rows[i], m)
 }
 
-/// The NMS step (one of four directions) of the line normal at `(x, y)`.
+/// The line normal at `(x, y)` (unnormalised, image axes) and the NMS step
+/// (one of four directions) nearest to it.
 #[inline]
-fn normal_step(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> (isize, isize) {
+fn normal_step(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> ((f32, f32), (isize, isize)) {
     let (rx, ry, m) = tensor(resp, &resp.smooth, x, y);
     // Eigenvector of the largest eigenvalue: pick the better conditioned form.
     let (a, b) = (m, lam - rx);
@@ -114,7 +118,7 @@ fn normal_step(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> (isize, i
     let (nx, ny) = if a * a + b * b >= c * c + d * d { (a, b) } else { (c, d) };
     let (ax, ay) = (nx.abs(), ny.abs());
     const TAN_22_5: f32 = 0.414_213_57;
-    if ay <= TAN_22_5 * ax {
+    let step = if ay <= TAN_22_5 * ax {
         (1, 0)
     } else if ax <= TAN_22_5 * ay {
         (0, 1)
@@ -122,7 +126,8 @@ fn normal_step(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> (isize, i
         (1, 1)
     } else {
         (1, -1)
-    }
+    };
+    ((nx, ny), step)
 }
 
 /// Median of a sample (destroys its order).
@@ -175,7 +180,7 @@ pub fn detect_lines(
     let high = high.max(low);
 
     // NMS per row, in parallel; each row's candidates in column order.
-    let rows: Vec<Vec<(usize, f32, f64, f64)>> = (0..h)
+    let rows: Vec<Vec<(usize, f32, f64, f64, f64)>> = (0..h)
         .into_par_iter()
         .map(|y| {
             let mut out = Vec::new();
@@ -187,7 +192,7 @@ pub fn detect_lines(
                 if l0 < low || !in_region(x, y) {
                     continue;
                 }
-                let (sx, sy) = normal_step(resp, x, y, l0);
+                let ((nx, ny), (sx, sy)) = normal_step(resp, x, y, l0);
                 let ip = ((y as isize + sy) as usize) * w + (x as isize + sx) as usize;
                 let im = ((y as isize - sy) as usize) * w + (x as isize - sx) as usize;
                 let (lp, lm) = (lam[ip], lam[im]);
@@ -201,7 +206,8 @@ pub fn detect_lines(
                 } else {
                     0.0
                 };
-                out.push((x, l0, x as f64 + t * sx as f64, y as f64 + t * sy as f64));
+                let normal = (ny as f64).atan2(nx as f64);
+                out.push((x, l0, x as f64 + t * sx as f64, y as f64 + t * sy as f64, normal));
             }
             out
         })
@@ -210,13 +216,13 @@ pub fn detect_lines(
     // Hysteresis: 8-connected flood fill from strong candidates.
     let mut state = vec![0u8; w * h];
     let mut index = vec![u32::MAX; w * h];
-    let mut cand: Vec<(usize, usize, f32, f64, f64)> = Vec::new();
+    let mut cand: Vec<(usize, usize, f32, f64, f64, f64)> = Vec::new();
     for (y, row) in rows.iter().enumerate() {
-        for &(x, l, u, v) in row {
+        for &(x, l, u, v, nrm) in row {
             let i = y * w + x;
             state[i] = if l >= high { 2 } else { 1 };
             index[i] = cand.len() as u32;
-            cand.push((x, y, l, u, v));
+            cand.push((x, y, l, u, v, nrm));
         }
     }
     let mut keep = vec![false; cand.len()];
@@ -257,6 +263,7 @@ pub fn detect_lines(
             u: c.3 + ox as f64,
             v: c.4 + oy as f64,
             strength: c.2,
+            normal_rad: c.5,
         })
         .collect();
     LineDetection {

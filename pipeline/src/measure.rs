@@ -69,6 +69,10 @@ pub struct MeasureOptions {
     pub max_trajectories: usize,
     /// Width in degrees of the vane-angle bins of the summary's profile.
     pub profile_bin_deg: f64,
+    /// Each line pixel votes only for θ_T within this many degrees of its
+    /// local normal (from the filter's Hessian); `None` votes over the whole
+    /// window of the outlet-angle bounds, as the paper does (slower).
+    pub orientation_tol_deg: Option<f64>,
 }
 
 impl Default for MeasureOptions {
@@ -92,6 +96,7 @@ impl Default for MeasureOptions {
             max_rms_px: 0.6,
             max_trajectories: 2000,
             profile_bin_deg: 10.0,
+            orientation_tol_deg: Some(5.0),
         }
     }
 }
@@ -128,6 +133,9 @@ impl MeasureOptions {
         }
         if !(self.min_fill.is_finite() && (0.0..=1.0).contains(&self.min_fill)) {
             return bad("min_fill", format!("{}", self.min_fill), "[0, 1]");
+        }
+        if let Some(t) = self.orientation_tol_deg {
+            pos("orientation_tol_deg", t, 90.0)?;
         }
         if self.min_segment_px < 3 {
             return bad("min_segment_px", format!("{}", self.min_segment_px), "≥ 3");
@@ -338,16 +346,25 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         let r = (q[0] - a.x).hypot(q[1] - a.y);
         r >= inner - slack && r <= outer + slack
     };
+    // A coarse mask of the ring in 4 × 4 px blocks (block centres within the
+    // ring widened by the block's half-diagonal): cheap membership tests for
+    // the statistics and the candidates; the exact test is made on the
+    // line pixels' ideal positions later.
+    const BLOCK: usize = 4;
+    let (mw, mh) = (w.div_ceil(BLOCK), h.div_ceil(BLOCK));
+    let mut mask = vec![false; mw * mh];
     let (mut bx0, mut by0, mut bx1, mut by1) = (usize::MAX, usize::MAX, 0usize, 0usize);
     let mut hits = 0usize;
-    for v in (0..h).step_by(4).chain(std::iter::once(h - 1)) {
-        for u in (0..w).step_by(4).chain(std::iter::once(w - 1)) {
-            if in_ring(u as f64, v as f64, 6.0) {
+    for bj in 0..mh {
+        for bi in 0..mw {
+            let (u, v) = ((bi * BLOCK) as f64 + 1.5, (bj * BLOCK) as f64 + 1.5);
+            if in_ring(u, v, 3.0) {
+                mask[bj * mw + bi] = true;
                 hits += 1;
-                bx0 = bx0.min(u);
-                by0 = by0.min(v);
-                bx1 = bx1.max(u);
-                by1 = by1.max(v);
+                bx0 = bx0.min(bi * BLOCK);
+                by0 = by0.min(bj * BLOCK);
+                bx1 = bx1.max(bi * BLOCK + BLOCK - 1);
+                by1 = by1.max(bj * BLOCK + BLOCK - 1);
             }
         }
     }
@@ -361,7 +378,7 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     }
     let margin = 24usize;
     let (x0, y0) = (bx0.saturating_sub(margin), by0.saturating_sub(margin));
-    let (x1, y1) = ((bx1 + margin + 4).min(w - 1), (by1 + margin + 4).min(h - 1));
+    let (x1, y1) = ((bx1 + margin).min(w - 1), (by1 + margin).min(h - 1));
     let (ww, wh) = (x1 - x0 + 1, y1 - y0 + 1);
     let mut window = Vec::with_capacity(ww * wh);
     for v in y0..=y1 {
@@ -402,7 +419,7 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     let border = 3usize;
     let region = |x: usize, y: usize| {
         let (u, v) = (x + x0, y + y0);
-        u >= border && v >= border && u + border < w && v + border < h && in_ring(u as f64, v as f64, 0.0)
+        u >= border && v >= border && u + border < w && v + border < h && mask[(v / BLOCK) * mw + u / BLOCK]
     };
     let level = window.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     let det = detect_lines(&resp, &lam, (x0, y0), &region, level, &line_opts);
@@ -421,10 +438,13 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
             continue;
         }
         binary.data[p.iv as usize * w + p.iu as usize] = 255;
+        // The normal in the frame: v flipped (and mirrored for cw).
+        let (sn, cn) = p.normal_rad.sin_cos();
         points.push(FramePoint {
             x: f[0],
             y: f[1],
             w: p.strength as f64,
+            normal: (-mirror * sn).atan2(cn),
             index: k,
         });
         ideal_of.push(q);
@@ -444,6 +464,7 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         min_fill: opts.min_fill,
         max_rms_px: opts.max_rms_px,
         max_lines: opts.max_trajectories,
+        orientation_tol_rad: opts.orientation_tol_deg.map(f64::to_radians),
     };
     let (lines, ex_stats) = extract(&points, &ex_opts);
     timings.hough_ms = ex_stats.hough_ms;
@@ -903,7 +924,7 @@ pub(crate) mod tests {
                 .map(|k| {
                     let p = tip + v * (0.0005 * k as f64);
                     let q = to_frame(cam.project_ideal(&p).unwrap().0);
-                    FramePoint { x: q[0], y: q[1], w: 1.0, index: k }
+                    FramePoint { x: q[0], y: q[1], w: 1.0, normal: f64::NAN, index: k }
                 })
                 .collect();
             let members: Vec<usize> = (0..pts.len()).collect();

@@ -8,7 +8,7 @@
 //!   "summary": { "count": 412, "stuck": 0, "drops": 1536,
 //!                "mean_speed": 35.1, "sd_speed": 0.9,
 //!                "mean_theta_out_deg": 20.3, "mean_omega_out_deg": 3.7 },
-//!   "granules": [ { "vane": 0, "t_out_s": 0.0012, "theta_vane_deg": 251.3,
+//!   "granules": [ { "index": 0, "vane": 0, "t_out_s": 0.0012, "theta_vane_deg": 251.3,
 //!                   "theta_out_deg": 20.1, "omega_out_deg": 3.6,
 //!                   "v_r": 11.6, "v_t": 33.2, "v_k": 2.2, "speed": 35.2,
 //!                   "ejection_point_m": [x, y, z], "diameter_m": 0.0031,
@@ -29,6 +29,7 @@ use crate::cmd::output::write_atomic;
 /// bright it is.
 #[derive(Serialize)]
 struct Entry<'a> {
+    index: usize,
     #[serde(flatten)]
     truth: &'a GranuleTruth,
     t_pickup_s: f64,
@@ -84,6 +85,7 @@ pub fn run(scenario: &Path, out: &Path) -> Result<ExitCode> {
         granules: g
             .iter()
             .map(|g| Entry {
+                index: g.index,
                 truth: &g.truth,
                 t_pickup_s: g.t_pickup_s,
                 reflectance: g.reflectance,

@@ -1,1 +1,230 @@
-//! End-to-end tests of `spreadcam validate`.
+//! End-to-end tests of `spreadcam validate`, `check`, `sweep` and `merge`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn spreadcam(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spreadcam"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scenarios() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+/// The paper's KCl scenario on a 336 × 340 sensor with 27 µm pixels: the same
+/// 1 × 1 m field at a ninth of the pixels, so the loop runs in a blink.
+fn small_kcl(dir: &Path, extra: &str) -> PathBuf {
+    let base = std::fs::read_to_string(scenarios().join("paper-concave-kcl.toml")).unwrap();
+    let mut table: toml::Table = base.parse().unwrap();
+    let cam = table
+        .entry("camera")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .unwrap();
+    cam.insert("width_px".into(), 336.into());
+    cam.insert("height_px".into(), 340.into());
+    cam.insert("pixel_pitch_m".into(), 27e-6.into());
+    let path = dir.join("small-kcl.toml");
+    std::fs::write(&path, format!("{}\n{extra}", toml::to_string(&table).unwrap())).unwrap();
+    path
+}
+
+#[test]
+fn validate_writes_a_report_that_matches_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = small_kcl(dir.path(), "");
+    let out = dir.path().join("report");
+    let o = spreadcam(&[
+        "validate".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--images".as_ref(),
+        "2".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["report.json", "report.md", "error_vs_vane.svg", "error_hist.svg", "overlay.png"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["images"], 2);
+    assert_eq!(r["per_image"].as_array().unwrap().len(), 2);
+    let matched = r["matched"].as_u64().unwrap();
+    assert!(matched >= 5, "only {matched} matched");
+    assert_eq!(r["pairs"].as_array().unwrap().len() as u64, matched);
+    // Every pair's error is its measured value minus its true value.
+    for p in r["pairs"].as_array().unwrap() {
+        let e = p["theta_out_measured_deg"].as_f64().unwrap() - p["theta_out_true_deg"].as_f64().unwrap();
+        assert!((e - p["theta_out_err_deg"].as_f64().unwrap()).abs() < 1e-9);
+    }
+    // The speeds are physical: the tip moves at ω r = 32.8 m/s.
+    let v = r["mean_speed_true"].as_f64().unwrap();
+    assert!((32.8..46.3).contains(&v), "{v}");
+    assert!(r["errors"]["speed_pct"]["rms"].as_f64().unwrap() < 3.0);
+}
+
+#[test]
+fn validate_rejects_a_bad_scenario_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("bad.toml");
+    let text = std::fs::read_to_string(scenarios().join("paper-concave-kcl.toml"))
+        .unwrap()
+        .replace("speed_rpm = 800.0", "speed_rpm = -800.0");
+    std::fs::write(&scenario, text).unwrap();
+    let o = spreadcam(&[
+        "validate".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        dir.path().join("r").as_os_str(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("disc.speed_rpm"), "{err}");
+    assert!(!dir.path().join("r").join("report.json").exists());
+}
+
+/// The check suite's figures, pinned: a change that worsens the accuracy of
+/// any check beyond its pin fails here. Pins sit a margin above what the
+/// suite measured when they were set (see README), and never above the
+/// paper's own figure.
+#[test]
+fn check_suite_figures_are_pinned() {
+    let o = spreadcam(&["check".as_ref(), "--json".as_ref()]);
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)));
+    let all_pass = rows.iter().all(|r| r["pass"].as_bool().unwrap());
+    assert_eq!(o.status.success(), all_pass, "exit code must say whether every check passed");
+    for r in &rows {
+        for k in ["check", "paper", "measured", "target", "unit", "pass"] {
+            assert!(r.get(k).is_some(), "row lacks {k}: {r}");
+        }
+    }
+    let figure = |prefix: &str| -> f64 {
+        rows.iter()
+            .find(|r| r["check"].as_str().unwrap().starts_with(prefix))
+            .and_then(|r| r["measured"].as_f64())
+            .unwrap_or_else(|| panic!("no figure for {prefix}"))
+    };
+    let pins = [
+        ("rope model", 0.05),
+        ("flat disc: std of per-trajectory", 1.0),
+        ("impact screen: |mean Ω_out image − screen", 0.10),
+        ("impact screen: |screen reference", 0.05),
+        ("backgrounds: |mean speed − truth|, canvas", 0.3),
+        ("backgrounds: |mean speed − truth|, land", 0.3),
+        ("timing", 2.0),
+    ];
+    for (prefix, pin) in pins {
+        let m = figure(prefix);
+        assert!(m <= pin, "{prefix}: measured {m} exceeds its pin {pin}");
+    }
+}
+
+fn sweep_file(dir: &Path, axis2: &str) -> PathBuf {
+    let scenario = small_kcl(dir, "");
+    let path = dir.join("sweep.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "base = \"{}\"\nimages = 1\nseed = 3\n\n[[axis]]\nfield = \"disc.speed_rpm\"\nvalues = [700.0, 900.0]\n\n[[axis]]\nfield = \"disc.cone_angle_deg\"\nvalues = {axis2}\n",
+            scenario.file_name().unwrap().to_string_lossy()
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn csv_without_timing(path: &Path) -> Vec<String> {
+    // Drop the wall-time column: everything else is deterministic. Columns
+    // are counted from the start, since the quoted error message at the end
+    // may hold commas.
+    let text = std::fs::read_to_string(path).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let at = header.iter().position(|c| *c == "elapsed_s").unwrap();
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(at);
+            f.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn sweep_resumes_shards_and_merges() {
+    let dir = tempfile::tempdir().unwrap();
+    // 50° is not a valid cone angle: that case must be recorded as failed
+    // while the others run.
+    let sweep = sweep_file(dir.path(), "[5.0, 50.0]");
+    let full = dir.path().join("full");
+    let o = spreadcam(&["sweep".as_ref(), sweep.as_os_str(), "--out".as_ref(), full.as_os_str()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = csv_without_timing(&full.join("sweep.csv"));
+    assert_eq!(rows.len(), 5, "{rows:?}");
+    assert!(rows[0].starts_with("case,seed,disc.speed_rpm,disc.cone_angle_deg,"));
+    let failed: Vec<&String> = rows.iter().filter(|r| r.contains(",error,")).collect();
+    assert_eq!(failed.len(), 2, "{rows:?}");
+    assert!(failed[0].contains("disc.cone_angle_deg"), "{}", failed[0]);
+    assert!(full.join("heatmap_theta_out.svg").is_file());
+    assert!(full.join("heatmap_speed.svg").is_file());
+
+    // A second run finds every case done and leaves the records untouched.
+    let case0 = full.join("cases").join("case-00000.json");
+    let before = std::fs::read(&case0).unwrap();
+    let mtime = std::fs::metadata(&case0).unwrap().modified().unwrap();
+    let o = spreadcam(&["sweep".as_ref(), sweep.as_os_str(), "--out".as_ref(), full.as_os_str()]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("4 resumed"));
+    assert_eq!(std::fs::read(&case0).unwrap(), before);
+    assert_eq!(std::fs::metadata(&case0).unwrap().modified().unwrap(), mtime);
+
+    // An interrupted sweep (a case record lost) redoes only that case, and
+    // identically.
+    std::fs::remove_file(full.join("cases").join("case-00002.json")).unwrap();
+    let o = spreadcam(&["sweep".as_ref(), sweep.as_os_str(), "--out".as_ref(), full.as_os_str()]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("3 resumed"));
+    assert_eq!(csv_without_timing(&full.join("sweep.csv")), rows);
+
+    // Two shards, merged, give the same table as the whole sweep.
+    let mut parts = Vec::new();
+    for k in ["1/2", "2/2"] {
+        let part = dir.path().join(format!("part{}", &k[..1]));
+        let o = spreadcam(&[
+            "sweep".as_ref(),
+            sweep.as_os_str(),
+            "--out".as_ref(),
+            part.as_os_str(),
+            "--shard".as_ref(),
+            k.as_ref(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(csv_without_timing(&part.join("sweep.csv")).len(), 3);
+        parts.push(part);
+    }
+    let merged = dir.path().join("merged");
+    let o = spreadcam(&[
+        "merge".as_ref(),
+        parts[0].as_os_str(),
+        parts[1].as_os_str(),
+        "--out".as_ref(),
+        merged.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(csv_without_timing(&merged.join("sweep.csv")), rows);
+
+    // A bad shard is refused by name.
+    let o = spreadcam(&[
+        "sweep".as_ref(),
+        sweep.as_os_str(),
+        "--out".as_ref(),
+        dir.path().join("x").as_os_str(),
+        "--shard".as_ref(),
+        "3/2".as_ref(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
+}

@@ -416,6 +416,44 @@ mod tests {
     }
 
     #[test]
+    fn dense_output_matches_a_fine_reference_anywhere() {
+        // Gravity and drag together: the default 1 ms step's dense output
+        // against nodes of a 1/16 ms integration, at times between nodes.
+        let k = FlightParams::drag_k(1.2, 0.5, 1990.0, 2.4e-3);
+        let coarse = params(k, 1e-3);
+        let fine = params(k, 1e-3 / 16.0);
+        let (p0, v0) = (
+            Point3::new(0.0, -0.391, 0.0),
+            Vector3::new(-33.0, -12.0, 2.2),
+        );
+        let a = fly_until(p0, v0, 0.01, &coarse, 0.06, |_| false);
+        let b = fly_until(p0, v0, 0.01, &fine, 0.06, |_| false);
+        let mut worst: f64 = 0.0;
+        for (t, pb) in b.node_positions() {
+            worst = worst.max((a.position_at(t).unwrap() - pb).norm());
+        }
+        assert!(worst < 1e-6, "worst {worst:e} m");
+    }
+
+    #[test]
+    fn wind_carries_a_granule_at_rest() {
+        // No gravity, released at rest in a steady wind: the relative
+        // velocity obeys dw/dt = −K |w| w, so v = W − W / (1 + K W t).
+        let mut p = params(0.08, 1e-3);
+        p.g_m_s2 = 0.0;
+        p.wind_m_s = Vector3::new(0.0, 5.0, 0.0);
+        let path = fly_until(Point3::origin(), Vector3::zeros(), 0.0, &p, 0.5, |_| false);
+        for t in [0.05, 0.2, 0.5] {
+            let want = 5.0 - 5.0 / (1.0 + 0.08 * 5.0 * t);
+            let got = path.velocity_at(t).unwrap();
+            assert!(
+                (got.y - want).abs() < 1e-7 && got.x.abs() < 1e-15,
+                "{got} vs {want}"
+            );
+        }
+    }
+
+    #[test]
     fn crossing_version_agrees_with_the_predicate_version() {
         let p = params(0.06, 1e-3);
         let (p0, v0) = (Point3::new(0.39, 0.0, 0.0), Vector3::new(12.0, 33.0, 2.0));

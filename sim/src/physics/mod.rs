@@ -241,7 +241,15 @@ impl Simulation {
 pub fn vane_angle_rad(s: &Scenario, vane: usize, t_s: f64) -> f64 {
     let offsets = s.vane_offsets_rad();
     let phi = offsets.get(vane).copied().unwrap_or(0.0);
-    (phi + s.disc.sense.sign() * s.omega_rad_s() * t_s).rem_euclid(TAU)
+    wrap(phi + s.disc.sense.sign() * s.omega_rad_s() * t_s, TAU)
+}
+
+/// `x` wrapped into `[0, period)`. `rem_euclid` alone can return `period`
+/// itself for a tiny negative `x` (rounding), which the half-open range
+/// promised to callers excludes.
+fn wrap(x: f64, period: f64) -> f64 {
+    let r = x.rem_euclid(period);
+    if r >= period { 0.0 } else { r }
 }
 
 /// Everything per-scenario the per-granule work shares.
@@ -437,7 +445,7 @@ fn simulate_drop(setup: &Setup, k: i64, index: usize, slot_start: f64, slot: f64
     let truth = GranuleTruth {
         vane,
         t_out_s: t_out,
-        theta_vane_deg: e_world.y.atan2(e_world.x).to_degrees().rem_euclid(360.0),
+        theta_vane_deg: wrap(e_world.y.atan2(e_world.x).to_degrees(), 360.0),
         theta_out_deg: v_r.atan2(v_t).to_degrees(),
         omega_out_deg: v_k.atan2(v_h).to_degrees(),
         v_r: outlet.v_r,

@@ -103,6 +103,13 @@ fn frictionless_radial_flat_vane_matches_cosh() {
             "time {} vs {t}",
             path.duration_s()
         );
+        // Between nodes the dense output follows cosh too.
+        for k in 0..=200 {
+            let tn = path.duration_s() * k as f64 / 200.0;
+            let (s, v) = path.state_at(tn).unwrap();
+            assert!((s - r0 * (omega * tn).cosh()).abs() < 1e-8);
+            assert!((v - r0 * omega * (omega * tn).sinh()).abs() < 1e-5);
+        }
         // The intermediate states follow cosh too.
         for (tn, s, v) in path.states() {
             assert!((s - r0 * (omega * tn).cosh()).abs() < 1e-8);
@@ -485,4 +492,18 @@ fn a_bad_window_is_an_error() {
     };
     assert!(simulate(&s, w).is_err());
     assert!(simulate_count(&s, w, 10).is_err());
+}
+
+#[test]
+fn angles_wrap_into_half_open_ranges() {
+    assert_eq!(wrap(-1e-17, 360.0), 0.0);
+    assert_eq!(wrap(-90.0, 360.0), 270.0);
+    assert_eq!(wrap(720.0, 360.0), 0.0);
+    let s = scenario(800.0, 10.7, -0.024, 0.4, 0.4);
+    // Vane 1 starts at 90°: a quarter turn later (ccw) it points at 180°.
+    let quarter = 0.25 * TAU / s.omega_rad_s();
+    assert!((vane_angle_rad(&s, 1, quarter) - std::f64::consts::PI).abs() < 1e-12);
+    let mut cw = s.clone();
+    cw.disc.sense = pipeline::rig::Sense::Cw;
+    assert!(vane_angle_rad(&cw, 1, quarter).abs() < 1e-12);
 }

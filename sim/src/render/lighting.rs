@@ -91,8 +91,9 @@ impl Lights {
         if cos_axis <= 0.0 {
             return 0.0;
         }
-        let angle = cos_axis.acos();
-        let beam = (-2.0 * (angle / s.half_angle_rad).powi(2)).exp();
+        // A Gaussian beam exp(−2 θ² / θ_h²), written with 2 (1 − cos θ) for
+        // θ² (equal to fourth order, and free of an arccosine).
+        let beam = (-4.0 * (1.0 - cos_axis) / (s.half_angle_rad * s.half_angle_rad)).exp();
         let incidence = match normal {
             Some(n) => (-d.dot(n) / dist).max(0.0),
             None => 1.0,
@@ -125,10 +126,11 @@ mod tests {
         let b = l.spot_irradiance(&Point3::new(1.5, 0.0, 0.1));
         assert!((a - 1000.0).abs() < 1e-9);
         assert!((b - 4000.0).abs() < 1e-9);
-        // 20° off the axis, 1 m away: 1/e².
+        // 20° off the axis (the beam's half-width), 1 m away: 1/e² to
+        // within the fourth-order difference of 2 (1 − cos θ) and θ².
         let (s, co) = 20f64.to_radians().sin_cos();
         let c20 = l.spot_irradiance(&Point3::new(2.0 - co, s, 0.1));
-        assert!((c20 - 1000.0 * (-2.0f64).exp()).abs() < 1e-9);
+        assert!((c20 / (1000.0 * (-2.0f64).exp()) - 1.0).abs() < 0.03, "{c20}");
         // Behind the lamp: dark.
         assert_eq!(l.spot_irradiance(&Point3::new(3.0, 0.0, 0.1)), 0.0);
     }

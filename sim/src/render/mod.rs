@@ -313,8 +313,8 @@ fn render_scene(
     }
 }
 
-/// Samples between two evaluations of a granule's flux (about 3 px).
-const FLUX_EVERY: usize = 12;
+/// Samples between two evaluations of a granule's flux (about 6 px).
+const FLUX_EVERY: usize = 24;
 
 /// The diameter of a sphere's image in pixels at camera depth `depth_m`.
 fn image_diameter_px(diameter_m: f64, depth_m: f64, f_px: f64) -> f64 {

@@ -369,7 +369,7 @@ pub fn validate_optics(
     check_closed("camera.width_px", c.width_px as f64, 16.0, 8192.0)?;
     check_closed("camera.height_px", c.height_px as f64, 16.0, 8192.0)?;
     check_closed("camera.focal_length_m", c.focal_length_m, 1e-3, 0.2)?;
-    check_closed("camera.pixel_pitch_m", c.pixel_pitch_m, 1e-6, 1e-4)?;
+    check_closed("camera.pixel_pitch_m", c.pixel_pitch_m, 1e-6, 1e-3)?;
     if let Some(cx) = c.cx_px {
         check_closed("camera.cx_px", cx, 0.0, c.width_px as f64)?;
     }
