@@ -65,15 +65,23 @@ impl HoughSpace {
         }
     }
 
-    /// True when θ column `i` agrees with the normal angle `beta`.
+    /// True when θ column `i` agrees with the normal whose cosine and sine
+    /// are `cb`, `sb`: |cos(θ_i − β)| ≥ cos(tol), i.e. within tol modulo π.
     #[inline]
-    fn orientation_ok(&self, i: usize, beta: f64) -> bool {
+    fn orientation_ok(&self, i: usize, cb: f64, sb: f64, cos_tol: f64) -> bool {
+        (self.cos[i] * cb + self.sin[i] * sb).abs() >= cos_tol
+    }
+
+    /// The orientation test's constants for a point: `(cos β, sin β, cos tol)`,
+    /// or a test that always passes.
+    #[inline]
+    fn orientation_of(&self, beta: f64) -> (f64, f64, f64) {
         match self.orientation_tol {
             Some(tol) if beta.is_finite() => {
-                let d = (self.theta(i) - beta).rem_euclid(std::f64::consts::PI);
-                d.min(std::f64::consts::PI - d) <= tol
+                let (sb, cb) = beta.sin_cos();
+                (cb, sb, tol.cos())
             }
-            _ => true,
+            _ => (0.0, 0.0, 0.0),
         }
     }
 
@@ -153,12 +161,17 @@ impl HoughSpace {
         let (i_lo, count) = self.window(x, y, p.normal);
         let n = self.n_theta as i64;
         let inv = 1.0 / self.rho_cell;
-        for k in i_lo..i_lo + count {
-            let i = k.rem_euclid(n) as usize;
+        let (cb, sb, ct) = self.orientation_of(p.normal);
+        let mut i = i_lo.rem_euclid(n) as usize;
+        for _ in 0..count {
             if let Some(j) = self.cell(i, x, y, inv)
-                && self.orientation_ok(i, p.normal)
+                && self.orientation_ok(i, cb, sb, ct)
             {
                 out.push(i * self.n_rho + j);
+            }
+            i += 1;
+            if i == self.n_theta {
+                i = 0;
             }
         }
     }
@@ -166,9 +179,10 @@ impl HoughSpace {
     /// The plain reference: votes over every θ column.
     pub fn vote_reference(&mut self, p: &Vote) {
         let inv = 1.0 / self.rho_cell;
+        let (cb, sb, ct) = self.orientation_of(p.normal);
         for i in 0..self.n_theta {
             if let Some(j) = self.cell(i, p.x, p.y, inv)
-                && self.orientation_ok(i, p.normal)
+                && self.orientation_ok(i, cb, sb, ct)
             {
                 self.acc[i * self.n_rho + j] += 1;
             }

@@ -236,6 +236,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn shipped_screen_reference_matches_the_true_mean() {
+        let s = Scenario::from_toml_str(include_str!("../../../scenarios/impact-screen-kcl.toml")).unwrap();
+        let r = impact_screen(&s).unwrap();
+        assert!(r.impacts.len() > 500, "{} impacts", r.impacts.len());
+        let cfg = s.impact_screen.clone().unwrap();
+        for i in &r.impacts {
+            let p = i.position_m;
+            assert!((p[0].hypot(p[1]) - cfg.radius_m).abs() < 1e-6);
+            assert!(i.height_m >= cfg.z_min_m && i.height_m <= cfg.z_max_m);
+        }
+        // The true mean, recomputed from the impacts themselves.
+        let mean = r.impacts.iter().map(|i| i.omega_out_deg).sum::<f64>() / r.impacts.len() as f64;
+        assert!((mean - r.true_mean_omega_out_deg).abs() < 1e-9);
+        let diff = r.reference_mean_omega_out_deg - r.true_mean_omega_out_deg;
+        assert!(diff.abs() < 0.05, "reference {} vs true {}", r.reference_mean_omega_out_deg, r.true_mean_omega_out_deg);
+        assert!(r.true_mean_omega_out_deg > 1.0, "a concave disc throws upward");
+    }
+
+    #[test]
     fn launch_angle_inverts_a_drag_free_parabola() {
         // Without drag: z(D) = D tan a − g D² / (2 v² cos² a).
         let params = FlightParams {

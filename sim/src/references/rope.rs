@@ -122,3 +122,30 @@ pub fn ropes_for(s: &Scenario) -> Result<Vec<Rope>, Error> {
         })
         .collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ropes_leave_the_tip_at_their_set_angles() {
+        let s = Scenario::from_toml_str(include_str!("../../../scenarios/rope-steep.toml")).unwrap();
+        let cfg = s.rope.clone().unwrap();
+        let ropes = ropes_for(&s).unwrap();
+        assert_eq!(ropes.len(), cfg.theta_vane_deg.len());
+        // Eq. 6 by hand: tan Ω_out = sin θ_out tan Ω / cos α, sin α = r_p / r_vane.
+        let alpha = (-0.024f64 / 0.391).asin();
+        let th = cfg.theta_out_deg.to_radians();
+        let omega_out = (th.sin() * 20f64.to_radians().tan() / alpha.cos()).atan();
+        for (r, tv) in ropes.iter().zip(&cfg.theta_vane_deg) {
+            let (st, ct) = tv.to_radians().sin_cos();
+            assert!((r.start_w - Point3::new(0.391 * ct, 0.391 * st, 0.0)).norm() < 1e-12);
+            let d = r.direction_w.into_inner();
+            let radial = d.x * ct + d.y * st;
+            let tangential = -d.x * st + d.y * ct;
+            assert!((radial.atan2(tangential) - th).abs() < 1e-12);
+            assert!((d.z.atan2(radial.hypot(tangential)) - omega_out).abs() < 1e-12);
+            assert!((r.omega_out_deg - omega_out.to_degrees()).abs() < 1e-10);
+        }
+    }
+}
