@@ -66,12 +66,16 @@ fn bench(c: &mut Criterion) {
     );
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(30);
-    g.bench_function("measure_full_frame", |b| b.iter(|| measure(black_box(&img), &rig, &opts).unwrap()));
+    g.bench_function("measure_full_frame", |b| {
+        b.iter(|| measure(black_box(&img), &rig, &opts).unwrap())
+    });
     let fast = MeasureOptions {
         refine: false,
         ..opts
     };
-    g.bench_function("measure_full_frame_no_refine", |b| b.iter(|| measure(black_box(&img), &rig, &fast).unwrap()));
+    g.bench_function("measure_full_frame_no_refine", |b| {
+        b.iter(|| measure(black_box(&img), &rig, &fast).unwrap())
+    });
 
     // Stages on the same window the measurement filters.
     let [x0, y0, ww, wh] = m.summary.detection.window_px;
@@ -96,14 +100,33 @@ fn bench(c: &mut Criterion) {
     let resp = responses(&filter, &window, ww, wh, hole);
     let lam = strength(&resp);
     let (inner, outer) = rig.ring_px();
-    let region = |x: usize, y: usize| {
-        let r = ((x + x0) as f64 - a.x).hypot((y + y0) as f64 - a.y);
-        r >= inner && r <= outer
-    };
+    let ring_mask: Vec<bool> = (0..ww * wh)
+        .map(|i| {
+            let r = ((i % ww + x0) as f64 - a.x).hypot((i / ww + y0) as f64 - a.y);
+            r >= inner && r <= outer
+        })
+        .collect();
+    let region = |x: usize, y: usize| ring_mask[y * ww + x];
     g.bench_function("stage_nms_hysteresis", |b| {
-        b.iter(|| detect_lines(&resp, black_box(&lam), (x0, y0), &region, 100.0, &LineOptions::default()))
+        b.iter(|| {
+            detect_lines(
+                &resp,
+                black_box(&lam),
+                (x0, y0),
+                &region,
+                100.0,
+                &LineOptions::default(),
+            )
+        })
     });
-    let det = detect_lines(&resp, &lam, (x0, y0), &region, 100.0, &LineOptions::default());
+    let det = detect_lines(
+        &resp,
+        &lam,
+        (x0, y0),
+        &region,
+        100.0,
+        &LineOptions::default(),
+    );
     let points: Vec<FramePoint> = det
         .pixels
         .iter()
@@ -136,11 +159,20 @@ fn bench(c: &mut Criterion) {
     };
     let (_, st) = extract(&points, &ex(true));
     eprintln!("extraction: {st:?}");
-    g.bench_function("stage_hough_only", |b| b.iter(|| extract(black_box(&points), &ex(false))));
-    g.bench_function("stage_hough_and_refine", |b| b.iter(|| extract(black_box(&points), &ex(true))));
+    g.bench_function("stage_hough_only", |b| {
+        b.iter(|| extract(black_box(&points), &ex(false)))
+    });
+    g.bench_function("stage_hough_and_refine", |b| {
+        b.iter(|| extract(black_box(&points), &ex(true)))
+    });
     let map = pipeline::undistort::UndistortMap::new(&lens, -0.5, -0.5, 1007.5, 1017.5, 16.0);
     g.bench_function("stage_undistort_pixels", |b| {
-        b.iter(|| det.pixels.iter().map(|p| map.exact(p.u, p.v)[0]).sum::<f64>())
+        b.iter(|| {
+            det.pixels
+                .iter()
+                .map(|p| map.exact(p.u, p.v)[0])
+                .sum::<f64>()
+        })
     });
     g.finish();
 }

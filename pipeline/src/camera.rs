@@ -155,7 +155,10 @@ impl Lens {
     pub fn raw_from_normalized(&self, n: Normalized) -> RawPixel {
         let d = self.distortion.distort(n).0;
         let k = &self.intrinsics;
-        RawPixel(Point2::new(k.fx_px * d.x + k.cx_px, k.fy_px * d.y + k.cy_px))
+        RawPixel(Point2::new(
+            k.fx_px * d.x + k.cx_px,
+            k.fy_px * d.y + k.cy_px,
+        ))
     }
 
     /// Recorded pixel coordinates to ideal normalized coordinates.
@@ -204,9 +207,7 @@ impl Lens {
     /// The camera matrix `K`.
     pub fn matrix(&self) -> Matrix3<f64> {
         let k = &self.intrinsics;
-        Matrix3::new(
-            k.fx_px, 0.0, k.cx_px, 0.0, k.fy_px, k.cy_px, 0.0, 0.0, 1.0,
-        )
+        Matrix3::new(k.fx_px, 0.0, k.cx_px, 0.0, k.fy_px, k.cy_px, 0.0, 0.0, 1.0)
     }
 
     /// True when a raw pixel position lies on the sensor (pixel centres at
@@ -255,9 +256,16 @@ impl Camera {
         let nominal = Rotation3::from_matrix_unchecked(Matrix3::new(
             1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
         ));
-        let extra = Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), attitude.tilt_y_deg.to_radians())
-            * Rotation3::from_axis_angle(&nalgebra::Vector3::x_axis(), attitude.tilt_x_deg.to_radians())
-            * Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), attitude.roll_deg.to_radians());
+        let extra = Rotation3::from_axis_angle(
+            &nalgebra::Vector3::y_axis(),
+            attitude.tilt_y_deg.to_radians(),
+        ) * Rotation3::from_axis_angle(
+            &nalgebra::Vector3::x_axis(),
+            attitude.tilt_x_deg.to_radians(),
+        ) * Rotation3::from_axis_angle(
+            &nalgebra::Vector3::z_axis(),
+            attitude.roll_deg.to_radians(),
+        );
         let rot = extra * nominal;
         let q = UnitQuaternion::from_rotation_matrix(&rot);
         // X_c = R (X_w − C) = R X_w − R C.

@@ -31,7 +31,9 @@ pub enum Error {
         want_h: u32,
     },
     /// The examined ring does not overlap the image.
-    #[error("the ring about the disc centre ({inner_px:.1}–{outer_px:.1} px about {center}) does not overlap the image: {why}")]
+    #[error(
+        "the ring about the disc centre ({inner_px:.1}–{outer_px:.1} px about {center}) does not overlap the image: {why}"
+    )]
     RingOutsideImage {
         inner_px: f64,
         outer_px: f64,

@@ -113,7 +113,12 @@ impl Sorted {
             r_lo = r_lo.min(r);
             r_hi = r_hi.max(r);
         }
-        Sorted { phi, order, r_lo, r_hi }
+        Sorted {
+            phi,
+            order,
+            r_lo,
+            r_hi,
+        }
     }
 
     /// Point indices whose polar angle can put them on the line's λ > 0
@@ -125,7 +130,10 @@ impl Sorted {
         }
         let r_lo = self.r_lo.max(rho.abs() + 1e-9);
         let lo = theta + (rho / r_lo).clamp(-1.0, 1.0).acos() - (band + 2.0) / r_lo - 1e-9;
-        let hi = theta + (rho / self.r_hi.max(r_lo)).clamp(-1.0, 1.0).acos() + (band + 2.0) / r_lo + 1e-9;
+        let hi = theta
+            + (rho / self.r_hi.max(r_lo)).clamp(-1.0, 1.0).acos()
+            + (band + 2.0) / r_lo
+            + 1e-9;
         let pi = std::f64::consts::PI;
         // Normalise lo into (−π, π]; the range may wrap once.
         let shift = ((lo + pi) / std::f64::consts::TAU).floor() * std::f64::consts::TAU;
@@ -148,7 +156,14 @@ impl Sorted {
 
 /// Members of the line `(θ, ρ)`: unassigned candidates with `λ > 0` within
 /// `band` of it.
-fn gather(points: &[FramePoint], assigned: &[bool], cand: &[usize], theta: f64, rho: f64, band: f64) -> Vec<usize> {
+fn gather(
+    points: &[FramePoint],
+    assigned: &[bool],
+    cand: &[usize],
+    theta: f64,
+    rho: f64,
+    band: f64,
+) -> Vec<usize> {
     let (s, c) = theta.sin_cos();
     let mut m: Vec<usize> = cand
         .iter()
@@ -171,7 +186,7 @@ pub fn principal_axis(points: &[FramePoint], members: &[usize]) -> Option<(f64, 
         sx += p.w * p.x;
         sy += p.w * p.y;
     }
-    if !(sw > 0.0) || members.len() < 2 {
+    if sw.is_nan() || sw <= 0.0 || members.len() < 2 {
         return None;
     }
     let (cx, cy) = (sx / sw, sy / sw);
@@ -219,7 +234,12 @@ fn line_stats(points: &[FramePoint], members: &[usize], theta: f64, rho: f64) ->
 pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>, ExtractStats) {
     let mut stats = ExtractStats::default();
     let t0 = Instant::now();
-    let mut hs = HoughSpace::new(opts.theta_cell_rad, opts.rho_min_px, opts.rho_max_px, opts.rho_cell_px);
+    let mut hs = HoughSpace::new(
+        opts.theta_cell_rad,
+        opts.rho_min_px,
+        opts.rho_max_px,
+        opts.rho_cell_px,
+    );
     hs.orientation_tol = opts.orientation_tol_rad;
     let votes: Vec<Vote> = points
         .iter()
@@ -229,7 +249,11 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
             normal: p.normal,
         })
         .collect();
-    stats.total_votes = hs.accumulate(&votes);
+    let (vote_cells, vote_offsets) = hs.cell_lists(&votes);
+    for &c in &vote_cells {
+        hs.acc[c as usize] += 1;
+    }
+    stats.total_votes = vote_cells.len() as u64;
     let (mut nz, mut sum) = (0usize, 0u64);
     for &a in &hs.acc {
         if a > 0 {
@@ -252,7 +276,6 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
     let mut rejected = vec![false; hs.acc.len()];
     let mut lines = Vec::new();
     let mut cand = Vec::new();
-    let mut cells = Vec::new();
     let mut refine_time = 0.0;
     while let Some((count, Reverse(cell))) = heap.pop() {
         if lines.len() >= opts.max_lines {
@@ -312,7 +335,8 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
         let (lam_min, lam_max, rms) = line_stats(points, &members, theta, rho);
         if ok {
             let fill = members.len() as f64 / (lam_max - lam_min + 1.0);
-            ok = members.len() >= opts.min_pixels && fill >= opts.min_fill && rms <= opts.max_rms_px;
+            ok =
+                members.len() >= opts.min_pixels && fill >= opts.min_fill && rms <= opts.max_rms_px;
         }
         refine_time += tr.elapsed().as_secs_f64();
         if !ok {
@@ -322,9 +346,8 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
         }
         for &k in &members {
             assigned[k] = true;
-            hs.cells_of(&votes[k], &mut cells);
-            for &c in &cells {
-                hs.acc[c] -= 1;
+            for &c in &vote_cells[vote_offsets[k]..vote_offsets[k + 1]] {
+                hs.acc[c as usize] -= 1;
             }
         }
         lines.push(FittedLine {

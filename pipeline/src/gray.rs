@@ -157,7 +157,9 @@ mod tests {
         for (k, v) in g.data.iter_mut().enumerate() {
             *v = (k * 3001) as f32;
         }
-        let back = GrayImage::from_dynamic(&image::load_from_memory(&encode_png16(&g).unwrap()).unwrap()).unwrap();
+        let back =
+            GrayImage::from_dynamic(&image::load_from_memory(&encode_png16(&g).unwrap()).unwrap())
+                .unwrap();
         assert_eq!(back, g);
     }
 

@@ -50,7 +50,9 @@ impl HoughSpace {
         let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
         let theta_cell = TAU / n_theta as f64;
         let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
-        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n_theta).map(|i| Self::theta_of(theta_cell, i).sin_cos()).unzip();
+        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n_theta)
+            .map(|i| Self::theta_of(theta_cell, i).sin_cos())
+            .unzip();
         HoughSpace {
             n_theta,
             theta_cell,
@@ -189,13 +191,50 @@ impl HoughSpace {
         }
     }
 
+    /// The cells every point votes for, computed on rayon's threads and
+    /// concatenated in point order: point `k` votes for
+    /// `cells[offsets[k]..offsets[k + 1]]`. Kept by the caller, the lists make
+    /// removing a point's votes a matter of decrements.
+    pub fn cell_lists(&self, points: &[Vote]) -> (Vec<u32>, Vec<usize>) {
+        use rayon::prelude::*;
+        let parts: Vec<(Vec<u32>, Vec<usize>)> = points
+            .par_chunks(512)
+            .map(|pts| {
+                let mut flat = Vec::new();
+                let mut lens = Vec::with_capacity(pts.len());
+                let mut buf = Vec::new();
+                for p in pts {
+                    self.cells_of(p, &mut buf);
+                    lens.push(buf.len());
+                    flat.extend(buf.iter().map(|&c| c as u32));
+                }
+                (flat, lens)
+            })
+            .collect();
+        let total: usize = parts.iter().map(|p| p.0.len()).sum();
+        let mut cells = Vec::with_capacity(total);
+        let mut offsets = Vec::with_capacity(points.len() + 1);
+        offsets.push(0);
+        for (flat, lens) in parts {
+            for l in lens {
+                let last = offsets.last().copied().unwrap_or(0);
+                offsets.push(last + l);
+            }
+            cells.extend_from_slice(&flat);
+        }
+        (cells, offsets)
+    }
+
     /// Accumulates all points; returns the total number of votes. Chunks
     /// of points vote into their own accumulators on rayon's threads, summed
     /// afterwards: integer counts, so the result is the same whatever the
     /// thread count.
     pub fn accumulate(&mut self, points: &[Vote]) -> u64 {
         use rayon::prelude::*;
-        let chunk = points.len().div_ceil(rayon::current_num_threads().max(1)).max(1024);
+        let chunk = points
+            .len()
+            .div_ceil(rayon::current_num_threads().max(1))
+            .max(1024);
         let this = &*self;
         let parts: Vec<(Vec<u32>, u64)> = points
             .par_chunks(chunk)
@@ -269,15 +308,32 @@ mod tests {
         let pts: Vec<Vote> = (0..200)
             .map(|k| {
                 let lam = 300.0 + k as f64;
-                Vote { x: rho * n.0 + lam * d.0, y: rho * n.1 + lam * d.1, normal: theta + 0.01 }
+                Vote {
+                    x: rho * n.0 + lam * d.0,
+                    y: rho * n.1 + lam * d.1,
+                    normal: theta + 0.01,
+                }
             })
             .collect();
         let mut h = HoughSpace::new(0.25_f64.to_radians(), 90.0, 360.0, 1.0);
         h.orientation_tol = Some(3f64.to_radians());
         h.accumulate(&pts);
-        let (best, _) = h.acc.iter().enumerate().max_by_key(|(k, a)| (**a, std::cmp::Reverse(*k))).unwrap();
+        let (best, _) = h
+            .acc
+            .iter()
+            .enumerate()
+            .max_by_key(|(k, a)| (**a, std::cmp::Reverse(*k)))
+            .unwrap();
         let (i, j) = (best / h.n_rho, best % h.n_rho);
-        assert!((h.theta(i) - theta).abs() <= h.theta_cell, "{} vs {theta}", h.theta(i));
-        assert!((h.rho(j) - rho).abs() <= 1.0 + 200.0 * h.theta_cell, "{} vs {rho}", h.rho(j));
+        assert!(
+            (h.theta(i) - theta).abs() <= h.theta_cell,
+            "{} vs {theta}",
+            h.theta(i)
+        );
+        assert!(
+            (h.rho(j) - rho).abs() <= 1.0 + 200.0 * h.theta_cell,
+            "{} vs {rho}",
+            h.rho(j)
+        );
     }
 }

@@ -83,7 +83,11 @@ pub fn outlet_from_relative_speed(geom: &VaneGeometry, omega_rad_s: f64, u: f64)
 /// Inverse kinematics (the paper's eqs. 2–5, with eq. 5 corrected): the
 /// outlet velocity implied by a horizontal outlet angle. Written with sines
 /// and cosines rather than tangents so it stays finite as θ_out → 90°.
-pub fn outlet_from_theta_out(geom: &VaneGeometry, omega_rad_s: f64, theta_out: f64) -> OutletVelocity {
+pub fn outlet_from_theta_out(
+    geom: &VaneGeometry,
+    omega_rad_s: f64,
+    theta_out: f64,
+) -> OutletVelocity {
     let (st, ct) = theta_out.sin_cos();
     let (sa, ca) = geom.pitch_rad.sin_cos();
     let v_r = geom.vane_radius_m * omega_rad_s * st * ca / (ct * ca + st * sa);
@@ -104,7 +108,12 @@ pub fn omega_out_from_theta_out(geom: &VaneGeometry, theta_out: f64) -> f64 {
 /// the trajectory's image line, `(P − E_i)·j_ET`, measured in image axes
 /// oriented as the world seen from above (x right, y up) with `j_ET` the
 /// direction of motion turned +90°; `f_over_dp` is `f / Δp` in pixels.
-pub fn concave_correction(geom: &VaneGeometry, theta_out_im: f64, y_et_p_px: f64, f_over_dp: f64) -> f64 {
+pub fn concave_correction(
+    geom: &VaneGeometry,
+    theta_out_im: f64,
+    y_et_p_px: f64,
+    f_over_dp: f64,
+) -> f64 {
     let k = y_et_p_px / f_over_dp * geom.cone_rad.tan() / geom.pitch_rad.cos();
     theta_out_im.sin().atan2(theta_out_im.cos() + k)
 }

@@ -40,8 +40,8 @@ impl Default for LineOptions {
         LineOptions {
             high: None,
             low: None,
-            high_k: 8.0,
-            low_k: 4.0,
+            high_k: 5.0,
+            low_k: 2.5,
         }
     }
 }
@@ -89,11 +89,11 @@ pub fn strength(resp: &Responses<f32>) -> Vec<f32> {
         if y == 0 || y + 1 >= h {
             return;
         }
-        for x in 1..w - 1 {
+        for (x, out) in row.iter_mut().enumerate().take(w - 1).skip(1) {
             let (rx, ry, m) = tensor(resp, s, x, y);
             let half = 0.5 * (rx - ry);
             let lam = 0.5 * (rx + ry) + (half * half + m * m).sqrt();
-            row[x] = lam.max(0.0);
+            *out = lam.max(0.0);
         }
     });
     out
@@ -110,12 +110,21 @@ fn tensor(resp: &Responses<f32>, s: &[f32], x: usize, y: usize) -> (f32, f32, f3
 /// The line normal at `(x, y)` (unnormalised, image axes) and the NMS step
 /// (one of four directions) nearest to it.
 #[inline]
-fn normal_step(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> ((f32, f32), (isize, isize)) {
+fn normal_step(
+    resp: &Responses<f32>,
+    x: usize,
+    y: usize,
+    lam: f32,
+) -> ((f32, f32), (isize, isize)) {
     let (rx, ry, m) = tensor(resp, &resp.smooth, x, y);
     // Eigenvector of the largest eigenvalue: pick the better conditioned form.
     let (a, b) = (m, lam - rx);
     let (c, d) = (lam - ry, m);
-    let (nx, ny) = if a * a + b * b >= c * c + d * d { (a, b) } else { (c, d) };
+    let (nx, ny) = if a * a + b * b >= c * c + d * d {
+        (a, b)
+    } else {
+        (c, d)
+    };
     let (ax, ay) = (nx.abs(), ny.abs());
     const TAN_22_5: f32 = 0.414_213_57;
     let step = if ay <= TAN_22_5 * ax {
@@ -156,8 +165,8 @@ pub fn detect_lines(
     let (w, h) = (resp.w, resp.h);
     // Robust statistics over a regular subsample of the region.
     let mut sample: Vec<f32> = Vec::new();
-    for y in (1..h.saturating_sub(1)).step_by(2) {
-        for x in (1..w.saturating_sub(1)).step_by(2) {
+    for y in (1..h.saturating_sub(1)).step_by(3) {
+        for x in (1..w.saturating_sub(1)).step_by(3) {
             if in_region(x, y) {
                 sample.push(lam[y * w + x]);
             }
@@ -180,7 +189,9 @@ pub fn detect_lines(
     let high = high.max(low);
 
     // NMS per row, in parallel; each row's candidates in column order.
-    let rows: Vec<Vec<(usize, f32, f64, f64, f64)>> = (0..h)
+    // Per row: (x, strength, sub-pixel u, sub-pixel v, normal angle).
+    type RowCandidate = (usize, f32, f64, f64, f64);
+    let rows: Vec<Vec<RowCandidate>> = (0..h)
         .into_par_iter()
         .map(|y| {
             let mut out = Vec::new();
@@ -207,22 +218,27 @@ pub fn detect_lines(
                     0.0
                 };
                 let normal = (ny as f64).atan2(nx as f64);
-                out.push((x, l0, x as f64 + t * sx as f64, y as f64 + t * sy as f64, normal));
+                out.push((
+                    x,
+                    l0,
+                    x as f64 + t * sx as f64,
+                    y as f64 + t * sy as f64,
+                    normal,
+                ));
             }
             out
         })
         .collect();
 
     // Hysteresis: 8-connected flood fill from strong candidates.
-    let mut state = vec![0u8; w * h];
-    let mut index = vec![u32::MAX; w * h];
+    // `index` holds candidate number + 1 (0: none). A zeroed allocation
+    // only costs the pages the sparse candidates touch.
+    let mut index = vec![0u32; w * h];
     let mut cand: Vec<(usize, usize, f32, f64, f64, f64)> = Vec::new();
     for (y, row) in rows.iter().enumerate() {
         for &(x, l, u, v, nrm) in row {
-            let i = y * w + x;
-            state[i] = if l >= high { 2 } else { 1 };
-            index[i] = cand.len() as u32;
             cand.push((x, y, l, u, v, nrm));
+            index[y * w + x] = cand.len() as u32;
         }
     }
     let mut keep = vec![false; cand.len()];
@@ -240,8 +256,8 @@ pub fn detect_lines(
                             continue;
                         }
                         let i = ny as usize * w + nx as usize;
-                        if state[i] != 0 {
-                            let n = index[i] as usize;
+                        if index[i] != 0 {
+                            let n = index[i] as usize - 1;
                             if !keep[n] {
                                 keep[n] = true;
                                 stack.push(n);
@@ -286,7 +302,14 @@ mod tests {
         let (w, h) = (img.width as usize, img.height as usize);
         let resp = responses(&ZiouFilter::new(0.75, 0.01), &img.data, w, h, None);
         let lam = strength(&resp);
-        detect_lines(&resp, &lam, (0, 0), &|_, _| true, 100.0, &LineOptions::default())
+        detect_lines(
+            &resp,
+            &lam,
+            (0, 0),
+            &|_, _| true,
+            100.0,
+            &LineOptions::default(),
+        )
     }
 
     #[test]
@@ -295,26 +318,52 @@ mod tests {
             let ang = (k as f64 * 7.5 + 1.3).to_radians();
             let mut img = crate::GrayImage::filled(96, 96, 10.0);
             let (c, s) = (ang.cos(), ang.sin());
-            synth::draw_line(&mut img, [48.0 - 45.0 * c, 48.0 - 45.0 * s], [48.0 + 45.0 * c, 48.0 + 45.0 * s], 1.0, 40.0);
+            synth::draw_line(
+                &mut img,
+                [48.0 - 45.0 * c, 48.0 - 45.0 * s],
+                [48.0 + 45.0 * c, 48.0 + 45.0 * s],
+                1.0,
+                40.0,
+            );
             synth::add_noise(&mut img, 1.0, k as u64);
             let d = detect(&img);
             let mut set = vec![false; 96 * 96];
             for p in &d.pixels {
                 set[p.iv as usize * 96 + p.iu as usize] = true;
             }
-            assert!(d.pixels.len() > 60, "angle {k}: only {} pixels", d.pixels.len());
+            assert!(
+                d.pixels.len() > 60,
+                "angle {k}: only {} pixels",
+                d.pixels.len()
+            );
             for y in 0..95 {
                 for x in 0..95 {
-                    let block = set[y * 96 + x] && set[y * 96 + x + 1] && set[(y + 1) * 96 + x] && set[(y + 1) * 96 + x + 1];
+                    let block = set[y * 96 + x]
+                        && set[y * 96 + x + 1]
+                        && set[(y + 1) * 96 + x]
+                        && set[(y + 1) * 96 + x + 1];
                     // Along the line, away from its rounded end caps.
                     let along = ((x as f64 + 0.5 - 48.0) * c + (y as f64 + 0.5 - 48.0) * s).abs();
-                    assert!(!block || along > 40.0, "angle {:.1}°: 2×2 block at ({x},{y})", ang.to_degrees());
+                    assert!(
+                        !block || along > 40.0,
+                        "angle {:.1}°: 2×2 block at ({x},{y})",
+                        ang.to_degrees()
+                    );
                 }
             }
             // Every pixel lies on the drawn line, to sub-pixel accuracy.
-            for p in d.pixels.iter().filter(|p| ((p.u - 48.0) * c + (p.v - 48.0) * s).abs() < 40.0) {
+            for p in d
+                .pixels
+                .iter()
+                .filter(|p| ((p.u - 48.0) * c + (p.v - 48.0) * s).abs() < 40.0)
+            {
                 let dist = (-(p.u - 48.0) * s + (p.v - 48.0) * c).abs();
-                assert!(dist < 0.35, "angle {:.1}°: pixel {:?} at {dist:.2} px", ang.to_degrees(), p);
+                assert!(
+                    dist < 0.35,
+                    "angle {:.1}°: pixel {:?} at {dist:.2} px",
+                    ang.to_degrees(),
+                    p
+                );
             }
         }
     }
@@ -337,6 +386,10 @@ mod tests {
         let mut img = crate::GrayImage::filled(128, 128, 100.0);
         synth::add_noise(&mut img, 3.0, 5);
         let d = detect(&img);
-        assert!(d.pixels.len() < 40, "{} pixels on pure noise", d.pixels.len());
+        assert!(
+            d.pixels.len() < 40,
+            "{} pixels on pure noise",
+            d.pixels.len()
+        );
     }
 }

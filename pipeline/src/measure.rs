@@ -140,7 +140,10 @@ impl MeasureOptions {
         if self.min_segment_px < 3 {
             return bad("min_segment_px", format!("{}", self.min_segment_px), "≥ 3");
         }
-        for (name, v) in [("hysteresis_high", self.hysteresis_high), ("hysteresis_low", self.hysteresis_low)] {
+        for (name, v) in [
+            ("hysteresis_high", self.hysteresis_high),
+            ("hysteresis_low", self.hysteresis_low),
+        ] {
             if let Some(v) = v
                 && !(v.is_finite() && v > 0.0)
             {
@@ -203,7 +206,9 @@ impl Stats {
             return Stats::default();
         }
         let mean = values.iter().sum::<f64>() / n as f64;
-        let std = (n > 1).then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
+        let std = (n > 1).then(|| {
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        });
         Stats {
             mean: Some(mean),
             std,
@@ -317,7 +322,10 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         return Err(Error::InvalidField {
             field: "image data".into(),
             value: format!("{} values", image.data.len()),
-            allowed: format!("width × height = {}", image.width as usize * image.height as usize),
+            allowed: format!(
+                "width × height = {}",
+                image.width as usize * image.height as usize
+            ),
         });
     }
     let mut diagnostics = Vec::new();
@@ -373,7 +381,9 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
             inner_px: inner,
             outer_px: outer,
             center: format!("A_i = ({:.1}, {:.1}) ideal px", a.x, a.y),
-            why: format!("no pixel of the {w} × {h} image lies at that distance from the disc centre"),
+            why: format!(
+                "no pixel of the {w} × {h} image lies at that distance from the disc centre"
+            ),
         });
     }
     let margin = 24usize;
@@ -419,7 +429,11 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     let border = 3usize;
     let region = |x: usize, y: usize| {
         let (u, v) = (x + x0, y + y0);
-        u >= border && v >= border && u + border < w && v + border < h && mask[(v / BLOCK) * mw + u / BLOCK]
+        u >= border
+            && v >= border
+            && u + border < w
+            && v + border < h
+            && mask[(v / BLOCK) * mw + u / BLOCK]
     };
     let level = window.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     let det = detect_lines(&resp, &lam, (x0, y0), &region, level, &line_opts);
@@ -492,7 +506,8 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         let omega_out = omega_out_from_theta_out(&geom, theta_out);
         let theta_vane_frame = g.theta_vane;
         let theta_vane = (mirror * theta_vane_frame).to_degrees().rem_euclid(360.0);
-        let at = |lam: f64| from_frame([line.rho * n[0] + lam * d[0], line.rho * n[1] + lam * d[1]]);
+        let at =
+            |lam: f64| from_frame([line.rho * n[0] + lam * d[0], line.rho * n[1] + lam * d[1]]);
         let seg_ideal = [at(line.lam_min), at(line.lam_max)];
         let raw = |q: [f64; 2]| {
             let r: RawPixel = lens.raw_from_ideal(IdealPixel(Point2::new(q[0], q[1])));
@@ -516,7 +531,11 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
             ejection_point_ideal_px: from_frame(e),
         });
     }
-    trajectories.sort_by(|p, q| p.theta_vane_deg.total_cmp(&q.theta_vane_deg).then(p.rho_px.total_cmp(&q.rho_px)));
+    trajectories.sort_by(|p, q| {
+        p.theta_vane_deg
+            .total_cmp(&q.theta_vane_deg)
+            .then(p.rho_px.total_cmp(&q.rho_px))
+    });
     timings.kinematics_ms = ms(t);
 
     if trajectories.is_empty() {
@@ -528,10 +547,15 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         ));
     }
     if outside > 0 {
-        diagnostics.push(format!("{outside} lines dropped: ρ outside (0, r_vane_pix) after refinement"));
+        diagnostics.push(format!(
+            "{outside} lines dropped: ρ outside (0, r_vane_pix) after refinement"
+        ));
     }
     if lines.len() >= opts.max_trajectories {
-        diagnostics.push(format!("stopped at max_trajectories = {}", opts.max_trajectories));
+        diagnostics.push(format!(
+            "stopped at max_trajectories = {}",
+            opts.max_trajectories
+        ));
     }
     let detection = Detection {
         window_px: [x0, y0, ww, wh],
@@ -583,7 +607,12 @@ pub struct LineGeometry {
 
 /// Geometry of a trajectory line; `principal_frame` is the principal point
 /// P in the same frame. Needs `0 < ρ < r_vane_px`.
-pub fn line_geometry(theta_t: f64, rho: f64, r_vane_px: f64, principal_frame: [f64; 2]) -> LineGeometry {
+pub fn line_geometry(
+    theta_t: f64,
+    rho: f64,
+    r_vane_px: f64,
+    principal_frame: [f64; 2],
+) -> LineGeometry {
     let (st, ct) = theta_t.sin_cos();
     let n = [ct, st];
     let d = [-st, ct];
@@ -610,7 +639,10 @@ fn summarise(t: &[Trajectory], bin_deg: f64, detection: Detection) -> Summary {
         .map(|b| {
             let lo = b as f64 * bin_deg;
             let hi = (lo + bin_deg).min(360.0);
-            let sel: Vec<&Trajectory> = t.iter().filter(|x| x.theta_vane_deg >= lo && x.theta_vane_deg < hi).collect();
+            let sel: Vec<&Trajectory> = t
+                .iter()
+                .filter(|x| x.theta_vane_deg >= lo && x.theta_vane_deg < hi)
+                .collect();
             let m = |f: fn(&Trajectory) -> f64| mean(&sel.iter().map(|x| f(x)).collect::<Vec<_>>());
             ProfileBin {
                 theta_vane_lo_deg: lo,
@@ -649,7 +681,14 @@ pub(crate) mod tests {
 
     /// A small rig: `w × h` image, no distortion, vane radius `r_px` in
     /// pixels (H = 1 m), disc centre at `center` (raw px).
-    pub(crate) fn small_rig(w: u32, h: u32, center: [f64; 2], r_px: f64, cone_deg: f64, sense: Sense) -> Rig {
+    pub(crate) fn small_rig(
+        w: u32,
+        h: u32,
+        center: [f64; 2],
+        r_px: f64,
+        cone_deg: f64,
+        sense: Sense,
+    ) -> Rig {
         let f = 944.44;
         let rig = Rig {
             image: ImageSection {
@@ -686,7 +725,15 @@ pub(crate) mod tests {
     }
 
     /// Draws the line `(θ_T, ρ)` from λ = `lam0` to `lam1`.
-    fn draw(img: &mut GrayImage, center: [f64; 2], theta_t: f64, rho: f64, lam0: f64, lam1: f64, amp: f64) {
+    fn draw(
+        img: &mut GrayImage,
+        center: [f64; 2],
+        theta_t: f64,
+        rho: f64,
+        lam0: f64,
+        lam1: f64,
+        amp: f64,
+    ) {
         let (s, c) = theta_t.sin_cos();
         let at = |l: f64| img_of(center, [rho * c - l * s, rho * s + l * c]);
         synth::draw_line(img, at(lam0), at(lam1), 1.0, amp);
@@ -704,7 +751,15 @@ pub(crate) mod tests {
         for (k, &(vane, th_o)) in LINES.iter().enumerate() {
             let (vane, th_o) = (vane.to_radians(), th_o.to_radians());
             let lam0 = r * th_o.sin() + 10.0;
-            draw(&mut img, center, vane - th_o, r * th_o.cos(), lam0, lam0 + 400.0, 30.0 + 5.0 * k as f64);
+            draw(
+                &mut img,
+                center,
+                vane - th_o,
+                r * th_o.cos(),
+                lam0,
+                lam0 + 400.0,
+                30.0 + 5.0 * k as f64,
+            );
         }
         synth::add_noise(&mut img, 1.5, seed);
         img
@@ -718,21 +773,44 @@ pub(crate) mod tests {
         for seed in 0..3 {
             let img = test_image(center, r, seed);
             let m = measure(&img, &rig, &MeasureOptions::default()).unwrap();
-            assert_eq!(m.trajectories.len(), LINES.len(), "seed {seed}: {:?}", m.trajectories);
+            assert_eq!(
+                m.trajectories.len(),
+                LINES.len(),
+                "seed {seed}: {:?}",
+                m.trajectories
+            );
             for &(vane, th_o) in &LINES {
                 let theta_t = (vane - th_o).rem_euclid(360.0);
                 let rho = r * th_o.to_radians().cos();
                 let t = m
                     .trajectories
                     .iter()
-                    .min_by(|a, b| angle_diff_deg(a.theta_t_deg, theta_t).total_cmp(&angle_diff_deg(b.theta_t_deg, theta_t)))
+                    .min_by(|a, b| {
+                        angle_diff_deg(a.theta_t_deg, theta_t)
+                            .total_cmp(&angle_diff_deg(b.theta_t_deg, theta_t))
+                    })
                     .unwrap();
                 let dt = angle_diff_deg(t.theta_t_deg, theta_t);
                 let dr = (t.rho_px - rho).abs();
-                eprintln!("seed {seed} line ({vane}, {th_o}): dθ_T = {dt:.5}°, dρ = {dr:.4} px, {} px", t.pixels);
-                assert!(dt <= 0.02, "seed {seed}: θ_T {} vs {theta_t}: {dt:.4}°", t.theta_t_deg);
-                assert!(dr <= 0.05, "seed {seed}: ρ {} vs {rho}: {dr:.4} px", t.rho_px);
-                assert!(angle_diff_deg(t.theta_vane_deg, vane) < 0.05, "θ_vane {} vs {vane}", t.theta_vane_deg);
+                eprintln!(
+                    "seed {seed} line ({vane}, {th_o}): dθ_T = {dt:.5}°, dρ = {dr:.4} px, {} px",
+                    t.pixels
+                );
+                assert!(
+                    dt <= 0.02,
+                    "seed {seed}: θ_T {} vs {theta_t}: {dt:.4}°",
+                    t.theta_t_deg
+                );
+                assert!(
+                    dr <= 0.05,
+                    "seed {seed}: ρ {} vs {rho}: {dr:.4} px",
+                    t.rho_px
+                );
+                assert!(
+                    angle_diff_deg(t.theta_vane_deg, vane) < 0.05,
+                    "θ_vane {} vs {vane}",
+                    t.theta_vane_deg
+                );
                 assert!((t.theta_out_im_deg - th_o).abs() < 0.05);
                 // Flat disc: no correction, no vertical component.
                 assert!((t.theta_out_deg - t.theta_out_im_deg).abs() < 1e-12);
@@ -759,10 +837,21 @@ pub(crate) mod tests {
             let t = m
                 .trajectories
                 .iter()
-                .min_by(|a, b| angle_diff_deg(a.theta_t_deg, theta_t).total_cmp(&angle_diff_deg(b.theta_t_deg, theta_t)))
+                .min_by(|a, b| {
+                    angle_diff_deg(a.theta_t_deg, theta_t)
+                        .total_cmp(&angle_diff_deg(b.theta_t_deg, theta_t))
+                })
                 .unwrap();
-            assert!(angle_diff_deg(t.theta_t_deg, theta_t) <= opts.theta_cell_deg, "{} vs {theta_t}", t.theta_t_deg);
-            assert!((t.rho_px - rho).abs() <= opts.rho_cell_px, "{} vs {rho}", t.rho_px);
+            assert!(
+                angle_diff_deg(t.theta_t_deg, theta_t) <= opts.theta_cell_deg,
+                "{} vs {theta_t}",
+                t.theta_t_deg
+            );
+            assert!(
+                (t.rho_px - rho).abs() <= opts.rho_cell_px,
+                "{} vs {rho}",
+                t.rho_px
+            );
         }
     }
 
@@ -778,7 +867,8 @@ pub(crate) mod tests {
         // Flip rows: the mirror image about a horizontal axis.
         let mut flipped = img.clone();
         for v in 0..360 {
-            flipped.data[v * 360..(v + 1) * 360].copy_from_slice(&img.data[(359 - v) * 360..(360 - v) * 360]);
+            flipped.data[v * 360..(v + 1) * 360]
+                .copy_from_slice(&img.data[(359 - v) * 360..(360 - v) * 360]);
         }
         let a = measure(&img, &ccw, &MeasureOptions::default()).unwrap();
         let b = measure(&flipped, &cw, &MeasureOptions::default()).unwrap();
@@ -789,9 +879,16 @@ pub(crate) mod tests {
             let tb = b
                 .trajectories
                 .iter()
-                .min_by(|p, q| angle_diff_deg(p.theta_vane_deg, want).total_cmp(&angle_diff_deg(q.theta_vane_deg, want)))
+                .min_by(|p, q| {
+                    angle_diff_deg(p.theta_vane_deg, want)
+                        .total_cmp(&angle_diff_deg(q.theta_vane_deg, want))
+                })
                 .unwrap();
-            assert!(angle_diff_deg(tb.theta_vane_deg, want) < 1e-6, "{} vs {want}", tb.theta_vane_deg);
+            assert!(
+                angle_diff_deg(tb.theta_vane_deg, want) < 1e-6,
+                "{} vs {want}",
+                tb.theta_vane_deg
+            );
             assert!((tb.theta_out_im_deg - ta.theta_out_im_deg).abs() < 1e-6);
             assert!((tb.speed - ta.speed).abs() < 1e-6 * ta.speed);
         }
@@ -804,7 +901,11 @@ pub(crate) mod tests {
         synth::add_noise(&mut img, 2.0, 1);
         let m = measure(&img, &rig, &MeasureOptions::default()).unwrap();
         assert!(m.trajectories.is_empty());
-        assert!(m.diagnostics.iter().any(|d| d.contains("no trajectory")), "{:?}", m.diagnostics);
+        assert!(
+            m.diagnostics.iter().any(|d| d.contains("no trajectory")),
+            "{:?}",
+            m.diagnostics
+        );
         assert_eq!(m.summary.count, 0);
         assert!(m.summary.speed.mean.is_none());
     }
@@ -818,7 +919,12 @@ pub(crate) mod tests {
         let mut far = rig;
         far.disc.center_px = [-350.0, 100.0];
         far.measurement.ring_width_px = Some(50.0);
-        let e = measure(&GrayImage::filled(200, 200, 0.0), &far, &MeasureOptions::default()).unwrap_err();
+        let e = measure(
+            &GrayImage::filled(200, 200, 0.0),
+            &far,
+            &MeasureOptions::default(),
+        )
+        .unwrap_err();
         assert!(matches!(e, Error::RingOutsideImage { .. }), "{e}");
         let opts = MeasureOptions {
             alpha: -1.0,
@@ -836,7 +942,11 @@ pub(crate) mod tests {
             synth::add_clutter(&mut img, 40.0, 8, 120, seed);
             synth::add_noise(&mut img, 2.0, seed);
             let m = measure(&img, &rig, &MeasureOptions::default()).unwrap();
-            assert!(m.trajectories.len() <= 2, "seed {seed}: {} false lines", m.trajectories.len());
+            assert!(
+                m.trajectories.len() <= 2,
+                "seed {seed}: {} false lines",
+                m.trajectories.len()
+            );
         }
     }
 
@@ -875,9 +985,16 @@ pub(crate) mod tests {
             let t = m
                 .trajectories
                 .iter()
-                .min_by(|p, q| angle_diff_deg(p.theta_t_deg, theta_t).total_cmp(&angle_diff_deg(q.theta_t_deg, theta_t)))
+                .min_by(|p, q| {
+                    angle_diff_deg(p.theta_t_deg, theta_t)
+                        .total_cmp(&angle_diff_deg(q.theta_t_deg, theta_t))
+                })
                 .unwrap();
-            assert!(angle_diff_deg(t.theta_t_deg, theta_t) <= 0.03, "θ_T {} vs {theta_t}", t.theta_t_deg);
+            assert!(
+                angle_diff_deg(t.theta_t_deg, theta_t) <= 0.03,
+                "θ_T {} vs {theta_t}",
+                t.theta_t_deg
+            );
             assert!((t.rho_px - rho).abs() <= 0.08, "ρ {} vs {rho}", t.rho_px);
         }
     }

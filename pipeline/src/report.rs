@@ -74,7 +74,12 @@ pub fn summary_json(m: &Measurement) -> String {
     serde_json::to_string_pretty(&r).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }
 
-fn encode_png(data: &[u8], w: u32, h: u32, color: image::ExtendedColorType) -> Result<Vec<u8>, Error> {
+fn encode_png(
+    data: &[u8],
+    w: u32,
+    h: u32,
+    color: image::ExtendedColorType,
+) -> Result<Vec<u8>, Error> {
     use image::ImageEncoder;
     let mut buf = Vec::new();
     image::codecs::png::PngEncoder::new(Cursor::new(&mut buf))
@@ -110,9 +115,20 @@ const PALETTE: [[u8; 3]; 8] = [
 /// its ejection point marked.
 pub fn overlay_png(image: &GrayImage, m: &Measurement, lens: &Lens) -> Result<Vec<u8>, Error> {
     let (w, h) = (image.width as usize, image.height as usize);
-    let mut sample: Vec<f32> = image.data.iter().step_by(7).copied().filter(|v| v.is_finite()).collect();
+    let mut sample: Vec<f32> = image
+        .data
+        .iter()
+        .step_by(7)
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
     sample.sort_by(|a, b| a.total_cmp(b));
-    let q = |f: f64| sample.get(((sample.len().max(1) - 1) as f64 * f) as usize).copied().unwrap_or(0.0);
+    let q = |f: f64| {
+        sample
+            .get(((sample.len().max(1) - 1) as f64 * f) as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
     let (lo, hi) = (q(0.005), q(0.995));
     let scale = if hi > lo { 255.0 / (hi - lo) } else { 1.0 };
     let mut rgb = vec![0u8; w * h * 3];
@@ -134,7 +150,10 @@ pub fn overlay_png(image: &GrayImage, m: &Measurement, lens: &Lens) -> Result<Ve
         let steps = (2.0 * len).ceil().max(1.0) as usize;
         for s in 0..=steps {
             let f = s as f64 / steps as f64;
-            let qi = IdealPixel(Point2::new(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])));
+            let qi = IdealPixel(Point2::new(
+                a[0] + f * (b[0] - a[0]),
+                a[1] + f * (b[1] - a[1]),
+            ));
             let r = lens.raw_from_ideal(qi).0;
             plot(r.x, r.y, c);
         }
@@ -145,7 +164,12 @@ pub fn overlay_png(image: &GrayImage, m: &Measurement, lens: &Lens) -> Result<Ve
             plot(r.x, r.y + d as f64, c);
         }
     }
-    encode_png(&rgb, image.width, image.height, image::ExtendedColorType::Rgb8)
+    encode_png(
+        &rgb,
+        image.width,
+        image.height,
+        image::ExtendedColorType::Rgb8,
+    )
 }
 
 /// `velocity.svg`: speed, v_R, v_T and v_K of every trajectory against its
@@ -171,7 +195,10 @@ pub fn velocity_svg(m: &Measurement) -> Result<String, Error> {
         let pad = 0.05 * (ymax - ymin);
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                format!("Outlet velocity against vane angle ({} trajectories)", ts.len()),
+                format!(
+                    "Outlet velocity against vane angle ({} trajectories)",
+                    ts.len()
+                ),
                 ("sans-serif", 20),
             )
             .margin(12)
@@ -195,7 +222,10 @@ pub fn velocity_svg(m: &Measurement) -> Result<String, Error> {
         ];
         for (name, color, pick, pick_bin) in series {
             chart
-                .draw_series(ts.iter().map(|t| Circle::new((t.theta_vane_deg, pick(t)), 3, color.filled())))
+                .draw_series(
+                    ts.iter()
+                        .map(|t| Circle::new((t.theta_vane_deg, pick(t)), 3, color.filled())),
+                )
                 .map_err(|e| err(e.to_string()))?
                 .label(name)
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
@@ -203,7 +233,9 @@ pub fn velocity_svg(m: &Measurement) -> Result<String, Error> {
                 .summary
                 .profile
                 .iter()
-                .filter_map(|b| pick_bin(b).map(|v| (0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg), v)))
+                .filter_map(|b| {
+                    pick_bin(b).map(|v| (0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg), v))
+                })
                 .collect();
             chart
                 .draw_series(LineSeries::new(line, color.stroke_width(1)))
@@ -221,7 +253,11 @@ pub fn velocity_svg(m: &Measurement) -> Result<String, Error> {
 }
 
 /// All output files by name, as bytes.
-pub fn output_files(image: &GrayImage, m: &Measurement, lens: &Lens) -> Result<Vec<(&'static str, Vec<u8>)>, Error> {
+pub fn output_files(
+    image: &GrayImage,
+    m: &Measurement,
+    lens: &Lens,
+) -> Result<Vec<(&'static str, Vec<u8>)>, Error> {
     Ok(vec![
         ("trajectories.csv", trajectories_csv(m).into_bytes()),
         ("summary.json", summary_json(m).into_bytes()),
@@ -233,7 +269,12 @@ pub fn output_files(image: &GrayImage, m: &Measurement, lens: &Lens) -> Result<V
 
 /// Writes every output file into `dir` (created if needed), each whole or
 /// not at all (temporary name, then rename).
-pub fn write_outputs(dir: &Path, image: &GrayImage, m: &Measurement, lens: &Lens) -> Result<(), Error> {
+pub fn write_outputs(
+    dir: &Path,
+    image: &GrayImage,
+    m: &Measurement,
+    lens: &Lens,
+) -> Result<(), Error> {
     let io = |p: &Path, e: std::io::Error| Error::Io {
         path: p.display().to_string(),
         message: e.to_string(),
@@ -266,7 +307,10 @@ mod tests {
         let cols = CSV_HEADER.split(',').count();
         assert!(csv.lines().all(|l| l.split(',').count() == cols));
         let json: serde_json::Value = serde_json::from_str(&summary_json(&m)).unwrap();
-        assert_eq!(json["count"].as_u64().unwrap() as usize, m.trajectories.len());
+        assert_eq!(
+            json["count"].as_u64().unwrap() as usize,
+            m.trajectories.len()
+        );
         assert!(json["timings_ms"]["filter_ms"].is_number());
         assert!(json["profile"].as_array().unwrap().len() == 36);
         let png = overlay_png(&img, &m, &rig.lens()).unwrap();
@@ -274,7 +318,10 @@ mod tests {
         assert_eq!((back.width(), back.height()), (360, 360));
         assert!(matches!(back, image::DynamicImage::ImageRgb8(_)));
         let bin = image::load_from_memory(&binary_png(&m).unwrap()).unwrap();
-        assert_eq!(bin.to_luma8().pixels().filter(|p| p.0[0] == 255).count(), m.binary.count());
+        assert_eq!(
+            bin.to_luma8().pixels().filter(|p| p.0[0] == 255).count(),
+            m.binary.count()
+        );
         let svg = velocity_svg(&m).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
     }

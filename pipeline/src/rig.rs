@@ -353,7 +353,11 @@ cone_angle_deg = 10.7
     fn bad_values_name_the_field() {
         let cases = [
             ("speed_rpm = 800.0", "speed_rpm = -5.0", "disc.speed_rpm"),
-            ("cone_angle_deg = 10.7", "cone_angle_deg = 50.0", "disc.cone_angle_deg"),
+            (
+                "cone_angle_deg = 10.7",
+                "cone_angle_deg = 50.0",
+                "disc.cone_angle_deg",
+            ),
             ("fx_px = 944.44", "fx_px = 2000.0", "camera.fx_px"),
             ("width_px = 1008", "width_px = 4", "image.width_px"),
         ];

@@ -161,7 +161,9 @@ pub fn spreader_exposure(
         let pts: Vec<[f64; 2]> = (0..=steps)
             .map(|k| {
                 let q = ideal(lam0 + (lam1 - lam0) * k as f64 / steps as f64);
-                let r = lens.raw_from_ideal(IdealPixel(nalgebra::Point2::new(q[0], q[1]))).0;
+                let r = lens
+                    .raw_from_ideal(IdealPixel(nalgebra::Point2::new(q[0], q[1])))
+                    .0;
                 [r.x, r.y]
             })
             .collect();
@@ -188,7 +190,12 @@ pub fn draw_polyline(img: &mut GrayImage, pts: &[[f64; 2]], sigma: f64, amplitud
     }
     let (w, h) = (img.width as i64, img.height as i64);
     let reach = 4.0 * sigma + 1.0;
-    let (mut bx0, mut by0, mut bx1, mut by1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let (mut bx0, mut by0, mut bx1, mut by1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
     for p in pts {
         bx0 = bx0.min(p[0]);
         by0 = by0.min(p[1]);

@@ -67,7 +67,10 @@ impl UndistortMap {
         let mut q = [0.0; 2];
         let mut jac = [[0.0; 2]; 2];
         for k in 0..2 {
-            q[k] = p00[k] * (1.0 - tx) * (1.0 - ty) + p10[k] * tx * (1.0 - ty) + p01[k] * (1.0 - tx) * ty + p11[k] * tx * ty;
+            q[k] = p00[k] * (1.0 - tx) * (1.0 - ty)
+                + p10[k] * tx * (1.0 - ty)
+                + p01[k] * (1.0 - tx) * ty
+                + p11[k] * tx * ty;
             jac[k][0] = ((p10[k] - p00[k]) * (1.0 - ty) + (p11[k] - p01[k]) * ty) / self.step;
             jac[k][1] = ((p01[k] - p00[k]) * (1.0 - tx) + (p11[k] - p10[k]) * tx) / self.step;
         }
@@ -90,7 +93,10 @@ impl UndistortMap {
         }
         let (mut q, jinv) = self.interp(u, v);
         for _ in 0..6 {
-            let r = self.lens.raw_from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
+            let r = self
+                .lens
+                .raw_from_ideal(IdealPixel(Point2::new(q[0], q[1])))
+                .0;
             let (ex, ey) = (r.x - u, r.y - v);
             if ex.abs() < 1e-10 && ey.abs() < 1e-10 {
                 break;
@@ -132,7 +138,10 @@ mod tests {
             let v = (k as f64 * 11.91) % 299.0;
             let q = map.exact(u, v);
             let back = lens.raw_from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
-            assert!((back.x - u).abs() < 1e-8 && (back.y - v).abs() < 1e-8, "{u},{v}");
+            assert!(
+                (back.x - u).abs() < 1e-8 && (back.y - v).abs() < 1e-8,
+                "{u},{v}"
+            );
             let a = map.approx(u, v);
             assert!((a[0] - q[0]).abs() < 0.2 && (a[1] - q[1]).abs() < 0.2);
         }

@@ -21,25 +21,108 @@ use std::ops::{Add, Mul, Sub};
 
 use rayon::prelude::*;
 
-/// Scalars the recursions run on (`f32` for images, `f64` for tests).
-pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Send + Sync {
+/// Scalars the recursions run on (`f32` for images, `f64` for tests). The
+/// row kernels are written per concrete type (by a macro) so the compiler
+/// vectorises them.
+pub trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Send + Sync
+{
     fn from_f64(v: f64) -> Self;
     fn zero() -> Self {
         Self::from_f64(0.0)
     }
+    /// `cur = c0 x + c1 xp + c2 p1 + c3 p2`, element-wise (equal lengths).
+    fn causal_row(
+        cur: &mut [Self],
+        x: &[Self],
+        xp: &[Self],
+        p1: &[Self],
+        p2: &[Self],
+        c: [Self; 4],
+    );
+    /// `y = c0 x1 + c1 x2 + c2 y1 + c3 y2; y2 ← y; cur += y`, element-wise.
+    fn anticausal_row(
+        cur: &mut [Self],
+        y2: &mut [Self],
+        y1: &[Self],
+        x1: &[Self],
+        x2: &[Self],
+        c: [Self; 4],
+    );
 }
 
-impl Real for f32 {
-    fn from_f64(v: f64) -> Self {
-        v as f32
-    }
+/// Lanes of the fixed-width inner loops.
+const LANES: usize = 8;
+
+macro_rules! impl_real {
+    ($t:ty) => {
+        impl Real for $t {
+            fn from_f64(v: f64) -> Self {
+                v as $t
+            }
+
+            // Not inlined on purpose: as a function its slice arguments are
+            // known not to alias, which lets the compiler vectorise it.
+            #[inline(never)]
+            fn causal_row(cur: &mut [$t], x: &[$t], xp: &[$t], p1: &[$t], p2: &[$t], c: [$t; 4]) {
+                let n = cur.len();
+                let split = n - n % LANES;
+                let (ca, cb) = cur.split_at_mut(split);
+                for ((((o, a), b), y1), y2) in ca
+                    .chunks_exact_mut(LANES)
+                    .zip(x.chunks_exact(LANES))
+                    .zip(xp.chunks_exact(LANES))
+                    .zip(p1.chunks_exact(LANES))
+                    .zip(p2.chunks_exact(LANES))
+                {
+                    for l in 0..LANES {
+                        o[l] = c[0] * a[l] + c[1] * b[l] + c[2] * y1[l] + c[3] * y2[l];
+                    }
+                }
+                for (k, o) in cb.iter_mut().enumerate() {
+                    let j = split + k;
+                    *o = c[0] * x[j] + c[1] * xp[j] + c[2] * p1[j] + c[3] * p2[j];
+                }
+            }
+
+            #[inline(never)]
+            fn anticausal_row(
+                cur: &mut [$t],
+                y2: &mut [$t],
+                y1: &[$t],
+                x1: &[$t],
+                x2: &[$t],
+                c: [$t; 4],
+            ) {
+                let n = cur.len();
+                let split = n - n % LANES;
+                let (ca, cb) = cur.split_at_mut(split);
+                for ((((o, z2), z1), a), b) in ca
+                    .chunks_exact_mut(LANES)
+                    .zip(y2.chunks_exact_mut(LANES))
+                    .zip(y1.chunks_exact(LANES))
+                    .zip(x1.chunks_exact(LANES))
+                    .zip(x2.chunks_exact(LANES))
+                {
+                    for l in 0..LANES {
+                        let y = c[0] * a[l] + c[1] * b[l] + c[2] * z1[l] + c[3] * z2[l];
+                        z2[l] = y;
+                        o[l] += y;
+                    }
+                }
+                for (k, o) in cb.iter_mut().enumerate() {
+                    let j = split + k;
+                    let y = c[0] * x1[j] + c[1] * x2[j] + c[2] * y1[j] + c[3] * y2[j];
+                    y2[j] = y;
+                    *o += y;
+                }
+            }
+        }
+    };
 }
 
-impl Real for f64 {
-    fn from_f64(v: f64) -> Self {
-        v
-    }
-}
+impl_real!(f32);
+impl_real!(f64);
 
 /// The paper's constants for given α and ω.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,7 +164,8 @@ impl KernelCoefficients {
     /// The sampled detection kernel `f(n)`.
     pub fn f(&self, n: i64) -> f64 {
         let m = n.unsigned_abs() as f64;
-        (self.a * (self.omega * m).sin() + self.b * (self.omega * m).cos()) * (-self.alpha * m).exp()
+        (self.a * (self.omega * m).sin() + self.b * (self.omega * m).cos())
+            * (-self.alpha * m).exp()
     }
 
     /// The sampled smoothing kernel `g(n)`.
@@ -95,7 +179,9 @@ impl KernelCoefficients {
     pub fn support(&self, tol: f64) -> usize {
         // The envelope decays as e^{−α n}; the sine term grows at most linearly.
         let mut n = 1usize;
-        while (-self.alpha * n as f64).exp() * (1.0 + self.omega * n as f64 * 1e3) > tol && n < 100_000 {
+        while (-self.alpha * n as f64).exp() * (1.0 + self.omega * n as f64 * 1e3) > tol
+            && n < 100_000
+        {
             n += 1;
         }
         n
@@ -210,53 +296,110 @@ pub fn filter_columns_strip<T: Real>(
     sw: usize,
     rows: &[(usize, usize)],
 ) -> Vec<Vec<T>> {
-    let row = |r: usize| &src[r * w + c0..r * w + c0 + sw];
-    let mut outs: Vec<Vec<T>> = rs.iter().map(|_| vec![T::zero(); h * sw]).collect();
-    let mut init = vec![T::zero(); sw];
-    let mut ym1 = vec![T::zero(); sw];
-    let mut ym2 = vec![T::zero(); sw];
-    for &(r0, r1) in rows {
-        let r1 = r1.min(h);
-        if r0 >= r1 || sw == 0 {
-            continue;
-        }
-        for (rec, out) in rs.iter().zip(outs.iter_mut()) {
-            // Causal pass: rows r0−1 and r0−2 take the steady state of row r0.
-            for (i, &x) in init.iter_mut().zip(row(r0)) {
-                *i = rec.causal_gain * x;
-            }
-            for r in r0..r1 {
-                let xr = row(r);
-                let xp = row(if r > r0 { r - 1 } else { r0 });
-                let (done, rest) = out.split_at_mut(r * sw);
-                let cur = &mut rest[..sw];
-                let p1: &[T] = if r > r0 { &done[(r - 1) * sw..r * sw] } else { &init };
-                let p2: &[T] = if r > r0 + 1 { &done[(r - 2) * sw..(r - 1) * sw] } else { &init };
-                for ((((o, &x), &xq), &y1), &y2) in cur.iter_mut().zip(xr).zip(xp).zip(p1).zip(p2) {
-                    *o = rec.n0 * x + rec.n1 * xq + rec.d1 * y1 + rec.d2 * y2;
-                }
-            }
-            // Anticausal pass: rows r1 and r1+1 replicate row r1−1.
-            let xl = row(r1 - 1);
-            for ((a, b), &x) in ym1.iter_mut().zip(ym2.iter_mut()).zip(xl) {
-                *a = rec.anticausal_gain * x;
-                *b = *a;
-            }
-            for r in (r0..r1).rev() {
-                let x1 = row((r + 1).min(r1 - 1));
-                let x2 = row((r + 2).min(r1 - 1));
-                let cur = &mut out[r * sw..(r + 1) * sw];
-                // The new y⁻(r) overwrites y⁻(r+2), then the rows swap roles.
-                for ((((o, y2), &y1), &a), &b) in cur.iter_mut().zip(ym2.iter_mut()).zip(ym1.iter()).zip(x1).zip(x2) {
-                    let y = rec.m1 * a + rec.m2 * b + rec.d1 * y1 + rec.d2 * *y2;
-                    *y2 = y;
-                    *o = *o + y;
-                }
-                std::mem::swap(&mut ym1, &mut ym2);
-            }
+    let mut scratch = StripScratch::default();
+    rs.iter()
+        .map(|rec| {
+            let mut out = vec![T::zero(); h * sw];
+            filter_strip_into(rec, src, w, h, c0, sw, rows, &mut out, &mut scratch);
+            out
+        })
+        .collect()
+}
+
+/// Per-thread scratch rows of [`filter_strip_into`].
+#[derive(Debug)]
+pub struct StripScratch<T> {
+    init: Vec<T>,
+    ym1: Vec<T>,
+    ym2: Vec<T>,
+}
+
+impl<T> Default for StripScratch<T> {
+    fn default() -> Self {
+        StripScratch {
+            init: Vec::new(),
+            ym1: Vec::new(),
+            ym2: Vec::new(),
         }
     }
-    outs
+}
+
+/// [`filter_columns_strip`] for one recursion, into `out` (`h × sw`,
+/// overwritten entirely).
+#[allow(clippy::too_many_arguments)]
+pub fn filter_strip_into<T: Real>(
+    rec: &Recursion<T>,
+    src: &[T],
+    w: usize,
+    h: usize,
+    c0: usize,
+    sw: usize,
+    rows: &[(usize, usize)],
+    out: &mut [T],
+    scratch: &mut StripScratch<T>,
+) {
+    let n = sw;
+    let out = &mut out[..h * n];
+    out.fill(T::zero());
+    let row = |r: usize| &src[r * w + c0..r * w + c0 + n];
+    scratch.init.resize(n, T::zero());
+    scratch.ym1.resize(n, T::zero());
+    scratch.ym2.resize(n, T::zero());
+    let StripScratch { init, ym1, ym2 } = scratch;
+    let (n0, n1, m1, m2, d1, d2) = (rec.n0, rec.n1, rec.m1, rec.m2, rec.d1, rec.d2);
+    for &(r0, r1) in rows {
+        let r1 = r1.min(h);
+        if r0 >= r1 || n == 0 {
+            continue;
+        }
+        // Causal pass: rows r0−1 and r0−2 take the steady state of row r0.
+        {
+            let x0 = row(r0);
+            for j in 0..n {
+                init[j] = rec.causal_gain * x0[j];
+            }
+        }
+        for r in r0..r1 {
+            let xr = row(r);
+            let xp = row(if r > r0 { r - 1 } else { r0 });
+            let (done, rest) = out.split_at_mut(r * n);
+            let cur = &mut rest[..n];
+            let p1: &[T] = if r > r0 {
+                &done[(r - 1) * n..r * n]
+            } else {
+                &init[..n]
+            };
+            let p2: &[T] = if r > r0 + 1 {
+                &done[(r - 2) * n..(r - 1) * n]
+            } else {
+                &init[..n]
+            };
+            T::causal_row(
+                cur,
+                &xr[..n],
+                &xp[..n],
+                &p1[..n],
+                &p2[..n],
+                [n0, n1, d1, d2],
+            );
+        }
+        // Anticausal pass: rows r1 and r1+1 replicate row r1−1.
+        {
+            let xl = row(r1 - 1);
+            for j in 0..n {
+                ym1[j] = rec.anticausal_gain * xl[j];
+                ym2[j] = ym1[j];
+            }
+        }
+        for r in (r0..r1).rev() {
+            let x1 = &row((r + 1).min(r1 - 1))[..n];
+            let x2 = &row((r + 2).min(r1 - 1))[..n];
+            let cur = &mut out[r * n..(r + 1) * n];
+            // The new y⁻(r) overwrites y⁻(r+2), then the rows swap roles.
+            T::anticausal_row(cur, &mut ym2[..n], &ym1[..n], x1, x2, [m1, m2, d1, d2]);
+            std::mem::swap(ym1, ym2);
+        }
+    }
 }
 
 /// Both kernels of the filter.
@@ -335,33 +478,111 @@ impl Hole {
 
 /// Width of the column strips handed to the threads: wide enough for
 /// vectorised inner loops, narrow enough to stay in cache.
-const STRIP: usize = 64;
+const STRIP: usize = 128;
 
-/// Column passes over `src` (`w × h`), strip by strip in parallel; returns
-/// the outputs transposed (`w` rows of `h`).
-fn columns_transposed<T: Real>(rs: &[Recursion<T>], src: &[T], w: usize, h: usize, hole: Option<&Hole>) -> Vec<Vec<T>> {
-    let starts: Vec<usize> = (0..w).step_by(STRIP).collect();
-    let strips: Vec<Vec<Vec<T>>> = starts
-        .par_iter()
-        .map(|&c0| {
-            let sw = STRIP.min(w - c0);
-            let rows = Hole::intervals(hole, c0, c0 + sw, h);
-            filter_columns_strip(rs, src, w, h, c0, sw, &rows)
-        })
+/// Column pass of one recursion over `src` (`w × h`), strip by strip in
+/// parallel; returns the output transposed (`w` rows of `h`). Each strip
+/// writes its own contiguous block of the transposed output.
+fn columns_transposed<T: Real>(
+    rec: Recursion<T>,
+    src: &[T],
+    w: usize,
+    h: usize,
+    hole: Option<&Hole>,
+) -> Vec<T> {
+    let mut out = vec![T::zero(); w * h];
+    if w == 0 || h == 0 {
+        return out;
+    }
+    let mut chunks: Vec<(usize, &mut [T])> = out.chunks_mut(STRIP * h).enumerate().collect();
+    for_strip_groups(&mut chunks, |strip, scratch, k, chunk| {
+        let c0 = k * STRIP;
+        let sw = chunk.len() / h;
+        let rows = Hole::intervals(hole, c0, c0 + sw, h);
+        strip.resize(h * sw, T::zero());
+        filter_strip_into(&rec, src, w, h, c0, sw, &rows, strip, scratch);
+        transpose_into(strip, sw, h, chunk);
+    });
+    out
+}
+
+/// Runs `f` on every strip, the strips split into one contiguous group per
+/// rayon thread so each group allocates its scratch once (per-strip
+/// allocations of this size would each cost fresh pages).
+fn for_strip_groups<T: Real, C: Send>(
+    chunks: &mut [(usize, C)],
+    f: impl Fn(&mut Vec<T>, &mut StripScratch<T>, usize, &mut C) + Sync,
+) {
+    let groups = rayon::current_num_threads().max(1);
+    let per = chunks.len().div_ceil(groups).max(1);
+    chunks.par_chunks_mut(per).for_each(|group| {
+        let mut strip = Vec::new();
+        let mut scratch = StripScratch::default();
+        for (k, c) in group.iter_mut() {
+            f(&mut strip, &mut scratch, *k, c);
+        }
+    });
+}
+
+/// [`columns_transposed`] for two recursions on the same input, which is
+/// then read from memory once per strip instead of twice.
+fn columns_transposed_pair<T: Real>(
+    recs: [Recursion<T>; 2],
+    src: &[T],
+    w: usize,
+    h: usize,
+    hole: Option<&Hole>,
+) -> (Vec<T>, Vec<T>) {
+    let mut a = vec![T::zero(); w * h];
+    let mut b = vec![T::zero(); w * h];
+    if w == 0 || h == 0 {
+        return (a, b);
+    }
+    let mut chunks: Vec<(usize, (&mut [T], &mut [T]))> = a
+        .chunks_mut(STRIP * h)
+        .zip(b.chunks_mut(STRIP * h))
+        .enumerate()
         .collect();
-    let mut outs: Vec<Vec<T>> = rs.iter().map(|_| vec![T::zero(); w * h]).collect();
-    for (k, out) in outs.iter_mut().enumerate() {
-        out.par_chunks_mut(STRIP * h.max(1)).zip(strips.par_iter()).for_each(|(chunk, strip)| {
-            let s = &strip[k];
-            let sw = chunk.len() / h.max(1);
-            for (j, dst) in chunk.chunks_mut(h.max(1)).enumerate().take(sw) {
-                for (r, d) in dst.iter_mut().enumerate() {
-                    *d = s[r * sw + j];
+    for_strip_groups(&mut chunks, |strip, scratch, k, (ca, cb)| {
+        let c0 = k * STRIP;
+        let sw = ca.len() / h;
+        let rows = Hole::intervals(hole, c0, c0 + sw, h);
+        strip.resize(h * sw, T::zero());
+        filter_strip_into(&recs[0], src, w, h, c0, sw, &rows, strip, scratch);
+        transpose_into(strip, sw, h, ca);
+        filter_strip_into(&recs[1], src, w, h, c0, sw, &rows, strip, scratch);
+        transpose_into(strip, sw, h, cb);
+    });
+    (a, b)
+}
+
+/// Writes the transpose of `src` (`h` rows of `sw`) into `dst` (`sw` rows
+/// of `h`), in 8 × 8 blocks loaded and stored as whole rows.
+fn transpose_into<T: Real>(src: &[T], sw: usize, h: usize, dst: &mut [T]) {
+    const B: usize = 8;
+    let (hb, wb) = (h - h % B, sw - sw % B);
+    let mut blk = [[T::zero(); B]; B];
+    for r0 in (0..hb).step_by(B) {
+        for j0 in (0..wb).step_by(B) {
+            for (a, row) in blk.iter_mut().enumerate() {
+                let s = &src[(r0 + a) * sw + j0..(r0 + a) * sw + j0 + B];
+                row.copy_from_slice(s);
+            }
+            for b in 0..B {
+                let d = &mut dst[(j0 + b) * h + r0..(j0 + b) * h + r0 + B];
+                for a in 0..B {
+                    d[a] = blk[a][b];
                 }
             }
-        });
+        }
     }
-    outs
+    // Ragged edges, element by element.
+    for r in 0..h {
+        let j_start = if r < hb { wb } else { 0 };
+        for j in j_start..sw {
+            dst[j * h + r] = src[r * sw + j];
+        }
+    }
 }
 
 /// Runs the separable 2-D filter on a row-major `w × h` window: column
@@ -373,7 +594,13 @@ fn columns_transposed<T: Real>(rs: &[Recursion<T>], src: &[T], w: usize, h: usiz
 /// has decayed by e^{−α·margin} at a distance `margin` from the hole.
 /// Every output value is computed by the same operations whatever the
 /// rayon thread count.
-pub fn responses<T: Real>(filter: &ZiouFilter, src: &[T], w: usize, h: usize, hole: Option<Hole>) -> Responses<T> {
+pub fn responses<T: Real>(
+    filter: &ZiouFilter,
+    src: &[T],
+    w: usize,
+    h: usize,
+    hole: Option<Hole>,
+) -> Responses<T> {
     assert_eq!(src.len(), w * h, "responses: window size");
     let f: Recursion<T> = filter.f.cast();
     let g: Recursion<T> = filter.g.cast();
@@ -383,16 +610,11 @@ pub fn responses<T: Real>(filter: &ZiouFilter, src: &[T], w: usize, h: usize, ho
         radius: hl.radius,
     });
     // g and f along the columns, stored transposed: `w` rows of `h`.
-    let mut cols = columns_transposed(&[g, f], src, w, h, hole.as_ref());
-    let fy_t = cols.pop().unwrap_or_default();
-    let gy_t = cols.pop().unwrap_or_default();
+    let (gy_t, fy_t) = columns_transposed_pair([g, f], src, w, h, hole.as_ref());
     // Along the window's rows = along the columns of the transposes; the
     // outputs come back in the window's layout.
-    let mut a = columns_transposed(&[g, f], &gy_t, h, w, hole_t.as_ref());
-    let rx = a.pop().unwrap_or_default();
-    let smooth = a.pop().unwrap_or_default();
-    let mut b = columns_transposed(&[g], &fy_t, h, w, hole_t.as_ref());
-    let ry = b.pop().unwrap_or_default();
+    let (smooth, rx) = columns_transposed_pair([g, f], &gy_t, h, w, hole_t.as_ref());
+    let ry = columns_transposed(g, &fy_t, h, w, hole_t.as_ref());
     Responses {
         w,
         h,
@@ -403,6 +625,7 @@ pub fn responses<T: Real>(filter: &ZiouFilter, src: &[T], w: usize, h: usize, ho
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 
@@ -427,7 +650,9 @@ mod tests {
         let mut s = seed;
         (0..n)
             .map(|i| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let noise = (s >> 11) as f64 / (1u64 << 53) as f64;
                 10.0 * noise + if i % 37 < 3 { 50.0 } else { 0.0 } + 0.1 * i as f64
             })
@@ -457,7 +682,12 @@ mod tests {
         filter_1d(&filt.f, &imp, &mut out);
         for i in 0..n {
             let want = k.f(i as i64 - 100);
-            assert!((out[i] - want).abs() <= 1e-12 * k.f(0), "f({}) {} vs {want}", i as i64 - 100, out[i]);
+            assert!(
+                (out[i] - want).abs() <= 1e-12 * k.f(0),
+                "f({}) {} vs {want}",
+                i as i64 - 100,
+                out[i]
+            );
         }
         filter_1d(&filt.g, &imp, &mut out);
         for i in 0..n {
@@ -484,7 +714,12 @@ mod tests {
                 let scale = l1 * x.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
                 for i in 0..len {
                     let err = (got[i] - want[i]).abs() / scale;
-                    assert!(err < 1e-9, "len {len} i {i}: {} vs {} (rel {err:e})", got[i], want[i]);
+                    assert!(
+                        err < 1e-9,
+                        "len {len} i {i}: {} vs {} (rel {err:e})",
+                        got[i],
+                        want[i]
+                    );
                 }
             }
         }
@@ -497,7 +732,11 @@ mod tests {
         let img: Vec<f32> = signal(w * h, 5).iter().map(|v| *v as f32).collect();
         let full = responses(&filt, &img, w, h, None);
         let (cx, cy, rad) = (100.0, 90.0, 70.0);
-        let hole = Hole { cx, cy, radius: rad };
+        let hole = Hole {
+            cx,
+            cy,
+            radius: rad,
+        };
         let holed = responses(&filt, &img, w, h, Some(hole));
         let mut skipped = 0;
         for y in 0..h {
@@ -513,7 +752,10 @@ mod tests {
                         (full.across_columns[i], holed.across_columns[i]),
                         (full.across_rows[i], holed.across_rows[i]),
                     ] {
-                        assert!((a - b).abs() <= 1e-4 * full.smooth[i].abs().max(1.0), "({x},{y}): {a} vs {b}");
+                        assert!(
+                            (a - b).abs() <= 1e-4 * full.smooth[i].abs().max(1.0),
+                            "({x},{y}): {a} vs {b}"
+                        );
                     }
                 }
             }
@@ -529,7 +771,9 @@ mod tests {
         let img = signal(w * h, 9);
         let r = responses(&filt, &img, w, h, None);
         // Reference: direct 2-D convolution with the product kernels.
-        let at = |x: i64, y: i64| img[(y.clamp(0, h as i64 - 1) * w as i64 + x.clamp(0, w as i64 - 1)) as usize];
+        let at = |x: i64, y: i64| {
+            img[(y.clamp(0, h as i64 - 1) * w as i64 + x.clamp(0, w as i64 - 1)) as usize]
+        };
         let half = 60i64;
         for &(x, y) in &[(0i64, 0i64), (35, 20), (69, 44), (3, 40), (50, 1)] {
             let mut want = [0.0f64; 3];
@@ -545,7 +789,12 @@ mod tests {
             let got = [r.smooth[i], r.across_columns[i], r.across_rows[i]];
             for c in 0..3 {
                 let err = (got[c] - want[c]).abs() / want[0].abs().max(1.0);
-                assert!(err < 1e-9, "({x},{y}) output {c}: {} vs {}", got[c], want[c]);
+                assert!(
+                    err < 1e-9,
+                    "({x},{y}) output {c}: {} vs {}",
+                    got[c],
+                    want[c]
+                );
             }
         }
     }

@@ -10,7 +10,8 @@ use crate::cmd::output::write_atomic;
 
 pub fn run(out: Option<&Path>, json: bool) -> anyhow::Result<ExitCode> {
     let bar = ProgressBar::new_spinner().with_style(
-        ProgressStyle::with_template("{spinner} {elapsed} {msg}").unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
     );
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let suite = validate::checks::run_checks(&|name| bar.set_message(format!("running {name}")))?;

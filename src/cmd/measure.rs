@@ -30,7 +30,11 @@ pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Res
             m.timings_ms.total_ms,
             out.display()
         ),
-        (None, _) => println!("no trajectory found ({:.1} ms) → {}", m.timings_ms.total_ms, out.display()),
+        (None, _) => println!(
+            "no trajectory found ({:.1} ms) → {}",
+            m.timings_ms.total_ms,
+            out.display()
+        ),
     }
     for d in &m.diagnostics {
         eprintln!("note: {d}");

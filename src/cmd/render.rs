@@ -30,7 +30,12 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
         let r = render_exposure(&s, i)?;
         let path = out.join(format!("exposure-{i:03}.png"));
         write_atomic(&path, &r.png_bytes()?)?;
-        let streaks = r.truth.granules.iter().filter(|g| g.streak.is_some()).count();
+        let streaks = r
+            .truth
+            .granules
+            .iter()
+            .filter(|g| g.streak.is_some())
+            .count();
         eprintln!(
             "{}: {} granules, {} streaks in frame{}",
             path.display(),
@@ -60,7 +65,10 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
             "reference_mean_omega_out_deg": result.reference_mean_omega_out_deg,
             "true_mean_omega_out_deg": result.true_mean_omega_out_deg,
         });
-        write_atomic(&out.join("impact-screen.json"), &serde_json::to_vec_pretty(&summary)?)?;
+        write_atomic(
+            &out.join("impact-screen.json"),
+            &serde_json::to_vec_pretty(&summary)?,
+        )?;
         eprintln!(
             "impact screen: {} impacts, reference mean Ω_out {:.3}°, true {:.3}°",
             result.impacts.len(),

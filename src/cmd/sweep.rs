@@ -11,8 +11,10 @@ pub fn run(sweep: &Path, out: &Path, shard: Option<&str>) -> anyhow::Result<Exit
     let sw = validate::sweep::Sweep::load(sweep).context("reading the sweep")?;
     let shard = shard.map(validate::sweep::parse_shard).transpose()?;
     let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template("sweep [{bar:30}] {pos}/{len} cases, {elapsed} elapsed, ETA {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "sweep [{bar:30}] {pos}/{len} cases, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let t = std::time::Instant::now();
     let outcome = validate::sweep::run_sweep(&sw, out, shard, &|done, total| {

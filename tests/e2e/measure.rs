@@ -70,21 +70,46 @@ fn measure_writes_every_output() {
     let out = dir.path().join("out");
     for extra in [&[][..], &["--no-refine"][..]] {
         let o = run(&image, &rig, &out, extra);
-        assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
-        for f in ["trajectories.csv", "summary.json", "overlay.png", "binary.png", "velocity.svg"] {
+        assert!(
+            o.status.success(),
+            "stderr: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        for f in [
+            "trajectories.csv",
+            "summary.json",
+            "overlay.png",
+            "binary.png",
+            "velocity.svg",
+        ] {
             assert!(out.join(f).is_file(), "{f} missing");
         }
         let csv = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
         let header = csv.lines().next().unwrap();
         for col in [
-            "theta_vane_deg", "theta_out_im_deg", "theta_out_deg", "omega_out_deg", "v_r", "v_t", "v_k", "speed",
-            "rho_px", "theta_t_deg", "pixels", "start_u_px", "end_v_px",
+            "theta_vane_deg",
+            "theta_out_im_deg",
+            "theta_out_deg",
+            "omega_out_deg",
+            "v_r",
+            "v_t",
+            "v_k",
+            "speed",
+            "rho_px",
+            "theta_t_deg",
+            "pixels",
+            "start_u_px",
+            "end_v_px",
         ] {
-            assert!(header.split(',').any(|c| c == col), "column {col} missing from {header}");
+            assert!(
+                header.split(',').any(|c| c == col),
+                "column {col} missing from {header}"
+            );
         }
         assert_eq!(csv.lines().count(), 4, "{csv}");
         let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
         assert_eq!(summary["count"], 3);
         assert!(summary["speed"]["mean"].as_f64().unwrap() > 0.0);
         assert!(summary["timings_ms"]["total_ms"].as_f64().is_some());
@@ -109,19 +134,36 @@ fn bad_inputs_fail_with_a_clear_message() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope.png"));
     // Size mismatch.
     let small = dir.path().join("small.png");
-    std::fs::write(&small, pipeline::encode_png16(&pipeline::GrayImage::filled(300, 400, 9.0)).unwrap()).unwrap();
+    std::fs::write(
+        &small,
+        pipeline::encode_png16(&pipeline::GrayImage::filled(300, 400, 9.0)).unwrap(),
+    )
+    .unwrap();
     let o = run(&small, &rig, &out, &[]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("300 × 400") && err.contains("400 × 400"), "{err}");
+    assert!(
+        err.contains("300 × 400") && err.contains("400 × 400"),
+        "{err}"
+    );
     // Bad rig field.
     let bad_rig = dir.path().join("bad.toml");
-    std::fs::write(&bad_rig, RIG.replace("speed_rpm = 800.0", "speed_rpm = -3.0")).unwrap();
+    std::fs::write(
+        &bad_rig,
+        RIG.replace("speed_rpm = 800.0", "speed_rpm = -3.0"),
+    )
+    .unwrap();
     let o = run(&image, &bad_rig, &out, &[]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("disc.speed_rpm") && err.contains("-3"), "{err}");
-    assert!(!out.join("trajectories.csv").exists(), "no output on failure");
+    assert!(
+        err.contains("disc.speed_rpm") && err.contains("-3"),
+        "{err}"
+    );
+    assert!(
+        !out.join("trajectories.csv").exists(),
+        "no output on failure"
+    );
 }
 
 #[test]
@@ -129,15 +171,28 @@ fn blank_image_is_not_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let (_, rig) = setup(dir.path());
     let blank = dir.path().join("blank.png");
-    std::fs::write(&blank, pipeline::encode_png16(&pipeline::GrayImage::filled(400, 400, 1000.0)).unwrap()).unwrap();
+    std::fs::write(
+        &blank,
+        pipeline::encode_png16(&pipeline::GrayImage::filled(400, 400, 1000.0)).unwrap(),
+    )
+    .unwrap();
     let out = dir.path().join("out");
     let o = run(&blank, &rig, &out, &[]);
-    assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let csv = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1, "header only: {csv}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["count"], 0);
     let diags = summary["diagnostics"].as_array().unwrap();
-    assert!(diags.iter().any(|d| d.as_str().unwrap().contains("no trajectory")), "{diags:?}");
+    assert!(
+        diags
+            .iter()
+            .any(|d| d.as_str().unwrap().contains("no trajectory")),
+        "{diags:?}"
+    );
 }

@@ -6,7 +6,9 @@ use std::process::Command;
 /// A shipped scenario with its camera shrunk to `size × size` pixels of the
 /// same field of view, written into `dir`; `camera` may override more fields.
 fn small_scenario(dir: &Path, name: &str, size: u32, camera: &[(&str, toml::Value)]) -> PathBuf {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name);
     let mut table: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
     let cam = table
         .entry("camera")
@@ -42,8 +44,17 @@ fn render_writes_images_rig_and_truth() {
     let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 160, &[]);
     let out_dir = dir.path().join("out");
     let out = render(&scenario, &out_dir, 2);
-    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
-    for name in ["exposure-000.png", "exposure-001.png", "rig.toml", "truth.json"] {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in [
+        "exposure-000.png",
+        "exposure-001.png",
+        "rig.toml",
+        "truth.json",
+    ] {
         assert!(out_dir.join(name).is_file(), "{name} missing");
     }
     let png = std::fs::read(out_dir.join("exposure-000.png")).unwrap();
@@ -52,7 +63,10 @@ fn render_writes_images_rig_and_truth() {
     assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 160);
     assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 160);
     assert_eq!((png[24], png[25]), (8, 0));
-    assert_ne!(png, std::fs::read(out_dir.join("exposure-001.png")).unwrap());
+    assert_ne!(
+        png,
+        std::fs::read(out_dir.join("exposure-001.png")).unwrap()
+    );
 
     let rig = pipeline::rig::Rig::load(&out_dir.join("rig.toml")).unwrap();
     assert_eq!((rig.image.width_px, rig.image.height_px), (160, 160));
@@ -60,7 +74,8 @@ fn render_writes_images_rig_and_truth() {
     assert!((rig.camera.focal_length_m / rig.camera.pixel_pitch_m - rig.camera.fx_px).abs() < 1e-9);
 
     let truth: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("truth.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("truth.json")).unwrap())
+            .unwrap();
     let exposures = truth["exposures"].as_array().unwrap();
     assert_eq!(exposures.len(), 2);
     for (i, e) in exposures.iter().enumerate() {
@@ -73,7 +88,10 @@ fn render_writes_images_rig_and_truth() {
             for key in ["start_px", "end_px"] {
                 let p = s[key].as_array().unwrap();
                 let (u, v) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
-                assert!((-0.5..=159.5).contains(&u) && (-0.5..=159.5).contains(&v), "{key} {u},{v}");
+                assert!(
+                    (-0.5..=159.5).contains(&u) && (-0.5..=159.5).contains(&v),
+                    "{key} {u},{v}"
+                );
             }
             assert!(s["reaches_ejection_point"].is_boolean());
         }
@@ -87,9 +105,14 @@ fn rope_scenario_writes_ropes() {
     let scenario = small_scenario(dir.path(), "rope-concave.toml", 128, &[]);
     let out_dir = dir.path().join("out");
     let out = render(&scenario, &out_dir, 1);
-    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let truth: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("truth.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("truth.json")).unwrap())
+            .unwrap();
     let ropes = truth["exposures"][0]["ropes"].as_array().unwrap();
     assert!(ropes.len() >= 2);
     for r in ropes {
@@ -100,14 +123,27 @@ fn rope_scenario_writes_ropes() {
 #[test]
 fn bad_camera_field_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 64, &[("height_m", (-1.0).into())]);
+    let scenario = small_scenario(
+        dir.path(),
+        "paper-concave-kcl.toml",
+        64,
+        &[("height_m", (-1.0).into())],
+    );
     let out_dir = dir.path().join("out");
     let out = render(&scenario, &out_dir, 1);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("camera.height_m") && err.contains("-1"), "stderr: {err}");
+    assert!(
+        err.contains("camera.height_m") && err.contains("-1"),
+        "stderr: {err}"
+    );
     assert!(!out_dir.join("exposure-000.png").exists());
-    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 64, &[("bogus_px", 3.into())]);
+    let scenario = small_scenario(
+        dir.path(),
+        "paper-concave-kcl.toml",
+        64,
+        &[("bogus_px", 3.into())],
+    );
     let out = render(&scenario, &out_dir, 1);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bogus_px"));

@@ -28,7 +28,11 @@ fn small_kcl(dir: &Path, extra: &str) -> PathBuf {
     cam.insert("height_px".into(), 340.into());
     cam.insert("pixel_pitch_m".into(), 27e-6.into());
     let path = dir.join("small-kcl.toml");
-    std::fs::write(&path, format!("{}\n{extra}", toml::to_string(&table).unwrap())).unwrap();
+    std::fs::write(
+        &path,
+        format!("{}\n{extra}", toml::to_string(&table).unwrap()),
+    )
+    .unwrap();
     path
 }
 
@@ -46,7 +50,13 @@ fn validate_writes_a_report_that_matches_the_truth() {
         "2".as_ref(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["report.json", "report.md", "error_vs_vane.svg", "error_hist.svg", "overlay.png"] {
+    for f in [
+        "report.json",
+        "report.md",
+        "error_vs_vane.svg",
+        "error_hist.svg",
+        "overlay.png",
+    ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     let r: serde_json::Value =
@@ -58,7 +68,8 @@ fn validate_writes_a_report_that_matches_the_truth() {
     assert_eq!(r["pairs"].as_array().unwrap().len() as u64, matched);
     // Every pair's error is its measured value minus its true value.
     for p in r["pairs"].as_array().unwrap() {
-        let e = p["theta_out_measured_deg"].as_f64().unwrap() - p["theta_out_true_deg"].as_f64().unwrap();
+        let e = p["theta_out_measured_deg"].as_f64().unwrap()
+            - p["theta_out_true_deg"].as_f64().unwrap();
         assert!((e - p["theta_out_err_deg"].as_f64().unwrap()).abs() < 1e-9);
     }
     // The speeds are physical: the tip moves at ω r = 32.8 m/s.
@@ -97,7 +108,11 @@ fn check_suite_figures_are_pinned() {
     let rows: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)));
     let all_pass = rows.iter().all(|r| r["pass"].as_bool().unwrap());
-    assert_eq!(o.status.success(), all_pass, "exit code must say whether every check passed");
+    assert_eq!(
+        o.status.success(),
+        all_pass,
+        "exit code must say whether every check passed"
+    );
     for r in &rows {
         for k in ["check", "paper", "measured", "target", "unit", "pass"] {
             assert!(r.get(k).is_some(), "row lacks {k}: {r}");
@@ -161,7 +176,12 @@ fn sweep_resumes_shards_and_merges() {
     // while the others run.
     let sweep = sweep_file(dir.path(), "[5.0, 50.0]");
     let full = dir.path().join("full");
-    let o = spreadcam(&["sweep".as_ref(), sweep.as_os_str(), "--out".as_ref(), full.as_os_str()]);
+    let o = spreadcam(&[
+        "sweep".as_ref(),
+        sweep.as_os_str(),
+        "--out".as_ref(),
+        full.as_os_str(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rows = csv_without_timing(&full.join("sweep.csv"));
     assert_eq!(rows.len(), 5, "{rows:?}");
@@ -176,16 +196,29 @@ fn sweep_resumes_shards_and_merges() {
     let case0 = full.join("cases").join("case-00000.json");
     let before = std::fs::read(&case0).unwrap();
     let mtime = std::fs::metadata(&case0).unwrap().modified().unwrap();
-    let o = spreadcam(&["sweep".as_ref(), sweep.as_os_str(), "--out".as_ref(), full.as_os_str()]);
+    let o = spreadcam(&[
+        "sweep".as_ref(),
+        sweep.as_os_str(),
+        "--out".as_ref(),
+        full.as_os_str(),
+    ]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("4 resumed"));
     assert_eq!(std::fs::read(&case0).unwrap(), before);
-    assert_eq!(std::fs::metadata(&case0).unwrap().modified().unwrap(), mtime);
+    assert_eq!(
+        std::fs::metadata(&case0).unwrap().modified().unwrap(),
+        mtime
+    );
 
     // An interrupted sweep (a case record lost) redoes only that case, and
     // identically.
     std::fs::remove_file(full.join("cases").join("case-00002.json")).unwrap();
-    let o = spreadcam(&["sweep".as_ref(), sweep.as_os_str(), "--out".as_ref(), full.as_os_str()]);
+    let o = spreadcam(&[
+        "sweep".as_ref(),
+        sweep.as_os_str(),
+        "--out".as_ref(),
+        full.as_os_str(),
+    ]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("3 resumed"));
     assert_eq!(csv_without_timing(&full.join("sweep.csv")), rows);
 

@@ -85,7 +85,13 @@ impl CheckRow {
     }
 
     /// A row that reports a figure without a threshold.
-    fn info(check: &str, paper: Option<f64>, measured: Option<f64>, unit: &str, note: String) -> Self {
+    fn info(
+        check: &str,
+        paper: Option<f64>,
+        measured: Option<f64>,
+        unit: &str,
+        note: String,
+    ) -> Self {
         CheckRow {
             check: check.into(),
             paper,
@@ -125,7 +131,9 @@ fn opts(images: usize) -> ValidateOptions {
 }
 
 /// Check 1: the rope model, two vertical angles, several vane locations.
-pub fn rope_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+pub fn rope_check(
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
     let mut worst: Option<f64> = Some(0.0);
     let mut found = 0;
     let mut total = 0;
@@ -166,7 +174,9 @@ pub fn rope_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<CheckRow>, Ve
 
 /// Check 2: flat disc, 6 mm plastic spheres, about 60 trajectories: the
 /// standard deviation of the per-trajectory speed differences.
-pub fn flat_disc_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+pub fn flat_disc_check(
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
     progress("flat-plastic-spheres");
     let s = parse(FLAT_PLASTIC_SPHERES)?;
     // Add exposures until about 60 trajectories are matched, as in the
@@ -207,7 +217,9 @@ pub fn flat_disc_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<CheckRow
 
 /// Check 3: concave disc, mean vertical outlet angle from the images
 /// against the carbon-paper impact-screen reference.
-pub fn impact_screen_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+pub fn impact_screen_check(
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
     progress("impact-screen-kcl");
     let s = parse(IMPACT_SCREEN)?;
     let screen = impact_screen(&s)?;
@@ -238,7 +250,10 @@ pub fn impact_screen_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<Chec
             0.26,
             0.05,
             "deg",
-            format!("true mean of the impacting granules {:.3}°", screen.true_mean_omega_out_deg),
+            format!(
+                "true mean of the impacting granules {:.3}°",
+                screen.true_mean_omega_out_deg
+            ),
         ),
         CheckRow::at_most(
             "impact screen: |mean Ω_out image − truth| (matched)",
@@ -261,12 +276,17 @@ pub fn impact_screen_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<Chec
 /// show the same granule flow (the same seeds), as the paper's two series
 /// threw the same fertilizer with the same machine: the comparison then
 /// measures what the background does to the measurement, not sampling luck.
-pub fn background_check(progress: &(dyn Fn(&str) + Sync)) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+pub fn background_check(
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
     let base = parse(PAPER_CONCAVE_KCL)?;
     let mut runs = Vec::new();
     let mut means = Vec::new();
     let mut rows = Vec::new();
-    for (kind, paper) in [(BackgroundKind::Canvas, 35.28), (BackgroundKind::Land, 35.23)] {
+    for (kind, paper) in [
+        (BackgroundKind::Canvas, 35.28),
+        (BackgroundKind::Land, 35.23),
+    ] {
         let name = format!("paper-concave-kcl-{}", kind.name());
         progress(&name);
         let mut s = base.clone();
@@ -344,7 +364,12 @@ fn timing_row(runs: &[(String, ValidationRun)]) -> CheckRow {
 pub fn run_checks(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckSuite, Error> {
     let mut rows = Vec::new();
     let mut runs = Vec::new();
-    for check in [rope_check, flat_disc_check, impact_screen_check, background_check] {
+    for check in [
+        rope_check,
+        flat_disc_check,
+        impact_screen_check,
+        background_check,
+    ] {
         let (r, v) = check(progress)?;
         rows.extend(r);
         runs.extend(v);
@@ -383,7 +408,9 @@ pub fn table_text(rows: &[CheckRow]) -> String {
 /// The table as Markdown (for reports and README).
 pub fn table_markdown(rows: &[CheckRow]) -> String {
     let f = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.3}"));
-    let mut out = String::from("| check | paper | measured | target | aim | unit | pass | aim met | note |\n|---|---:|---:|---:|---:|---|---|---|---|\n");
+    let mut out = String::from(
+        "| check | paper | measured | target | aim | unit | pass | aim met | note |\n|---|---:|---:|---:|---:|---|---|---|---|\n",
+    );
     for r in rows {
         out.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",

@@ -218,7 +218,10 @@ mod tests {
     #[test]
     fn a_second_line_on_a_taken_streak_is_a_duplicate() {
         let streaks = vec![seg((0.0, 0.0), (400.0, 0.0))];
-        let measured = vec![seg((0.0, 0.2), (300.0, 0.2)), seg((10.0, 1.0), (390.0, 1.0))];
+        let measured = vec![
+            seg((0.0, 0.2), (300.0, 0.2)),
+            seg((10.0, 1.0), (390.0, 1.0)),
+        ];
         let m = match_lines(
             &measured,
             &streaks,

@@ -53,7 +53,11 @@ pub fn error_vs_vane_svg(pairs: &[PairError]) -> Result<String, Error> {
                 .draw()
                 .map_err(plot_err)?;
             chart
-                .draw_series(values.iter().map(|&(x, y)| Circle::new((x, y), 3, BLUE.filled())))
+                .draw_series(
+                    values
+                        .iter()
+                        .map(|&(x, y)| Circle::new((x, y), 3, BLUE.filled())),
+                )
                 .map_err(plot_err)?;
             chart
                 .draw_series(LineSeries::new([(x0, 0.0), (x1, 0.0)], BLACK))
@@ -113,7 +117,13 @@ pub fn heatmap_svg(
     ys: &[f64],
     values: &[Vec<Option<f64>>],
 ) -> Result<String, Error> {
-    let finite: Vec<f64> = values.iter().flatten().flatten().copied().filter(|v| v.is_finite()).collect();
+    let finite: Vec<f64> = values
+        .iter()
+        .flatten()
+        .flatten()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
     let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let span = if hi > lo { hi - lo } else { 1.0 };
@@ -162,17 +172,28 @@ pub fn heatmap_svg(
                 let color = match v {
                     Some(v) if v.is_finite() => {
                         let t = ((v - lo) / span).clamp(0.0, 1.0);
-                        RGBColor((40.0 + 215.0 * t) as u8, (80.0 + 100.0 * (1.0 - t)) as u8, (230.0 * (1.0 - t)) as u8)
+                        RGBColor(
+                            (40.0 + 215.0 * t) as u8,
+                            (80.0 + 100.0 * (1.0 - t)) as u8,
+                            (230.0 * (1.0 - t)) as u8,
+                        )
                     }
                     _ => RGBColor(190, 190, 190),
                 };
                 let (x, y) = (i as f64, j as f64);
                 chart
-                    .draw_series(std::iter::once(Rectangle::new([(x, y), (x + 1.0, y + 1.0)], color.filled())))
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x, y), (x + 1.0, y + 1.0)],
+                        color.filled(),
+                    )))
                     .map_err(plot_err)?;
                 let label = v.map_or("failed".to_string(), |v| format!("{v:.3}"));
                 chart
-                    .draw_series(std::iter::once(Text::new(label, (x + 0.3, y + 0.55), ("sans-serif", 14))))
+                    .draw_series(std::iter::once(Text::new(
+                        label,
+                        (x + 0.3, y + 0.55),
+                        ("sans-serif", 14),
+                    )))
                     .map_err(plot_err)?;
             }
         }

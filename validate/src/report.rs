@@ -18,8 +18,14 @@ pub fn report_files(name: &str, run: &ValidationRun) -> Result<Vec<(String, Vec<
                 .map_err(|e| Error::Other(e.to_string()))?
                 .into_bytes(),
         ),
-        ("error_vs_vane.svg".to_string(), error_vs_vane_svg(&r.pairs)?.into_bytes()),
-        ("error_hist.svg".to_string(), histogram_svg(&r.pairs)?.into_bytes()),
+        (
+            "error_vs_vane.svg".to_string(),
+            error_vs_vane_svg(&r.pairs)?.into_bytes(),
+        ),
+        (
+            "error_hist.svg".to_string(),
+            histogram_svg(&r.pairs)?.into_bytes(),
+        ),
     ];
     let has_overlay = if let Some((image, m)) = &run.first {
         files.push((
@@ -30,7 +36,10 @@ pub fn report_files(name: &str, run: &ValidationRun) -> Result<Vec<(String, Vec<
     } else {
         false
     };
-    files.push(("report.md".to_string(), markdown(name, r, has_overlay).into_bytes()));
+    files.push((
+        "report.md".to_string(),
+        markdown(name, r, has_overlay).into_bytes(),
+    ));
     Ok(files)
 }
 

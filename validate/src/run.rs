@@ -297,7 +297,9 @@ pub fn validate_scenario(
         }
         progress(k + 1);
     }
-    let col = |f: &dyn Fn(&PairError) -> Option<f64>| -> Vec<f64> { pairs.iter().filter_map(f).collect() };
+    let col = |f: &dyn Fn(&PairError) -> Option<f64>| -> Vec<f64> {
+        pairs.iter().filter_map(f).collect()
+    };
     let errors = ErrorSummary {
         theta_out_deg: ErrorStats::of(&col(&|p| Some(p.theta_out_err_deg))),
         theta_vane_deg: ErrorStats::of(&col(&|p| Some(p.theta_vane_err_deg))),

@@ -133,7 +133,8 @@ impl Sweep {
         let spec: SweepSpec =
             toml::from_str(&text).map_err(|e| Error::Sweep(format!("{}: {e}", path.display())))?;
         let base_path = path.parent().unwrap_or(Path::new(".")).join(&spec.base);
-        let base_text = std::fs::read_to_string(&base_path).map_err(|e| Error::io(&base_path, e))?;
+        let base_text =
+            std::fs::read_to_string(&base_path).map_err(|e| Error::io(&base_path, e))?;
         Sweep::from_parts(spec, &base_text)
     }
 
@@ -192,10 +193,9 @@ impl Sweep {
     /// A digest of the grid, so parts of different sweeps are never mixed.
     pub fn digest(&self) -> u64 {
         let text = serde_json::to_string(&(&self.spec, &self.cases)).unwrap_or_default();
-        text.bytes()
-            .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-                (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-            })
+        text.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+        })
     }
 }
 
@@ -209,7 +209,9 @@ fn set_dotted(t: &mut toml::Table, field: &str, v: f64) -> Result<(), Error> {
             .entry(p.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         cur = entry.as_table_mut().ok_or_else(|| {
-            Error::Sweep(format!("axis {field}: `{p}` is not a table in the base scenario"))
+            Error::Sweep(format!(
+                "axis {field}: `{p}` is not a table in the base scenario"
+            ))
         })?;
     }
     let last = parts[parts.len() - 1];
@@ -223,7 +225,11 @@ fn set_dotted(t: &mut toml::Table, field: &str, v: f64) -> Result<(), Error> {
 
 /// Parses `K/N` (1 ≤ K ≤ N).
 pub fn parse_shard(s: &str) -> Result<(usize, usize), Error> {
-    let bad = || Error::Sweep(format!("--shard {s}: expected K/N with 1 ≤ K ≤ N, e.g. 2/8"));
+    let bad = || {
+        Error::Sweep(format!(
+            "--shard {s}: expected K/N with 1 ≤ K ≤ N, e.g. 2/8"
+        ))
+    };
     let (k, n) = s.split_once('/').ok_or_else(bad)?;
     let k: usize = k.trim().parse().map_err(|_| bad())?;
     let n: usize = n.trim().parse().map_err(|_| bad())?;
@@ -477,7 +483,10 @@ pub fn case_stats(r: &crate::run::Report) -> BTreeMap<String, f64> {
         ("speed_err_rms_pct", e.speed_pct.rms),
         ("speed_err_max_pct", e.speed_pct.max_abs),
         ("mean_speed_true", r.mean_speed_true.unwrap_or(f64::NAN)),
-        ("mean_speed_measured", r.mean_speed_measured.unwrap_or(f64::NAN)),
+        (
+            "mean_speed_measured",
+            r.mean_speed_measured.unwrap_or(f64::NAN),
+        ),
     ] {
         // Cases without a matched trajectory have no error statistics: leave
         // those cells empty rather than print a misleading zero.
@@ -550,7 +559,8 @@ pub fn run_sweep(
         .par_iter()
         .map(|case| {
             let rec = run_case(sweep, case);
-            let text = serde_json::to_string_pretty(&rec).map_err(|e| Error::Sweep(e.to_string()))?;
+            let text =
+                serde_json::to_string_pretty(&rec).map_err(|e| Error::Sweep(e.to_string()))?;
             write_atomic(&case_path(dir, case.index), text.as_bytes())?;
             progress(done.fetch_add(1, Ordering::SeqCst) + 1, mine.len());
             Ok(())
@@ -585,8 +595,16 @@ pub fn write_summary(dir: &Path, axes: &[String], records: &[CaseRecord]) -> Res
         v.dedup();
     }
     for (file, col, title) in [
-        ("heatmap_theta_out.svg", "theta_out_err_rms_deg", "RMS θ_out error (deg)"),
-        ("heatmap_speed.svg", "speed_err_rms_pct", "RMS speed error (%)"),
+        (
+            "heatmap_theta_out.svg",
+            "theta_out_err_rms_deg",
+            "RMS θ_out error (deg)",
+        ),
+        (
+            "heatmap_speed.svg",
+            "speed_err_rms_pct",
+            "RMS speed error (%)",
+        ),
     ] {
         let values: Vec<Vec<Option<f64>>> = xs
             .iter()

@@ -237,7 +237,8 @@ mod tests {
 
     #[test]
     fn shipped_screen_reference_matches_the_true_mean() {
-        let s = Scenario::from_toml_str(include_str!("../../../scenarios/impact-screen-kcl.toml")).unwrap();
+        let s = Scenario::from_toml_str(include_str!("../../../scenarios/impact-screen-kcl.toml"))
+            .unwrap();
         let r = impact_screen(&s).unwrap();
         assert!(r.impacts.len() > 500, "{} impacts", r.impacts.len());
         let cfg = s.impact_screen.clone().unwrap();
@@ -250,8 +251,16 @@ mod tests {
         let mean = r.impacts.iter().map(|i| i.omega_out_deg).sum::<f64>() / r.impacts.len() as f64;
         assert!((mean - r.true_mean_omega_out_deg).abs() < 1e-9);
         let diff = r.reference_mean_omega_out_deg - r.true_mean_omega_out_deg;
-        assert!(diff.abs() < 0.05, "reference {} vs true {}", r.reference_mean_omega_out_deg, r.true_mean_omega_out_deg);
-        assert!(r.true_mean_omega_out_deg > 1.0, "a concave disc throws upward");
+        assert!(
+            diff.abs() < 0.05,
+            "reference {} vs true {}",
+            r.reference_mean_omega_out_deg,
+            r.true_mean_omega_out_deg
+        );
+        assert!(
+            r.true_mean_omega_out_deg > 1.0,
+            "a concave disc throws upward"
+        );
     }
 
     #[test]

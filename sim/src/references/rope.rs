@@ -129,7 +129,8 @@ mod tests {
 
     #[test]
     fn ropes_leave_the_tip_at_their_set_angles() {
-        let s = Scenario::from_toml_str(include_str!("../../../scenarios/rope-steep.toml")).unwrap();
+        let s =
+            Scenario::from_toml_str(include_str!("../../../scenarios/rope-steep.toml")).unwrap();
         let cfg = s.rope.clone().unwrap();
         let ropes = ropes_for(&s).unwrap();
         assert_eq!(ropes.len(), cfg.theta_vane_deg.len());

@@ -15,8 +15,10 @@ pub struct Spot {
     pub position_w: Point3<f64>,
     /// Beam axis (horizontal, toward the axle).
     pub axis: Unit<Vector3<f64>>,
-    /// Half-width of the beam at 1/e² of the intensity, radians.
+    /// Horizontal half-width of the beam at 1/e² of the intensity, radians.
     pub half_angle_rad: f64,
+    /// Vertical half-width of the beam, radians.
+    pub vertical_half_angle_rad: f64,
     /// On-axis irradiance at 1 m.
     pub at_1m: f64,
 }
@@ -47,6 +49,7 @@ impl Lights {
                     ),
                     axis: Unit::new_normalize(Vector3::new(-co, -s, 0.0)),
                     half_angle_rad: c.spot_beam_half_angle_deg.to_radians(),
+                    vertical_half_angle_rad: c.spot_beam_vertical_half_angle_deg.to_radians(),
                     at_1m: c.spot_white_e_per_s_at_1m,
                 }
             })
@@ -87,13 +90,23 @@ impl Lights {
         if dist < 1e-9 {
             return 0.0;
         }
-        let cos_axis = (d.dot(&s.axis) / dist).clamp(-1.0, 1.0);
-        if cos_axis <= 0.0 {
+        // An elliptical Gaussian beam exp(−2 (a/a_h)² − 2 (e/e_v)²) in the
+        // azimuth a and elevation e of `d` about the (horizontal) axis,
+        // with 2 (1 − cos a) for a² and sin² e for e² (equal to fourth
+        // order, and free of inverse trigonometric functions).
+        let sin_el = d.z / dist;
+        let dh = Vector3::new(d.x, d.y, 0.0);
+        let dh_norm = dh.norm();
+        if dh_norm < 1e-12 {
             return 0.0;
         }
-        // A Gaussian beam exp(−2 θ² / θ_h²), written with 2 (1 − cos θ) for
-        // θ² (equal to fourth order, and free of an arccosine).
-        let beam = (-4.0 * (1.0 - cos_axis) / (s.half_angle_rad * s.half_angle_rad)).exp();
+        let cos_az = dh.dot(&s.axis) / dh_norm;
+        if cos_az <= 0.0 {
+            return 0.0;
+        }
+        let beam = (-4.0 * (1.0 - cos_az) / (s.half_angle_rad * s.half_angle_rad)
+            - 2.0 * sin_el * sin_el / (s.vertical_half_angle_rad * s.vertical_half_angle_rad))
+            .exp();
         let incidence = match normal {
             Some(n) => (-d.dot(n) / dist).max(0.0),
             None => 1.0,
@@ -116,6 +129,7 @@ mod tests {
             spot_radius_m: 2.0,
             spot_height_m: 0.1,
             spot_beam_half_angle_deg: 20.0,
+            spot_beam_vertical_half_angle_deg: 10.0,
             spot_white_e_per_s_at_1m: 1000.0,
             spot_min_distance_m: 0.1,
             ..LightingConfig::default()
@@ -130,7 +144,18 @@ mod tests {
         // within the fourth-order difference of 2 (1 − cos θ) and θ².
         let (s, co) = 20f64.to_radians().sin_cos();
         let c20 = l.spot_irradiance(&Point3::new(2.0 - co, s, 0.1));
-        assert!((c20 / (1000.0 * (-2.0f64).exp()) - 1.0).abs() < 0.03, "{c20}");
+        assert!(
+            (c20 / (1000.0 * (-2.0f64).exp()) - 1.0).abs() < 0.03,
+            "{c20}"
+        );
+        // 10° below the axis (the vertical half-width), 1 m away: 1/e² to
+        // within the difference of sin² e and e².
+        let (s, co) = 10f64.to_radians().sin_cos();
+        let c10 = l.spot_irradiance(&Point3::new(2.0 - co, 0.0, 0.1 - s));
+        assert!(
+            (c10 / (1000.0 * (-2.0f64).exp()) - 1.0).abs() < 0.03,
+            "{c10}"
+        );
         // Behind the lamp: dark.
         assert_eq!(l.spot_irradiance(&Point3::new(3.0, 0.0, 0.1)), 0.0);
     }

@@ -348,8 +348,9 @@ fn splat_granule(
     let mut since = FLUX_EVERY;
     let mut on_sample = |smp: &splat::PathSample| {
         if since >= FLUX_EVERY {
-            let depth = cam.to_camera(&smp.world).z;
-            flux = lights.granule_radiance(&smp.world, g.reflectance) * area_k / (depth * depth);
+            let world = smp.world();
+            let depth = cam.to_camera(&world).z;
+            flux = lights.granule_radiance(&world, g.reflectance) * area_k / (depth * depth);
             since = 0;
         }
         since += 1;
@@ -394,8 +395,9 @@ fn splat_granule(
     }
 }
 
-/// A static rope: energy per image length `e_axis · d_px`, so that a rope
-/// wider than a pixel records about `e_axis` electrons on its axis.
+/// A static rope: a line of Gaussian cross-section σ (PSF plus the rope's
+/// projected width), with energy `e_axis · √(2π) σ` per pixel of image
+/// length, so that it records `e_axis` electrons on its axis.
 fn splat_rope(
     cam: &Camera,
     rope: &Rope,
@@ -406,6 +408,7 @@ fn splat_rope(
     let d_px = image_diameter_px(rope.diameter_m, cam.to_camera(&rope.start_w).z, f_px);
     let sigma = (psf * psf + d_px * d_px / 16.0).sqrt();
     let fp = Footprint::new(sigma);
+    let line_density = e_axis * (std::f64::consts::TAU).sqrt() * sigma;
     let mut samples = Vec::new();
     let at = |s: f64| Some(rope.start_w + rope.direction_w.into_inner() * s);
     sample_path(cam, at, 0.0, rope.length_m, 3.0 * sigma + 2.0, |smp| {
@@ -415,9 +418,7 @@ fn splat_rope(
         let b = rope.start_w + rope.direction_w.into_inner() * (smp.t + 0.5 * ds);
         if let (Some(qa), Some(qb)) = (cam.project(&a), cam.project(&b)) {
             let len_px = (qb.0 - qa.0).norm() / ds * smp.dt;
-            let depth = cam.to_camera(&smp.world).z;
-            let d_here = image_diameter_px(rope.diameter_m, depth, f_px);
-            samples.push((smp.raw.x, smp.raw.y, e_axis * d_here * len_px));
+            samples.push((smp.raw.x, smp.raw.y, line_density * len_px));
         }
     });
     (fp, samples)

@@ -80,7 +80,7 @@ impl RayGrid {
     }
 
     /// Evaluates the lighting at the grid nodes; it varies over tens of
-    /// centimetres, so [`RayGrid::lighting`] interpolates it.
+    /// centimetres, so the renderer interpolates it between nodes.
     pub fn with_lights(mut self, lights: &Lights) -> Self {
         self.light = self
             .ground
@@ -94,7 +94,50 @@ impl RayGrid {
     /// Evaluates `f` at every grid node: `f(ground point, plane point)`.
     pub fn node_values(&self, f: impl Fn(&Point3<f64>, &Point3<f64>) -> f64 + Sync) -> Vec<f64> {
         use rayon::prelude::*;
-        self.ground.par_iter().zip(&self.plane).map(|(g, p)| f(g, p)).collect()
+        self.ground
+            .par_iter()
+            .zip(&self.plane)
+            .map(|(g, p)| f(g, p))
+            .collect()
+    }
+
+    /// Bilinear interpolation of node `values` along row `y`, into `out`
+    /// (one value per pixel): the fast path for whole-image fields.
+    pub fn upsample_row(&self, values: &[f64], y: usize, out: &mut [f64]) {
+        let gy = y / GRID_STEP;
+        let fy = (y % GRID_STEP) as f64 / GRID_STEP as f64;
+        let top = &values[gy * self.gw..(gy + 1) * self.gw];
+        let bottom = &values[(gy + 1) * self.gw..(gy + 2) * self.gw];
+        let column: Vec<f64> = top
+            .iter()
+            .zip(bottom)
+            .map(|(a, b)| a + (b - a) * fy)
+            .collect();
+        for (x, o) in out.iter_mut().enumerate() {
+            let gx = x / GRID_STEP;
+            let fx = (x % GRID_STEP) as f64 / GRID_STEP as f64;
+            *o = column[gx] + (column[gx + 1] - column[gx]) * fx;
+        }
+    }
+
+    /// One coordinate of the plane points (`plane = true`) or of the ground
+    /// points at every node (`axis` 0 for x, 1 for y).
+    pub fn node_coordinate(&self, plane: bool, axis: usize) -> Vec<f64> {
+        let pts = if plane { &self.plane } else { &self.ground };
+        pts.iter().map(|p| p[axis]).collect()
+    }
+
+    /// The background and ejection-plane irradiances at every node.
+    pub fn node_lighting(&self) -> (Vec<f64>, Vec<f64>) {
+        (
+            self.light.iter().map(|l| l[0]).collect(),
+            self.light.iter().map(|l| l[1]).collect(),
+        )
+    }
+
+    /// The depth of the background plane below the ejection plane, m.
+    pub fn depth_m(&self) -> f64 {
+        self.depth_m
     }
 
     /// Bilinear interpolation at pixel (x, y) of values at the grid nodes.
@@ -106,23 +149,6 @@ impl RayGrid {
         let a = values[i] * (1.0 - fx) + values[i + 1] * fx;
         let b = values[i + self.gw] * (1.0 - fx) + values[i + self.gw + 1] * fx;
         a * (1.0 - fy) + b * fy
-    }
-
-    /// (Background irradiance, spotlight irradiance in the ejection plane)
-    /// along pixel (x, y)'s line of sight.
-    pub fn lighting(&self, x: usize, y: usize) -> [f64; 2] {
-        let (gx, gy) = (x / GRID_STEP, y / GRID_STEP);
-        let fx = (x % GRID_STEP) as f64 / GRID_STEP as f64;
-        let fy = (y % GRID_STEP) as f64 / GRID_STEP as f64;
-        let i = gy * self.gw + gx;
-        let l = &self.light;
-        let mut out = [0.0; 2];
-        for (k, o) in out.iter_mut().enumerate() {
-            let a = l[i][k] * (1.0 - fx) + l[i + 1][k] * fx;
-            let b = l[i + self.gw][k] * (1.0 - fx) + l[i + self.gw + 1][k] * fx;
-            *o = a * (1.0 - fy) + b * fy;
-        }
-        out
     }
 
     fn interp(&self, grid: &[Point3<f64>], x: usize, y: usize) -> Point3<f64> {
@@ -267,9 +293,9 @@ impl Background {
                 }
             }
             BackgroundKind::Land => {
-                // About 250 white particles per m² (2–8 mm clods and stones).
+                // About 500 white particles per m² (2–8 mm clods and stones).
                 let area = (2.0 * extent_m).powi(2);
-                let n = (250.0 * area) as usize;
+                let n = (500.0 * area) as usize;
                 for _ in 0..n {
                     let x = (2.0 * next(1) - 1.0) * extent_m;
                     let y = (2.0 * next(2) - 1.0) * extent_m;
@@ -307,7 +333,7 @@ impl Background {
                 let sheen = fbm(self.seed ^ 0x51, p, 0.08, 2);
                 self.albedo * (1.0 + 0.25 * broad + 0.08 * sheen)
             }
-            BackgroundKind::Canvas => self.albedo * (1.0 + 0.15 * fbm(self.seed, p, 0.25, 3)),
+            BackgroundKind::Canvas => self.albedo * (1.0 + 0.22 * fbm(self.seed, p, 0.25, 3)),
             BackgroundKind::Land => self.albedo * (1.0 + 0.3 * fbm(self.seed, p, 0.3, 4)),
         }
     }
@@ -319,7 +345,8 @@ impl Background {
             BackgroundKind::DarkPlastic => smooth * (1.0 + self.crease_shading(p, pixel_m)),
             BackgroundKind::Canvas => {
                 let fine = fbm(self.seed ^ 0x77, p, 0.01, 2);
-                (smooth * (1.0 + 0.08 * fine) * (1.0 + self.crease_shading(p, pixel_m))).clamp(0.0, 1.0)
+                (smooth * (1.0 + 0.08 * fine) * (1.0 + self.crease_shading(p, pixel_m)))
+                    .clamp(0.0, 1.0)
             }
             BackgroundKind::Land => {
                 let clods = fbm(self.seed ^ 0x99, p, 0.015, 3);
@@ -475,19 +502,34 @@ pub fn static_radiance(
     // The smooth parts of the texture and of the haze's dust clouds vary
     // over centimetres: evaluated on the grid, interpolated per pixel.
     let smooth = rays.node_values(|g, _| background.smooth_albedo(Vector2::new(g.x, g.y)));
-    let clouds = rays.node_values(|_, p| (0.5 + 0.5 * fbm(seed ^ 0xD057, Vector2::new(p.x, p.y), 0.15, 3)).max(0.0));
+    let clouds = rays.node_values(|_, p| {
+        (0.5 + 0.5 * fbm(seed ^ 0xD057, Vector2::new(p.x, p.y), 0.15, 3)).max(0.0)
+    });
+    let fields = [
+        rays.node_coordinate(false, 0),
+        rays.node_coordinate(false, 1),
+        rays.node_coordinate(true, 0),
+        rays.node_coordinate(true, 1),
+        rays.node_lighting().0,
+        rays.node_lighting().1,
+        smooth,
+        clouds,
+    ];
+    let pixel_m = (cam_z + rays.depth_m()) / f_px;
     let mut out = vec![0.0; w * h];
     use rayon::prelude::*;
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let mut f = vec![vec![0.0; w]; fields.len()];
+        for (field, buf) in fields.iter().zip(f.iter_mut()) {
+            rays.upsample_row(field, y, buf);
+        }
         for (x, o) in row.iter_mut().enumerate() {
             let i = y * w + x;
-            let g = rays.ground_point(x, y);
-            let pixel_m = (cam_z - g.z) / f_px;
-            let [e_ground, e_plane] = rays.lighting(x, y);
-            let albedo = background.fine_albedo(Vector2::new(g.x, g.y), pixel_m, rays.interpolate(&smooth, x, y));
+            let (gx, gy, px, py) = (f[0][x], f[1][x], f[2][x], f[3][x]);
+            let (e_ground, e_plane) = (f[4][x], f[5][x]);
+            let albedo = background.fine_albedo(Vector2::new(gx, gy), pixel_m, f[6][x]);
             let bg = albedo * e_ground;
-            let pp = rays.plane_point(x, y);
-            let r = (pp.x * pp.x + pp.y * pp.y).sqrt();
+            let r = (px * px + py * py).sqrt();
             // The disc plate: brushed steel, a little brighter toward the
             // rim where it rises toward the spotlights.
             let plate_l = disc.plate_e_per_s * (0.8 + 0.4 * (r / disc.plate_radius_m).min(1.0));
@@ -498,7 +540,7 @@ pub fn static_radiance(
                 // Dust scatters a small part of the spotlights' light toward
                 // the camera, in patchy clouds over the flow.
                 let scatter = 2e-4 * e_plane + 0.05 * lights.ambient;
-                l += haze * scatter * rays.interpolate(&clouds, x, y);
+                l += haze * scatter * f[7][x];
             }
             *o = l;
         }
@@ -548,26 +590,42 @@ pub fn vane_exposure(
         .iter()
         .map(|s| s.position_w.y.atan2(s.position_w.x) * sweep.mirror)
         .collect();
+    let fields = [
+        rays.node_coordinate(true, 0),
+        rays.node_coordinate(true, 1),
+        rays.node_coordinate(false, 0),
+        rays.node_coordinate(false, 1),
+    ];
+    let depth = rays.depth_m();
+    let reach2 = (1.3 * r_tip).powi(2);
     use rayon::prelude::*;
     energy
         .par_chunks_mut(w)
         .zip(hidden.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (erow, hrow))| {
+            let mut f = vec![vec![0.0; w]; fields.len()];
+            for (field, buf) in fields.iter().zip(f.iter_mut()) {
+                rays.upsample_row(field, y, buf);
+            }
             for x in 0..w {
-                let pp = rays.plane_point(x, y);
-                if pp.x.hypot(pp.y) > 1.3 * r_tip {
+                let (ppx, ppy) = (f[0][x], f[1][x]);
+                if ppx * ppx + ppy * ppy > reach2 {
                     continue;
                 }
                 // Find the vane surface z(ℓ) = (ℓ − ℓ_tip) tan Ω along the
-                // line of sight (a contraction: the line of sight is steep).
+                // line of sight: a contraction (the line of sight is steep,
+                // the cone shallow), converged to far below a pixel in four
+                // steps.
+                let (dx, dy) = ((f[2][x] - ppx) / depth, (f[3][x] - ppy) / depth);
                 let mut z = 0.0;
-                let mut p = pp;
+                let (mut qx, mut qy) = (ppx, ppy);
                 let mut ell = 0.0;
                 let mut ok = true;
-                for _ in 0..5 {
-                    p = rays.point_at_height(x, y, z);
-                    let r2 = p.x * p.x + p.y * p.y;
+                for _ in 0..4 {
+                    qx = ppx - dx * z;
+                    qy = ppy - dy * z;
+                    let r2 = qx * qx + qy * qy;
                     if r2 <= rp * rp {
                         ok = false;
                         break;
@@ -578,14 +636,13 @@ pub fn vane_exposure(
                 if !ok || ell < sweep.ell_inner_m || ell > sweep.ell_tip_m {
                     continue;
                 }
-                let (px, py) = (p.x, sweep.mirror * p.y);
-                let r = px.hypot(py);
+                let (px, py) = (qx, sweep.mirror * qy);
+                let r = (px * px + py * py).sqrt();
                 let phi = py.atan2(px);
                 // The vane line passes through this point when its h is at
                 // angle β_c (p·t = r_p with t = k × h).
                 let beta_c = phi - (rp / r).asin();
                 let cross = sweep.width_m / (omega * ell);
-                let mut e = 0.0;
                 let mut hid = 0.0;
                 for b0 in &sweep.angles_at_open_rad {
                     let tau0 = (beta_c - b0).rem_euclid(TAU) / omega;
@@ -594,21 +651,24 @@ pub fn vane_exposure(
                         let lo = (tau - 0.5 * cross).max(0.0);
                         let hi = (tau + 0.5 * cross).min(duration_s);
                         if hi > lo {
-                            let glint = spot_az
-                                .iter()
-                                .map(|a| {
-                                    let d = (beta_c + 0.5 * std::f64::consts::PI - a).cos();
-                                    (-((1.0 - d.abs()) / 0.02)).exp()
-                                })
-                                .fold(0.0, f64::max);
-                            e += sweep.radiance_e_per_s * (0.35 + 0.65 * glint) * (hi - lo);
                             hid += hi - lo;
                         }
                         tau += rev;
                     }
                 }
-                erow[x] = e;
-                hrow[x] = hid;
+                if hid > 0.0 {
+                    // The glint depends on the vane's orientation only,
+                    // which is the same for every vane crossing here.
+                    let glint = spot_az
+                        .iter()
+                        .map(|a| {
+                            let d = (beta_c + 0.5 * std::f64::consts::PI - a).cos();
+                            (-((1.0 - d.abs()) / 0.02)).exp()
+                        })
+                        .fold(0.0, f64::max);
+                    erow[x] = sweep.radiance_e_per_s * (0.35 + 0.65 * glint) * hid;
+                    hrow[x] = hid;
+                }
             }
         });
     (energy, hidden)

@@ -75,10 +75,10 @@ pub fn digitize(electrons: &[f64], lens: &Lens, cfg: &SensorConfig, seed: u64) -
     out
 }
 
-/// A Poisson draw; above λ = 1e4 the normal approximation (relative error
-/// of the variance far below the noise itself) keeps it fast.
+/// A Poisson draw; above λ = 100 electrons the normal approximation (same
+/// mean and variance, skewness 1/√λ ≤ 0.1 ignored) keeps it fast.
 fn poisson(rng: &mut ChaCha8Rng, mean: f64) -> f64 {
-    if mean > 1e4 {
+    if mean > 100.0 {
         let z: f64 = rng.sample(StandardNormal);
         return (mean + mean.sqrt() * z).max(0.0);
     }

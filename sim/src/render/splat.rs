@@ -24,7 +24,8 @@
 //!    ¼ px²) with only a handful of layers.
 //!
 //! Whole images (the static scene) are added to layers of their own with an
-//! exact Gaussian kernel. All sums are done in a fixed order, so the result
+//! exact Gaussian kernel. Layers are stored in f32 (an exposure's dynamic
+//! range is far within its 24-bit mantissa), the final sum is f64. All sums are done in a fixed order, so the result
 //! does not depend on the thread count.
 
 use std::collections::BTreeMap;
@@ -46,7 +47,7 @@ const MARGIN: usize = 24;
 /// Largest kernel standard deviation (its radius ⌈3.5 σ⌉ fits the margin).
 const MAX_KERNEL_SIGMA: f64 = 6.5;
 /// Target chord of a coarse step of the path sampler, pixels.
-const COARSE_CHORD_PX: f64 = 6.0;
+pub const COARSE_CHORD_PX: f64 = 6.0;
 
 /// Where a footprint of standard deviation `sigma_px` goes: its layer and
 /// the variance of its deposit kernel.
@@ -79,8 +80,8 @@ impl Footprint {
 pub struct Accumulator {
     width: usize,
     height: usize,
-    layers: BTreeMap<u32, Vec<f64>>,
-    images: Vec<(f64, Vec<f64>)>,
+    layers: BTreeMap<u32, Vec<f32>>,
+    images: Vec<(f64, Vec<f32>)>,
 }
 
 impl Accumulator {
@@ -117,10 +118,12 @@ impl Accumulator {
     pub fn add_image(&mut self, sigma_px: f64, image: &[f64]) {
         assert_eq!(image.len(), self.width * self.height, "image size");
         let (w, pw) = (self.width, self.padded_width());
-        let mut data = vec![0.0; pw * self.padded_height()];
+        let mut data = vec![0.0f32; pw * self.padded_height()];
         for (y, row) in image.chunks_exact(w).enumerate() {
             let off = (y + MARGIN) * pw + MARGIN;
-            data[off..off + w].copy_from_slice(row);
+            for (d, v) in data[off..off + w].iter_mut().zip(row) {
+                *d = *v as f32;
+            }
         }
         self.images
             .push((sigma_px.clamp(0.0, MAX_KERNEL_SIGMA), data));
@@ -146,7 +149,7 @@ impl Accumulator {
 
 /// Mutable access to one impulse layer.
 pub struct Layer<'a> {
-    data: &'a mut Vec<f64>,
+    data: &'a mut Vec<f32>,
     pw: usize,
     ph: usize,
 }
@@ -159,21 +162,25 @@ impl Layer<'_> {
     pub fn deposit(&mut self, u: f64, v: f64, weight: f64, variance: f64) {
         let x = u + MARGIN as f64;
         let y = v + MARGIN as f64;
-        let ix = x.round();
-        let iy = y.round();
-        if !(ix >= 1.0 && iy >= 1.0 && ix < (self.pw - 1) as f64 && iy < (self.ph - 1) as f64) {
+        // Bounds first (this also rejects NaN), then round by truncation of
+        // the positive coordinate: cheaper than `f64::round` without SSE4.1.
+        if !(x >= 0.5
+            && y >= 0.5
+            && x < (self.pw - 2) as f64 + 0.5
+            && y < (self.ph - 2) as f64 + 0.5)
+        {
             return;
         }
-        let wx = taps3(x - ix, variance);
-        let wy = taps3(y - iy, variance);
-        let (ix, iy) = (ix as usize, iy as usize);
+        let (ix, iy) = ((x + 0.5) as usize, (y + 0.5) as usize);
+        let wx = taps3(x - ix as f64, variance);
+        let wy = taps3(y - iy as f64, variance);
         for (j, wyj) in wy.iter().enumerate() {
             let row = (iy + j - 1) * self.pw + ix - 1;
             let s = weight * wyj;
             let cells = &mut self.data[row..row + 3];
-            cells[0] += s * wx[0];
-            cells[1] += s * wx[1];
-            cells[2] += s * wx[2];
+            cells[0] += (s * wx[0]) as f32;
+            cells[1] += (s * wx[1]) as f32;
+            cells[2] += (s * wx[2]) as f32;
         }
     }
 }
@@ -202,11 +209,13 @@ fn gaussian_taps(sigma: f64) -> Vec<f64> {
 /// Separable Gaussian blur of a padded layer, adding the unpadded crop to
 /// `out`. Rows are independent, so the passes run in parallel with
 /// identical results; the kernel radius never exceeds the margin.
-fn blur_add_cropped(data: &[f64], pw: usize, w: usize, h: usize, sigma: f64, out: &mut [f64]) {
-    let taps = gaussian_taps(sigma);
+fn blur_add_cropped(data: &[f32], pw: usize, w: usize, h: usize, sigma: f64, out: &mut [f64]) {
+    let taps64 = gaussian_taps(sigma);
+    let taps: Vec<f32> = taps64.iter().map(|t| *t as f32).collect();
     let r = taps.len() / 2;
-    // Vertical pass over the rows the crop needs, horizontal after.
-    let mut vert = vec![0.0; h * pw];
+    // Vertical pass over the rows the crop needs (in f32, like the layers),
+    // horizontal after (summed in f64).
+    let mut vert = vec![0.0f32; h * pw];
     vert.par_chunks_mut(pw).enumerate().for_each(|(y, row)| {
         let first = y + MARGIN - r;
         for (k, t) in taps.iter().enumerate() {
@@ -220,7 +229,7 @@ fn blur_add_cropped(data: &[f64], pw: usize, w: usize, h: usize, sigma: f64, out
         let src = &vert[y * pw..(y + 1) * pw];
         for (x, o) in row.iter_mut().enumerate() {
             let window = &src[x + MARGIN - r..x + MARGIN + r + 1];
-            let acc: f64 = window.iter().zip(&taps).map(|(s, t)| s * t).sum();
+            let acc: f64 = window.iter().zip(&taps64).map(|(s, t)| *s as f64 * t).sum();
             *o += acc;
         }
     });
@@ -231,8 +240,26 @@ fn blur_add_cropped(data: &[f64], pw: usize, w: usize, h: usize, sigma: f64, out
 pub struct PathSample {
     pub t: f64,
     pub dt: f64,
-    pub world: Point3<f64>,
+    /// Its raw image position.
     pub raw: Point2<f64>,
+    /// The world points at the start, middle and end of its coarse step,
+    /// and its fraction `s` of that step: the world position is computed
+    /// only when asked for ([`PathSample::world`]), as most callers need it
+    /// for a few samples only.
+    coarse: [Point3<f64>; 3],
+    s: f64,
+}
+
+impl PathSample {
+    /// The world position of the sample (on the coarse step's quadratic).
+    pub fn world(&self) -> Point3<f64> {
+        let s = self.s;
+        let l0 = 2.0 * (s - 0.5) * (s - 1.0);
+        let l1 = -4.0 * s * (s - 1.0);
+        let l2 = 2.0 * s * (s - 0.5);
+        let [a, m, b] = &self.coarse;
+        Point3::from(a.coords * l0 + m.coords * l1 + b.coords * l2)
+    }
 }
 
 /// Largest error (pixels) accepted at the check points of a coarse step's
@@ -268,7 +295,8 @@ where
     F: Fn(f64) -> Option<Point3<f64>>,
     E: FnMut(&PathSample),
 {
-    if !(tb > ta) {
+    // Also rejects NaN bounds.
+    if tb.partial_cmp(&ta) != Some(std::cmp::Ordering::Greater) {
         return;
     }
     let (w, h) = (cam.lens.width_px as f64, cam.lens.height_px as f64);
@@ -294,12 +322,6 @@ where
         Some((p, q.0))
     };
     // Quadratic (Lagrange) interpolation through s = 0, ½, 1.
-    let quad = |a: &nalgebra::Vector3<f64>, m: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>, s: f64| {
-        let l0 = 2.0 * (s - 0.5) * (s - 1.0);
-        let l1 = -4.0 * s * (s - 1.0);
-        let l2 = 2.0 * s * (s - 0.5);
-        a * l0 + m * l1 + b * l2
-    };
     let quad2 = |a: &Point2<f64>, m: &Point2<f64>, b: &Point2<f64>, s: f64| {
         let l0 = 2.0 * (s - 0.5) * (s - 1.0);
         let l1 = -4.0 * s * (s - 1.0);
@@ -345,8 +367,9 @@ where
                             emit(&PathSample {
                                 t: t + sk * hstep,
                                 dt,
-                                world: Point3::from(quad(&pa.coords, &pm.coords, &pb.coords, sk)),
                                 raw: q,
+                                coarse: [pa, pm, pb],
+                                s: sk,
                             });
                         }
                     }
@@ -371,8 +394,9 @@ where
                         emit(&PathSample {
                             t: tm,
                             dt,
-                            world: p,
                             raw: q,
+                            coarse: [p, p, p],
+                            s: 0.5,
                         });
                     }
                 }
@@ -505,10 +529,23 @@ mod tests {
         });
         let spiral = |t: f64| {
             let r = 0.2 + 0.5 * t;
-            Some(Point3::new(r * (80.0 * t).cos(), r * (80.0 * t).sin(), -0.05 * t))
+            Some(Point3::new(
+                r * (80.0 * t).cos(),
+                r * (80.0 * t).sin(),
+                -0.05 * t,
+            ))
         };
-        let flight = |t: f64| Some(Point3::new(-0.5 + 35.0 * t, -0.25 + 20.0 * t, 0.05 - 4.9 * t * t));
-        for (path, tb) in [(&spiral as &dyn Fn(f64) -> Option<Point3<f64>>, 0.04), (&flight, 0.03)] {
+        let flight = |t: f64| {
+            Some(Point3::new(
+                -0.5 + 35.0 * t,
+                -0.25 + 20.0 * t,
+                0.05 - 4.9 * t * t,
+            ))
+        };
+        for (path, tb) in [
+            (&spiral as &dyn Fn(f64) -> Option<Point3<f64>>, 0.04),
+            (&flight, 0.03),
+        ] {
             let mut worst: f64 = 0.0;
             let mut count = 0;
             sample_path(&cam, path, 0.0, tb, 1e6, |s| {
@@ -534,9 +571,10 @@ mod tests {
             mu += (i % 64) as f64 * v;
             mv += (i / 64) as f64 * v;
         }
-        assert!((sum - 5.0).abs() < 1e-9);
-        assert!((mu / sum - 30.3).abs() < 1e-6);
-        assert!((mv / sum - 20.8).abs() < 1e-6);
+        // Layers are f32: relative precision ~1e-7.
+        assert!((sum - 5.0).abs() < 1e-5);
+        assert!((mu / sum - 30.3).abs() < 1e-4);
+        assert!((mv / sum - 20.8).abs() < 1e-4);
         let var_u: f64 = img
             .iter()
             .enumerate()
@@ -562,6 +600,12 @@ mod tests {
             let cam = small_camera(Distortion { k1, ..Distortion::NONE });
             let vel = Vector3::new(angle.cos(), angle.sin(), 0.0) * speed;
             let t_end = length / speed;
+            // An end of the path close to an edge would spill part of its
+            // light out of the frame with nothing outside to balance it.
+            for p in [Point3::new(x0, y0, 0.0), Point3::new(x0, y0, 0.0) + vel * t_end] {
+                let u = cam.project(&p).unwrap().0.x;
+                prop_assume!((u + 0.5).abs() > 4.0 * sigma + 1.0 && (u - 159.5).abs() > 4.0 * sigma + 1.0);
+            }
             let flux = 1e6;
             let (img, _) = render_line(&cam, Point3::new(x0, y0, 0.0), vel, t_end, flux, sigma);
             let total: f64 = img.iter().sum();

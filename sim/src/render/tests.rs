@@ -105,25 +105,95 @@ fn rig_parses_and_states_the_scenario() {
     let c = camera_for(&s).project(&Point3::origin()).unwrap().0;
     assert_eq!(rig.disc.center_px, [c.x, c.y]);
 }
+
 #[test]
-fn tmp_count_samples() {
-    let s =
-        Scenario::from_toml_str(include_str!("../../../scenarios/paper-concave-kcl.toml")).unwrap();
-    let sim = crate::physics::simulate_count(&s, TimeWindow::exposure(&s), 2000).unwrap();
-    let cam = camera_for(&s);
-    let lights = Lights::from_config(&s.lighting);
-    let mut n = 0;
-    let mut keys = std::collections::BTreeSet::new();
-    let t = std::time::Instant::now();
-    for g in &sim.granules {
-        let sp = splat_granule(&cam, &lights, g, 0.0, 0.035, 0.6, 944.4);
-        n += sp.samples.len();
-        keys.insert(sp.footprint.layer);
+fn tilted_camera_rig_states_the_nominal_belief() {
+    let s = small_scenario();
+    let mut tilted = s.clone();
+    tilted.camera.tilt_x_deg = 3.0;
+    tilted.camera.roll_deg = 1.0;
+    let (a, b) = (rig_for(&s).unwrap(), rig_for(&tilted).unwrap());
+    // Same intrinsics, distortion and height: a user measures these, not
+    // the tilt; only the disc centre, seen in the image, moves.
+    assert_eq!(a.camera, b.camera);
+    assert_eq!(a.disc.cone_angle_deg, b.disc.cone_angle_deg);
+    let c = camera_for(&tilted).project(&Point3::origin()).unwrap().0;
+    assert_eq!(b.disc.center_px, [c.x, c.y]);
+    assert!((a.disc.center_px[1] - b.disc.center_px[1]).abs() > 1.0);
+}
+
+#[test]
+fn drawn_vanes_carry_the_simulated_granules() {
+    // The vane surface the renderer sweeps (line p·t = r_p at angle β(t),
+    // height (ℓ − ℓ_tip) tan Ω) must hold every granule while it slides.
+    // A clockwise disc is drawn in the mirrored (y → −y) model frame.
+    for sense in [pipeline::rig::Sense::Ccw, pipeline::rig::Sense::Cw] {
+        let mut s = small_scenario();
+        s.disc.sense = sense;
+        let m = sense.sign();
+        let sim = physics::simulate(&s, TimeWindow::exposure(&s)).unwrap();
+        let geom = s.vane_geometry();
+        let rp = geom.offset_m();
+        let ell_tip = (geom.vane_radius_m.powi(2) - rp * rp).sqrt();
+        let mut checked = 0;
+        for g in sim.granules.iter().take(100) {
+            for k in 0..5 {
+                let t = g.t_pickup_s + (g.t_out_s - g.t_pickup_s) * (k as f64 + 0.5) / 5.0;
+                let p = g.position_at(t).unwrap();
+                let (px, py) = (p.x, m * p.y);
+                let beta = m * physics::vane_angle_rad(&s, g.vane, t);
+                let (sb, cb) = beta.sin_cos();
+                let across = -px * sb + py * cb;
+                let ell = px * cb + py * sb;
+                assert!(
+                    (across - rp).abs() < 1e-9,
+                    "{sense:?}: off the vane line by {}",
+                    across - rp
+                );
+                assert!((p.z - (ell - ell_tip) * geom.cone_rad.tan()).abs() < 1e-9);
+                checked += 1;
+            }
+        }
+        assert!(checked > 100);
     }
-    eprintln!(
-        "granules {} samples {n} keys {:?} time {:?}",
-        sim.granules.len(),
-        keys,
-        t.elapsed()
+}
+
+#[test]
+fn rope_axis_records_its_set_brightness() {
+    // A noiseless 16-bit sensor (gain 1 e⁻/DN) in a dark room: the brightest
+    // pixel of the ropes is `brightness × full well`, to the sampling of the
+    // Gaussian cross-section at pixel centres.
+    let mut s =
+        Scenario::from_toml_str(include_str!("../../../scenarios/rope-concave.toml")).unwrap();
+    s.camera = CameraConfig {
+        width_px: 252,
+        height_px: 254,
+        pixel_pitch_m: 36e-6,
+        psf_sigma_px: 0.5,
+        ..s.camera.clone()
+    };
+    s.lighting.ambient = crate::scenario::optics::Ambient::None;
+    s.lighting.spot_azimuths_deg.clear();
+    s.lighting.haze = 0.0;
+    s.background.disc_e_per_s = 0.0;
+    s.sensor = crate::scenario::optics::SensorConfig {
+        bit_depth: 16,
+        gain_e_per_dn: Some(1.0),
+        read_noise_e: 0.0,
+        dark_offset_e: 0.0,
+        vignetting: 0.0,
+        shot_noise: false,
+        ..s.sensor.clone()
+    };
+    let r = render_exposure(&s, 0).unwrap();
+    let DynamicImage::ImageLuma16(img) = r.image else {
+        panic!("16-bit is Luma16")
+    };
+    let peak = img.pixels().map(|p| p.0[0]).max().unwrap() as f64;
+    let want = s.rope.as_ref().unwrap().brightness * s.sensor.full_well_e;
+    assert!((peak / want - 1.0).abs() < 0.05, "peak {peak} vs {want}");
+    assert_eq!(
+        r.truth.ropes.len(),
+        s.rope.as_ref().unwrap().theta_vane_deg.len()
     );
 }

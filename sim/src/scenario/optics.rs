@@ -95,8 +95,8 @@ impl Ambient {
     pub fn white_e_per_s(self) -> f64 {
         match self {
             Ambient::None => 0.0,
-            Ambient::Daylight => 3.0e5,
-            Ambient::Laboratory => 1.2e5,
+            Ambient::Daylight => 1.0e6,
+            Ambient::Laboratory => 4.0e5,
         }
     }
 }
@@ -119,8 +119,13 @@ pub struct LightingConfig {
     pub spot_radius_m: f64,
     /// Height of the spotlights above the ejection plane, metres.
     pub spot_height_m: f64,
-    /// Half-width (1/e² of the intensity) of each spotlight's beam, degrees.
+    /// Horizontal half-width (1/e² of the intensity) of each spotlight's
+    /// beam, degrees.
     pub spot_beam_half_angle_deg: f64,
+    /// Vertical half-width of the beams, degrees: narrow, so the lamps
+    /// light the granules near the ejection plane and spill little on the
+    /// background below.
+    pub spot_beam_vertical_half_angle_deg: f64,
     /// Radiance of a white granule 1 m in front of one spotlight, on its
     /// axis: electrons per second per covered pixel.
     pub spot_white_e_per_s_at_1m: f64,
@@ -144,7 +149,8 @@ impl Default for LightingConfig {
             spot_radius_m: 1.1,
             spot_height_m: 0.1,
             spot_beam_half_angle_deg: 40.0,
-            spot_white_e_per_s_at_1m: 2.0e7,
+            spot_beam_vertical_half_angle_deg: 15.0,
+            spot_white_e_per_s_at_1m: 3.0e7,
             spot_min_distance_m: 0.25,
             haze: 0.15,
             vane_e_per_s: 5.0e6,
@@ -185,7 +191,7 @@ pub struct BackgroundConfig {
     pub kind: BackgroundKind,
     /// Depth of the background plane below the ejection plane, metres.
     pub depth_m: f64,
-    /// Mean albedo of the background; default by kind (0.06, 0.45, 0.35).
+    /// Mean albedo of the background; default by kind (0.06, 0.45, 0.42).
     pub albedo: Option<f64>,
     /// Radiance of the disc plate, electrons per second per pixel.
     pub disc_e_per_s: f64,
@@ -208,7 +214,7 @@ impl BackgroundConfig {
         self.albedo.unwrap_or(match self.kind {
             BackgroundKind::DarkPlastic => 0.06,
             BackgroundKind::Canvas => 0.45,
-            BackgroundKind::Land => 0.35,
+            BackgroundKind::Land => 0.42,
         })
     }
 }
@@ -248,7 +254,7 @@ impl Default for SensorConfig {
             read_noise_e: 12.0,
             dark_offset_e: 300.0,
             gain_e_per_dn: None,
-            vignetting: 1.0,
+            vignetting: 0.5,
             shot_noise: true,
         }
     }
