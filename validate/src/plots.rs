@@ -137,32 +137,18 @@ pub fn heatmap_svg(
             .caption(title, ("sans-serif", 20))
             .margin(15)
             .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5..nx as f64 - 0.5, -0.5..ny as f64 - 0.5)
             .map_err(plot_err)?;
         let xl: Vec<String> = xs.iter().map(|x| format!("{x}")).collect();
         let yl: Vec<String> = ys.iter().map(|y| format!("{y}")).collect();
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_labels(nx + 1)
-            .y_labels(ny + 1)
-            .x_label_formatter(&|v| {
-                let k = (v - 0.5).round();
-                if (v - 0.5 - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < xl.len() {
-                    xl[k as usize].clone()
-                } else {
-                    String::new()
-                }
-            })
-            .y_label_formatter(&|v| {
-                let k = (v - 0.5).round();
-                if (v - 0.5 - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < yl.len() {
-                    yl[k as usize].clone()
-                } else {
-                    String::new()
-                }
-            })
+            .x_labels(nx)
+            .y_labels(ny)
+            .x_label_formatter(&|v| label_at(&xl, *v))
+            .y_label_formatter(&|v| label_at(&yl, *v))
             .x_desc(x_label)
             .y_desc(y_label)
             .draw()
@@ -183,7 +169,7 @@ pub fn heatmap_svg(
                 let (x, y) = (i as f64, j as f64);
                 chart
                     .draw_series(std::iter::once(Rectangle::new(
-                        [(x, y), (x + 1.0, y + 1.0)],
+                        [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)],
                         color.filled(),
                     )))
                     .map_err(plot_err)?;
@@ -191,7 +177,7 @@ pub fn heatmap_svg(
                 chart
                     .draw_series(std::iter::once(Text::new(
                         label,
-                        (x + 0.3, y + 0.55),
+                        (x - 0.2, y + 0.05),
                         ("sans-serif", 14),
                     )))
                     .map_err(plot_err)?;
@@ -200,6 +186,17 @@ pub fn heatmap_svg(
         root.present().map_err(plot_err)?;
     }
     Ok(svg)
+}
+
+/// The label of the cell whose centre is at `v` (cells are centred on the
+/// integers), or nothing between cells.
+fn label_at(labels: &[String], v: f64) -> String {
+    let k = v.round();
+    if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < labels.len() {
+        labels[k as usize].clone()
+    } else {
+        String::new()
+    }
 }
 
 fn bounds(xs: &[f64], lo: f64, hi: f64) -> (f64, f64) {
