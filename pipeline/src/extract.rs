@@ -295,8 +295,13 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
         let (i, j) = (cell / hs.n_rho, cell % hs.n_rho);
         let (mut theta, mut rho) = (hs.theta(i), hs.rho(j));
         let tr = Instant::now();
-        sorted.candidates(theta, rho, opts.band_px.max(opts.refine_band_px), &mut cand);
-        let mut members = gather(points, &assigned, &cand, theta, rho, opts.band_px);
+        // The pool: pixels within band + refine band of the cell's line. The
+        // refined line stays within a pixel or so of the cell's, so its thin
+        // window is gathered from the pool instead of the whole φ window.
+        let wide = opts.band_px + opts.refine_band_px + 1.0;
+        sorted.candidates(theta, rho, wide, &mut cand);
+        let pool = gather(points, &assigned, &cand, theta, rho, wide);
+        let mut members = gather(points, &assigned, &pool, theta, rho, opts.band_px);
         let mut ok = members.len() >= opts.min_pixels;
         if ok && opts.refine {
             for _ in 0..4 {
@@ -310,8 +315,7 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
                         break;
                     }
                 }
-                sorted.candidates(theta, rho, opts.refine_band_px, &mut cand);
-                let next = gather(points, &assigned, &cand, theta, rho, opts.refine_band_px);
+                let next = gather(points, &assigned, &pool, theta, rho, opts.refine_band_px);
                 let stable = next == members;
                 members = next;
                 if members.len() < opts.min_pixels {
@@ -332,7 +336,14 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
                 }
             }
         }
-        let (lam_min, lam_max, rms) = line_stats(points, &members, theta, rho);
+        let (lam_min, lam_max, mut rms) = line_stats(points, &members, theta, rho);
+        if ok && !opts.refine {
+            // The quality of a Hough-only line is judged by the members'
+            // straightness (about their own axis), not by the cell's offset.
+            if let Some((t, r)) = principal_axis(points, &members).filter(|(t, _)| t.is_finite()) {
+                rms = line_stats(points, &members, t, r).2;
+            }
+        }
         if ok {
             let fill = members.len() as f64 / (lam_max - lam_min + 1.0);
             ok =

@@ -87,8 +87,8 @@ impl Default for MeasureOptions {
             hysteresis_low_k: l.low_k,
             min_segment_px: 40,
             refine: true,
-            theta_cell_deg: 0.25,
-            rho_cell_px: 1.0,
+            theta_cell_deg: 0.5,
+            rho_cell_px: 1.5,
             peak_k: 5.0,
             band_px: 2.0,
             refine_band_px: 1.0,
@@ -277,6 +277,9 @@ pub struct Summary {
 /// Wall time of each stage, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct StageTimings {
+    /// Undistortion map, ring mask, filter window.
+    pub setup_ms: f64,
+    /// Ziou filter and line strength.
     pub filter_ms: f64,
     pub lines_ms: f64,
     pub undistort_ms: f64,
@@ -347,7 +350,7 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
 
     // Window: bounding box of ring ∩ image plus the filter's margin.
     let t = Instant::now();
-    let step = 16.0;
+    let step = 32.0;
     let map = UndistortMap::new(&lens, -0.5, -0.5, w as f64 - 0.5, h as f64 - 0.5, step);
     let in_ring = |u: f64, v: f64, slack: f64| {
         let q = map.approx(u, v);
@@ -390,10 +393,18 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     let (x0, y0) = (bx0.saturating_sub(margin), by0.saturating_sub(margin));
     let (x1, y1) = ((bx1 + margin).min(w - 1), (by1 + margin).min(h - 1));
     let (ww, wh) = (x1 - x0 + 1, y1 - y0 + 1);
-    let mut window = Vec::with_capacity(ww * wh);
-    for v in y0..=y1 {
-        window.extend_from_slice(&image.data[v * w + x0..=v * w + x1]);
-    }
+    // The window's pixels; the whole image is used in place.
+    let copied: Vec<f32>;
+    let window: &[f32] = if (x0, y0, ww, wh) == (0, 0, w, h) {
+        &image.data
+    } else {
+        let mut v = Vec::with_capacity(ww * wh);
+        for row in y0..=y1 {
+            v.extend_from_slice(&image.data[row * w + x0..=row * w + x1]);
+        }
+        copied = v;
+        &copied
+    };
     // The inside of the ring, less the margin, need not be filtered: the
     // largest raw-pixel disc about the recorded centre inside the ring's
     // inner circle (mapped through the lens).
@@ -412,8 +423,10 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         cy: c_raw.y - y0 as f64,
         radius: hole_r,
     });
+    timings.setup_ms = ms(t);
+    let t = Instant::now();
     let filter = ZiouFilter::new(opts.alpha, opts.omega);
-    let resp = responses(&filter, &window, ww, wh, hole);
+    let resp = responses(&filter, window, ww, wh, hole);
     let lam = strength(&resp);
     timings.filter_ms = ms(t);
 
@@ -895,6 +908,26 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let center = [-60.0, 180.0];
+        let rig = small_rig(360, 360, center, 150.0, 10.0, Sense::Ccw);
+        let img = test_image(center, 150.0, 5);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| measure(&img, &rig, &MeasureOptions::default()).unwrap())
+        };
+        let (a, b, c) = (run(1), run(2), run(3));
+        assert_eq!(a.trajectories.len(), LINES.len());
+        assert_eq!(a.trajectories, b.trajectories);
+        assert_eq!(a.trajectories, c.trajectories);
+        assert_eq!(a.binary, b.binary);
+        assert_eq!(a.summary, c.summary);
+    }
+
+    #[test]
     fn blank_image_gives_no_trajectory_and_a_diagnostic() {
         let rig = small_rig(200, 200, [-60.0, 100.0], 150.0, 0.0, Sense::Ccw);
         let mut img = GrayImage::filled(200, 200, 50.0);
@@ -942,6 +975,7 @@ pub(crate) mod tests {
             synth::add_clutter(&mut img, 40.0, 8, 120, seed);
             synth::add_noise(&mut img, 2.0, seed);
             let m = measure(&img, &rig, &MeasureOptions::default()).unwrap();
+            eprintln!("clutter seed {seed}: {} false lines", m.trajectories.len());
             assert!(
                 m.trajectories.len() <= 2,
                 "seed {seed}: {} false lines",

@@ -538,7 +538,8 @@ fn columns_transposed_pair<T: Real>(
     if w == 0 || h == 0 {
         return (a, b);
     }
-    let mut chunks: Vec<(usize, (&mut [T], &mut [T]))> = a
+    type PairChunk<'a, T> = (usize, (&'a mut [T], &'a mut [T]));
+    let mut chunks: Vec<PairChunk<'_, T>> = a
         .chunks_mut(STRIP * h)
         .zip(b.chunks_mut(STRIP * h))
         .enumerate()
@@ -728,10 +729,10 @@ mod tests {
     #[test]
     fn a_hole_changes_nothing_outside_its_margin() {
         let filt = paper();
-        let (w, h) = (200usize, 180usize);
+        let (w, h) = (400usize, 380usize);
         let img: Vec<f32> = signal(w * h, 5).iter().map(|v| *v as f32).collect();
         let full = responses(&filt, &img, w, h, None);
-        let (cx, cy, rad) = (100.0, 90.0, 70.0);
+        let (cx, cy, rad) = (200.0, 190.0, 150.0);
         let hole = Hole {
             cx,
             cy,

@@ -96,6 +96,18 @@ pub struct ErrorSummary {
     pub v_k_m_s: ErrorStats,
 }
 
+/// A trajectory that explains no truth streak.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FalseDetection {
+    pub exposure: usize,
+    pub theta_vane_deg: f64,
+    pub theta_out_deg: f64,
+    pub speed: f64,
+    pub pixels: usize,
+    /// First and last member pixel along the motion, raw image coordinates.
+    pub segment_raw_px: [[f64; 2]; 2],
+}
+
 /// Per-exposure counts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ImageSummary {
@@ -140,6 +152,8 @@ pub struct Report {
     pub mean_pipeline_ms: f64,
     pub per_image: Vec<ImageSummary>,
     pub pairs: Vec<PairError>,
+    /// The trajectories that explain no streak, for diagnosis.
+    pub false_lines: Vec<FalseDetection>,
 }
 
 /// A run's report, plus the first exposure and its measurement for plots.
@@ -217,6 +231,7 @@ pub fn validate_scenario(
     let (r_in, r_out) = rig.ring_px();
     let mut per_image = Vec::new();
     let mut pairs = Vec::new();
+    let mut false_lines = Vec::new();
     let mut first = None;
     let mut all_speed = Vec::new();
     let mut all_omega = Vec::new();
@@ -278,6 +293,17 @@ pub fn validate_scenario(
                 v_t_err_pct: vt_pct,
             });
         }
+        false_lines.extend(mt.false_detections.iter().map(|&i| {
+            let t = &m.trajectories[i];
+            FalseDetection {
+                exposure: index,
+                theta_vane_deg: t.theta_vane_deg,
+                theta_out_deg: t.theta_out_deg,
+                speed: t.speed,
+                pixels: t.pixels,
+                segment_raw_px: t.segment_raw_px,
+            }
+        }));
         all_speed.extend(m.trajectories.iter().map(|t| t.speed));
         all_omega.extend(m.trajectories.iter().map(|t| t.omega_out_deg));
         per_image.push(ImageSummary {
@@ -344,6 +370,7 @@ pub fn validate_scenario(
         mean_pipeline_ms: mean(&per_image.iter().map(|i| i.pipeline_ms).collect::<Vec<_>>()),
         per_image,
         pairs,
+        false_lines,
     };
     Ok(ValidationRun { report, rig, first })
 }
