@@ -107,10 +107,13 @@ pub struct DiscSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct MeasurementSection {
-    /// Smallest plausible horizontal outlet angle (default 15°).
+    /// Smallest plausible horizontal outlet angle (default 5°: a granule
+    /// dropped near the tip leaves almost tangentially).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub theta_out_min_deg: Option<f64>,
-    /// Largest plausible horizontal outlet angle (default 75°).
+    /// Largest plausible horizontal outlet angle (default: the frictionless
+    /// bound of the disc's geometry plus a margin, see
+    /// [`Rig::default_theta_out_max_deg`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub theta_out_max_deg: Option<f64>,
     /// Inner radius of the examined ring about the disc centre, ideal pixels
@@ -136,8 +139,11 @@ pub struct Rig {
 }
 
 /// Default bounds of the horizontal outlet angle, degrees.
-pub const DEFAULT_THETA_OUT_MIN_DEG: f64 = 15.0;
-pub const DEFAULT_THETA_OUT_MAX_DEG: f64 = 75.0;
+pub const DEFAULT_THETA_OUT_MIN_DEG: f64 = 5.0;
+/// Margin added to the frictionless bound for the default largest θ_out: it
+/// covers the concave-disc difference between apparent and true angles and
+/// measurement noise.
+pub const THETA_OUT_MAX_MARGIN_DEG: f64 = 8.0;
 /// Default ring width, pixels (the paper's "about 300 pixels").
 pub const DEFAULT_RING_WIDTH_PX: f64 = 300.0;
 /// Default inner ring radius as a multiple of the vane radius in pixels:
@@ -207,7 +213,9 @@ impl Rig {
         check_range_half_open("disc.cone_angle_deg", d.cone_angle_deg, 0.0, 45.0)?;
         let m = &self.measurement;
         let lo = m.theta_out_min_deg.unwrap_or(DEFAULT_THETA_OUT_MIN_DEG);
-        let hi = m.theta_out_max_deg.unwrap_or(DEFAULT_THETA_OUT_MAX_DEG);
+        let hi = m
+            .theta_out_max_deg
+            .unwrap_or_else(|| self.default_theta_out_max_deg());
         check_range_open("measurement.theta_out_min_deg", lo, 0.0, 90.0)?;
         check_range_open("measurement.theta_out_max_deg", hi, lo, 90.0)?;
         if let Some(r) = m.ring_inner_px {
@@ -264,6 +272,19 @@ impl Rig {
         self.disc.vane_radius_m * self.f_over_dp() / self.camera.height_above_ejection_plane_m
     }
 
+    /// The default largest horizontal outlet angle, degrees. θ_out is
+    /// bounded (the paper's §3.2): a granule sliding without friction from
+    /// the axle leaves with at most u = ω r_vane cos α (energy in the
+    /// rotating frame; gravity on a concave disc only lowers it), so by
+    /// MODEL.md §4 tan θ_out ≤ cos²α cos Ω / (1 − cos α sin α cos Ω), whatever
+    /// the speed. Friction only lowers θ_out further. A margin is added.
+    pub fn default_theta_out_max_deg(&self) -> f64 {
+        let (sa, ca) = self.disc.vane_pitch_deg.to_radians().sin_cos();
+        let co = self.disc.cone_angle_deg.to_radians().cos();
+        let bound = (ca * ca * co).atan2(1.0 - ca * sa * co).to_degrees();
+        (bound + THETA_OUT_MAX_MARGIN_DEG).min(85.0)
+    }
+
     /// θ_out bounds in radians.
     pub fn theta_out_bounds_rad(&self) -> (f64, f64) {
         let m = &self.measurement;
@@ -272,7 +293,7 @@ impl Rig {
                 .unwrap_or(DEFAULT_THETA_OUT_MIN_DEG)
                 .to_radians(),
             m.theta_out_max_deg
-                .unwrap_or(DEFAULT_THETA_OUT_MAX_DEG)
+                .unwrap_or_else(|| self.default_theta_out_max_deg())
                 .to_radians(),
         )
     }
@@ -347,6 +368,26 @@ cone_angle_deg = 10.7
         assert!((rig.vane_radius_px() - 0.391 * 944.44).abs() < 1e-9);
         let again = Rig::from_toml_str(&rig.to_toml_string()).unwrap();
         assert_eq!(rig, again);
+    }
+
+    #[test]
+    fn default_theta_out_bound_is_the_frictionless_outlet() {
+        // Flat radial vanes: frictionless from the axle, u = ω r, so θ_out = 45°.
+        let flat = Rig::from_toml_str(
+            &EXAMPLE
+                .replace("vane_pitch_deg = -3.518", "vane_pitch_deg = 0.0")
+                .replace("cone_angle_deg = 10.7", "cone_angle_deg = 0.0"),
+        )
+        .unwrap();
+        assert!((flat.default_theta_out_max_deg() - (45.0 + THETA_OUT_MAX_MARGIN_DEG)).abs() < 1e-12);
+        // Pitched concave vanes: the same bound through the forward kinematics.
+        let rig = Rig::from_toml_str(EXAMPLE).unwrap();
+        let geom = rig.vane_geometry();
+        let u = rig.omega_rad_s() * geom.vane_radius_m * geom.pitch_rad.cos();
+        let v = crate::kinematics::outlet_from_relative_speed(&geom, rig.omega_rad_s(), u);
+        let expected = v.theta_out().to_degrees() + THETA_OUT_MAX_MARGIN_DEG;
+        assert!((rig.default_theta_out_max_deg() - expected).abs() < 1e-9);
+        assert!((rig.theta_out_bounds_rad().1 - expected.to_radians()).abs() < 1e-9);
     }
 
     #[test]
