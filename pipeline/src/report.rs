@@ -268,25 +268,40 @@ pub fn output_files(
 }
 
 /// Writes every output file into `dir` (created if needed), each whole or
-/// not at all (temporary name, then rename).
+/// not at all.
 pub fn write_outputs(
     dir: &Path,
     image: &GrayImage,
     m: &Measurement,
     lens: &Lens,
 ) -> Result<(), Error> {
+    for (name, bytes) in output_files(image, m, lens)? {
+        write_atomic(&dir.join(name), &bytes)?;
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` whole or not at all: into a temporary file in
+/// the same directory (created if needed), then renamed into place, so a
+/// reader never sees a half-written file and an interrupted run leaves no
+/// truncated output. The workspace's one way of writing an output file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let io = |p: &Path, e: std::io::Error| Error::Io {
         path: p.display().to_string(),
         message: e.to_string(),
     };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    for (name, bytes) in output_files(image, m, lens)? {
-        let path = dir.join(name);
-        let tmp = dir.join(format!(".{name}.partial"));
-        std::fs::write(&tmp, &bytes).map_err(|e| io(&tmp, e))?;
-        std::fs::rename(&tmp, &path).map_err(|e| io(&path, e))?;
-    }
-    Ok(())
+    let name = path.file_name().ok_or_else(|| Error::Io {
+        path: path.display().to_string(),
+        message: "not a file name".into(),
+    })?;
+    let tmp = dir.join(format!(".{}.partial", name.to_string_lossy()));
+    std::fs::write(&tmp, bytes).map_err(|e| io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
 }
 
 #[cfg(test)]

@@ -379,7 +379,9 @@ cone_angle_deg = 10.7
                 .replace("cone_angle_deg = 10.7", "cone_angle_deg = 0.0"),
         )
         .unwrap();
-        assert!((flat.default_theta_out_max_deg() - (45.0 + THETA_OUT_MAX_MARGIN_DEG)).abs() < 1e-12);
+        assert!(
+            (flat.default_theta_out_max_deg() - (45.0 + THETA_OUT_MAX_MARGIN_DEG)).abs() < 1e-12
+        );
         // Pitched concave vanes: the same bound through the forward kinematics.
         let rig = Rig::from_toml_str(EXAMPLE).unwrap();
         let geom = rig.vane_geometry();

@@ -59,6 +59,8 @@ pub struct PairError {
     pub exposure: usize,
     /// Granule (or rope) index in the exposure's truth.
     pub truth_id: usize,
+    /// Line pixels of the measured trajectory.
+    pub pixels: usize,
     pub theta_vane_true_deg: f64,
     pub theta_out_true_deg: f64,
     pub theta_out_measured_deg: f64,
@@ -274,6 +276,7 @@ pub fn validate_scenario(
             pairs.push(PairError {
                 exposure: index,
                 truth_id: tr.id,
+                pixels: t.pixels,
                 theta_vane_true_deg: tr.theta_vane_deg,
                 theta_out_true_deg: tr.theta_out_deg,
                 theta_out_measured_deg: t.theta_out_deg,

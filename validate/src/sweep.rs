@@ -26,6 +26,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use pipeline::report::write_atomic;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
@@ -283,19 +284,6 @@ pub fn load_records(dir: &Path) -> Result<Vec<CaseRecord>, Error> {
     Ok(out)
 }
 
-/// Writes `bytes` to `path` whole or not at all.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.partial"));
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-}
-
 /// The manifest kept beside the case records, naming the grid they belong to.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
@@ -328,7 +316,7 @@ pub fn ensure_manifest(dir: &Path, sweep: &Sweep) -> Result<(), Error> {
         return Ok(());
     }
     let text = serde_json::to_string_pretty(&m).map_err(|e| Error::Sweep(e.to_string()))?;
-    write_atomic(&path, text.as_bytes())
+    Ok(write_atomic(&path, text.as_bytes())?)
 }
 
 /// Reads a manifest.

@@ -259,37 +259,12 @@ pub fn fly_until_crossing(
                 tau,
             )))
         };
-        let (mut a, mut fa) = (0.0, crossing(&last.p));
-        let (mut b, mut fb) = (h, crossing(&next.p));
-        let mut side = 0i8;
-        for _ in 0..60 {
-            let c = (a * fb - b * fa) / (fb - fa);
-            let c = if c.is_finite() && c > a && c < b {
-                c
-            } else {
-                0.5 * (a + b)
-            };
-            let fc = f(c);
-            if fc >= 0.0 {
-                b = c;
-                fb = fc;
-                if side == 1 {
-                    fa *= 0.5;
-                }
-                side = 1;
-            } else {
-                a = c;
-                fa = fc;
-                if side == -1 {
-                    fb *= 0.5;
-                }
-                side = -1;
-            }
-            if b - a <= 1e-13 * h || fb.abs() <= 1e-15 {
-                break;
-            }
-        }
-        b
+        crate::physics::bracketed_root(
+            f,
+            (0.0, crossing(&last.p)),
+            (h, crossing(&next.p)),
+            1e-13 * h,
+        )
     })
 }
 

@@ -120,43 +120,12 @@ impl Sliding {
             let (s1, v1) = self.rk4(s, v, tau);
             event(s1, v1)
         };
-        let (mut a, mut fa) = (0.0, event(s, v));
-        let (mut b, mut fb) = (h, f_at(h));
-        let mut side = 0i8;
-        for _ in 0..100 {
-            let c = (a * fb - b * fa) / (fb - fa);
-            let c = if c.is_finite() && c > a && c < b {
-                c
-            } else {
-                0.5 * (a + b)
-            };
-            let fc = f_at(c);
-            if fc == 0.0 {
-                return c;
-            }
-            if (fc > 0.0) == (fb > 0.0) {
-                b = c;
-                fb = fc;
-                if side == 1 {
-                    fa *= 0.5;
-                }
-                side = 1;
-            } else {
-                a = c;
-                fa = fc;
-                if side == -1 {
-                    fb *= 0.5;
-                }
-                side = -1;
-            }
-            if (b - a) < 4.0 * f64::EPSILON * h || fb.abs() < 1e-15 {
-                break;
-            }
-        }
-        // The upper end of the bracket has the event's final sign, so the
-        // step reaches the event and never stops short of it by more than
-        // the bracket's width.
-        b
+        crate::physics::bracketed_root(
+            f_at,
+            (0.0, event(s, v)),
+            (h, f_at(h)),
+            4.0 * f64::EPSILON * h,
+        )
     }
 }
 
