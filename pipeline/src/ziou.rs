@@ -281,127 +281,6 @@ pub fn filter_1d<T: Real>(r: &Recursion<T>, x: &[T], out: &mut [T]) {
     }
 }
 
-/// Filters the columns `c0..c0 + sw` of a row-major `w × h` image with each
-/// recursion in `rs`, sweeping whole row segments so memory is read in
-/// order and the inner loops vectorise. Each row interval `[r0, r1)` of
-/// `rows` is filtered on its own, its ends replicated; rows outside every
-/// interval are left at zero. Returns one `h × sw` row-major strip per
-/// recursion.
-pub fn filter_columns_strip<T: Real>(
-    rs: &[Recursion<T>],
-    src: &[T],
-    w: usize,
-    h: usize,
-    c0: usize,
-    sw: usize,
-    rows: &[(usize, usize)],
-) -> Vec<Vec<T>> {
-    let mut scratch = StripScratch::default();
-    rs.iter()
-        .map(|rec| {
-            let mut out = vec![T::zero(); h * sw];
-            filter_strip_into(rec, src, w, h, c0, sw, rows, &mut out, &mut scratch);
-            out
-        })
-        .collect()
-}
-
-/// Per-thread scratch rows of [`filter_strip_into`].
-#[derive(Debug)]
-pub struct StripScratch<T> {
-    init: Vec<T>,
-    ym1: Vec<T>,
-    ym2: Vec<T>,
-}
-
-impl<T> Default for StripScratch<T> {
-    fn default() -> Self {
-        StripScratch {
-            init: Vec::new(),
-            ym1: Vec::new(),
-            ym2: Vec::new(),
-        }
-    }
-}
-
-/// [`filter_columns_strip`] for one recursion, into `out` (`h × sw`,
-/// overwritten entirely).
-#[allow(clippy::too_many_arguments)]
-pub fn filter_strip_into<T: Real>(
-    rec: &Recursion<T>,
-    src: &[T],
-    w: usize,
-    h: usize,
-    c0: usize,
-    sw: usize,
-    rows: &[(usize, usize)],
-    out: &mut [T],
-    scratch: &mut StripScratch<T>,
-) {
-    let n = sw;
-    let out = &mut out[..h * n];
-    out.fill(T::zero());
-    let row = |r: usize| &src[r * w + c0..r * w + c0 + n];
-    scratch.init.resize(n, T::zero());
-    scratch.ym1.resize(n, T::zero());
-    scratch.ym2.resize(n, T::zero());
-    let StripScratch { init, ym1, ym2 } = scratch;
-    let (n0, n1, m1, m2, d1, d2) = (rec.n0, rec.n1, rec.m1, rec.m2, rec.d1, rec.d2);
-    for &(r0, r1) in rows {
-        let r1 = r1.min(h);
-        if r0 >= r1 || n == 0 {
-            continue;
-        }
-        // Causal pass: rows r0−1 and r0−2 take the steady state of row r0.
-        {
-            let x0 = row(r0);
-            for j in 0..n {
-                init[j] = rec.causal_gain * x0[j];
-            }
-        }
-        for r in r0..r1 {
-            let xr = row(r);
-            let xp = row(if r > r0 { r - 1 } else { r0 });
-            let (done, rest) = out.split_at_mut(r * n);
-            let cur = &mut rest[..n];
-            let p1: &[T] = if r > r0 {
-                &done[(r - 1) * n..r * n]
-            } else {
-                &init[..n]
-            };
-            let p2: &[T] = if r > r0 + 1 {
-                &done[(r - 2) * n..(r - 1) * n]
-            } else {
-                &init[..n]
-            };
-            T::causal_row(
-                cur,
-                &xr[..n],
-                &xp[..n],
-                &p1[..n],
-                &p2[..n],
-                [n0, n1, d1, d2],
-            );
-        }
-        // Anticausal pass: rows r1 and r1+1 replicate row r1−1.
-        {
-            let xl = row(r1 - 1);
-            for j in 0..n {
-                ym1[j] = rec.anticausal_gain * xl[j];
-                ym2[j] = ym1[j];
-            }
-        }
-        for r in (r0..r1).rev() {
-            let x1 = &row((r + 1).min(r1 - 1))[..n];
-            let x2 = &row((r + 2).min(r1 - 1))[..n];
-            let cur = &mut out[r * n..(r + 1) * n];
-            // The new y⁻(r) overwrites y⁻(r+2), then the rows swap roles.
-            T::anticausal_row(cur, &mut ym2[..n], &ym1[..n], x1, x2, [m1, m2, d1, d2]);
-            std::mem::swap(ym1, ym2);
-        }
-    }
-}
-
 /// Both kernels of the filter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ZiouFilter {
@@ -476,58 +355,127 @@ impl Hole {
     }
 }
 
-/// Width of the column strips handed to the threads: wide enough for
-/// vectorised inner loops, narrow enough to stay in cache.
-const STRIP: usize = 128;
+/// Rows per block of the row pass: the recursions of `LANES` neighbouring
+/// rows run side by side in the lanes of `[T; LANES]` arrays, which the
+/// compiler maps onto vector registers.
+type Lanes<T> = [T; LANES];
 
-/// Column pass of one recursion over `src` (`w × h`), strip by strip in
-/// parallel; returns the output transposed (`w` rows of `h`). Each strip
-/// writes its own contiguous block of the transposed output.
-fn columns_transposed<T: Real>(
-    rec: Recursion<T>,
+/// Width of the column strips handed to the threads: wide enough for
+/// vectorised inner loops, narrow enough that a strip of every buffer stays
+/// in cache during its two sweeps.
+const STRIP: usize = 64;
+
+/// Per-thread scratch of the row pass: a block of `LANES` rows interleaved
+/// (`x[u][l]` is pixel `u` of the block's row `l`) and the causal outputs
+/// of both kernels in the same layout.
+struct RowScratch<T> {
+    x: Vec<Lanes<T>>,
+    ya: Vec<Lanes<T>>,
+    yb: Vec<Lanes<T>>,
+}
+
+impl<T: Real> RowScratch<T> {
+    fn new(w: usize) -> Self {
+        let z = [T::zero(); LANES];
+        RowScratch {
+            x: vec![z; w],
+            ya: vec![z; w],
+            yb: vec![z; w],
+        }
+    }
+}
+
+#[inline(always)]
+fn scale<T: Real>(c: T, x: &Lanes<T>) -> Lanes<T> {
+    let mut y = *x;
+    for v in y.iter_mut() {
+        *v = c * *v;
+    }
+    y
+}
+
+/// The row pass of two recursions `ra`, `rb` over the `nl ≤ LANES` rows
+/// of one block starting at row `r0` of `src` (`w` wide), on the column
+/// intervals `cols` (each filtered on its own, its ends replicated). The
+/// results go to `oa`, `ob` (the block's rows, row-major); columns outside
+/// every interval are left as they are. Lanes past `nl` repeat the last
+/// row and are discarded.
+#[allow(clippy::too_many_arguments)]
+fn row_block<T: Real>(
+    ra: &Recursion<T>,
+    rb: &Recursion<T>,
     src: &[T],
     w: usize,
-    h: usize,
-    hole: Option<&Hole>,
-) -> Vec<T> {
-    let mut out = vec![T::zero(); w * h];
-    if w == 0 || h == 0 {
-        return out;
-    }
-    let mut chunks: Vec<(usize, &mut [T])> = out.chunks_mut(STRIP * h).enumerate().collect();
-    for_strip_groups(&mut chunks, |strip, scratch, k, chunk| {
-        let c0 = k * STRIP;
-        let sw = chunk.len() / h;
-        let rows = Hole::intervals(hole, c0, c0 + sw, h);
-        strip.resize(h * sw, T::zero());
-        filter_strip_into(&rec, src, w, h, c0, sw, &rows, strip, scratch);
-        transpose_into(strip, sw, h, chunk);
-    });
-    out
-}
-
-/// Runs `f` on every strip, the strips split into one contiguous group per
-/// rayon thread so each group allocates its scratch once (per-strip
-/// allocations of this size would each cost fresh pages).
-fn for_strip_groups<T: Real, C: Send>(
-    chunks: &mut [(usize, C)],
-    f: impl Fn(&mut Vec<T>, &mut StripScratch<T>, usize, &mut C) + Sync,
+    r0: usize,
+    nl: usize,
+    cols: &[(usize, usize)],
+    oa: &mut [T],
+    ob: &mut [T],
+    s: &mut RowScratch<T>,
 ) {
-    let groups = rayon::current_num_threads().max(1);
-    let per = chunks.len().div_ceil(groups).max(1);
-    chunks.par_chunks_mut(per).for_each(|group| {
-        let mut strip = Vec::new();
-        let mut scratch = StripScratch::default();
-        for (k, c) in group.iter_mut() {
-            f(&mut strip, &mut scratch, *k, c);
+    for l in 0..LANES {
+        let r = r0 + l.min(nl - 1);
+        for (xu, v) in s.x.iter_mut().zip(&src[r * w..(r + 1) * w]) {
+            xu[l] = *v;
         }
-    });
+    }
+    for &(u0, u1) in cols {
+        let u1 = u1.min(w);
+        if u0 >= u1 {
+            continue;
+        }
+        let x = &s.x[u0..u1];
+        let (ya, yb) = (&mut s.ya[u0..u1], &mut s.yb[u0..u1]);
+        // Causal pass, started from the steady state of a constant x[u0].
+        let mut xp = x[0];
+        let (mut a1, mut b1) = (scale(ra.causal_gain, &x[0]), scale(rb.causal_gain, &x[0]));
+        let (mut a2, mut b2) = (a1, b1);
+        for ((xi, oa), ob) in x.iter().zip(ya.iter_mut()).zip(yb.iter_mut()) {
+            let mut ya = [T::zero(); LANES];
+            let mut yb = [T::zero(); LANES];
+            for l in 0..LANES {
+                ya[l] = ra.n0 * xi[l] + ra.n1 * xp[l] + ra.d1 * a1[l] + ra.d2 * a2[l];
+                yb[l] = rb.n0 * xi[l] + rb.n1 * xp[l] + rb.d1 * b1[l] + rb.d2 * b2[l];
+            }
+            *oa = ya;
+            *ob = yb;
+            xp = *xi;
+            (a2, a1, b2, b1) = (a1, ya, b1, yb);
+        }
+        // Anticausal pass, started from the steady state of a constant
+        // x[u1 − 1]; each sum is written straight to the block's rows.
+        let last = x[x.len() - 1];
+        let (mut x1, mut x2) = (last, last);
+        let (mut a1, mut b1) = (
+            scale(ra.anticausal_gain, &last),
+            scale(rb.anticausal_gain, &last),
+        );
+        let (mut a2, mut b2) = (a1, b1);
+        for i in (0..x.len()).rev() {
+            let mut za = [T::zero(); LANES];
+            let mut zb = [T::zero(); LANES];
+            for l in 0..LANES {
+                za[l] = ra.m1 * x1[l] + ra.m2 * x2[l] + ra.d1 * a1[l] + ra.d2 * a2[l];
+                zb[l] = rb.m1 * x1[l] + rb.m2 * x2[l] + rb.d1 * b1[l] + rb.d2 * b2[l];
+            }
+            let u = u0 + i;
+            for l in 0..nl {
+                oa[l * w + u] = ya[i][l] + za[l];
+                ob[l * w + u] = yb[i][l] + zb[l];
+            }
+            x2 = x1;
+            x1 = x[i];
+            (a2, a1, b2, b1) = (a1, za, b1, zb);
+        }
+    }
 }
 
-/// [`columns_transposed`] for two recursions on the same input, which is
-/// then read from memory once per strip instead of twice.
-fn columns_transposed_pair<T: Real>(
-    recs: [Recursion<T>; 2],
+/// Row pass of two recursions over the whole window, blocks of `LANES`
+/// rows in parallel. Pixels inside `hole` (the conservative intervals of
+/// [`Hole::intervals`], per block) are left at zero.
+fn row_pass<T: Real>(
+    ra: &Recursion<T>,
+    rb: &Recursion<T>,
     src: &[T],
     w: usize,
     h: usize,
@@ -538,58 +486,110 @@ fn columns_transposed_pair<T: Real>(
     if w == 0 || h == 0 {
         return (a, b);
     }
-    type PairChunk<'a, T> = (usize, (&'a mut [T], &'a mut [T]));
-    let mut chunks: Vec<PairChunk<'_, T>> = a
-        .chunks_mut(STRIP * h)
-        .zip(b.chunks_mut(STRIP * h))
-        .enumerate()
-        .collect();
-    for_strip_groups(&mut chunks, |strip, scratch, k, (ca, cb)| {
-        let c0 = k * STRIP;
-        let sw = ca.len() / h;
-        let rows = Hole::intervals(hole, c0, c0 + sw, h);
-        strip.resize(h * sw, T::zero());
-        filter_strip_into(&recs[0], src, w, h, c0, sw, &rows, strip, scratch);
-        transpose_into(strip, sw, h, ca);
-        filter_strip_into(&recs[1], src, w, h, c0, sw, &rows, strip, scratch);
-        transpose_into(strip, sw, h, cb);
+    // The hole with its axes swapped: its "columns" are the window's rows.
+    let hole_t = hole.map(|hl| Hole {
+        cx: hl.cy,
+        cy: hl.cx,
+        radius: hl.radius,
     });
+    a.par_chunks_mut(LANES * w)
+        .zip(b.par_chunks_mut(LANES * w))
+        .enumerate()
+        .for_each_init(
+            || RowScratch::new(w),
+            |s, (k, (ca, cb))| {
+                let r0 = k * LANES;
+                let nl = ca.len() / w;
+                let cols = Hole::intervals(hole_t.as_ref(), r0, r0 + nl, w);
+                row_block(ra, rb, src, w, r0, nl, &cols, ca, cb, s);
+            },
+        );
     (a, b)
 }
 
-/// Writes the transpose of `src` (`h` rows of `sw`) into `dst` (`sw` rows
-/// of `h`), in 8 × 8 blocks loaded and stored as whole rows.
-fn transpose_into<T: Real>(src: &[T], sw: usize, h: usize, dst: &mut [T]) {
-    const B: usize = 8;
-    let (hb, wb) = (h - h % B, sw - sw % B);
-    let mut blk = [[T::zero(); B]; B];
-    for r0 in (0..hb).step_by(B) {
-        for j0 in (0..wb).step_by(B) {
-            for (a, row) in blk.iter_mut().enumerate() {
-                let s = &src[(r0 + a) * sw + j0..(r0 + a) * sw + j0 + B];
-                row.copy_from_slice(s);
-            }
-            for b in 0..B {
-                let d = &mut dst[(j0 + b) * h + r0..(j0 + b) * h + r0 + B];
-                for a in 0..B {
-                    d[a] = blk[a][b];
-                }
-            }
+/// Per-thread scratch rows of [`column_strip`].
+struct ColumnScratch<T> {
+    init: Vec<T>,
+    ym1: Vec<T>,
+    ym2: Vec<T>,
+}
+
+/// The column pass of `rec` over the columns `c0..c0 + sw` of `src` (`w`
+/// wide, row-major), sweeping whole row segments so memory is read in
+/// order and the inner loops vectorise. `out[r]` is row `r`'s segment of
+/// the output. Each row interval of `rows` is filtered on its own, its ends
+/// replicated; the causal pass overwrites the interval's rows, the
+/// anticausal pass adds to them; rows outside every interval are untouched.
+#[allow(clippy::too_many_arguments)]
+fn column_strip<T: Real>(
+    rec: &Recursion<T>,
+    src: &[T],
+    w: usize,
+    c0: usize,
+    rows: &[(usize, usize)],
+    out: &mut [&mut [T]],
+    s: &mut ColumnScratch<T>,
+) {
+    let h = out.len();
+    let Some(n) = out.first().map(|r| r.len()) else {
+        return;
+    };
+    let row = |r: usize| &src[r * w + c0..r * w + c0 + n];
+    s.init.resize(n, T::zero());
+    s.ym1.resize(n, T::zero());
+    s.ym2.resize(n, T::zero());
+    let ColumnScratch { init, ym1, ym2 } = s;
+    let (n0, n1, m1, m2, d1, d2) = (rec.n0, rec.n1, rec.m1, rec.m2, rec.d1, rec.d2);
+    for &(r0, r1) in rows {
+        let r1 = r1.min(h);
+        if r0 >= r1 || n == 0 {
+            continue;
         }
-    }
-    // Ragged edges, element by element.
-    for r in 0..h {
-        let j_start = if r < hb { wb } else { 0 };
-        for j in j_start..sw {
-            dst[j * h + r] = src[r * sw + j];
+        // Causal pass: rows r0−1 and r0−2 take the steady state of row r0.
+        for (i, x) in init.iter_mut().zip(row(r0)) {
+            *i = rec.causal_gain * *x;
+        }
+        for r in r0..r1 {
+            let xp = row(if r > r0 { r - 1 } else { r0 });
+            let (done, rest) = out.split_at_mut(r);
+            let p1: &[T] = if r > r0 { &*done[r - 1] } else { &init[..] };
+            let p2: &[T] = if r > r0 + 1 { &*done[r - 2] } else { &init[..] };
+            T::causal_row(&mut *rest[0], row(r), xp, p1, p2, [n0, n1, d1, d2]);
+        }
+        // Anticausal pass: rows r1 and r1+1 replicate row r1−1.
+        for ((a, b), x) in ym1.iter_mut().zip(ym2.iter_mut()).zip(row(r1 - 1)) {
+            *a = rec.anticausal_gain * *x;
+            *b = *a;
+        }
+        for r in (r0..r1).rev() {
+            let x1 = row((r + 1).min(r1 - 1));
+            let x2 = row((r + 2).min(r1 - 1));
+            // The new y⁻(r) overwrites y⁻(r+2), then the rows swap roles.
+            T::anticausal_row(&mut *out[r], ym2, ym1, x1, x2, [m1, m2, d1, d2]);
+            std::mem::swap(ym1, ym2);
         }
     }
 }
 
-/// Runs the separable 2-D filter on a row-major `w × h` window: column
-/// passes on the window, written transposed, then column passes on those
-/// transposes (the row passes, vectorised the same way), written transposed
-/// back into the window's layout.
+/// Splits a row-major `w`-wide buffer into per-strip lists of row segments
+/// (`STRIP` columns each), so threads own disjoint column strips.
+fn strip_rows<T>(buf: &mut [T], w: usize) -> Vec<Vec<&mut [T]>> {
+    let h = buf.len() / w;
+    let mut strips: Vec<Vec<&mut [T]>> = (0..w.div_ceil(STRIP))
+        .map(|_| Vec::with_capacity(h))
+        .collect();
+    for row in buf.chunks_mut(w) {
+        for (strip, seg) in strips.iter_mut().zip(row.chunks_mut(STRIP)) {
+            strip.push(seg);
+        }
+    }
+    strips
+}
+
+/// Runs the separable 2-D filter on a row-major `w × h` window: the row
+/// passes of `g` and `f` in blocks of rows (lanes across rows), then the
+/// three column passes on whole row segments (lanes across columns), each
+/// written straight into the window's layout.
 /// Pixels inside `hole` are not computed (zero); outside it, the results
 /// equal those without a hole up to the replicated-border transient, which
 /// has decayed by e^{−α·margin} at a distance `margin` from the hole.
@@ -605,23 +605,42 @@ pub fn responses<T: Real>(
     assert_eq!(src.len(), w * h, "responses: window size");
     let f: Recursion<T> = filter.f.cast();
     let g: Recursion<T> = filter.g.cast();
-    let hole_t = hole.map(|hl| Hole {
-        cx: hl.cy,
-        cy: hl.cx,
-        radius: hl.radius,
-    });
-    // g and f along the columns, stored transposed: `w` rows of `h`.
-    let (gy_t, fy_t) = columns_transposed_pair([g, f], src, w, h, hole.as_ref());
-    // Along the window's rows = along the columns of the transposes; the
-    // outputs come back in the window's layout.
-    let (smooth, rx) = columns_transposed_pair([g, f], &gy_t, h, w, hole_t.as_ref());
-    let ry = columns_transposed(g, &fy_t, h, w, hole_t.as_ref());
+    // g and f along the rows.
+    let (gx, fx) = row_pass(&g, &f, src, w, h, hole.as_ref());
+    let mut smooth = vec![T::zero(); w * h];
+    let mut across_columns = vec![T::zero(); w * h];
+    let mut across_rows = vec![T::zero(); w * h];
+    if w > 0 && h > 0 {
+        // Along the columns: smooth = g·(g x), across columns = g·(f x),
+        // across rows = f·(g x).
+        let jobs: Vec<_> = strip_rows(&mut smooth, w)
+            .into_iter()
+            .zip(strip_rows(&mut across_columns, w))
+            .zip(strip_rows(&mut across_rows, w))
+            .enumerate()
+            .collect();
+        jobs.into_par_iter().for_each_init(
+            || ColumnScratch {
+                init: Vec::new(),
+                ym1: Vec::new(),
+                ym2: Vec::new(),
+            },
+            |s, (k, ((mut sm, mut cx), mut ry))| {
+                let c0 = k * STRIP;
+                let sw = sm[0].len();
+                let rows = Hole::intervals(hole.as_ref(), c0, c0 + sw, h);
+                column_strip(&g, &gx, w, c0, &rows, &mut sm, s);
+                column_strip(&f, &gx, w, c0, &rows, &mut ry, s);
+                column_strip(&g, &fx, w, c0, &rows, &mut cx, s);
+            },
+        );
+    }
     Responses {
         w,
         h,
         smooth,
-        across_columns: rx,
-        across_rows: ry,
+        across_columns,
+        across_rows,
     }
 }
 
@@ -798,5 +817,46 @@ mod tests {
                 );
             }
         }
+    }
+}
+#[cfg(test)]
+mod tmp_debug {
+    use super::*;
+    #[test]
+    fn tmp_hole_outside() {
+        let filt = ZiouFilter::new(0.75, 0.01);
+        let (w, h) = (360usize, 360usize);
+        let img: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 113) as f32).collect();
+        let full = responses(&filt, &img, w, h, None);
+        let (cx, cy, rad) = (-60.0, 180.0, 126.0);
+        let holed = responses(
+            &filt,
+            &img,
+            w,
+            h,
+            Some(Hole {
+                cx,
+                cy,
+                radius: rad,
+            }),
+        );
+        let mut bad = 0;
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let d = (x as f64 - cx).hypot(y as f64 - cy);
+                if d > rad + 24.0 {
+                    let (a, b) = (full.across_rows[i], holed.across_rows[i]);
+                    let (c, e) = (full.across_columns[i], holed.across_columns[i]);
+                    if (a - b).abs() > 1e-3 || (c - e).abs() > 1e-3 {
+                        if bad < 10 {
+                            eprintln!("({x},{y}) d={d:.1}: {a} {b} / {c} {e}");
+                        }
+                        bad += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(bad, 0);
     }
 }

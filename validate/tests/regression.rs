@@ -6,9 +6,9 @@ use proptest::prelude::*;
 use sim::scenario::Scenario;
 use validate::run::{ValidateOptions, validate_scenario};
 
-/// A small-image scenario: a 336 × 340 sensor with 27 µm pixels sees the
+/// A small-image scenario: a 504 × 509 sensor with 18 µm pixels sees the
 /// same 1 × 1 m field as the paper's rig, so streaks keep their geometry at a
-/// ninth of the pixels.
+/// quarter of the pixels.
 #[allow(clippy::too_many_arguments)]
 fn small_scenario(
     rpm: f64,
@@ -56,9 +56,9 @@ start_s = 0.0
 duration_ms = {exposure_ms}
 
 [camera]
-width_px = 336
-height_px = 340
-pixel_pitch_m = 27e-6
+width_px = 504
+height_px = 509
+pixel_pitch_m = 18e-6
 offset_y_m = {offset_y}
 
 [lighting]
@@ -75,7 +75,14 @@ read_noise_e = {read_noise_e}
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
+    // A fixed seed: CI sees the same twelve scenarios every run, so a red
+    // test is a regression, never bad luck; change the seed to explore.
+    #![proptest_config(ProptestConfig {
+        cases: 12,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261213),
+        ..ProptestConfig::default()
+    })]
 
     /// Whatever the disc, exposure, background and noise, the trajectories
     /// the pipeline matches to truth are accurate, and few lines are false.
@@ -98,12 +105,18 @@ proptest! {
             "rpm {rpm:.0} cone {cone:.1} pitch {pitch:.1} exp {exposure:.0} {background} noise {read_noise:.0} cw {cw}: traj {} matched {} false {} θ rms {:.3} max {:.3} speed std {:.3}",
             r.trajectories, r.matched, r.false_detections, r.errors.theta_out_deg.rms, r.errors.theta_out_deg.max_abs, r.errors.speed_pct.std
         );
-        prop_assert!(r.matched >= 1, "nothing matched: {:?}", r.per_image);
-        prop_assert!(r.errors.theta_out_deg.rms <= 3.0, "θ_out RMS {}", r.errors.theta_out_deg.rms);
-        prop_assert!(r.errors.speed_pct.rms <= 3.0, "speed RMS {} %", r.errors.speed_pct.rms);
-        prop_assert!(r.errors.omega_out_deg.rms <= 0.5, "Ω_out RMS {}", r.errors.omega_out_deg.rms);
+        prop_assert!(r.matched >= 10, "nothing matched: {:?}", r.per_image);
+        prop_assert!(r.errors.theta_out_deg.rms <= 2.5, "θ_out RMS {}", r.errors.theta_out_deg.rms);
+        prop_assert!(r.errors.speed_pct.rms <= 2.0, "speed RMS {} %", r.errors.speed_pct.rms);
+        // Ω_out follows from θ_out by eq. 6, whose slope never exceeds
+        // tan Ω / cos α: its error is bounded by the θ_out error's.
+        let slope = cone.to_radians().tan() / pitch.to_radians().cos();
         prop_assert!(
-            r.false_detections as f64 <= 0.25 * r.trajectories as f64 + 2.0,
+            r.errors.omega_out_deg.rms <= 1e-6 + slope * r.errors.theta_out_deg.rms,
+            "Ω_out RMS {} against θ_out RMS {}", r.errors.omega_out_deg.rms, r.errors.theta_out_deg.rms
+        );
+        prop_assert!(
+            r.false_detections as f64 <= 0.15 * r.trajectories as f64 + 2.0,
             "{} false of {}", r.false_detections, r.trajectories
         );
     }
