@@ -821,42 +821,27 @@ mod tests {
 }
 #[cfg(test)]
 mod tmp_debug {
+    #[allow(dead_code)]
+    #[path = "/tmp/h4/ziou.rs"]
+    mod old;
     use super::*;
     #[test]
-    fn tmp_hole_outside() {
-        let filt = ZiouFilter::new(0.75, 0.01);
-        let (w, h) = (360usize, 360usize);
-        let img: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 113) as f32).collect();
-        let full = responses(&filt, &img, w, h, None);
-        let (cx, cy, rad) = (-60.0, 180.0, 126.0);
-        let holed = responses(
-            &filt,
-            &img,
-            w,
-            h,
-            Some(Hole {
-                cx,
-                cy,
-                radius: rad,
-            }),
-        );
-        let mut bad = 0;
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                let d = (x as f64 - cx).hypot(y as f64 - cy);
-                if d > rad + 24.0 {
-                    let (a, b) = (full.across_rows[i], holed.across_rows[i]);
-                    let (c, e) = (full.across_columns[i], holed.across_columns[i]);
-                    if (a - b).abs() > 1e-3 || (c - e).abs() > 1e-3 {
-                        if bad < 10 {
-                            eprintln!("({x},{y}) d={d:.1}: {a} {b} / {c} {e}");
-                        }
-                        bad += 1;
-                    }
+    fn tmp_vs_old() {
+        let (w, h) = (300usize, 260usize);
+        let img: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 113) as f32 + if (i % w) * 2 == (i / w) * 3 { 500.0 } else { 0.0 }).collect();
+        for hole in [None, Some((150.0, 130.0, 60.0)), Some((-60.0, 130.0, 126.0))] {
+            let filt = ZiouFilter::new(0.75, 0.01);
+            let ofilt = old::ZiouFilter::new(0.75, 0.01);
+            let a = responses(&filt, &img, w, h, hole.map(|(cx, cy, radius)| Hole { cx, cy, radius }));
+            let b = old::responses(&ofilt, &img, w, h, hole.map(|(cx, cy, radius)| old::Hole { cx, cy, radius }));
+            let mut worst = (0.0f32, 0usize, 0usize);
+            for (k, (x, y)) in [(&a.smooth, &b.smooth), (&a.across_columns, &b.across_columns), (&a.across_rows, &b.across_rows)].iter().enumerate() {
+                for i in 0..w * h {
+                    let d = (x[i] - y[i]).abs();
+                    if d > worst.0 { worst = (d, k, i); }
                 }
             }
+            eprintln!("hole {hole:?}: worst {:?} at ({}, {})", worst, worst.2 % w, worst.2 / w);
         }
-        assert_eq!(bad, 0);
     }
 }

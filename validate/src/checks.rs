@@ -106,6 +106,9 @@ impl CheckRow {
     }
 }
 
+/// One check's rows and the named validation runs behind them.
+pub type CheckOutput = (Vec<CheckRow>, Vec<(String, ValidationRun)>);
+
 /// The whole suite's result.
 pub struct CheckSuite {
     pub rows: Vec<CheckRow>,
@@ -133,7 +136,7 @@ fn opts(images: usize) -> ValidateOptions {
 /// Check 1: the rope model, two vertical angles, several vane locations.
 pub fn rope_check(
     progress: &(dyn Fn(&str) + Sync),
-) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+) -> Result<CheckOutput, Error> {
     let mut worst: Option<f64> = Some(0.0);
     let mut found = 0;
     let mut total = 0;
@@ -176,7 +179,7 @@ pub fn rope_check(
 /// standard deviation of the per-trajectory speed differences.
 pub fn flat_disc_check(
     progress: &(dyn Fn(&str) + Sync),
-) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+) -> Result<CheckOutput, Error> {
     progress("flat-plastic-spheres");
     let s = parse(FLAT_PLASTIC_SPHERES)?;
     // Add exposures until about 60 trajectories are matched, as in the
@@ -219,7 +222,7 @@ pub fn flat_disc_check(
 /// against the carbon-paper impact-screen reference.
 pub fn impact_screen_check(
     progress: &(dyn Fn(&str) + Sync),
-) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+) -> Result<CheckOutput, Error> {
     progress("impact-screen-kcl");
     let s = parse(IMPACT_SCREEN)?;
     let screen = impact_screen(&s)?;
@@ -278,7 +281,7 @@ pub fn impact_screen_check(
 /// measures what the background does to the measurement, not sampling luck.
 pub fn background_check(
     progress: &(dyn Fn(&str) + Sync),
-) -> Result<(Vec<CheckRow>, Vec<(String, ValidationRun)>), Error> {
+) -> Result<CheckOutput, Error> {
     let base = parse(PAPER_CONCAVE_KCL)?;
     let mut runs = Vec::new();
     let mut means = Vec::new();

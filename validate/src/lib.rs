@@ -1,4 +1,36 @@
 //! # validate: end-to-end accuracy of the imaging system against ground truth
+//!
+//! The one place where the simulator's truth meets the pipeline's
+//! measurement. Main types and how they relate:
+//!
+//! - [`run::validate_scenario`] renders a scenario's exposures with `sim`,
+//!   measures each with `pipeline` from the image and the rig file only (as
+//!   a user would), matches the identified trajectories to the truth streaks
+//!   ([`matching::match_lines`]) and gathers the errors into a
+//!   [`run::Report`] (`report.json`), with [`stats::ErrorStats`] for each
+//!   quantity.
+//! - [`checks::run_checks`] is the built-in suite of the paper's checks
+//!   (rope model, flat disc against truth, impact screen, backgrounds,
+//!   timing) on scenarios embedded in the binary; each row a
+//!   [`checks::CheckRow`] with the paper's figure, the measured one, the
+//!   target and the aim.
+//! - [`sweep::Sweep`] is a grid over scenario fields;
+//!   [`sweep::run_sweep`] runs it in parallel, resumably and by shard,
+//!   [`sweep::merge`] joins shards.
+//! - [`report`] and [`plots`] turn results into files (Markdown, SVG).
+//!
+//! # Conventions
+//!
+//! - Errors are measured − true. Angles in degrees, speeds in m/s or in
+//!   percent of the true value, as the field names say (`_deg`, `_pct`,
+//!   `_m_s`). θ_vane errors are wrapped to [−180°, 180°).
+//! - Matching is geometric, in ideal (distortion-corrected) pixels: truth
+//!   streaks given in raw pixels are corrected with the rig's own lens, the
+//!   same correction the pipeline applies.
+//! - Determinism: exposures, cases and matches are processed and reported
+//!   in index order; only the timing fields vary from run to run.
+//! - Means "as a user would report them" are over every identified
+//!   trajectory; means "against truth" over matched ones only.
 
 pub mod checks;
 pub mod error;
