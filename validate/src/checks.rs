@@ -134,9 +134,7 @@ fn opts(images: usize) -> ValidateOptions {
 }
 
 /// Check 1: the rope model, two vertical angles, several vane locations.
-pub fn rope_check(
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<CheckOutput, Error> {
+pub fn rope_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error> {
     let mut worst: Option<f64> = Some(0.0);
     let mut found = 0;
     let mut total = 0;
@@ -177,9 +175,7 @@ pub fn rope_check(
 
 /// Check 2: flat disc, 6 mm plastic spheres, about 60 trajectories: the
 /// standard deviation of the per-trajectory speed differences.
-pub fn flat_disc_check(
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<CheckOutput, Error> {
+pub fn flat_disc_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error> {
     progress("flat-plastic-spheres");
     let s = parse(FLAT_PLASTIC_SPHERES)?;
     // Add exposures until about 60 trajectories are matched, as in the
@@ -220,9 +216,7 @@ pub fn flat_disc_check(
 
 /// Check 3: concave disc, mean vertical outlet angle from the images
 /// against the carbon-paper impact-screen reference.
-pub fn impact_screen_check(
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<CheckOutput, Error> {
+pub fn impact_screen_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error> {
     progress("impact-screen-kcl");
     let s = parse(IMPACT_SCREEN)?;
     let screen = impact_screen(&s)?;
@@ -279,9 +273,7 @@ pub fn impact_screen_check(
 /// show the same granule flow (the same seeds), as the paper's two series
 /// threw the same fertilizer with the same machine: the comparison then
 /// measures what the background does to the measurement, not sampling luck.
-pub fn background_check(
-    progress: &(dyn Fn(&str) + Sync),
-) -> Result<CheckOutput, Error> {
+pub fn background_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error> {
     let base = parse(PAPER_CONCAVE_KCL)?;
     let mut runs = Vec::new();
     let mut means = Vec::new();
