@@ -448,8 +448,23 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
             && v + border < h
             && mask[(v / BLOCK) * mw + u / BLOCK]
     };
-    let level = window.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    // The largest magnitude, in eight running maxima the compiler can
+    // vectorise (a maximum does not depend on the order of its operands).
+    let level = {
+        let mut acc = [0.0f32; 8];
+        let chunks = window.chunks_exact(8);
+        let tail = chunks.remainder().iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        for c in chunks {
+            for (a, v) in acc.iter_mut().zip(c) {
+                *a = a.max(v.abs());
+            }
+        }
+        acc.iter().fold(tail, |m, v| m.max(*v))
+    };
     let det = detect_lines(&resp, &lam, (x0, y0), &region, level, &line_opts);
+    // The filter's image-sized buffers serve the next measurement.
+    crate::ziou::recycle_responses(resp);
+    crate::ziou::recycle_buffer(lam);
     timings.lines_ms = ms(t);
 
     // Distortion correction of the sub-pixel line positions; keep the ring.
@@ -457,8 +472,17 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     let mut binary = BinaryImage::new(image.width, image.height);
     let mut points = Vec::new();
     let mut ideal_of = Vec::new();
-    for (k, p) in det.pixels.iter().enumerate() {
-        let q = map.exact(p.u, p.v);
+    // The Newton polish is the costly part: on rayon's threads, collected
+    // in pixel order.
+    let exact: Vec<[f64; 2]> = {
+        use rayon::prelude::*;
+        det.pixels
+            .par_iter()
+            .with_min_len(1024)
+            .map(|p| map.exact(p.u, p.v))
+            .collect()
+    };
+    for (k, (p, &q)) in det.pixels.iter().zip(&exact).enumerate() {
         let f = to_frame(q);
         let r = f[0].hypot(f[1]);
         if r < inner || r > outer {
@@ -726,7 +750,14 @@ pub(crate) mod tests {
                 vane_pitch_deg: -3.5,
                 cone_angle_deg: cone_deg,
             },
-            measurement: MeasurementSection::default(),
+            // The test lines are drawn at outlet angles up to 62°, beyond
+            // what this disc could throw without friction (the default upper
+            // bound): widen the plausible range explicitly.
+            measurement: MeasurementSection {
+                theta_out_min_deg: Some(15.0),
+                theta_out_max_deg: Some(75.0),
+                ..MeasurementSection::default()
+            },
         };
         rig.validate().unwrap();
         rig
