@@ -10,7 +10,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use pipeline::extract::{ExtractOptions, FramePoint, extract};
 use pipeline::lines::{LineOptions, detect_lines, strength};
 use pipeline::rig::Rig;
-use pipeline::ziou::{ZiouFilter, responses};
+use pipeline::ziou::{ZiouFilter, recycle_buffer, recycle_responses, responses};
 use pipeline::{MeasureOptions, measure};
 use std::hint::black_box;
 
@@ -91,10 +91,16 @@ fn bench(c: &mut Criterion) {
         cy: rig.center_raw().0.y - y0 as f64,
         radius: rig.ring_px().0 - 40.0,
     });
+    // As `measure` does, the image-sized buffers go back to the pool for
+    // the next run (fresh pages would fault on first touch every time).
     g.bench_function("stage_filter", |b| {
         b.iter(|| {
             let r = responses(&filter, black_box(&window), ww, wh, hole);
-            strength(&r)
+            let lam = strength(&r);
+            let probe = lam[lam.len() / 2];
+            recycle_responses(r);
+            recycle_buffer(lam);
+            probe
         })
     });
     let resp = responses(&filter, &window, ww, wh, hole);

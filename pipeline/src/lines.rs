@@ -80,20 +80,31 @@ pub struct LineDetection {
 /// undefined, get 0.
 pub fn strength(resp: &Responses<f32>) -> Vec<f32> {
     let (w, h) = (resp.w, resp.h);
-    let mut out = vec![0.0f32; w * h];
+    let mut out = crate::ziou::take_buffer::<f32>(w * h);
     if w < 3 || h < 3 {
         return out;
     }
     let s = &resp.smooth;
+    // Whole rows at a time, the neighbours as shifted slices, so the loop
+    // vectorises; the arithmetic is that of `tensor`, term for term.
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         if y == 0 || y + 1 >= h {
             return;
         }
-        for (x, out) in row.iter_mut().enumerate().take(w - 1).skip(1) {
-            let (rx, ry, m) = tensor(resp, s, x, y);
+        let up = &s[(y - 1) * w..y * w];
+        let dn = &s[(y + 1) * w..(y + 2) * w];
+        let rx = &resp.across_columns[y * w + 1..(y + 1) * w - 1];
+        let ry = &resp.across_rows[y * w + 1..(y + 1) * w - 1];
+        let it = row[1..w - 1]
+            .iter_mut()
+            .zip(dn[2..].iter().zip(&dn[..w - 2]))
+            .zip(up[2..].iter().zip(&up[..w - 2]))
+            .zip(rx.iter().zip(ry));
+        for (((o, (dr, dl)), (ur, ul)), (rx, ry)) in it {
+            let m = -0.25 * (dr - dl - ur + ul);
             let half = 0.5 * (rx - ry);
             let lam = 0.5 * (rx + ry) + (half * half + m * m).sqrt();
-            *out = lam.max(0.0);
+            *o = lam.max(0.0);
         }
     });
     out
@@ -189,8 +200,8 @@ pub fn detect_lines(
     let high = high.max(low);
 
     // NMS per row, in parallel; each row's candidates in column order.
-    // Per row: (x, strength, sub-pixel u, sub-pixel v, normal angle).
-    type RowCandidate = (usize, f32, f64, f64, f64);
+    // Per row: (x, strength, sub-pixel u, sub-pixel v, normal vector).
+    type RowCandidate = (usize, f32, f64, f64, (f32, f32));
     let rows: Vec<Vec<RowCandidate>> = (0..h)
         .into_par_iter()
         .map(|y| {
@@ -217,13 +228,13 @@ pub fn detect_lines(
                 } else {
                     0.0
                 };
-                let normal = (ny as f64).atan2(nx as f64);
+                // The normal's angle is computed for the kept pixels only.
                 out.push((
                     x,
                     l0,
                     x as f64 + t * sx as f64,
                     y as f64 + t * sy as f64,
-                    normal,
+                    (nx, ny),
                 ));
             }
             out
@@ -233,8 +244,9 @@ pub fn detect_lines(
     // Hysteresis: 8-connected flood fill from strong candidates.
     // `index` holds candidate number + 1 (0: none). A zeroed allocation
     // only costs the pages the sparse candidates touch.
-    let mut index = vec![0u32; w * h];
-    let mut cand: Vec<(usize, usize, f32, f64, f64, f64)> = Vec::new();
+    let mut index = crate::ziou::take_buffer::<u32>(w * h);
+    type Candidate = (usize, usize, f32, f64, f64, (f32, f32));
+    let mut cand: Vec<Candidate> = Vec::new();
     for (y, row) in rows.iter().enumerate() {
         for &(x, l, u, v, nrm) in row {
             cand.push((x, y, l, u, v, nrm));
@@ -268,6 +280,7 @@ pub fn detect_lines(
             }
         }
     }
+    crate::ziou::recycle_buffer(index);
     let (ox, oy) = origin;
     let pixels = cand
         .iter()
@@ -279,7 +292,7 @@ pub fn detect_lines(
             u: c.3 + ox as f64,
             v: c.4 + oy as f64,
             strength: c.2,
-            normal_rad: c.5,
+            normal_rad: (c.5.1 as f64).atan2(c.5.0 as f64),
         })
         .collect();
     LineDetection {

@@ -453,7 +453,10 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     let level = {
         let mut acc = [0.0f32; 8];
         let chunks = window.chunks_exact(8);
-        let tail = chunks.remainder().iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        let tail = chunks
+            .remainder()
+            .iter()
+            .fold(0.0f32, |m, v| m.max(v.abs()));
         for c in chunks {
             for (a, v) in acc.iter_mut().zip(c) {
                 *a = a.max(v.abs());

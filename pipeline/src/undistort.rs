@@ -2,14 +2,14 @@
 //!
 //! [`UndistortMap`] samples the raw → ideal map of a [`Lens`] on a coarse
 //! grid of raw pixels; between nodes it interpolates bilinearly, which is a
-//! good starting point and gives the local inverse Jacobian, and
-//! [`UndistortMap::exact`] then polishes with Newton steps on the exact
-//! forward model `Lens::raw_from_ideal`, to far below 1e-6 px. A lens
+//! good starting point, and [`UndistortMap::exact`] then polishes with
+//! Newton steps on the exact forward model `Lens::raw_from_ideal` and its
+//! analytic Jacobian, to far below 1e-6 px. A lens
 //! without distortion maps identically.
 
 use nalgebra::Point2;
 
-use crate::camera::{IdealPixel, Lens, RawPixel};
+use crate::camera::{Lens, RawPixel};
 
 /// Grid of ideal positions at raw nodes `(x0 + i·step, y0 + j·step)`.
 #[derive(Debug, Clone)]
@@ -53,28 +53,25 @@ impl UndistortMap {
         }
     }
 
-    /// Bilinear interpolation of the map and its derivative (∂ideal/∂raw).
-    fn interp(&self, u: f64, v: f64) -> ([f64; 2], [[f64; 2]; 2]) {
+    /// Bilinear interpolation of the map alone (no derivative).
+    fn interp(&self, u: f64, v: f64) -> [f64; 2] {
         let fx = ((u - self.x0) / self.step).clamp(0.0, (self.nx - 1) as f64);
         let fy = ((v - self.y0) / self.step).clamp(0.0, (self.ny - 1) as f64);
-        let i = (fx.floor() as usize).min(self.nx.saturating_sub(2));
-        let j = (fy.floor() as usize).min(self.ny.saturating_sub(2));
+        let i = (fx as usize).min(self.nx.saturating_sub(2));
+        let j = (fy as usize).min(self.ny.saturating_sub(2));
         let (tx, ty) = (fx - i as f64, fy - j as f64);
         let i1 = (i + 1).min(self.nx - 1);
         let j1 = (j + 1).min(self.ny - 1);
         let n = |a: usize, b: usize| self.nodes[b * self.nx + a];
         let (p00, p10, p01, p11) = (n(i, j), n(i1, j), n(i, j1), n(i1, j1));
         let mut q = [0.0; 2];
-        let mut jac = [[0.0; 2]; 2];
         for k in 0..2 {
             q[k] = p00[k] * (1.0 - tx) * (1.0 - ty)
                 + p10[k] * tx * (1.0 - ty)
                 + p01[k] * (1.0 - tx) * ty
                 + p11[k] * tx * ty;
-            jac[k][0] = ((p10[k] - p00[k]) * (1.0 - ty) + (p11[k] - p01[k]) * ty) / self.step;
-            jac[k][1] = ((p01[k] - p00[k]) * (1.0 - tx) + (p11[k] - p10[k]) * tx) / self.step;
         }
-        (q, jac)
+        q
     }
 
     /// Approximate ideal position (interpolated; within a few hundredths of
@@ -83,26 +80,55 @@ impl UndistortMap {
         if self.identity {
             return [u, v];
         }
-        self.interp(u, v).0
+        self.interp(u, v)
     }
 
-    /// The ideal position of a raw position, exact to the forward model.
+    /// The forward model `raw_from_ideal` at `q` and its Jacobian
+    /// ∂raw/∂ideal, from the distortion polynomial's derivatives.
+    #[inline]
+    fn forward(&self, q: [f64; 2]) -> ([f64; 2], [[f64; 2]; 2]) {
+        let k = &self.lens.intrinsics;
+        let d = &self.lens.distortion;
+        let (x, y) = ((q[0] - k.cx_px) / k.fx_px, (q[1] - k.cy_px) / k.fy_px);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
+        let xd = x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y;
+        // d radial / d r².
+        let dr = d.k1 + r2 * (2.0 * d.k2 + 3.0 * d.k3 * r2);
+        let jxx = radial + 2.0 * x * x * dr + 2.0 * d.p1 * y + 6.0 * d.p2 * x;
+        let jxy = 2.0 * x * y * dr + 2.0 * d.p1 * x + 2.0 * d.p2 * y;
+        let jyy = radial + 2.0 * y * y * dr + 6.0 * d.p1 * y + 2.0 * d.p2 * x;
+        let raw = [k.fx_px * xd + k.cx_px, k.fy_px * yd + k.cy_px];
+        // In pixels: diag(fx, fy) · J · diag(1/fx, 1/fy).
+        let jac = [
+            [jxx, jxy * k.fx_px / k.fy_px],
+            [jxy * k.fy_px / k.fx_px, jyy],
+        ];
+        (raw, jac)
+    }
+
+    /// The ideal position of a raw position, exact to the forward model:
+    /// Newton's method on the distortion polynomial with its exact
+    /// Jacobian, from the interpolated start, which converges
+    /// quadratically (two or three steps to 1e-10 px).
     pub fn exact(&self, u: f64, v: f64) -> [f64; 2] {
         if self.identity {
             return [u, v];
         }
-        let (mut q, jinv) = self.interp(u, v);
-        for _ in 0..6 {
-            let r = self
-                .lens
-                .raw_from_ideal(IdealPixel(Point2::new(q[0], q[1])))
-                .0;
-            let (ex, ey) = (r.x - u, r.y - v);
+        let mut q = self.interp(u, v);
+        for _ in 0..8 {
+            let (r, j) = self.forward(q);
+            let (ex, ey) = (r[0] - u, r[1] - v);
             if ex.abs() < 1e-10 && ey.abs() < 1e-10 {
                 break;
             }
-            q[0] -= jinv[0][0] * ex + jinv[0][1] * ey;
-            q[1] -= jinv[1][0] * ex + jinv[1][1] * ey;
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            if det.abs() < 1e-12 {
+                break;
+            }
+            q[0] -= (j[1][1] * ex - j[0][1] * ey) / det;
+            q[1] -= (j[0][0] * ey - j[1][0] * ex) / det;
         }
         q
     }
@@ -111,7 +137,7 @@ impl UndistortMap {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::{Distortion, Intrinsics};
+    use crate::camera::{Distortion, IdealPixel, Intrinsics};
 
     #[test]
     fn exact_inverts_the_forward_model() {
@@ -142,6 +168,28 @@ mod tests {
                 (back.x - u).abs() < 1e-8 && (back.y - v).abs() < 1e-8,
                 "{u},{v}"
             );
+            // The analytic Jacobian against central differences of the
+            // lens's own forward model.
+            let (raw, jac) = map.forward(q);
+            assert!((raw[0] - back.x).abs() < 1e-9 && (raw[1] - back.y).abs() < 1e-9);
+            let h = 1e-4;
+            for c in 0..2 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[c] += h;
+                qm[c] -= h;
+                let fp = lens.raw_from_ideal(IdealPixel(Point2::new(qp[0], qp[1]))).0;
+                let fm = lens.raw_from_ideal(IdealPixel(Point2::new(qm[0], qm[1]))).0;
+                let d = [(fp.x - fm.x) / (2.0 * h), (fp.y - fm.y) / (2.0 * h)];
+                for r in 0..2 {
+                    assert!(
+                        (jac[r][c] - d[r]).abs() < 1e-6,
+                        "∂raw{r}/∂ideal{c} at {u},{v}: {} vs {}",
+                        jac[r][c],
+                        d[r]
+                    );
+                }
+            }
             let a = map.approx(u, v);
             assert!((a[0] - q[0]).abs() < 0.2 && (a[1] - q[1]).abs() < 0.2);
         }

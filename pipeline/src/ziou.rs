@@ -16,16 +16,30 @@
 //! Borders are handled by replicating the edge sample to infinity: the
 //! recursions start from their exact steady state for a constant input, so
 //! the result equals direct convolution of the replicate-extended signal.
+//!
+//! Layout for speed: the row passes run on blocks of `LANES` rows at once
+//! (one row per vector lane, the block interleaved in a small scratch), the
+//! column passes sweep whole row segments (one column per lane), so no
+//! image-sized transpose is made. Image-sized buffers are taken from and
+//! returned to a small pool ([`take_buffer`], [`recycle_buffer`]): fresh
+//! pages fault on first touch, which cost as much as the filter itself.
 
 use std::ops::{Add, Mul, Sub};
 
 use rayon::prelude::*;
 
 /// Scalars the recursions run on (`f32` for images, `f64` for tests). The
-/// row kernels are written per concrete type (by a macro) so the compiler
+/// inner kernels are written per concrete type (by a macro) so the compiler
 /// vectorises them.
 pub trait Real:
-    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Send + Sync
+    Copy
+    + Default
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Send
+    + Sync
+    + 'static
 {
     fn from_f64(v: f64) -> Self;
     fn zero() -> Self {
@@ -40,6 +54,14 @@ pub trait Real:
         p2: &[Self],
         c: [Self; 4],
     );
+    /// The causal recursion `y[u] = c0 x[u] + c1 x[u−1] + c2 y[u−1] +
+    /// c3 y[u−2]` along `u`, in every lane of `x` and `y` (one row each),
+    /// started from the steady states `g · x[0]` (`x[−1] = x[0]`).
+    fn causal_lanes(y: &mut [[Self; LANES]], x: &[[Self; LANES]], c: [Self; 4], g: Self);
+    /// The anticausal recursion `z[u] = c0 x[u+1] + c1 x[u+2] + c2 z[u+1] +
+    /// c3 z[u+2]` along `u` in every lane, started from the steady state
+    /// `g · x[n−1]` (`x[n] = x[n+1] = x[n−1]`), added to `y`.
+    fn anticausal_lanes(y: &mut [[Self; LANES]], x: &[[Self; LANES]], c: [Self; 4], g: Self);
     /// `y = c0 x1 + c1 x2 + c2 y1 + c3 y2; y2 ← y; cur += y`, element-wise.
     fn anticausal_row(
         cur: &mut [Self],
@@ -62,26 +84,63 @@ macro_rules! impl_real {
             }
 
             // Not inlined on purpose: as a function its slice arguments are
-            // known not to alias, which lets the compiler vectorise it.
+            // known not to alias, which lets the compiler vectorise it. Plain
+            // zipped element loops: the compiler picks the vector width.
             #[inline(never)]
             fn causal_row(cur: &mut [$t], x: &[$t], xp: &[$t], p1: &[$t], p2: &[$t], c: [$t; 4]) {
                 let n = cur.len();
-                let split = n - n % LANES;
-                let (ca, cb) = cur.split_at_mut(split);
-                for ((((o, a), b), y1), y2) in ca
-                    .chunks_exact_mut(LANES)
-                    .zip(x.chunks_exact(LANES))
-                    .zip(xp.chunks_exact(LANES))
-                    .zip(p1.chunks_exact(LANES))
-                    .zip(p2.chunks_exact(LANES))
-                {
-                    for l in 0..LANES {
-                        o[l] = c[0] * a[l] + c[1] * b[l] + c[2] * y1[l] + c[3] * y2[l];
-                    }
+                let (x, xp, p1, p2) = (&x[..n], &xp[..n], &p1[..n], &p2[..n]);
+                for ((((o, a), b), y1), y2) in cur.iter_mut().zip(x).zip(xp).zip(p1).zip(p2) {
+                    *o = c[0] * a + c[1] * b + c[2] * y1 + c[3] * y2;
                 }
-                for (k, o) in cb.iter_mut().enumerate() {
-                    let j = split + k;
-                    *o = c[0] * x[j] + c[1] * xp[j] + c[2] * p1[j] + c[3] * p2[j];
+            }
+
+            #[inline(never)]
+            fn causal_lanes(y: &mut [[$t; LANES]], x: &[[$t; LANES]], c: [$t; 4], g: $t) {
+                let Some(x0) = x.first() else {
+                    return;
+                };
+                let mut xp = *x0;
+                let mut p1 = [0.0; LANES];
+                for l in 0..LANES {
+                    p1[l] = g * x0[l];
+                }
+                let mut p2 = p1;
+                for (o, xi) in y.iter_mut().zip(x) {
+                    let mut v = [0.0; LANES];
+                    for l in 0..LANES {
+                        v[l] = c[0] * xi[l] + c[1] * xp[l] + c[2] * p1[l] + c[3] * p2[l];
+                    }
+                    *o = v;
+                    xp = *xi;
+                    p2 = p1;
+                    p1 = v;
+                }
+            }
+
+            #[inline(never)]
+            fn anticausal_lanes(y: &mut [[$t; LANES]], x: &[[$t; LANES]], c: [$t; 4], g: $t) {
+                let Some(xl) = x.last() else {
+                    return;
+                };
+                let (mut x1, mut x2) = (*xl, *xl);
+                let mut p1 = [0.0; LANES];
+                for l in 0..LANES {
+                    p1[l] = g * xl[l];
+                }
+                let mut p2 = p1;
+                for (o, xi) in y.iter_mut().zip(x).rev() {
+                    let mut v = [0.0; LANES];
+                    for l in 0..LANES {
+                        v[l] = c[0] * x1[l] + c[1] * x2[l] + c[2] * p1[l] + c[3] * p2[l];
+                    }
+                    for l in 0..LANES {
+                        o[l] += v[l];
+                    }
+                    x2 = x1;
+                    x1 = *xi;
+                    p2 = p1;
+                    p1 = v;
                 }
             }
 
@@ -95,25 +154,10 @@ macro_rules! impl_real {
                 c: [$t; 4],
             ) {
                 let n = cur.len();
-                let split = n - n % LANES;
-                let (ca, cb) = cur.split_at_mut(split);
-                for ((((o, z2), z1), a), b) in ca
-                    .chunks_exact_mut(LANES)
-                    .zip(y2.chunks_exact_mut(LANES))
-                    .zip(y1.chunks_exact(LANES))
-                    .zip(x1.chunks_exact(LANES))
-                    .zip(x2.chunks_exact(LANES))
-                {
-                    for l in 0..LANES {
-                        let y = c[0] * a[l] + c[1] * b[l] + c[2] * z1[l] + c[3] * z2[l];
-                        z2[l] = y;
-                        o[l] += y;
-                    }
-                }
-                for (k, o) in cb.iter_mut().enumerate() {
-                    let j = split + k;
-                    let y = c[0] * x1[j] + c[1] * x2[j] + c[2] * y1[j] + c[3] * y2[j];
-                    y2[j] = y;
+                let (y2, y1, x1, x2) = (&mut y2[..n], &y1[..n], &x1[..n], &x2[..n]);
+                for ((((o, z2), z1), a), b) in cur.iter_mut().zip(y2).zip(y1).zip(x1).zip(x2) {
+                    let y = c[0] * a + c[1] * b + c[2] * z1 + c[3] * *z2;
+                    *z2 = y;
                     *o += y;
                 }
             }
@@ -355,6 +399,74 @@ impl Hole {
     }
 }
 
+/// Most large buffers kept for reuse (see [`take_buffer`]).
+const POOL_CAP: usize = 16;
+
+/// Large buffers returned by finished measurements. Fresh allocations of
+/// image-sized buffers are costly: each page of a new mapping faults on its
+/// first touch, which on one core took as long as the whole filter. A
+/// buffer from the pool is zeroed before reuse, so results never depend on
+/// what it held.
+static POOL: std::sync::Mutex<Vec<Box<dyn std::any::Any + Send>>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// A pooled buffer of type `T` with capacity for `len` values, if any.
+fn from_pool<T: Send + 'static>(len: usize) -> Option<Vec<T>> {
+    let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
+    let k = pool.iter().position(|b| {
+        b.downcast_ref::<Vec<T>>()
+            .is_some_and(|v| v.capacity() >= len)
+    })?;
+    pool.swap_remove(k).downcast::<Vec<T>>().ok().map(|b| *b)
+}
+
+/// A zeroed buffer of `len` values, from the pool when one of that type
+/// and at least that capacity is there, otherwise freshly allocated.
+pub fn take_buffer<T: Copy + Default + Send + 'static>(len: usize) -> Vec<T> {
+    match from_pool::<T>(len) {
+        Some(mut v) => {
+            v.clear();
+            v.resize(len, T::default());
+            v
+        }
+        None => vec![T::default(); len],
+    }
+}
+
+/// A buffer of `len` values for a caller that overwrites every one of
+/// them: from the pool its old contents are left in place (no zeroing
+/// pass), fresh it is zeroed.
+pub fn take_buffer_dirty<T: Copy + Default + Send + 'static>(len: usize) -> Vec<T> {
+    match from_pool::<T>(len) {
+        Some(mut v) => {
+            v.truncate(len);
+            v.resize(len, T::default());
+            v
+        }
+        None => vec![T::default(); len],
+    }
+}
+
+/// Returns a buffer to the pool for [`take_buffer`] (small buffers are
+/// simply dropped; past `POOL_CAP` buffers the smallest is dropped).
+pub fn recycle_buffer<T: Copy + Send + 'static>(v: Vec<T>) {
+    if v.capacity() * std::mem::size_of::<T>() < 1 << 16 {
+        return;
+    }
+    let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
+    pool.push(Box::new(v));
+    if pool.len() > POOL_CAP {
+        pool.swap_remove(0);
+    }
+}
+
+/// Returns the three buffers of a [`Responses`] to the pool.
+pub fn recycle_responses<T: Real>(r: Responses<T>) {
+    recycle_buffer(r.smooth);
+    recycle_buffer(r.across_columns);
+    recycle_buffer(r.across_rows);
+}
+
 /// Rows per block of the row pass: the recursions of `LANES` neighbouring
 /// rows run side by side in the lanes of `[T; LANES]` arrays, which the
 /// compiler maps onto vector registers.
@@ -385,15 +497,6 @@ impl<T: Real> RowScratch<T> {
     }
 }
 
-#[inline(always)]
-fn scale<T: Real>(c: T, x: &Lanes<T>) -> Lanes<T> {
-    let mut y = *x;
-    for v in y.iter_mut() {
-        *v = c * *v;
-    }
-    y
-}
-
 /// The row pass of two recursions `ra`, `rb` over the `nl ≤ LANES` rows
 /// of one block starting at row `r0` of `src` (`w` wide), on the column
 /// intervals `cols` (each filtered on its own, its ends replicated). The
@@ -419,53 +522,38 @@ fn row_block<T: Real>(
             xu[l] = *v;
         }
     }
-    for &(u0, u1) in cols {
-        let u1 = u1.min(w);
+    // The columns outside every interval (the hole) are set to zero.
+    let mut next = 0;
+    for &(u0, u1) in cols.iter().chain(std::iter::once(&(w, w))) {
+        let (u0, u1) = (u0.min(w), u1.min(w));
+        if u0 > next {
+            for l in 0..nl {
+                oa[l * w + next..l * w + u0].fill(T::zero());
+                ob[l * w + next..l * w + u0].fill(T::zero());
+            }
+        }
+        next = next.max(u1);
         if u0 >= u1 {
             continue;
         }
         let x = &s.x[u0..u1];
         let (ya, yb) = (&mut s.ya[u0..u1], &mut s.yb[u0..u1]);
-        // Causal pass, started from the steady state of a constant x[u0].
-        let mut xp = x[0];
-        let (mut a1, mut b1) = (scale(ra.causal_gain, &x[0]), scale(rb.causal_gain, &x[0]));
-        let (mut a2, mut b2) = (a1, b1);
-        for ((xi, oa), ob) in x.iter().zip(ya.iter_mut()).zip(yb.iter_mut()) {
-            let mut ya = [T::zero(); LANES];
-            let mut yb = [T::zero(); LANES];
-            for l in 0..LANES {
-                ya[l] = ra.n0 * xi[l] + ra.n1 * xp[l] + ra.d1 * a1[l] + ra.d2 * a2[l];
-                yb[l] = rb.n0 * xi[l] + rb.n1 * xp[l] + rb.d1 * b1[l] + rb.d2 * b2[l];
+        let (ca, cb) = ([ra.n0, ra.n1, ra.d1, ra.d2], [rb.n0, rb.n1, rb.d1, rb.d2]);
+        T::causal_lanes(ya, x, ca, ra.causal_gain);
+        T::causal_lanes(yb, x, cb, rb.causal_gain);
+        let (ca, cb) = ([ra.m1, ra.m2, ra.d1, ra.d2], [rb.m1, rb.m2, rb.d1, rb.d2]);
+        T::anticausal_lanes(ya, x, ca, ra.anticausal_gain);
+        T::anticausal_lanes(yb, x, cb, rb.anticausal_gain);
+        // Back to the block's rows.
+        for l in 0..nl {
+            let row_a = &mut oa[l * w + u0..l * w + u1];
+            for (o, y) in row_a.iter_mut().zip(ya.iter()) {
+                *o = y[l];
             }
-            *oa = ya;
-            *ob = yb;
-            xp = *xi;
-            (a2, a1, b2, b1) = (a1, ya, b1, yb);
-        }
-        // Anticausal pass, started from the steady state of a constant
-        // x[u1 − 1]; each sum is written straight to the block's rows.
-        let last = x[x.len() - 1];
-        let (mut x1, mut x2) = (last, last);
-        let (mut a1, mut b1) = (
-            scale(ra.anticausal_gain, &last),
-            scale(rb.anticausal_gain, &last),
-        );
-        let (mut a2, mut b2) = (a1, b1);
-        for i in (0..x.len()).rev() {
-            let mut za = [T::zero(); LANES];
-            let mut zb = [T::zero(); LANES];
-            for l in 0..LANES {
-                za[l] = ra.m1 * x1[l] + ra.m2 * x2[l] + ra.d1 * a1[l] + ra.d2 * a2[l];
-                zb[l] = rb.m1 * x1[l] + rb.m2 * x2[l] + rb.d1 * b1[l] + rb.d2 * b2[l];
+            let row_b = &mut ob[l * w + u0..l * w + u1];
+            for (o, y) in row_b.iter_mut().zip(yb.iter()) {
+                *o = y[l];
             }
-            let u = u0 + i;
-            for l in 0..nl {
-                oa[l * w + u] = ya[i][l] + za[l];
-                ob[l * w + u] = yb[i][l] + zb[l];
-            }
-            x2 = x1;
-            x1 = x[i];
-            (a2, a1, b2, b1) = (a1, za, b1, zb);
         }
     }
 }
@@ -481,8 +569,9 @@ fn row_pass<T: Real>(
     h: usize,
     hole: Option<&Hole>,
 ) -> (Vec<T>, Vec<T>) {
-    let mut a = vec![T::zero(); w * h];
-    let mut b = vec![T::zero(); w * h];
+    // Every pixel is written, the hole's with zeros.
+    let mut a = take_buffer_dirty::<T>(w * h);
+    let mut b = take_buffer_dirty::<T>(w * h);
     if w == 0 || h == 0 {
         return (a, b);
     }
@@ -507,90 +596,133 @@ fn row_pass<T: Real>(
     (a, b)
 }
 
-/// Per-thread scratch rows of [`column_strip`].
-struct ColumnScratch<T> {
-    init: Vec<T>,
-    ym1: Vec<T>,
-    ym2: Vec<T>,
+/// One `STRIP`-wide block of columns of the column pass: its columns
+/// `j0..j1` relative to its group's first column, and its row intervals
+/// (from [`Hole::intervals`] on the block alone, so they do not depend on
+/// how the blocks are grouped onto threads).
+struct ColumnBlock {
+    j0: usize,
+    j1: usize,
+    rows: Vec<(usize, usize)>,
 }
 
-/// The column pass of `rec` over the columns `c0..c0 + sw` of `src` (`w`
-/// wide, row-major), sweeping whole row segments so memory is read in
-/// order and the inner loops vectorise. `out[r]` is row `r`'s segment of
-/// the output. Each row interval of `rows` is filtered on its own, its ends
-/// replicated; the causal pass overwrites the interval's rows, the
-/// anticausal pass adds to them; rows outside every interval are untouched.
+impl ColumnBlock {
+    /// The interval holding row `r`, if any.
+    #[inline]
+    fn interval(&self, r: usize) -> Option<(usize, usize)> {
+        self.rows
+            .iter()
+            .copied()
+            .find(|&(r0, r1)| r >= r0 && r < r1)
+    }
+}
+
+/// The column pass of `rec` over a group of column blocks starting at
+/// column `c0` of `src` (`w` wide, row-major): `out[r]` is row `r`'s segment
+/// of the output over the group. The sweeps go row by row across the whole
+/// group, so memory is read in order and the inner loops vectorise over
+/// long runs. Each block's row intervals are filtered on their own, their
+/// ends replicated; rows outside every interval are set to zero.
 #[allow(clippy::too_many_arguments)]
-fn column_strip<T: Real>(
+fn column_group<T: Real>(
     rec: &Recursion<T>,
     src: &[T],
     w: usize,
     c0: usize,
-    rows: &[(usize, usize)],
+    blocks: &[ColumnBlock],
     out: &mut [&mut [T]],
-    s: &mut ColumnScratch<T>,
+    init: &mut Vec<T>,
+    ym: &mut [Vec<T>; 2],
 ) {
     let h = out.len();
     let Some(n) = out.first().map(|r| r.len()) else {
         return;
     };
-    let row = |r: usize| &src[r * w + c0..r * w + c0 + n];
-    s.init.resize(n, T::zero());
-    s.ym1.resize(n, T::zero());
-    s.ym2.resize(n, T::zero());
-    let ColumnScratch { init, ym1, ym2 } = s;
+    let row = |r: usize, b: &ColumnBlock| &src[r * w + c0 + b.j0..r * w + c0 + b.j1];
+    init.resize(n, T::zero());
+    ym[0].resize(n, T::zero());
+    ym[1].resize(n, T::zero());
     let (n0, n1, m1, m2, d1, d2) = (rec.n0, rec.n1, rec.m1, rec.m2, rec.d1, rec.d2);
-    for &(r0, r1) in rows {
-        let r1 = r1.min(h);
-        if r0 >= r1 || n == 0 {
-            continue;
+    // Causal pass: rows r0−1 and r0−2 of an interval take the steady state
+    // of its row r0. Rows outside every interval (the hole) are set to zero.
+    for r in 0..h {
+        let (done, rest) = out.split_at_mut(r);
+        let cur = &mut *rest[0];
+        for b in blocks {
+            let Some((r0, _)) = b.interval(r) else {
+                cur[b.j0..b.j1].fill(T::zero());
+                continue;
+            };
+            let x = row(r, b);
+            let ini = &mut init[b.j0..b.j1];
+            if r == r0 {
+                for (i, v) in ini.iter_mut().zip(x) {
+                    *i = rec.causal_gain * *v;
+                }
+            }
+            let xp = row(if r > r0 { r - 1 } else { r0 }, b);
+            let p1: &[T] = if r > r0 {
+                &done[r - 1][b.j0..b.j1]
+            } else {
+                ini
+            };
+            let p2: &[T] = if r > r0 + 1 {
+                &done[r - 2][b.j0..b.j1]
+            } else {
+                ini
+            };
+            T::causal_row(&mut cur[b.j0..b.j1], x, xp, p1, p2, [n0, n1, d1, d2]);
         }
-        // Causal pass: rows r0−1 and r0−2 take the steady state of row r0.
-        for (i, x) in init.iter_mut().zip(row(r0)) {
-            *i = rec.causal_gain * *x;
-        }
-        for r in r0..r1 {
-            let xp = row(if r > r0 { r - 1 } else { r0 });
-            let (done, rest) = out.split_at_mut(r);
-            let p1: &[T] = if r > r0 { &*done[r - 1] } else { &init[..] };
-            let p2: &[T] = if r > r0 + 1 { &*done[r - 2] } else { &init[..] };
-            T::causal_row(&mut *rest[0], row(r), xp, p1, p2, [n0, n1, d1, d2]);
-        }
-        // Anticausal pass: rows r1 and r1+1 replicate row r1−1.
-        for ((a, b), x) in ym1.iter_mut().zip(ym2.iter_mut()).zip(row(r1 - 1)) {
-            *a = rec.anticausal_gain * *x;
-            *b = *a;
-        }
-        for r in (r0..r1).rev() {
-            let x1 = row((r + 1).min(r1 - 1));
-            let x2 = row((r + 2).min(r1 - 1));
-            // The new y⁻(r) overwrites y⁻(r+2), then the rows swap roles.
-            T::anticausal_row(&mut *out[r], ym2, ym1, x1, x2, [m1, m2, d1, d2]);
-            std::mem::swap(ym1, ym2);
+    }
+    // Anticausal pass: rows r1 and r1+1 of an interval replicate its row
+    // r1−1. y⁻(r+2) and y⁻(r+1) live in the scratch rows of parities r and
+    // r+1; the new y⁻(r) overwrites y⁻(r+2).
+    let [ya, yb] = ym;
+    for r in (0..h).rev() {
+        let (y2, y1) = if r % 2 == 0 {
+            (&mut *ya, &mut *yb)
+        } else {
+            (&mut *yb, &mut *ya)
+        };
+        let cur = &mut *out[r];
+        for b in blocks {
+            let Some((_, r1)) = b.interval(r) else {
+                continue;
+            };
+            let (z2, z1) = (&mut y2[b.j0..b.j1], &mut y1[b.j0..b.j1]);
+            if r + 1 == r1 {
+                for ((p, q), v) in z1.iter_mut().zip(z2.iter_mut()).zip(row(r, b)) {
+                    *p = rec.anticausal_gain * *v;
+                    *q = *p;
+                }
+            }
+            let x1 = row((r + 1).min(r1 - 1), b);
+            let x2 = row((r + 2).min(r1 - 1), b);
+            T::anticausal_row(&mut cur[b.j0..b.j1], z2, z1, x1, x2, [m1, m2, d1, d2]);
         }
     }
 }
 
-/// Splits a row-major `w`-wide buffer into per-strip lists of row segments
-/// (`STRIP` columns each), so threads own disjoint column strips.
-fn strip_rows<T>(buf: &mut [T], w: usize) -> Vec<Vec<&mut [T]>> {
+/// Splits a row-major `w`-wide buffer into per-group lists of row segments
+/// (`gw` columns each), so threads own disjoint column groups.
+fn group_rows<T>(buf: &mut [T], w: usize, gw: usize) -> Vec<Vec<&mut [T]>> {
     let h = buf.len() / w;
-    let mut strips: Vec<Vec<&mut [T]>> = (0..w.div_ceil(STRIP))
-        .map(|_| Vec::with_capacity(h))
-        .collect();
+    let mut groups: Vec<Vec<&mut [T]>> =
+        (0..w.div_ceil(gw)).map(|_| Vec::with_capacity(h)).collect();
     for row in buf.chunks_mut(w) {
-        for (strip, seg) in strips.iter_mut().zip(row.chunks_mut(STRIP)) {
-            strip.push(seg);
+        for (group, seg) in groups.iter_mut().zip(row.chunks_mut(gw)) {
+            group.push(seg);
         }
     }
-    strips
+    groups
 }
 
 /// Runs the separable 2-D filter on a row-major `w × h` window: the row
 /// passes of `g` and `f` in blocks of rows (lanes across rows), then the
 /// three column passes on whole row segments (lanes across columns), each
 /// written straight into the window's layout.
-/// Pixels inside `hole` are not computed (zero); outside it, the results
+/// Pixels inside `hole` are skipped where whole blocks allow (zero there;
+/// elsewhere inside it they are meaningless); outside it, the results
 /// equal those without a hole up to the replicated-border transient, which
 /// has decayed by e^{−α·margin} at a distance `margin` from the hole.
 /// Every output value is computed by the same operations whatever the
@@ -607,34 +739,46 @@ pub fn responses<T: Real>(
     let g: Recursion<T> = filter.g.cast();
     // g and f along the rows.
     let (gx, fx) = row_pass(&g, &f, src, w, h, hole.as_ref());
-    let mut smooth = vec![T::zero(); w * h];
-    let mut across_columns = vec![T::zero(); w * h];
-    let mut across_rows = vec![T::zero(); w * h];
+    // Every pixel is written, the hole's with zeros.
+    let mut smooth = take_buffer_dirty::<T>(w * h);
+    let mut across_columns = take_buffer_dirty::<T>(w * h);
+    let mut across_rows = take_buffer_dirty::<T>(w * h);
     if w > 0 && h > 0 {
         // Along the columns: smooth = g·(g x), across columns = g·(f x),
-        // across rows = f·(g x).
-        let jobs: Vec<_> = strip_rows(&mut smooth, w)
+        // across rows = f·(g x). One group of whole blocks per thread.
+        let n_blocks = w.div_ceil(STRIP);
+        let per = n_blocks.div_ceil(rayon::current_num_threads().max(1));
+        let gw = per * STRIP;
+        let jobs: Vec<_> = group_rows(&mut smooth, w, gw)
             .into_iter()
-            .zip(strip_rows(&mut across_columns, w))
-            .zip(strip_rows(&mut across_rows, w))
+            .zip(group_rows(&mut across_columns, w, gw))
+            .zip(group_rows(&mut across_rows, w, gw))
             .enumerate()
             .collect();
-        jobs.into_par_iter().for_each_init(
-            || ColumnScratch {
-                init: Vec::new(),
-                ym1: Vec::new(),
-                ym2: Vec::new(),
-            },
-            |s, (k, ((mut sm, mut cx), mut ry))| {
-                let c0 = k * STRIP;
-                let sw = sm[0].len();
-                let rows = Hole::intervals(hole.as_ref(), c0, c0 + sw, h);
-                column_strip(&g, &gx, w, c0, &rows, &mut sm, s);
-                column_strip(&f, &gx, w, c0, &rows, &mut ry, s);
-                column_strip(&g, &fx, w, c0, &rows, &mut cx, s);
-            },
-        );
+        jobs.into_par_iter()
+            .for_each(|(k, ((mut sm, mut cx), mut ry))| {
+                let c0 = k * gw;
+                let c1 = (c0 + gw).min(w);
+                let blocks: Vec<ColumnBlock> = (c0..c1)
+                    .step_by(STRIP)
+                    .map(|b0| {
+                        let b1 = (b0 + STRIP).min(c1);
+                        ColumnBlock {
+                            j0: b0 - c0,
+                            j1: b1 - c0,
+                            rows: Hole::intervals(hole.as_ref(), b0, b1, h),
+                        }
+                    })
+                    .collect();
+                let mut init = Vec::new();
+                let mut ym = [Vec::new(), Vec::new()];
+                column_group(&g, &gx, w, c0, &blocks, &mut sm, &mut init, &mut ym);
+                column_group(&f, &gx, w, c0, &blocks, &mut ry, &mut init, &mut ym);
+                column_group(&g, &fx, w, c0, &blocks, &mut cx, &mut init, &mut ym);
+            });
     }
+    recycle_buffer(gx);
+    recycle_buffer(fx);
     Responses {
         w,
         h,
@@ -784,6 +928,34 @@ mod tests {
     }
 
     #[test]
+    fn recycled_buffers_do_not_change_the_results() {
+        let filt = paper();
+        let (w, h) = (150usize, 130usize);
+        let hole = Some(Hole {
+            cx: 70.0,
+            cy: 60.0,
+            radius: 40.0,
+        });
+        let a: Vec<f32> = signal(w * h, 11).iter().map(|v| *v as f32).collect();
+        let b: Vec<f32> = signal(w * h, 12).iter().map(|v| 3.0 * *v as f32).collect();
+        let fresh = responses(&filt, &b, w, h, hole);
+        // Buffers that held another image's responses, and one larger.
+        for _ in 0..3 {
+            recycle_responses(responses(&filt, &a, w, h, hole));
+            {
+                let big: Vec<f32> = signal((w + 10) * (h - 5), 13)
+                    .iter()
+                    .map(|v| *v as f32)
+                    .collect();
+                recycle_responses(responses(&filt, &big, w + 10, h - 5, None));
+            }
+            let again = responses(&filt, &b, w, h, hole);
+            assert_eq!(again, fresh);
+            recycle_responses(again);
+        }
+    }
+
+    #[test]
     fn two_d_responses_equal_separable_direct_convolution() {
         let filt = paper();
         let k = filt.coefficients;
@@ -816,32 +988,6 @@ mod tests {
                     want[c]
                 );
             }
-        }
-    }
-}
-#[cfg(test)]
-mod tmp_debug {
-    #[allow(dead_code)]
-    #[path = "/tmp/h4/ziou.rs"]
-    mod old;
-    use super::*;
-    #[test]
-    fn tmp_vs_old() {
-        let (w, h) = (300usize, 260usize);
-        let img: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 113) as f32 + if (i % w) * 2 == (i / w) * 3 { 500.0 } else { 0.0 }).collect();
-        for hole in [None, Some((150.0, 130.0, 60.0)), Some((-60.0, 130.0, 126.0))] {
-            let filt = ZiouFilter::new(0.75, 0.01);
-            let ofilt = old::ZiouFilter::new(0.75, 0.01);
-            let a = responses(&filt, &img, w, h, hole.map(|(cx, cy, radius)| Hole { cx, cy, radius }));
-            let b = old::responses(&ofilt, &img, w, h, hole.map(|(cx, cy, radius)| old::Hole { cx, cy, radius }));
-            let mut worst = (0.0f32, 0usize, 0usize);
-            for (k, (x, y)) in [(&a.smooth, &b.smooth), (&a.across_columns, &b.across_columns), (&a.across_rows, &b.across_rows)].iter().enumerate() {
-                for i in 0..w * h {
-                    let d = (x[i] - y[i]).abs();
-                    if d > worst.0 { worst = (d, k, i); }
-                }
-            }
-            eprintln!("hole {hole:?}: worst {:?} at ({}, {})", worst, worst.2 % w, worst.2 / w);
         }
     }
 }
