@@ -409,7 +409,7 @@ pub fn table_markdown(rows: &[CheckRow]) -> String {
     for r in rows {
         out.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            r.check,
+            r.check.replace('|', "\\|"),
             f(r.paper),
             f(r.measured),
             f(r.target),
@@ -421,7 +421,7 @@ pub fn table_markdown(rows: &[CheckRow]) -> String {
                 Some(false) => "no",
                 None => "",
             },
-            r.note
+            r.note.replace('|', "\\|")
         ));
     }
     out
