@@ -9,41 +9,18 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use pipeline::extract::{ExtractOptions, FramePoint, extract};
 use pipeline::lines::{LineOptions, detect_lines, strength};
-use pipeline::rig::Rig;
+use pipeline::rig::{EXAMPLE_RIG, Rig};
 use pipeline::ziou::{ZiouFilter, recycle_buffer, recycle_responses, responses};
 use pipeline::{MeasureOptions, measure};
 use std::hint::black_box;
 
-const RIG: &str = r#"
-[image]
-width_px = 1008
-height_px = 1018
-
-[camera]
-fx_px = 944.44
-fy_px = 944.44
-cx_px = 503.5
-cy_px = 508.5
-dist = [-0.08, 0.01, 0.0, 0.0, 0.0]
-pixel_pitch_m = 9e-6
-focal_length_m = 8.5e-3
-height_above_ejection_plane_m = 1.0
-
-[disc]
-center_px = [503.5, 508.5]
-speed_rpm = 800.0
-sense = "ccw"
-vane_radius_m = 0.391
-vane_pitch_deg = -3.518
-cone_angle_deg = 10.7
-
-[measurement]
-ring_inner_px = 360.0
-ring_width_px = 300.0
-"#;
+/// The paper's rig with the benchmark's 300 px ring.
+fn rig_text() -> String {
+    format!("{EXAMPLE_RIG}\n[measurement]\nring_inner_px = 360.0\nring_width_px = 300.0\n")
+}
 
 fn bench(c: &mut Criterion) {
-    let rig = Rig::from_toml_str(RIG).expect("bench rig");
+    let rig = Rig::from_toml_str(&rig_text()).expect("bench rig");
     let lens = rig.lens();
     let a = lens.ideal_from_raw(rig.center_raw()).0;
     let (img, _) = pipeline::synth::spreader_exposure(

@@ -333,11 +333,11 @@ fn check_range_half_open(field: &str, value: f64, lo: f64, hi: f64) -> Result<()
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    pub(crate) const EXAMPLE: &str = r#"
+/// The paper's rig as a rig file (1008 × 1018 px, 8.5 mm lens, 9 µm pixels,
+/// 1 m above the ejection plane, the concave disc of its Fig. 11), centred
+/// disc: a starting point for a hand-written file, and the rig of tests and
+/// benchmarks.
+pub const EXAMPLE_RIG: &str = r#"
 [image]
 width_px = 1008
 height_px = 1018
@@ -360,6 +360,12 @@ vane_radius_m = 0.391
 vane_pitch_deg = -3.518
 cone_angle_deg = 10.7
 "#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const EXAMPLE: &str = EXAMPLE_RIG;
 
     #[test]
     fn example_parses_and_round_trips() {
