@@ -790,6 +790,14 @@ pub(crate) mod tests {
         ((a - b + 540.0).rem_euclid(360.0) - 180.0).abs()
     }
 
+    /// The trajectory whose angle `key` (degrees) is nearest to `want`.
+    fn nearest(m: &Measurement, key: fn(&Trajectory) -> f64, want: f64) -> &Trajectory {
+        m.trajectories
+            .iter()
+            .min_by(|a, b| angle_diff_deg(key(a), want).total_cmp(&angle_diff_deg(key(b), want)))
+            .expect("the measurement has trajectories")
+    }
+
     /// Lines of a test image: (θ_vane, θ_o) in degrees.
     const LINES: [(f64, f64); 4] = [(-20.0, 35.0), (5.0, 50.0), (25.0, 28.0), (-45.0, 62.0)];
 
@@ -829,14 +837,7 @@ pub(crate) mod tests {
             for &(vane, th_o) in &LINES {
                 let theta_t = (vane - th_o).rem_euclid(360.0);
                 let rho = r * th_o.to_radians().cos();
-                let t = m
-                    .trajectories
-                    .iter()
-                    .min_by(|a, b| {
-                        angle_diff_deg(a.theta_t_deg, theta_t)
-                            .total_cmp(&angle_diff_deg(b.theta_t_deg, theta_t))
-                    })
-                    .unwrap();
+                let t = nearest(&m, |t| t.theta_t_deg, theta_t);
                 let dt = angle_diff_deg(t.theta_t_deg, theta_t);
                 let dr = (t.rho_px - rho).abs();
                 eprintln!(
@@ -881,14 +882,7 @@ pub(crate) mod tests {
         for &(vane, th_o) in &LINES {
             let theta_t = (vane - th_o).rem_euclid(360.0);
             let rho = r * th_o.to_radians().cos();
-            let t = m
-                .trajectories
-                .iter()
-                .min_by(|a, b| {
-                    angle_diff_deg(a.theta_t_deg, theta_t)
-                        .total_cmp(&angle_diff_deg(b.theta_t_deg, theta_t))
-                })
-                .unwrap();
+            let t = nearest(&m, |t| t.theta_t_deg, theta_t);
             assert!(
                 angle_diff_deg(t.theta_t_deg, theta_t) <= opts.theta_cell_deg,
                 "{} vs {theta_t}",
@@ -923,14 +917,7 @@ pub(crate) mod tests {
         assert_eq!(b.trajectories.len(), LINES.len());
         for ta in &a.trajectories {
             let want = (360.0 - ta.theta_vane_deg).rem_euclid(360.0);
-            let tb = b
-                .trajectories
-                .iter()
-                .min_by(|p, q| {
-                    angle_diff_deg(p.theta_vane_deg, want)
-                        .total_cmp(&angle_diff_deg(q.theta_vane_deg, want))
-                })
-                .unwrap();
+            let tb = nearest(&b, |t| t.theta_vane_deg, want);
             assert!(
                 angle_diff_deg(tb.theta_vane_deg, want) < 1e-6,
                 "{} vs {want}",
@@ -1050,14 +1037,7 @@ pub(crate) mod tests {
         for &(vane, th_o) in &LINES {
             let theta_t = (vane - th_o).rem_euclid(360.0);
             let rho = r * th_o.to_radians().cos();
-            let t = m
-                .trajectories
-                .iter()
-                .min_by(|p, q| {
-                    angle_diff_deg(p.theta_t_deg, theta_t)
-                        .total_cmp(&angle_diff_deg(q.theta_t_deg, theta_t))
-                })
-                .unwrap();
+            let t = nearest(&m, |t| t.theta_t_deg, theta_t);
             assert!(
                 angle_diff_deg(t.theta_t_deg, theta_t) <= 0.03,
                 "θ_T {} vs {theta_t}",
