@@ -7,6 +7,7 @@
 //! `RAYON_NUM_THREADS=1` for the one-core figures.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{UnitVector2, Vector2};
 use pipeline::extract::{ExtractOptions, FramePoint, extract};
 use pipeline::lines::{LineOptions, detect_lines, strength};
 use pipeline::rig::{EXAMPLE_RIG, Rig};
@@ -119,7 +120,9 @@ fn bench(c: &mut Criterion) {
             x: p.u - a.x,
             y: -(p.v - a.y),
             w: p.strength as f64,
-            normal: (-p.normal_rad.sin()).atan2(p.normal_rad.cos()),
+            normal: p
+                .normal
+                .map(|n| UnitVector2::new_unchecked(Vector2::new(n.x, -n.y))),
             index: k,
         })
         .collect();

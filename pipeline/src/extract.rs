@@ -18,7 +18,9 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use crate::hough::{HoughSpace, Vote};
+use nalgebra::UnitVector2;
+
+use crate::hough::{HoughSpace, Vote, atan2_approx};
 
 /// A line pixel in the ccw frame seen from above, in ideal pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,8 +29,8 @@ pub struct FramePoint {
     pub y: f64,
     /// Line strength: the weight of the pixel in the refinement.
     pub w: f64,
-    /// Angle of the local line normal in the frame (modulo π), NaN if unknown.
-    pub normal: f64,
+    /// Local line normal in the frame (up to sign), if known.
+    pub normal: Option<UnitVector2<f64>>,
     /// Index of the pixel in the caller's list.
     pub index: usize,
 }
@@ -94,62 +96,93 @@ pub struct ExtractStats {
     pub refine_ms: f64,
 }
 
+/// The points binned by polar angle φ about the origin: `BINS` equal bins
+/// over [−π, π), each listing its points in index order (a counting sort).
+/// φ comes from [`atan2_approx`]; queries widen their range by a whole bin
+/// each side, far more than its error, and the caller tests every candidate
+/// exactly.
 struct Sorted {
-    phi: Vec<f64>,
+    /// `order[start[b]..start[b + 1]]`: the points of bin `b`.
+    start: Vec<usize>,
     order: Vec<usize>,
     r_lo: f64,
     r_hi: f64,
 }
 
+/// Bins of [`Sorted`]: about 0.18° each.
+const BINS: usize = 2048;
+
 impl Sorted {
+    fn bin_width() -> f64 {
+        std::f64::consts::TAU / BINS as f64
+    }
+
+    /// The bin of an angle in [−π, π] (π joins the last bin).
+    fn bin_of(phi: f64) -> usize {
+        (((phi + std::f64::consts::PI) / Self::bin_width()) as usize).min(BINS - 1)
+    }
+
     fn new(points: &[FramePoint]) -> Self {
-        let mut order: Vec<usize> = (0..points.len()).collect();
-        let phis: Vec<f64> = points.iter().map(|p| p.y.atan2(p.x)).collect();
-        order.sort_by(|&a, &b| phis[a].total_cmp(&phis[b]).then(a.cmp(&b)));
-        let phi = order.iter().map(|&k| phis[k]).collect();
-        let (mut r_lo, mut r_hi) = (f64::INFINITY, 0.0f64);
+        let bins: Vec<u16> = points
+            .iter()
+            .map(|p| Self::bin_of(atan2_approx(p.y, p.x)) as u16)
+            .collect();
+        let mut start = vec![0usize; BINS + 1];
+        for &b in &bins {
+            start[b as usize + 1] += 1;
+        }
+        for b in 0..BINS {
+            start[b + 1] += start[b];
+        }
+        let mut next = start.clone();
+        let mut order = vec![0usize; points.len()];
+        for (k, &b) in bins.iter().enumerate() {
+            order[next[b as usize]] = k;
+            next[b as usize] += 1;
+        }
+        let (mut r2_lo, mut r2_hi) = (f64::INFINITY, 0.0f64);
         for p in points {
-            let r = p.x.hypot(p.y);
-            r_lo = r_lo.min(r);
-            r_hi = r_hi.max(r);
+            let r2 = p.x * p.x + p.y * p.y;
+            r2_lo = r2_lo.min(r2);
+            r2_hi = r2_hi.max(r2);
         }
         Sorted {
-            phi,
+            start,
             order,
-            r_lo,
-            r_hi,
+            r_lo: r2_lo.sqrt(),
+            r_hi: r2_hi.sqrt(),
         }
     }
 
     /// Point indices whose polar angle can put them on the line's λ > 0
-    /// branch within `band` pixels.
+    /// branch within `band` pixels (and some more: the caller tests each).
     fn candidates(&self, theta: f64, rho: f64, band: f64, out: &mut Vec<usize>) {
         out.clear();
-        if self.phi.is_empty() {
+        if self.order.is_empty() {
             return;
         }
         let r_lo = self.r_lo.max(rho.abs() + 1e-9);
-        let lo = theta + (rho / r_lo).clamp(-1.0, 1.0).acos() - (band + 2.0) / r_lo - 1e-9;
-        let hi = theta
-            + (rho / self.r_hi.max(r_lo)).clamp(-1.0, 1.0).acos()
-            + (band + 2.0) / r_lo
-            + 1e-9;
-        let pi = std::f64::consts::PI;
-        // Normalise lo into (−π, π]; the range may wrap once.
-        let shift = ((lo + pi) / std::f64::consts::TAU).floor() * std::f64::consts::TAU;
-        let (lo, hi) = (lo - shift, hi - shift);
-        let mut take = |a: f64, b: f64| {
-            let s = self.phi.partition_point(|&p| p < a);
-            let e = self.phi.partition_point(|&p| p <= b);
-            out.extend_from_slice(&self.order[s..e.max(s)]);
+        let lo = theta + (rho / r_lo).clamp(-1.0, 1.0).acos() - (band + 2.0) / r_lo;
+        let hi = theta + (rho / self.r_hi.max(r_lo)).clamp(-1.0, 1.0).acos() + (band + 2.0) / r_lo;
+        // Whole bins from the one before `lo` to the one after `hi`, the
+        // range wrapping at most once.
+        let (bw, pi) = (Self::bin_width(), std::f64::consts::PI);
+        let b_lo = ((lo + pi) / bw).floor() - 1.0;
+        let b_hi = ((hi + pi) / bw).floor() + 1.0;
+        if !(b_hi - b_lo + 1.0 < BINS as f64) {
+            out.extend_from_slice(&self.order);
+            return;
+        }
+        let first = (b_lo as i64).rem_euclid(BINS as i64) as usize;
+        let count = (b_hi - b_lo) as usize + 1;
+        let mut take = |a: usize, b: usize| {
+            out.extend_from_slice(&self.order[self.start[a]..self.start[b]]);
         };
-        if hi - lo >= std::f64::consts::TAU {
-            take(-pi - 1.0, pi + 1.0);
-        } else if hi <= pi {
-            take(lo, hi);
+        if first + count <= BINS {
+            take(first, first + count);
         } else {
-            take(lo, pi + 1.0);
-            take(-pi - 1.0, hi - std::f64::consts::TAU);
+            take(first, BINS);
+            take(0, first + count - BINS);
         }
     }
 }
@@ -240,15 +273,13 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
         opts.rho_max_px,
         opts.rho_cell_px,
     );
-    hs.orientation_tol = opts.orientation_tol_rad;
-    let votes: Vec<Vote> = points
-        .iter()
-        .map(|p| Vote {
-            x: p.x,
-            y: p.y,
-            normal: p.normal,
-        })
-        .collect();
+    hs.set_orientation_tol(opts.orientation_tol_rad);
+    let mut votes = crate::pool::take_empty::<Vote>(points.len());
+    votes.extend(points.iter().map(|p| Vote {
+        x: p.x,
+        y: p.y,
+        normal: p.normal,
+    }));
     let (vote_cells, vote_offsets) = hs.cell_lists(&votes);
     for &c in &vote_cells {
         hs.acc[c as usize] += 1;
@@ -371,6 +402,9 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
             votes: count,
         });
     }
+    crate::pool::recycle_buffer(votes);
+    crate::pool::recycle_buffer(vote_cells);
+    crate::pool::recycle_buffer(vote_offsets);
     let total = t0.elapsed().as_secs_f64();
     stats.refine_ms = refine_time * 1e3;
     stats.hough_ms = (total - refine_time) * 1e3;

@@ -15,6 +15,8 @@
 
 use std::f64::consts::TAU;
 
+use nalgebra::UnitVector2;
+
 /// The accumulator: `n_theta` cells over `[0, 2π)`, `n_rho` cells over
 /// `[rho_min, rho_max)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,23 +27,71 @@ pub struct HoughSpace {
     pub rho_max: f64,
     pub rho_cell: f64,
     pub n_rho: usize,
-    cos: Vec<f64>,
-    sin: Vec<f64>,
+    /// Cosine and sine of each θ column, in `f32`: the votes are computed
+    /// in single precision, four to a vector register, to 1e-4 px.
+    cos: Vec<f32>,
+    sin: Vec<f32>,
+    /// The ρ range in single precision, for the votes.
+    rho_min_f32: f32,
+    rho_max_f32: f32,
     /// Votes, `acc[i_theta * n_rho + i_rho]`.
     pub acc: Vec<u32>,
-    /// When set, a point with a known normal angle β votes only for θ_T
-    /// within this many radians of β (modulo π): the local orientation of
-    /// the line pixel, which cuts the votes several-fold.
-    pub orientation_tol: Option<f64>,
+    /// When set, a point with a known normal votes only for θ_T within
+    /// this many radians of the normal's angle (modulo π): the local
+    /// orientation of the line pixel, which cuts the votes several-fold.
+    /// Set with [`HoughSpace::set_orientation_tol`].
+    orientation_tol: Option<f64>,
+    /// `cos` of the tolerance (1 when there is none).
+    cos_tol: f64,
+    /// Half-width in cells of the oriented window (the tolerance plus a
+    /// spare cell).
+    half_window: usize,
+    inv_theta_cell: f64,
+    inv_rho_cell: f32,
 }
 
-/// One voting point: position in the frame and the angle of its local
-/// normal (modulo π; NaN when unknown).
+/// `⌊v⌋` for a moderate `v`, without the library call that `f64::floor`
+/// is on baseline x86-64.
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t - ((t as f64) > v) as i64
+}
+
+/// One voting point: position in the frame and its local line normal
+/// (a unit vector, defined up to sign; `None` when unknown).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Vote {
     pub x: f64,
     pub y: f64,
-    pub normal: f64,
+    pub normal: Option<UnitVector2<f64>>,
+}
+
+/// `atan2(y, x)` to within 1e-5 rad, without a library call: the odd
+/// minimax polynomial of atan on [0, 1] (Abramowitz & Stegun 4.4.49's
+/// kind) and the octant symmetries. It only places windows that are
+/// widened by whole cells and then tested exactly, so its error never
+/// changes a result.
+#[inline]
+pub(crate) fn atan2_approx(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = (ax.min(ay), ax.max(ay));
+    if den == 0.0 {
+        return 0.0;
+    }
+    let a = num / den;
+    let s = a * a;
+    let r = a
+        * (0.999_977_26
+            + s * (-0.332_623_47
+                + s * (0.193_543_46
+                    + s * (-0.116_432_87 + s * (0.052_653_32 - s * 0.011_721_20)))));
+    // Selects rather than branches: the octant of a line pixel's normal
+    // is as good as random.
+    let r = if ay > ax { FRAC_PI_2 - r } else { r };
+    let r = if x < 0.0 { PI - r } else { r };
+    r.copysign(y)
 }
 
 impl HoughSpace {
@@ -50,8 +100,11 @@ impl HoughSpace {
         let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
         let theta_cell = TAU / n_theta as f64;
         let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
-        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n_theta)
-            .map(|i| Self::theta_of(theta_cell, i).sin_cos())
+        let (sin, cos): (Vec<f32>, Vec<f32>) = (0..n_theta)
+            .map(|i| {
+                let (s, c) = Self::theta_of(theta_cell, i).sin_cos();
+                (s as f32, c as f32)
+            })
             .unzip();
         HoughSpace {
             n_theta,
@@ -62,27 +115,51 @@ impl HoughSpace {
             n_rho,
             cos,
             sin,
+            rho_min_f32: rho_min as f32,
+            rho_max_f32: rho_max as f32,
             acc: vec![0; n_theta * n_rho],
             orientation_tol: None,
+            cos_tol: 1.0,
+            half_window: 0,
+            inv_theta_cell: 1.0 / theta_cell,
+            inv_rho_cell: (1.0 / rho_cell) as f32,
         }
+    }
+
+    /// Restricts each point's votes to θ_T within `tol` radians of its
+    /// normal (modulo π); `None` lifts the restriction.
+    pub fn set_orientation_tol(&mut self, tol: Option<f64>) {
+        self.orientation_tol = tol;
+        self.cos_tol = tol.map_or(1.0, f64::cos);
+        self.half_window = tol.map_or(0, |t| (t / self.theta_cell).ceil() as usize + 1);
+    }
+
+    /// True when points with a normal vote over the orientation window
+    /// alone (a tolerance below π/4).
+    #[inline]
+    fn oriented(&self) -> bool {
+        self.orientation_tol
+            .is_some_and(|t| t < std::f64::consts::FRAC_PI_4)
+    }
+
+    /// The orientation tolerance, radians.
+    pub fn orientation_tol(&self) -> Option<f64> {
+        self.orientation_tol
     }
 
     /// True when θ column `i` agrees with the normal whose cosine and sine
     /// are `cb`, `sb`: |cos(θ_i − β)| ≥ cos(tol), i.e. within tol modulo π.
     #[inline]
-    fn orientation_ok(&self, i: usize, cb: f64, sb: f64, cos_tol: f64) -> bool {
+    fn orientation_ok(&self, i: usize, cb: f32, sb: f32, cos_tol: f32) -> bool {
         (self.cos[i] * cb + self.sin[i] * sb).abs() >= cos_tol
     }
 
     /// The orientation test's constants for a point: `(cos β, sin β, cos tol)`,
     /// or a test that always passes.
     #[inline]
-    fn orientation_of(&self, beta: f64) -> (f64, f64, f64) {
-        match self.orientation_tol {
-            Some(tol) if beta.is_finite() => {
-                let (sb, cb) = beta.sin_cos();
-                (cb, sb, tol.cos())
-            }
+    fn orientation_of(&self, normal: Option<UnitVector2<f64>>) -> (f32, f32, f32) {
+        match (self.orientation_tol, normal) {
+            (Some(_), Some(n)) => (n.x as f32, n.y as f32, self.cos_tol as f32),
             _ => (0.0, 0.0, 0.0),
         }
     }
@@ -103,14 +180,14 @@ impl HoughSpace {
 
     /// The cell a point votes for in θ column `i`, if any.
     #[inline]
-    fn cell(&self, i: usize, x: f64, y: f64, inv_cell: f64) -> Option<usize> {
+    fn cell(&self, i: usize, x: f32, y: f32) -> Option<usize> {
         let (c, s) = (self.cos[i], self.sin[i]);
         let rho = x * c + y * s;
         let lam = -x * s + y * c;
-        if lam <= 0.0 || rho < self.rho_min || rho >= self.rho_max {
+        if lam <= 0.0 || rho < self.rho_min_f32 || rho >= self.rho_max_f32 {
             return None;
         }
-        let j = ((rho - self.rho_min) * inv_cell) as usize;
+        let j = ((rho - self.rho_min_f32) * self.inv_rho_cell) as usize;
         (j < self.n_rho).then_some(j)
     }
 
@@ -118,30 +195,35 @@ impl HoughSpace {
     /// `ρ ∈ [rho_min, min(rho_max, r)]`, widened by one cell each side so
     /// the per-cell test decides at the edges. Returns the first column
     /// (possibly negative: columns wrap) and the count.
+    ///
+    /// With a known normal and a tolerance below π/4 the orientation window
+    /// alone is scanned, placed without a library call: a cell can pass
+    /// only with `ρ > 0` and `λ > 0`, i.e. θ_T within π/2 of `φ − π/4`, and
+    /// of the normal's two senses only the one within π/2 of that
+    /// direction can put its window there. Its angle comes from
+    /// [`atan2_approx`]; a spare cell each side absorbs its error.
     #[inline]
-    fn window(&self, x: f64, y: f64, beta: f64) -> (i64, i64) {
+    fn window(&self, x: f64, y: f64, normal: Option<UnitVector2<f64>>) -> (i64, i64) {
+        if let Some(n) = normal
+            && self.oriented()
+        {
+            // (x + y, y − x) is the point's direction turned by −π/4.
+            let sense = 1.0f64.copysign(n.x * (x + y) + n.y * (y - x));
+            let b = atan2_approx(sense * n.y, sense * n.x);
+            // b lies in cell c: the window is c ± half_window, which holds
+            // every θ within the tolerance of b with half a cell to spare,
+            // far more than the error of b.
+            let c = floor_i64(b * self.inv_theta_cell);
+            let h = self.half_window as i64;
+            return (c - h, (2 * h + 1).min(self.n_theta as i64));
+        }
         let r = (x * x + y * y).sqrt();
         if r <= self.rho_min.max(0.0) {
             return (0, 0);
         }
         let phi = y.atan2(x);
-        let mut lo = phi - (self.rho_min.max(0.0) / r).min(1.0).acos();
-        let mut hi = phi - (self.rho_max / r).min(1.0).acos();
-        // The orientation window β + kπ ± tol nearest the ρ window; only one
-        // can meet it while tol < π/4 (the ρ window is narrower than π/2).
-        if let Some(tol) = self.orientation_tol
-            && beta.is_finite()
-            && tol < std::f64::consts::FRAC_PI_4
-        {
-            let pi = std::f64::consts::PI;
-            let k = ((0.5 * (lo + hi) - beta) / pi).round();
-            let b = beta + k * pi;
-            lo = lo.max(b - tol);
-            hi = hi.min(b + tol);
-            if hi < lo - 2.0 * self.theta_cell {
-                return (0, 0);
-            }
-        }
+        let lo = phi - (self.rho_min.max(0.0) / r).min(1.0).acos();
+        let hi = phi - (self.rho_max / r).min(1.0).acos();
         let i_lo = (lo / self.theta_cell - 0.5).floor() as i64 - 1;
         let i_hi = (hi / self.theta_cell - 0.5).ceil() as i64 + 1;
         (i_lo, (i_hi - i_lo + 1).clamp(0, self.n_theta as i64))
@@ -150,40 +232,92 @@ impl HoughSpace {
     /// Adds (`delta = 1`) or removes (`delta = −1`) a point's votes.
     pub fn vote(&mut self, p: &Vote, delta: i32) {
         let mut buf = Vec::new();
-        self.cells_of(p, &mut buf);
+        self.append_cells(p, &mut buf);
         for c in buf {
+            let c = c as usize;
             self.acc[c] = self.acc[c].wrapping_add_signed(delta);
         }
     }
 
     /// The cells a point votes for (fast window), in θ order.
     pub fn cells_of(&self, p: &Vote, out: &mut Vec<usize>) {
+        let mut buf = Vec::new();
+        self.append_cells(p, &mut buf);
         out.clear();
-        let (x, y) = (p.x, p.y);
-        let (i_lo, count) = self.window(x, y, p.normal);
-        let n = self.n_theta as i64;
-        let inv = 1.0 / self.rho_cell;
-        let (cb, sb, ct) = self.orientation_of(p.normal);
-        let mut i = i_lo.rem_euclid(n) as usize;
-        for _ in 0..count {
-            if let Some(j) = self.cell(i, x, y, inv)
-                && self.orientation_ok(i, cb, sb, ct)
-            {
-                out.push(i * self.n_rho + j);
-            }
-            i += 1;
-            if i == self.n_theta {
-                i = 0;
-            }
+        out.extend(buf.iter().map(|&c| c as usize));
+    }
+
+    /// Appends the cells a point votes for (fast window), in θ order. The
+    /// window's cells are tested in a loop without branches, which the
+    /// compiler vectorises (a failed cell is marked `u32::MAX`), then the
+    /// marks are squeezed out: the tests' outcomes are too irregular for a
+    /// branch predictor.
+    pub fn append_cells(&self, p: &Vote, out: &mut Vec<u32>) {
+        let (i_lo, count) = self.window(p.x, p.y, p.normal);
+        let (nt, count) = (self.n_theta as i64, count as usize);
+        // Windows start within n_theta below column 0: one conditional
+        // wrap, without a branch (and `rem_euclid` for anything else).
+        let mut first = i_lo + (nt & (i_lo >> 63));
+        if !(0..nt).contains(&first) {
+            first = i_lo.rem_euclid(nt);
+        }
+        let first = first as usize;
+        let orient = self.orientation_of(p.normal);
+        let base = out.len();
+        // The window wraps at most once.
+        let head = (first + count).min(nt as usize);
+        self.mark_cells(p.x, p.y, orient, first, head - first, out);
+        self.mark_cells(p.x, p.y, orient, 0, count - (head - first), out);
+        let mut n = base;
+        for k in base..base + count {
+            let c = out[k];
+            out[n] = c;
+            n += (c != u32::MAX) as usize;
+        }
+        out.truncate(n);
+    }
+
+    /// Appends the cell numbers of θ columns `i0..i0 + n` for the point,
+    /// or `u32::MAX` where a test fails.
+    #[inline]
+    fn mark_cells(
+        &self,
+        x: f64,
+        y: f64,
+        (cb, sb, ct): (f32, f32, f32),
+        i0: usize,
+        n: usize,
+        out: &mut Vec<u32>,
+    ) {
+        let (cos, sin) = (&self.cos[i0..i0 + n], &self.sin[i0..i0 + n]);
+        let (x, y) = (x as f32, y as f32);
+        let (rho_min, rho_max) = (self.rho_min_f32, self.rho_max_f32);
+        let (inv, n_rho) = (self.inv_rho_cell, self.n_rho as u32);
+        let base = out.len();
+        out.resize(base + n, 0);
+        for (k, ((o, &c), &s)) in out[base..].iter_mut().zip(cos).zip(sin).enumerate() {
+            let rho = x * c + y * s;
+            let lam = -x * s + y * c;
+            // Clamped, so the conversion is exact where the tests pass.
+            let j = ((rho - rho_min) * inv).clamp(0.0, n_rho as f32) as u32;
+            let ok = (lam > 0.0)
+                & (rho >= rho_min)
+                & (rho < rho_max)
+                & (j < n_rho)
+                & ((c * cb + s * sb).abs() >= ct);
+            *o = if ok {
+                (i0 + k) as u32 * n_rho + j
+            } else {
+                u32::MAX
+            };
         }
     }
 
     /// The plain reference: votes over every θ column.
     pub fn vote_reference(&mut self, p: &Vote) {
-        let inv = 1.0 / self.rho_cell;
         let (cb, sb, ct) = self.orientation_of(p.normal);
         for i in 0..self.n_theta {
-            if let Some(j) = self.cell(i, p.x, p.y, inv)
+            if let Some(j) = self.cell(i, p.x as f32, p.y as f32)
                 && self.orientation_ok(i, cb, sb, ct)
             {
                 self.acc[i * self.n_rho + j] += 1;
@@ -197,30 +331,39 @@ impl HoughSpace {
     /// removing a point's votes a matter of decrements.
     pub fn cell_lists(&self, points: &[Vote]) -> (Vec<u32>, Vec<usize>) {
         use rayon::prelude::*;
-        let parts: Vec<(Vec<u32>, Vec<usize>)> = points
-            .par_chunks(512)
+        // One chunk per thread: with one thread the lists are built in
+        // place, with no copy. The concatenation is the same whatever the
+        // chunking.
+        let chunk = points
+            .len()
+            .div_ceil(rayon::current_num_threads().max(1))
+            .max(1024);
+        let mut parts: Vec<(Vec<u32>, Vec<usize>)> = points
+            .par_chunks(chunk)
             .map(|pts| {
-                let mut flat = Vec::new();
-                let mut lens = Vec::with_capacity(pts.len());
-                let mut buf = Vec::new();
+                let mut cells = crate::pool::take_empty::<u32>(16 * pts.len());
+                let mut offsets = crate::pool::take_empty::<usize>(pts.len() + 1);
+                offsets.push(0);
                 for p in pts {
-                    self.cells_of(p, &mut buf);
-                    lens.push(buf.len());
-                    flat.extend(buf.iter().map(|&c| c as u32));
+                    self.append_cells(p, &mut cells);
+                    offsets.push(cells.len());
                 }
-                (flat, lens)
+                (cells, offsets)
             })
             .collect();
+        if parts.len() <= 1 {
+            return parts.pop().unwrap_or_else(|| (Vec::new(), vec![0]));
+        }
         let total: usize = parts.iter().map(|p| p.0.len()).sum();
-        let mut cells = Vec::with_capacity(total);
-        let mut offsets = Vec::with_capacity(points.len() + 1);
+        let mut cells = crate::pool::take_empty::<u32>(total);
+        let mut offsets = crate::pool::take_empty::<usize>(points.len() + 1);
         offsets.push(0);
-        for (flat, lens) in parts {
-            for l in lens {
-                let last = offsets.last().copied().unwrap_or(0);
-                offsets.push(last + l);
-            }
-            cells.extend_from_slice(&flat);
+        for (part_cells, part_offsets) in parts {
+            let base = cells.len();
+            offsets.extend(part_offsets[1..].iter().map(|o| base + o));
+            cells.extend_from_slice(&part_cells);
+            crate::pool::recycle_buffer(part_cells);
+            crate::pool::recycle_buffer(part_offsets);
         }
         (cells, offsets)
     }
@@ -243,9 +386,10 @@ impl HoughSpace {
                 let mut buf = Vec::new();
                 let mut total = 0u64;
                 for p in pts {
-                    this.cells_of(p, &mut buf);
+                    buf.clear();
+                    this.append_cells(p, &mut buf);
                     for &c in &buf {
-                        acc[c] += 1;
+                        acc[c as usize] += 1;
                     }
                     total += buf.len() as u64;
                 }
@@ -266,7 +410,27 @@ impl HoughSpace {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
     use proptest::prelude::*;
+
+    fn unit(angle: f64) -> UnitVector2<f64> {
+        UnitVector2::new_normalize(Vector2::new(angle.cos(), angle.sin()))
+    }
+
+    #[test]
+    fn approximate_atan2_is_within_its_bound() {
+        let mut worst = 0.0f64;
+        for k in 0..200_001 {
+            let t = -std::f64::consts::PI + k as f64 * std::f64::consts::TAU / 200_000.0;
+            for r in [1e-3, 1.0, 700.0] {
+                let (y, x) = (r * t.sin(), r * t.cos());
+                let d = (atan2_approx(y, x) - y.atan2(x)).abs();
+                // ±π are the same angle.
+                worst = worst.max(d.min((d - std::f64::consts::TAU).abs()));
+            }
+        }
+        assert!(worst < 1e-5, "largest error {worst:e} rad");
+    }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
@@ -281,13 +445,13 @@ mod tests {
             unknown in 0usize..4,
         ) {
             let mut fast = HoughSpace::new(cell_deg.to_radians(), rho_min, rho_min + span, rho_cell);
-            fast.orientation_tol = tol_deg.map(f64::to_radians);
+            fast.set_orientation_tol(tol_deg.map(f64::to_radians));
             let mut slow = fast.clone();
-            // Some points without an orientation (NaN) vote over the whole window.
+            // Some points without an orientation vote over the whole window.
             let points: Vec<Vote> = pts
                 .iter()
                 .enumerate()
-                .map(|(k, &(x, y, b))| Vote { x, y, normal: if k % 4 == unknown { f64::NAN } else { b } })
+                .map(|(k, &(x, y, b))| Vote { x, y, normal: (k % 4 != unknown).then(|| unit(b)) })
                 .collect();
             fast.accumulate(&points);
             for p in &points {
@@ -311,12 +475,12 @@ mod tests {
                 Vote {
                     x: rho * n.0 + lam * d.0,
                     y: rho * n.1 + lam * d.1,
-                    normal: theta + 0.01,
+                    normal: Some(unit(theta + 0.01)),
                 }
             })
             .collect();
         let mut h = HoughSpace::new(0.25_f64.to_radians(), 90.0, 360.0, 1.0);
-        h.orientation_tol = Some(3f64.to_radians());
+        h.set_orientation_tol(Some(3f64.to_radians()));
         h.accumulate(&pts);
         let (best, _) = h
             .acc

@@ -20,6 +20,7 @@
 //!   then eq. 10, 11, 18 and the kinematics.
 //! - [`report`]: the output files (CSV, JSON, overlay and binary PNGs,
 //!   velocity SVG) as bytes, or written into a directory.
+//! - [`pool`]: large buffers reused from one measurement to the next.
 //! - [`synth`]: analytic test images (lines with a Gaussian profile, noise,
 //!   clutter, spreader-like exposures) for tests and benchmarks.
 //!
@@ -53,6 +54,7 @@ pub mod hough;
 pub mod kinematics;
 pub mod lines;
 pub mod measure;
+pub mod pool;
 pub mod report;
 pub mod rig;
 pub mod synth;

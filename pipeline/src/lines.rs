@@ -15,6 +15,7 @@
 //! normal's direction only up to the sign of a diagonal, the mixed term
 //! resolves it. The eigenvector is the line's normal.
 
+use nalgebra::{UnitVector2, Vector2};
 use rayon::prelude::*;
 
 use crate::ziou::Responses;
@@ -57,9 +58,9 @@ pub struct LinePixel {
     pub v: f64,
     /// Line strength at the pixel.
     pub strength: f32,
-    /// Angle of the line's normal in image axes (u right, v down), radians,
-    /// defined modulo π.
-    pub normal_rad: f64,
+    /// Unit normal of the line in image axes (u right, v down), defined up
+    /// to sign; `None` where the structure tensor gives no direction.
+    pub normal: Option<UnitVector2<f64>>,
 }
 
 /// Result of [`detect_lines`].
@@ -110,6 +111,33 @@ pub fn strength(resp: &Responses<f32>) -> Vec<f32> {
     out
 }
 
+/// The eigenvector of the largest eigenvalue `lam` of `[[rx, m], [m, ry]]`
+/// (unnormalised, from the better conditioned of its two forms).
+#[inline]
+fn eigenvector(rx: f32, ry: f32, m: f32, lam: f32) -> (f32, f32) {
+    let (a, b) = (m, lam - rx);
+    let (c, d) = (lam - ry, m);
+    let first = a * a + b * b >= c * c + d * d;
+    (if first { a } else { c }, if first { b } else { d })
+}
+
+/// The non-maximum suppression step, `(du, dv)`: of the four
+/// neighbour directions, the one nearest the normal `(nx, ny)`.
+#[inline]
+fn nms_step(nx: f32, ny: f32) -> (isize, isize) {
+    let (ax, ay) = (nx.abs(), ny.abs());
+    const TAN_22_5: f32 = 0.414_213_57;
+    if ay <= TAN_22_5 * ax {
+        (1, 0)
+    } else if ax <= TAN_22_5 * ay {
+        (0, 1)
+    } else if nx * ny > 0.0 {
+        (1, 1)
+    } else {
+        (1, -1)
+    }
+}
+
 #[inline]
 fn tensor(resp: &Responses<f32>, s: &[f32], x: usize, y: usize) -> (f32, f32, f32) {
     let w = resp.w;
@@ -118,46 +146,136 @@ fn tensor(resp: &Responses<f32>, s: &[f32], x: usize, y: usize) -> (f32, f32, f3
     (resp.across_columns[i], resp.across_rows[i], m)
 }
 
-/// The line normal at `(x, y)` (unnormalised, image axes) and the NMS step
-/// (one of four directions) nearest to it.
+/// The line normal at `(x, y)` (unnormalised, image axes).
 #[inline]
-fn normal_step(
-    resp: &Responses<f32>,
-    x: usize,
-    y: usize,
-    lam: f32,
-) -> ((f32, f32), (isize, isize)) {
+fn normal_at(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> (f32, f32) {
     let (rx, ry, m) = tensor(resp, &resp.smooth, x, y);
-    // Eigenvector of the largest eigenvalue: pick the better conditioned form.
-    let (a, b) = (m, lam - rx);
-    let (c, d) = (lam - ry, m);
-    let (nx, ny) = if a * a + b * b >= c * c + d * d {
-        (a, b)
-    } else {
-        (c, d)
-    };
-    let (ax, ay) = (nx.abs(), ny.abs());
-    const TAN_22_5: f32 = 0.414_213_57;
-    let step = if ay <= TAN_22_5 * ax {
-        (1, 0)
-    } else if ax <= TAN_22_5 * ay {
-        (0, 1)
-    } else if nx * ny > 0.0 {
-        (1, 1)
-    } else {
-        (1, -1)
-    };
-    ((nx, ny), step)
+    eigenvector(rx, ry, m, lam)
 }
 
-/// Median of a sample (destroys its order).
+/// Median of a sample of non-negative values (destroys its order): the
+/// element of rank `len / 2`, as `select_nth_unstable` would give. Found by
+/// a radix select on the bit patterns, which for non-negative floats
+/// order as the values do: two passes of a 16-bit histogram instead of a
+/// comparison sort's many.
 fn median(v: &mut [f32]) -> f32 {
     if v.is_empty() {
         return 0.0;
     }
+    debug_assert!(v.iter().all(|x| *x >= 0.0));
+    // Without the sign bit, so that −0 counts as the 0 it equals.
+    let key = |x: f32| x.to_bits() & 0x7fff_ffff;
     let k = v.len() / 2;
-    v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
-    v[k]
+    let mut hist = vec![0u32; 1 << 16];
+    for x in v.iter() {
+        hist[(key(*x) >> 16) as usize] += 1;
+    }
+    // The high half of the median's bits, and its rank among those values.
+    let (mut hi, mut rank) = (0usize, k);
+    while rank >= hist[hi] as usize {
+        rank -= hist[hi] as usize;
+        hi += 1;
+    }
+    hist.fill(0);
+    let mut n = 0usize;
+    for i in 0..v.len() {
+        if (key(v[i]) >> 16) as usize == hi {
+            hist[(key(v[i]) & 0xffff) as usize] += 1;
+            v[n] = v[i];
+            n += 1;
+        }
+    }
+    let mut lo = 0usize;
+    while rank >= hist[lo] as usize {
+        rank -= hist[lo] as usize;
+        lo += 1;
+    }
+    f32::from_bits(((hi as u32) << 16) | lo as u32)
+}
+
+/// One candidate of the non-maximum suppression.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    x: usize,
+    strength: f32,
+    /// Sub-pixel ridge position in window coordinates.
+    u: f64,
+    v: f64,
+    /// Unnormalised normal, image axes.
+    nx: f32,
+    ny: f32,
+}
+
+/// Disjoint sets over candidate numbers, with path halving; the smaller
+/// root joins the larger, so the result does not depend on visiting order.
+struct Sets(Vec<u32>);
+
+impl Sets {
+    fn find(&mut self, mut a: u32) -> u32 {
+        while self.0[a as usize] != a {
+            let up = self.0[self.0[a as usize] as usize];
+            self.0[a as usize] = up;
+            a = up;
+        }
+        a
+    }
+
+    fn union(&mut self, a: u32, b: u32) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            let (lo, hi) = (ra.min(rb), ra.max(rb));
+            self.0[lo as usize] = hi;
+        }
+    }
+}
+
+/// Hysteresis on sparse candidates: `rows[y]` lists row `y`'s candidates as
+/// `(x, strong)` in increasing `x`, and the result says, in the same order
+/// (rows concatenated), which candidates are 8-connected through other
+/// candidates to a strong one. Connected components are found by joining
+/// each candidate to its left neighbour and to its neighbours in the row
+/// above (a two-pointer walk over the two sorted rows), without an
+/// image-sized buffer.
+fn hysteresis(rows: &[Vec<(usize, bool)>]) -> Vec<bool> {
+    let n: usize = rows.iter().map(Vec::len).sum();
+    let mut sets = Sets((0..n as u32).collect());
+    let mut first = 0usize;
+    let mut prev: (usize, &[(usize, bool)]) = (0, &[]);
+    for row in rows {
+        let mut j = 0usize;
+        for (i, &(x, _)) in row.iter().enumerate() {
+            let me = (first + i) as u32;
+            if i > 0 && row[i - 1].0 + 1 == x {
+                sets.union(me, me - 1);
+            }
+            // The row above: candidates at x − 1, x, x + 1.
+            let (p0, above) = prev;
+            while j < above.len() && above[j].0 + 1 < x {
+                j += 1;
+            }
+            let mut t = j;
+            while t < above.len() && above[t].0 <= x + 1 {
+                sets.union(me, (p0 + t) as u32);
+                t += 1;
+            }
+        }
+        prev = (first, row);
+        first += row.len();
+    }
+    let mut strong = vec![false; n];
+    let mut k = 0u32;
+    for row in rows {
+        for &(_, s) in row {
+            if s {
+                let r = sets.find(k);
+                strong[r as usize] = true;
+            }
+            k += 1;
+        }
+    }
+    (0..n as u32)
+        .map(|k| strong[sets.find(k) as usize])
+        .collect()
 }
 
 /// Non-maximum suppression and hysteresis. `origin` is the window's top-left
@@ -184,12 +302,14 @@ pub fn detect_lines(
         }
     }
     let med = median(&mut sample);
-    let mut dev: Vec<f32> = sample.iter().map(|v| (v - med).abs()).collect();
+    let peak = sample.iter().fold(0.0f32, |m, v| m.max(*v));
+    for v in sample.iter_mut() {
+        *v = (*v - med).abs();
+    }
     // A noise-free image has MAD 0: floor σ at a small fraction of the
     // strongest response, and at the f32 rounding level of the image's
     // values, so rounding residue is not taken for lines.
-    let peak = sample.iter().fold(0.0f32, |m, v| m.max(*v));
-    let sigma = (1.4826 * median(&mut dev))
+    let sigma = (1.4826 * median(&mut sample))
         .max(1e-3 * peak)
         .max(1e-5 * level)
         .max(f32::MIN_POSITIVE);
@@ -200,108 +320,96 @@ pub fn detect_lines(
     let high = high.max(low);
 
     // NMS per row, in parallel; each row's candidates in column order.
-    // Per row: (x, strength, sub-pixel u, sub-pixel v, normal vector).
-    type RowCandidate = (usize, f32, f64, f64, (f32, f32));
-    let rows: Vec<Vec<RowCandidate>> = (0..h)
+    let rows: Vec<Vec<Candidate>> = (0..h)
         .into_par_iter()
         .map(|y| {
             let mut out = Vec::new();
-            if y < 2 || y + 2 >= h {
+            if y < 2 || y + 2 >= h || w < 5 {
                 return out;
             }
-            for x in 2..w.saturating_sub(2) {
-                let l0 = lam[y * w + x];
-                if l0 < low || !in_region(x, y) {
-                    continue;
+            let row = &lam[y * w..(y + 1) * w];
+            // Most pixels are below the low threshold: runs of 32 are
+            // tested at once into a bit mask, and only its set bits visited
+            // (a branch per pixel would be mispredicted at random).
+            let (x_end, mut x0) = (w - 2, 2usize);
+            while x0 < x_end {
+                let run = (x_end - x0).min(32);
+                let mut bits = 0u32;
+                for (k, &v) in row[x0..x0 + run].iter().enumerate() {
+                    bits |= ((v >= low) as u32) << k;
                 }
-                let ((nx, ny), (sx, sy)) = normal_step(resp, x, y, l0);
-                let ip = ((y as isize + sy) as usize) * w + (x as isize + sx) as usize;
-                let im = ((y as isize - sy) as usize) * w + (x as isize - sx) as usize;
-                let (lp, lm) = (lam[ip], lam[im]);
-                if !(l0 > lm && l0 >= lp) {
-                    continue;
+                while bits != 0 {
+                    let x = x0 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let l0 = row[x];
+                    if !in_region(x, y) {
+                        continue;
+                    }
+                    let (nx, ny) = normal_at(resp, x, y, l0);
+                    let (sx, sy) = nms_step(nx, ny);
+                    let ip = ((y as isize + sy) as usize) * w + (x as isize + sx) as usize;
+                    let im = ((y as isize - sy) as usize) * w + (x as isize - sx) as usize;
+                    let (lp, lm) = (lam[ip], lam[im]);
+                    if !(l0 > lm && l0 >= lp) {
+                        continue;
+                    }
+                    // Parabola through (−1, lm), (0, l0), (1, lp) along the step.
+                    let den = lm as f64 - 2.0 * l0 as f64 + lp as f64;
+                    let t = if den < 0.0 {
+                        (0.5 * (lm as f64 - lp as f64) / den).clamp(-0.5, 0.5)
+                    } else {
+                        0.0
+                    };
+                    out.push(Candidate {
+                        x,
+                        strength: l0,
+                        u: x as f64 + t * sx as f64,
+                        v: y as f64 + t * sy as f64,
+                        nx,
+                        ny,
+                    });
                 }
-                // Parabola through (−1, lm), (0, l0), (1, lp) along the step.
-                let den = lm as f64 - 2.0 * l0 as f64 + lp as f64;
-                let t = if den < 0.0 {
-                    (0.5 * (lm as f64 - lp as f64) / den).clamp(-0.5, 0.5)
-                } else {
-                    0.0
-                };
-                // The normal's angle is computed for the kept pixels only.
-                out.push((
-                    x,
-                    l0,
-                    x as f64 + t * sx as f64,
-                    y as f64 + t * sy as f64,
-                    (nx, ny),
-                ));
+                x0 += run;
             }
             out
         })
         .collect();
 
-    // Hysteresis: 8-connected flood fill from strong candidates.
-    // `index` holds candidate number + 1 (0: none). A zeroed allocation
-    // only costs the pages the sparse candidates touch.
-    let mut index = crate::ziou::take_buffer::<u32>(w * h);
-    type Candidate = (usize, usize, f32, f64, f64, (f32, f32));
-    let mut cand: Vec<Candidate> = Vec::new();
-    for (y, row) in rows.iter().enumerate() {
-        for &(x, l, u, v, nrm) in row {
-            cand.push((x, y, l, u, v, nrm));
-            index[y * w + x] = cand.len() as u32;
-        }
-    }
-    let mut keep = vec![false; cand.len()];
-    let mut stack: Vec<usize> = Vec::new();
-    for (k, c) in cand.iter().enumerate() {
-        if c.2 >= high && !keep[k] {
-            keep[k] = true;
-            stack.push(k);
-            while let Some(j) = stack.pop() {
-                let (x, y) = (cand[j].0, cand[j].1);
-                for dy in -1isize..=1 {
-                    for dx in -1isize..=1 {
-                        let (nx, ny) = (x as isize + dx, y as isize + dy);
-                        if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                            continue;
-                        }
-                        let i = ny as usize * w + nx as usize;
-                        if index[i] != 0 {
-                            let n = index[i] as usize - 1;
-                            if !keep[n] {
-                                keep[n] = true;
-                                stack.push(n);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
-    crate::ziou::recycle_buffer(index);
-    let (ox, oy) = origin;
-    let pixels = cand
+    // Hysteresis: the 8-connected groups of candidates holding a strong one.
+    let marks: Vec<Vec<(usize, bool)>> = rows
         .iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(c, _)| LinePixel {
-            iu: (c.0 + ox) as u32,
-            iv: (c.1 + oy) as u32,
-            u: c.3 + ox as f64,
-            v: c.4 + oy as f64,
-            strength: c.2,
-            normal_rad: (c.5.1 as f64).atan2(c.5.0 as f64),
-        })
+        .map(|r| r.iter().map(|c| (c.x, c.strength >= high)).collect())
         .collect();
+    let keep = hysteresis(&marks);
+    let (ox, oy) = origin;
+    let mut pixels = crate::pool::take_empty::<LinePixel>(keep.len());
+    pixels.extend(
+        rows.iter()
+            .enumerate()
+            .flat_map(|(y, r)| r.iter().map(move |c| (y, c)))
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|((y, c), _)| {
+                let (nx, ny) = (c.nx as f64, c.ny as f64);
+                let norm = nx.hypot(ny);
+                LinePixel {
+                    iu: (c.x + ox) as u32,
+                    iv: (y + oy) as u32,
+                    u: c.u + ox as f64,
+                    v: c.v + oy as f64,
+                    strength: c.strength,
+                    normal: (norm > 0.0)
+                        .then(|| UnitVector2::new_unchecked(Vector2::new(nx / norm, ny / norm))),
+                }
+            }),
+    );
     LineDetection {
         pixels,
         high,
         low,
         median: med,
         sigma,
-        candidates: cand.len(),
+        candidates: keep.len(),
     }
 }
 

@@ -18,7 +18,7 @@
 
 use std::time::Instant;
 
-use nalgebra::Point2;
+use nalgebra::{Point2, UnitVector2, Vector2};
 use serde::Serialize;
 
 use crate::camera::{IdealPixel, RawPixel};
@@ -352,11 +352,6 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     let t = Instant::now();
     let step = 32.0;
     let map = UndistortMap::new(&lens, -0.5, -0.5, w as f64 - 0.5, h as f64 - 0.5, step);
-    let in_ring = |u: f64, v: f64, slack: f64| {
-        let q = map.approx(u, v);
-        let r = (q[0] - a.x).hypot(q[1] - a.y);
-        r >= inner - slack && r <= outer + slack
-    };
     // A coarse mask of the ring in 4 × 4 px blocks (block centres within the
     // ring widened by the block's half-diagonal): cheap membership tests for
     // the statistics and the candidates; the exact test is made on the
@@ -366,10 +361,15 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     let mut mask = vec![false; mw * mh];
     let (mut bx0, mut by0, mut bx1, mut by1) = (usize::MAX, usize::MAX, 0usize, 0usize);
     let mut hits = 0usize;
+    let slack = 3.0;
+    let (lo2, hi2) = ((inner - slack).max(0.0).powi(2), (outer + slack).powi(2));
+    let mut centres = vec![[0.0; 2]; mw];
     for bj in 0..mh {
-        for bi in 0..mw {
-            let (u, v) = ((bi * BLOCK) as f64 + 1.5, (bj * BLOCK) as f64 + 1.5);
-            if in_ring(u, v, 3.0) {
+        let v = (bj * BLOCK) as f64 + 1.5;
+        map.approx_row(v, 1.5, BLOCK as f64, &mut centres);
+        for (bi, q) in centres.iter().enumerate() {
+            let r2 = (q[0] - a.x).powi(2) + (q[1] - a.y).powi(2);
+            if r2 >= lo2 && r2 <= hi2 {
                 mask[bj * mw + bi] = true;
                 hits += 1;
                 bx0 = bx0.min(bi * BLOCK);
@@ -464,7 +464,7 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         }
         acc.iter().fold(tail, |m, v| m.max(*v))
     };
-    let det = detect_lines(&resp, &lam, (x0, y0), &region, level, &line_opts);
+    let mut det = detect_lines(&resp, &lam, (x0, y0), &region, level, &line_opts);
     // The filter's image-sized buffers serve the next measurement.
     crate::ziou::recycle_responses(resp);
     crate::ziou::recycle_buffer(lam);
@@ -473,18 +473,18 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     // Distortion correction of the sub-pixel line positions; keep the ring.
     let t = Instant::now();
     let mut binary = BinaryImage::new(image.width, image.height);
-    let mut points = Vec::new();
-    let mut ideal_of = Vec::new();
-    // The Newton polish is the costly part: on rayon's threads, collected
-    // in pixel order.
-    let exact: Vec<[f64; 2]> = {
+    let mut points = crate::pool::take_empty::<FramePoint>(det.pixels.len());
+    // The Newton polish is the costly part: on rayon's threads, in pixel
+    // order.
+    let mut exact = crate::pool::take_buffer_dirty::<[f64; 2]>(det.pixels.len());
+    {
         use rayon::prelude::*;
-        det.pixels
-            .par_iter()
+        exact
+            .par_iter_mut()
+            .zip(det.pixels.par_iter())
             .with_min_len(1024)
-            .map(|p| map.exact(p.u, p.v))
-            .collect()
-    };
+            .for_each(|(q, p)| *q = map.exact(p.u, p.v));
+    }
     for (k, (p, &q)) in det.pixels.iter().zip(&exact).enumerate() {
         let f = to_frame(q);
         let r = f[0].hypot(f[1]);
@@ -493,16 +493,19 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         }
         binary.data[p.iv as usize * w + p.iu as usize] = 255;
         // The normal in the frame: v flipped (and mirrored for cw).
-        let (sn, cn) = p.normal_rad.sin_cos();
         points.push(FramePoint {
             x: f[0],
             y: f[1],
             w: p.strength as f64,
-            normal: (-mirror * sn).atan2(cn),
+            normal: p
+                .normal
+                .map(|n| UnitVector2::new_unchecked(Vector2::new(n.x, -mirror * n.y))),
             index: k,
         });
-        ideal_of.push(q);
     }
+    crate::pool::recycle_buffer(exact);
+    let line_pixels = det.pixels.len();
+    crate::pool::recycle_buffer(std::mem::take(&mut det.pixels));
     timings.undistort_ms = ms(t);
 
     let ex_opts = ExtractOptions {
@@ -521,6 +524,8 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         orientation_tol_rad: opts.orientation_tol_deg.map(f64::to_radians),
     };
     let (lines, ex_stats) = extract(&points, &ex_opts);
+    let ring_line_pixels = points.len();
+    crate::pool::recycle_buffer(points);
     timings.hough_ms = ex_stats.hough_ms;
     timings.refine_ms = ex_stats.refine_ms;
 
@@ -581,7 +586,7 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     if trajectories.is_empty() {
         diagnostics.push(format!(
             "no trajectory found: {} line pixels in the ring, Hough cell threshold {:.1} votes, {} peaks examined and rejected",
-            points.len(),
+            ring_line_pixels,
             ex_stats.cell_threshold,
             ex_stats.peaks_rejected
         ));
@@ -608,8 +613,8 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
         hysteresis_high: det.high as f64,
         hysteresis_low: det.low as f64,
         nms_candidates: det.candidates,
-        line_pixels: det.pixels.len(),
-        ring_line_pixels: points.len(),
+        line_pixels,
+        ring_line_pixels,
         assigned_pixels: assigned,
         hough_votes: ex_stats.total_votes,
         hough_cell_threshold: ex_stats.cell_threshold,
@@ -1089,7 +1094,7 @@ pub(crate) mod tests {
                 .map(|k| {
                     let p = tip + v * (0.0005 * k as f64);
                     let q = to_frame(cam.project_ideal(&p).unwrap().0);
-                    FramePoint { x: q[0], y: q[1], w: 1.0, normal: f64::NAN, index: k }
+                    FramePoint { x: q[0], y: q[1], w: 1.0, normal: None, index: k }
                 })
                 .collect();
             let members: Vec<usize> = (0..pts.len()).collect();

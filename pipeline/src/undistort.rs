@@ -83,6 +83,38 @@ impl UndistortMap {
         self.interp(u, v)
     }
 
+    /// [`UndistortMap::approx`] at the raw points `(u0 + k·du, v)`,
+    /// `k = 0..out.len()`, in one sweep: along a row the bilinear blend
+    /// between two rows of nodes is made once per node, leaving one linear
+    /// interpolation per point (equal to `approx` up to rounding).
+    pub fn approx_row(&self, v: f64, u0: f64, du: f64, out: &mut [[f64; 2]]) {
+        if self.identity {
+            for (k, q) in out.iter_mut().enumerate() {
+                *q = [u0 + k as f64 * du, v];
+            }
+            return;
+        }
+        let fy = ((v - self.y0) / self.step).clamp(0.0, (self.ny - 1) as f64);
+        let j = (fy as usize).min(self.ny.saturating_sub(2));
+        let ty = fy - j as f64;
+        let j1 = (j + 1).min(self.ny - 1);
+        let blend: Vec<[f64; 2]> = (0..self.nx)
+            .map(|i| {
+                let (a, b) = (self.nodes[j * self.nx + i], self.nodes[j1 * self.nx + i]);
+                [a[0] * (1.0 - ty) + b[0] * ty, a[1] * (1.0 - ty) + b[1] * ty]
+            })
+            .collect();
+        let inv = 1.0 / self.step;
+        let last = (self.nx - 1) as f64;
+        for (k, q) in out.iter_mut().enumerate() {
+            let fx = ((u0 + k as f64 * du - self.x0) * inv).clamp(0.0, last);
+            let i = (fx as usize).min(self.nx.saturating_sub(2));
+            let tx = fx - i as f64;
+            let (a, b) = (blend[i], blend[(i + 1).min(self.nx - 1)]);
+            *q = [a[0] * (1.0 - tx) + b[0] * tx, a[1] * (1.0 - tx) + b[1] * tx];
+        }
+    }
+
     /// The forward model `raw_from_ideal` at `q` and its Jacobian
     /// ∂raw/∂ideal, from the distortion polynomial's derivatives.
     #[inline]
@@ -192,6 +224,39 @@ mod tests {
             }
             let a = map.approx(u, v);
             assert!((a[0] - q[0]).abs() < 0.2 && (a[1] - q[1]).abs() < 0.2);
+        }
+    }
+
+    #[test]
+    fn row_sweep_equals_pointwise_approximation() {
+        let lens = Lens {
+            width_px: 400,
+            height_px: 300,
+            intrinsics: Intrinsics {
+                fx_px: 380.0,
+                fy_px: 381.0,
+                cx_px: 201.0,
+                cy_px: 148.0,
+            },
+            distortion: Distortion {
+                k1: -0.25,
+                k2: 0.1,
+                p1: 0.001,
+                p2: -0.002,
+                k3: -0.01,
+            },
+        };
+        let map = UndistortMap::new(&lens, -0.5, -0.5, 399.5, 299.5, 32.0);
+        let mut row = vec![[0.0; 2]; 101];
+        for v in [-0.5, 0.0, 17.3, 150.0, 299.5] {
+            map.approx_row(v, -0.5, 4.0, &mut row);
+            for (k, q) in row.iter().enumerate() {
+                let p = map.approx(-0.5 + 4.0 * k as f64, v);
+                assert!(
+                    (q[0] - p[0]).abs() < 1e-9 && (q[1] - p[1]).abs() < 1e-9,
+                    "{k} at v = {v}: {q:?} vs {p:?}"
+                );
+            }
         }
     }
 }

@@ -21,12 +21,14 @@
 //! (one row per vector lane, the block interleaved in a small scratch), the
 //! column passes sweep whole row segments (one column per lane), so no
 //! image-sized transpose is made. Image-sized buffers are taken from and
-//! returned to a small pool ([`take_buffer`], [`recycle_buffer`]): fresh
+//! returned to a small pool ([`crate::pool`]): fresh
 //! pages fault on first touch, which cost as much as the filter itself.
 
 use std::ops::{Add, Mul, Sub};
 
 use rayon::prelude::*;
+
+pub use crate::pool::{recycle_buffer, take_buffer, take_buffer_dirty};
 
 /// Scalars the recursions run on (`f32` for images, `f64` for tests). The
 /// inner kernels are written per concrete type (by a macro) so the compiler
@@ -396,67 +398,6 @@ impl Hole {
             v.push((bot, n));
         }
         v
-    }
-}
-
-/// Most large buffers kept for reuse (see [`take_buffer`]).
-const POOL_CAP: usize = 16;
-
-/// Large buffers returned by finished measurements. Fresh allocations of
-/// image-sized buffers are costly: each page of a new mapping faults on its
-/// first touch, which on one core took as long as the whole filter. A
-/// buffer from the pool is zeroed before reuse, so results never depend on
-/// what it held.
-static POOL: std::sync::Mutex<Vec<Box<dyn std::any::Any + Send>>> =
-    std::sync::Mutex::new(Vec::new());
-
-/// A pooled buffer of type `T` with capacity for `len` values, if any.
-fn from_pool<T: Send + 'static>(len: usize) -> Option<Vec<T>> {
-    let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
-    let k = pool.iter().position(|b| {
-        b.downcast_ref::<Vec<T>>()
-            .is_some_and(|v| v.capacity() >= len)
-    })?;
-    pool.swap_remove(k).downcast::<Vec<T>>().ok().map(|b| *b)
-}
-
-/// A zeroed buffer of `len` values, from the pool when one of that type
-/// and at least that capacity is there, otherwise freshly allocated.
-pub fn take_buffer<T: Copy + Default + Send + 'static>(len: usize) -> Vec<T> {
-    match from_pool::<T>(len) {
-        Some(mut v) => {
-            v.clear();
-            v.resize(len, T::default());
-            v
-        }
-        None => vec![T::default(); len],
-    }
-}
-
-/// A buffer of `len` values for a caller that overwrites every one of
-/// them: from the pool its old contents are left in place (no zeroing
-/// pass), fresh it is zeroed.
-pub fn take_buffer_dirty<T: Copy + Default + Send + 'static>(len: usize) -> Vec<T> {
-    match from_pool::<T>(len) {
-        Some(mut v) => {
-            v.truncate(len);
-            v.resize(len, T::default());
-            v
-        }
-        None => vec![T::default(); len],
-    }
-}
-
-/// Returns a buffer to the pool for [`take_buffer`] (small buffers are
-/// simply dropped; past `POOL_CAP` buffers the smallest is dropped).
-pub fn recycle_buffer<T: Copy + Send + 'static>(v: Vec<T>) {
-    if v.capacity() * std::mem::size_of::<T>() < 1 << 16 {
-        return;
-    }
-    let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
-    pool.push(Box::new(v));
-    if pool.len() > POOL_CAP {
-        pool.swap_remove(0);
     }
 }
 
