@@ -96,93 +96,115 @@ pub struct ExtractStats {
     pub refine_ms: f64,
 }
 
-/// The points binned by polar angle φ about the origin: `BINS` equal bins
-/// over [−π, π), each listing its points in index order (a counting sort).
-/// φ comes from [`atan2_approx`]; queries widen their range by a whole bin
-/// each side, far more than its error, and the caller tests every candidate
-/// exactly.
+/// The points binned by radius and polar angle φ about the origin: rings
+/// `R_BIN` pixels wide, each cut into `BINS` equal sectors over [−π, π),
+/// each bin listing its points in index order (a counting sort). A line's
+/// points at radius r lie at φ = θ + acos(ρ / r), so each ring is searched
+/// only over its own narrow sector range. φ comes from [`atan2_approx`];
+/// queries widen their range by a whole sector each side, far more than
+/// its error, and the caller tests every candidate exactly.
 struct Sorted {
-    /// `order[start[b]..start[b + 1]]`: the points of bin `b`.
-    start: Vec<usize>,
+    /// `order[start[k]..start[k + 1]]`: the points of bin `k = ring · BINS +
+    /// sector`.
+    start: Vec<u32>,
     order: Vec<usize>,
-    r_lo: f64,
-    r_hi: f64,
+    /// Radius of ring 0's inner edge, and the number of rings.
+    r0: f64,
+    rings: usize,
 }
 
-/// Bins of [`Sorted`]: about 0.18° each.
-const BINS: usize = 2048;
+/// Sectors of [`Sorted`]: about 0.35° each.
+const BINS: usize = 1024;
+
+/// Width of the rings of [`Sorted`], pixels.
+const R_BIN: f64 = 16.0;
 
 impl Sorted {
     fn bin_width() -> f64 {
         std::f64::consts::TAU / BINS as f64
     }
 
-    /// The bin of an angle in [−π, π] (π joins the last bin).
-    fn bin_of(phi: f64) -> usize {
+    /// The sector of an angle in [−π, π] (π joins the last sector).
+    fn sector_of(phi: f64) -> usize {
         (((phi + std::f64::consts::PI) / Self::bin_width()) as usize).min(BINS - 1)
     }
 
     fn new(points: &[FramePoint]) -> Self {
-        let bins: Vec<u16> = points
+        let radius = |p: &FramePoint| (p.x * p.x + p.y * p.y).sqrt();
+        let (r_lo, r_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
+            let r = radius(p);
+            (lo.min(r), hi.max(r))
+        });
+        let r0 = if r_lo.is_finite() { r_lo } else { 0.0 };
+        let rings = (((r_hi - r0) / R_BIN) as usize + 1).min(4096);
+        let keys: Vec<u32> = points
             .iter()
-            .map(|p| Self::bin_of(atan2_approx(p.y, p.x)) as u16)
+            .map(|p| {
+                let ring = (((radius(p) - r0) / R_BIN) as usize).min(rings - 1);
+                (ring * BINS + Self::sector_of(atan2_approx(p.y, p.x))) as u32
+            })
             .collect();
-        let mut start = vec![0usize; BINS + 1];
-        for &b in &bins {
-            start[b as usize + 1] += 1;
+        let mut start = vec![0u32; rings * BINS + 1];
+        for &k in &keys {
+            start[k as usize + 1] += 1;
         }
-        for b in 0..BINS {
-            start[b + 1] += start[b];
+        for k in 0..rings * BINS {
+            start[k + 1] += start[k];
         }
         let mut next = start.clone();
         let mut order = vec![0usize; points.len()];
-        for (k, &b) in bins.iter().enumerate() {
-            order[next[b as usize]] = k;
-            next[b as usize] += 1;
-        }
-        let (mut r2_lo, mut r2_hi) = (f64::INFINITY, 0.0f64);
-        for p in points {
-            let r2 = p.x * p.x + p.y * p.y;
-            r2_lo = r2_lo.min(r2);
-            r2_hi = r2_hi.max(r2);
+        for (i, &k) in keys.iter().enumerate() {
+            order[next[k as usize] as usize] = i;
+            next[k as usize] += 1;
         }
         Sorted {
             start,
             order,
-            r_lo: r2_lo.sqrt(),
-            r_hi: r2_hi.sqrt(),
+            r0,
+            rings,
         }
     }
 
-    /// Point indices whose polar angle can put them on the line's λ > 0
-    /// branch within `band` pixels (and some more: the caller tests each).
+    /// Every point index whose radius and polar angle allow it to lie on
+    /// the line's λ > 0 branch within `band` pixels (and some more: the
+    /// caller tests each).
     fn candidates(&self, theta: f64, rho: f64, band: f64, out: &mut Vec<usize>) {
         out.clear();
         if self.order.is_empty() {
             return;
         }
-        let r_lo = self.r_lo.max(rho.abs() + 1e-9);
-        let lo = theta + (rho / r_lo).clamp(-1.0, 1.0).acos() - (band + 2.0) / r_lo;
-        let hi = theta + (rho / self.r_hi.max(r_lo)).clamp(-1.0, 1.0).acos() + (band + 2.0) / r_lo;
-        // Whole bins from the one before `lo` to the one after `hi`, the
-        // range wrapping at most once.
         let (bw, pi) = (Self::bin_width(), std::f64::consts::PI);
-        let b_lo = ((lo + pi) / bw).floor() - 1.0;
-        let b_hi = ((hi + pi) / bw).floor() + 1.0;
-        if !(b_hi - b_lo + 1.0 < BINS as f64) {
-            out.extend_from_slice(&self.order);
-            return;
-        }
-        let first = (b_lo as i64).rem_euclid(BINS as i64) as usize;
-        let count = (b_hi - b_lo) as usize + 1;
-        let mut take = |a: usize, b: usize| {
-            out.extend_from_slice(&self.order[self.start[a]..self.start[b]]);
-        };
-        if first + count <= BINS {
-            take(first, first + count);
-        } else {
-            take(first, BINS);
-            take(0, first + count - BINS);
+        for ring in 0..self.rings {
+            // A point at radius r ∈ [a, b] within `band` of the line has
+            // p·n = ρ' ∈ [ρ − band, ρ + band] and, on the λ > 0 branch,
+            // φ = θ + acos(ρ' / r): acos falls as ρ' / r grows, so the
+            // extremes are at (ρ + band) / a and (ρ − band) / b. The radii
+            // are widened by a hair for rounding at the ring edges.
+            let a = (self.r0 + ring as f64 * R_BIN) * (1.0 - 1e-9);
+            let b = (self.r0 + (ring + 1) as f64 * R_BIN) * (1.0 + 1e-9);
+            let lo = theta + ((rho + band) / a.max(1e-9)).clamp(-1.0, 1.0).acos();
+            let hi = theta + ((rho - band) / b).clamp(-1.0, 1.0).acos();
+            // Whole sectors from the one before `lo` to the one after `hi`,
+            // the range wrapping at most once.
+            let s_lo = ((lo + pi) / bw).floor() - 1.0;
+            let s_hi = ((hi + pi) / bw).floor() + 1.0;
+            let base = ring * BINS;
+            let mut take = |s0: usize, s1: usize| {
+                let (i0, i1) = (self.start[base + s0], self.start[base + s1]);
+                out.extend_from_slice(&self.order[i0 as usize..i1 as usize]);
+            };
+            if !(s_hi - s_lo + 1.0 < BINS as f64) {
+                take(0, BINS);
+                continue;
+            }
+            let first = (s_lo as i64).rem_euclid(BINS as i64) as usize;
+            let count = (s_hi - s_lo) as usize + 1;
+            if first + count <= BINS {
+                take(first, first + count);
+            } else {
+                take(first, BINS);
+                take(0, first + count - BINS);
+            }
         }
     }
 }

@@ -209,12 +209,25 @@ impl HoughSpace {
         {
             // (x + y, y − x) is the point's direction turned by −π/4.
             let sense = 1.0f64.copysign(n.x * (x + y) + n.y * (y - x));
-            let b = atan2_approx(sense * n.y, sense * n.x);
+            let (nx, ny) = (sense * n.x, sense * n.y);
+            let h = self.half_window as i64;
+            // Over the window, |θ − b| ≤ (h + 1) cells, so ρ = p·n_θ and
+            // λ = p·d_θ stay within r·Δ of their values at b: a point whose
+            // window cannot reach the ρ range or λ > 0 (a quarter of a
+            // spreader image's line pixels) is dropped before the scan. The
+            // 1e-3 px spare covers the single-precision cell tests.
+            let reach = (x * x + y * y).sqrt() * (h + 1) as f64 * self.theta_cell + 1e-3;
+            let rho_b = x * nx + y * ny;
+            let lam_b = -x * ny + y * nx;
+            if rho_b + reach < self.rho_min || rho_b - reach >= self.rho_max || lam_b + reach <= 0.0
+            {
+                return (0, 0);
+            }
+            let b = atan2_approx(ny, nx);
             // b lies in cell c: the window is c ± half_window, which holds
             // every θ within the tolerance of b with half a cell to spare,
             // far more than the error of b.
             let c = floor_i64(b * self.inv_theta_cell);
-            let h = self.half_window as i64;
             return (c - h, (2 * h + 1).min(self.n_theta as i64));
         }
         let r = (x * x + y * y).sqrt();

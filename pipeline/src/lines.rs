@@ -229,32 +229,33 @@ impl Sets {
     }
 }
 
-/// Hysteresis on sparse candidates: `rows[y]` lists row `y`'s candidates as
-/// `(x, strong)` in increasing `x`, and the result says, in the same order
-/// (rows concatenated), which candidates are 8-connected through other
-/// candidates to a strong one. Connected components are found by joining
-/// each candidate to its left neighbour and to its neighbours in the row
-/// above (a two-pointer walk over the two sorted rows), without an
-/// image-sized buffer.
-fn hysteresis(rows: &[Vec<(usize, bool)>]) -> Vec<bool> {
+/// Hysteresis on sparse candidates: `rows[y]` lists row `y`'s candidates in
+/// increasing column, `mark(c)` gives a candidate's `(column, strong)`, and
+/// the result says, in the same order (rows concatenated), which candidates
+/// are 8-connected through other candidates to a strong one. Connected
+/// components are found by joining each candidate to its left neighbour and
+/// to its neighbours in the row above (a two-pointer walk over the two
+/// sorted rows), without an image-sized buffer.
+fn hysteresis<C>(rows: &[Vec<C>], mark: impl Fn(&C) -> (usize, bool)) -> Vec<bool> {
     let n: usize = rows.iter().map(Vec::len).sum();
     let mut sets = Sets((0..n as u32).collect());
     let mut first = 0usize;
-    let mut prev: (usize, &[(usize, bool)]) = (0, &[]);
+    let mut prev: (usize, &[C]) = (0, &[]);
     for row in rows {
         let mut j = 0usize;
-        for (i, &(x, _)) in row.iter().enumerate() {
+        for (i, c) in row.iter().enumerate() {
+            let x = mark(c).0;
             let me = (first + i) as u32;
-            if i > 0 && row[i - 1].0 + 1 == x {
+            if i > 0 && mark(&row[i - 1]).0 + 1 == x {
                 sets.union(me, me - 1);
             }
             // The row above: candidates at x − 1, x, x + 1.
             let (p0, above) = prev;
-            while j < above.len() && above[j].0 + 1 < x {
+            while j < above.len() && mark(&above[j]).0 + 1 < x {
                 j += 1;
             }
             let mut t = j;
-            while t < above.len() && above[t].0 <= x + 1 {
+            while t < above.len() && mark(&above[t]).0 <= x + 1 {
                 sets.union(me, (p0 + t) as u32);
                 t += 1;
             }
@@ -265,8 +266,8 @@ fn hysteresis(rows: &[Vec<(usize, bool)>]) -> Vec<bool> {
     let mut strong = vec![false; n];
     let mut k = 0u32;
     for row in rows {
-        for &(_, s) in row {
-            if s {
+        for c in row {
+            if mark(c).1 {
                 let r = sets.find(k);
                 strong[r as usize] = true;
             }
@@ -283,11 +284,11 @@ fn hysteresis(rows: &[Vec<(usize, bool)>]) -> Vec<bool> {
 /// pixels belong to the examined region, for the statistics, and which may
 /// hold line pixels; `level` is the magnitude of the image's values (e.g.
 /// their largest absolute value), for the floor of the noise level.
-pub fn detect_lines(
+pub fn detect_lines<R: Fn(usize, usize) -> bool + Sync>(
     resp: &Responses<f32>,
     lam: &[f32],
     origin: (usize, usize),
-    in_region: &(dyn Fn(usize, usize) -> bool + Sync),
+    in_region: &R,
     level: f32,
     opts: &LineOptions,
 ) -> LineDetection {
@@ -342,15 +343,12 @@ pub fn detect_lines(
                     let x = x0 + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
                     let l0 = row[x];
-                    if !in_region(x, y) {
-                        continue;
-                    }
                     let (nx, ny) = normal_at(resp, x, y, l0);
                     let (sx, sy) = nms_step(nx, ny);
                     let ip = ((y as isize + sy) as usize) * w + (x as isize + sx) as usize;
                     let im = ((y as isize - sy) as usize) * w + (x as isize - sx) as usize;
                     let (lp, lm) = (lam[ip], lam[im]);
-                    if !(l0 > lm && l0 >= lp) {
+                    if !(l0 > lm && l0 >= lp) || !in_region(x, y) {
                         continue;
                     }
                     // Parabola through (−1, lm), (0, l0), (1, lp) along the step.
@@ -376,11 +374,7 @@ pub fn detect_lines(
         .collect();
 
     // Hysteresis: the 8-connected groups of candidates holding a strong one.
-    let marks: Vec<Vec<(usize, bool)>> = rows
-        .iter()
-        .map(|r| r.iter().map(|c| (c.x, c.strength >= high)).collect())
-        .collect();
-    let keep = hysteresis(&marks);
+    let keep = hysteresis(&rows, |c| (c.x, c.strength >= high));
     let (ox, oy) = origin;
     let mut pixels = crate::pool::take_empty::<LinePixel>(keep.len());
     pixels.extend(

@@ -448,22 +448,7 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
             && v + border < h
             && mask[(v / BLOCK) * mw + u / BLOCK]
     };
-    // The largest magnitude, in eight running maxima the compiler can
-    // vectorise (a maximum does not depend on the order of its operands).
-    let level = {
-        let mut acc = [0.0f32; 8];
-        let chunks = window.chunks_exact(8);
-        let tail = chunks
-            .remainder()
-            .iter()
-            .fold(0.0f32, |m, v| m.max(v.abs()));
-        for c in chunks {
-            for (a, v) in acc.iter_mut().zip(c) {
-                *a = a.max(v.abs());
-            }
-        }
-        acc.iter().fold(tail, |m, v| m.max(*v))
-    };
+    let level = resp.input_max_abs;
     let mut det = detect_lines(&resp, &lam, (x0, y0), &region, level, &line_opts);
     // The filter's image-sized buffers serve the next measurement.
     crate::ziou::recycle_responses(resp);

@@ -22,6 +22,8 @@ pub struct UndistortMap {
     nx: usize,
     ny: usize,
     nodes: Vec<[f64; 2]>,
+    /// `1 / fx`, `1 / fy`: the Newton steps multiply rather than divide.
+    inv_f: [f64; 2],
 }
 
 impl UndistortMap {
@@ -50,6 +52,7 @@ impl UndistortMap {
             nx,
             ny,
             nodes,
+            inv_f: [1.0 / lens.intrinsics.fx_px, 1.0 / lens.intrinsics.fy_px],
         }
     }
 
@@ -121,7 +124,10 @@ impl UndistortMap {
     fn forward(&self, q: [f64; 2]) -> ([f64; 2], [[f64; 2]; 2]) {
         let k = &self.lens.intrinsics;
         let d = &self.lens.distortion;
-        let (x, y) = ((q[0] - k.cx_px) / k.fx_px, (q[1] - k.cy_px) / k.fy_px);
+        let (x, y) = (
+            (q[0] - k.cx_px) * self.inv_f[0],
+            (q[1] - k.cy_px) * self.inv_f[1],
+        );
         let r2 = x * x + y * y;
         let radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
         let xd = x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x);
@@ -134,8 +140,8 @@ impl UndistortMap {
         let raw = [k.fx_px * xd + k.cx_px, k.fy_px * yd + k.cy_px];
         // In pixels: diag(fx, fy) · J · diag(1/fx, 1/fy).
         let jac = [
-            [jxx, jxy * k.fx_px / k.fy_px],
-            [jxy * k.fy_px / k.fx_px, jyy],
+            [jxx, jxy * k.fx_px * self.inv_f[1]],
+            [jxy * k.fy_px * self.inv_f[0], jyy],
         ];
         (raw, jac)
     }
@@ -143,7 +149,7 @@ impl UndistortMap {
     /// The ideal position of a raw position, exact to the forward model:
     /// Newton's method on the distortion polynomial with its exact
     /// Jacobian, from the interpolated start, which converges
-    /// quadratically (two or three steps to 1e-10 px).
+    /// quadratically (two steps to about 1e-13 px for usual lenses).
     pub fn exact(&self, u: f64, v: f64) -> [f64; 2] {
         if self.identity {
             return [u, v];
@@ -159,8 +165,19 @@ impl UndistortMap {
             if det.abs() < 1e-12 {
                 break;
             }
-            q[0] -= (j[1][1] * ex - j[0][1] * ey) / det;
-            q[1] -= (j[0][0] * ey - j[1][0] * ex) / det;
+            let inv = 1.0 / det;
+            let step = [
+                (j[1][1] * ex - j[0][1] * ey) * inv,
+                (j[0][0] * ey - j[1][0] * ex) * inv,
+            ];
+            q[0] -= step[0];
+            q[1] -= step[1];
+            // Convergence is quadratic: after a step under 1e-6 px the
+            // residual is of order 1e-12 px times the distortion's
+            // curvature, so a further evaluation to confirm it is skipped.
+            if step[0].abs() < 1e-6 && step[1].abs() < 1e-6 {
+                break;
+            }
         }
         q
     }

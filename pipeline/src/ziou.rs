@@ -47,6 +47,10 @@ pub trait Real:
     fn zero() -> Self {
         Self::from_f64(0.0)
     }
+    /// The larger of two values (either, if one is NaN: the other).
+    fn max_of(self, other: Self) -> Self;
+    /// The largest absolute value of a slice (0 for an empty one).
+    fn max_abs(v: &[Self]) -> Self;
     /// `cur = c0 x + c1 xp + c2 p1 + c3 p2`, element-wise (equal lengths).
     fn causal_row(
         cur: &mut [Self],
@@ -83,6 +87,27 @@ macro_rules! impl_real {
         impl Real for $t {
             fn from_f64(v: f64) -> Self {
                 v as $t
+            }
+
+            fn max_of(self, other: Self) -> Self {
+                self.max(other)
+            }
+
+            // Eight running maxima the compiler can vectorise (a maximum
+            // does not depend on the order of its operands).
+            fn max_abs(v: &[$t]) -> $t {
+                let mut acc = [0.0 as $t; 8];
+                let chunks = v.chunks_exact(8);
+                let tail = chunks
+                    .remainder()
+                    .iter()
+                    .fold(0.0 as $t, |m, x| m.max(x.abs()));
+                for c in chunks {
+                    for (a, x) in acc.iter_mut().zip(c) {
+                        *a = a.max(x.abs());
+                    }
+                }
+                acc.iter().fold(tail, |m, x| m.max(*x))
             }
 
             // Not inlined on purpose: as a function its slice arguments are
@@ -361,6 +386,9 @@ pub struct Responses<T> {
     pub across_columns: Vec<T>,
     /// `g` along rows × `f` along columns: the response across rows.
     pub across_rows: Vec<T>,
+    /// The largest absolute value of the filtered window (the magnitude of
+    /// the image's values, for noise floors).
+    pub input_max_abs: T,
 }
 
 /// A disc of the window that need not be filtered (the inside of the
@@ -443,7 +471,7 @@ impl<T: Real> RowScratch<T> {
 /// intervals `cols` (each filtered on its own, its ends replicated). The
 /// results go to `oa`, `ob` (the block's rows, row-major); columns outside
 /// every interval are left as they are. Lanes past `nl` repeat the last
-/// row and are discarded.
+/// row and are discarded. Returns the largest absolute value of the rows.
 #[allow(clippy::too_many_arguments)]
 fn row_block<T: Real>(
     ra: &Recursion<T>,
@@ -456,11 +484,16 @@ fn row_block<T: Real>(
     oa: &mut [T],
     ob: &mut [T],
     s: &mut RowScratch<T>,
-) {
+) -> T {
+    let mut level = T::zero();
     for l in 0..LANES {
         let r = r0 + l.min(nl - 1);
-        for (xu, v) in s.x.iter_mut().zip(&src[r * w..(r + 1) * w]) {
+        let row = &src[r * w..(r + 1) * w];
+        for (xu, v) in s.x.iter_mut().zip(row) {
             xu[l] = *v;
+        }
+        if l < nl {
+            level = level.max_of(T::max_abs(row));
         }
     }
     // The columns outside every interval (the hole) are set to zero.
@@ -497,6 +530,7 @@ fn row_block<T: Real>(
             }
         }
     }
+    level
 }
 
 /// Row pass of two recursions over the whole window, blocks of `LANES`
@@ -509,12 +543,12 @@ fn row_pass<T: Real>(
     w: usize,
     h: usize,
     hole: Option<&Hole>,
-) -> (Vec<T>, Vec<T>) {
+) -> (Vec<T>, Vec<T>, T) {
     // Every pixel is written, the hole's with zeros.
     let mut a = take_buffer_dirty::<T>(w * h);
     let mut b = take_buffer_dirty::<T>(w * h);
     if w == 0 || h == 0 {
-        return (a, b);
+        return (a, b, T::zero());
     }
     // The hole with its axes swapped: its "columns" are the window's rows.
     let hole_t = hole.map(|hl| Hole {
@@ -522,19 +556,23 @@ fn row_pass<T: Real>(
         cy: hl.cx,
         radius: hl.radius,
     });
-    a.par_chunks_mut(LANES * w)
+    // The input's largest magnitude comes along, from the rows as they are
+    // copied (the order of a maximum's operands does not matter).
+    let level = a
+        .par_chunks_mut(LANES * w)
         .zip(b.par_chunks_mut(LANES * w))
         .enumerate()
-        .for_each_init(
+        .map_init(
             || RowScratch::new(w),
             |s, (k, (ca, cb))| {
                 let r0 = k * LANES;
                 let nl = ca.len() / w;
                 let cols = Hole::intervals(hole_t.as_ref(), r0, r0 + nl, w);
-                row_block(ra, rb, src, w, r0, nl, &cols, ca, cb, s);
+                row_block(ra, rb, src, w, r0, nl, &cols, ca, cb, s)
             },
-        );
-    (a, b)
+        )
+        .reduce(T::zero, T::max_of);
+    (a, b, level)
 }
 
 /// One `STRIP`-wide block of columns of the column pass: its columns
@@ -558,88 +596,128 @@ impl ColumnBlock {
     }
 }
 
-/// The column pass of `rec` over a group of column blocks starting at
-/// column `c0` of `src` (`w` wide, row-major): `out[r]` is row `r`'s segment
-/// of the output over the group. The sweeps go row by row across the whole
-/// group, so memory is read in order and the inner loops vectorise over
-/// long runs. Each block's row intervals are filtered on their own, their
-/// ends replicated; rows outside every interval are set to zero.
-#[allow(clippy::too_many_arguments)]
-fn column_group<T: Real>(
-    rec: &Recursion<T>,
-    src: &[T],
-    w: usize,
-    c0: usize,
-    blocks: &[ColumnBlock],
-    out: &mut [&mut [T]],
-    init: &mut Vec<T>,
-    ym: &mut [Vec<T>; 2],
-) {
-    let h = out.len();
-    let Some(n) = out.first().map(|r| r.len()) else {
-        return;
-    };
-    let row = |r: usize, b: &ColumnBlock| &src[r * w + c0 + b.j0..r * w + c0 + b.j1];
-    init.resize(n, T::zero());
-    ym[0].resize(n, T::zero());
-    ym[1].resize(n, T::zero());
-    let (n0, n1, m1, m2, d1, d2) = (rec.n0, rec.n1, rec.m1, rec.m2, rec.d1, rec.d2);
-    // Causal pass: rows r0−1 and r0−2 of an interval take the steady state
-    // of its row r0. Rows outside every interval (the hole) are set to zero.
-    for r in 0..h {
-        let (done, rest) = out.split_at_mut(r);
-        let cur = &mut *rest[0];
-        for b in blocks {
-            let Some((r0, _)) = b.interval(r) else {
-                cur[b.j0..b.j1].fill(T::zero());
-                continue;
-            };
-            let x = row(r, b);
-            let ini = &mut init[b.j0..b.j1];
-            if r == r0 {
-                for (i, v) in ini.iter_mut().zip(x) {
-                    *i = rec.causal_gain * *v;
+/// A run of adjacent columns of a group that share one row interval at a
+/// given row (or that all lie in the hole there): one call of the inner
+/// kernels serves them all.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Span {
+    j0: usize,
+    j1: usize,
+    rows: Option<(usize, usize)>,
+}
+
+/// For each of the `h` rows, the group's blocks merged into spans (most
+/// rows, away from the hole, are a single span).
+fn row_spans(blocks: &[ColumnBlock], h: usize) -> Vec<Vec<Span>> {
+    (0..h)
+        .map(|r| {
+            let mut spans: Vec<Span> = Vec::new();
+            for b in blocks {
+                let rows = b.interval(r);
+                match spans.last_mut() {
+                    Some(s) if s.rows == rows && s.j1 == b.j0 => s.j1 = b.j1,
+                    _ => spans.push(Span {
+                        j0: b.j0,
+                        j1: b.j1,
+                        rows,
+                    }),
                 }
             }
-            let xp = row(if r > r0 { r - 1 } else { r0 }, b);
-            let p1: &[T] = if r > r0 {
-                &done[r - 1][b.j0..b.j1]
-            } else {
-                ini
-            };
-            let p2: &[T] = if r > r0 + 1 {
-                &done[r - 2][b.j0..b.j1]
-            } else {
-                ini
-            };
-            T::causal_row(&mut cur[b.j0..b.j1], x, xp, p1, p2, [n0, n1, d1, d2]);
+            spans
+        })
+        .collect()
+}
+
+/// One recursion of the column pass over a group: its coefficients, its
+/// source (`w` wide, row-major) and the group's row segments of its output,
+/// with its scratch rows.
+struct ColumnJob<'a, T> {
+    rec: Recursion<T>,
+    src: &'a [T],
+    out: Vec<&'a mut [T]>,
+    init: Vec<T>,
+    ym: [Vec<T>; 2],
+}
+
+/// The column pass of several recursions over a group of columns starting
+/// at column `c0`: `job.out[r]` is row `r`'s segment of a job's output over
+/// the group. The sweeps go row by row across the whole group and, within a
+/// row, through every job, so memory is read in order, a source row read
+/// by two jobs is read from cache the second time, and the inner loops
+/// vectorise over long runs. Each span's row interval is filtered on its
+/// own, its ends replicated; rows outside every interval are set to zero.
+fn column_group<T: Real>(jobs: &mut [ColumnJob<T>], w: usize, c0: usize, spans: &[Vec<Span>]) {
+    let h = spans.len();
+    for job in jobs.iter_mut() {
+        let n = job.out.first().map_or(0, |r| r.len());
+        job.init.resize(n, T::zero());
+        job.ym[0].resize(n, T::zero());
+        job.ym[1].resize(n, T::zero());
+    }
+    // Causal pass: rows r0−1 and r0−2 of an interval take the steady state
+    // of its row r0. Rows outside every interval (the hole) are set to zero.
+    for (r, row_spans) in spans.iter().enumerate() {
+        for job in jobs.iter_mut() {
+            let rec = job.rec;
+            let src = job.src;
+            let row = |r: usize, s: &Span| &src[r * w + c0 + s.j0..r * w + c0 + s.j1];
+            let (done, rest) = job.out.split_at_mut(r);
+            let cur = &mut *rest[0];
+            for sp in row_spans {
+                let Some((r0, _)) = sp.rows else {
+                    cur[sp.j0..sp.j1].fill(T::zero());
+                    continue;
+                };
+                let x = row(r, sp);
+                let ini = &mut job.init[sp.j0..sp.j1];
+                if r == r0 {
+                    for (i, v) in ini.iter_mut().zip(x) {
+                        *i = rec.causal_gain * *v;
+                    }
+                }
+                let xp = row(if r > r0 { r - 1 } else { r0 }, sp);
+                let p1: &[T] = if r > r0 {
+                    &done[r - 1][sp.j0..sp.j1]
+                } else {
+                    ini
+                };
+                let p2: &[T] = if r > r0 + 1 {
+                    &done[r - 2][sp.j0..sp.j1]
+                } else {
+                    ini
+                };
+                let c = [rec.n0, rec.n1, rec.d1, rec.d2];
+                T::causal_row(&mut cur[sp.j0..sp.j1], x, xp, p1, p2, c);
+            }
         }
     }
     // Anticausal pass: rows r1 and r1+1 of an interval replicate its row
     // r1−1. y⁻(r+2) and y⁻(r+1) live in the scratch rows of parities r and
     // r+1; the new y⁻(r) overwrites y⁻(r+2).
-    let [ya, yb] = ym;
     for r in (0..h).rev() {
-        let (y2, y1) = if r % 2 == 0 {
-            (&mut *ya, &mut *yb)
-        } else {
-            (&mut *yb, &mut *ya)
-        };
-        let cur = &mut *out[r];
-        for b in blocks {
-            let Some((_, r1)) = b.interval(r) else {
-                continue;
-            };
-            let (z2, z1) = (&mut y2[b.j0..b.j1], &mut y1[b.j0..b.j1]);
-            if r + 1 == r1 {
-                for ((p, q), v) in z1.iter_mut().zip(z2.iter_mut()).zip(row(r, b)) {
-                    *p = rec.anticausal_gain * *v;
-                    *q = *p;
+        for job in jobs.iter_mut() {
+            let rec = job.rec;
+            let src = job.src;
+            let row = |r: usize, s: &Span| &src[r * w + c0 + s.j0..r * w + c0 + s.j1];
+            let [ya, yb] = &mut job.ym;
+            let (y2, y1) = if r % 2 == 0 { (ya, yb) } else { (yb, ya) };
+            let cur = &mut *job.out[r];
+            for sp in &spans[r] {
+                let Some((_, r1)) = sp.rows else {
+                    continue;
+                };
+                let (z2, z1) = (&mut y2[sp.j0..sp.j1], &mut y1[sp.j0..sp.j1]);
+                if r + 1 == r1 {
+                    for ((p, q), v) in z1.iter_mut().zip(z2.iter_mut()).zip(row(r, sp)) {
+                        *p = rec.anticausal_gain * *v;
+                        *q = *p;
+                    }
                 }
+                let x1 = row((r + 1).min(r1 - 1), sp);
+                let x2 = row((r + 2).min(r1 - 1), sp);
+                let c = [rec.m1, rec.m2, rec.d1, rec.d2];
+                T::anticausal_row(&mut cur[sp.j0..sp.j1], z2, z1, x1, x2, c);
             }
-            let x1 = row((r + 1).min(r1 - 1), b);
-            let x2 = row((r + 2).min(r1 - 1), b);
-            T::anticausal_row(&mut cur[b.j0..b.j1], z2, z1, x1, x2, [m1, m2, d1, d2]);
         }
     }
 }
@@ -679,7 +757,7 @@ pub fn responses<T: Real>(
     let f: Recursion<T> = filter.f.cast();
     let g: Recursion<T> = filter.g.cast();
     // g and f along the rows.
-    let (gx, fx) = row_pass(&g, &f, src, w, h, hole.as_ref());
+    let (gx, fx, input_max_abs) = row_pass(&g, &f, src, w, h, hole.as_ref());
     // Every pixel is written, the hole's with zeros.
     let mut smooth = take_buffer_dirty::<T>(w * h);
     let mut across_columns = take_buffer_dirty::<T>(w * h);
@@ -696,27 +774,31 @@ pub fn responses<T: Real>(
             .zip(group_rows(&mut across_rows, w, gw))
             .enumerate()
             .collect();
-        jobs.into_par_iter()
-            .for_each(|(k, ((mut sm, mut cx), mut ry))| {
-                let c0 = k * gw;
-                let c1 = (c0 + gw).min(w);
-                let blocks: Vec<ColumnBlock> = (c0..c1)
-                    .step_by(STRIP)
-                    .map(|b0| {
-                        let b1 = (b0 + STRIP).min(c1);
-                        ColumnBlock {
-                            j0: b0 - c0,
-                            j1: b1 - c0,
-                            rows: Hole::intervals(hole.as_ref(), b0, b1, h),
-                        }
-                    })
-                    .collect();
-                let mut init = Vec::new();
-                let mut ym = [Vec::new(), Vec::new()];
-                column_group(&g, &gx, w, c0, &blocks, &mut sm, &mut init, &mut ym);
-                column_group(&f, &gx, w, c0, &blocks, &mut ry, &mut init, &mut ym);
-                column_group(&g, &fx, w, c0, &blocks, &mut cx, &mut init, &mut ym);
-            });
+        jobs.into_par_iter().for_each(|(k, ((sm, cx), ry))| {
+            let c0 = k * gw;
+            let c1 = (c0 + gw).min(w);
+            let blocks: Vec<ColumnBlock> = (c0..c1)
+                .step_by(STRIP)
+                .map(|b0| {
+                    let b1 = (b0 + STRIP).min(c1);
+                    ColumnBlock {
+                        j0: b0 - c0,
+                        j1: b1 - c0,
+                        rows: Hole::intervals(hole.as_ref(), b0, b1, h),
+                    }
+                })
+                .collect();
+            let spans = row_spans(&blocks, h);
+            let job = |rec: Recursion<T>, src, out| ColumnJob {
+                rec,
+                src,
+                out,
+                init: Vec::new(),
+                ym: [Vec::new(), Vec::new()],
+            };
+            let mut jobs = [job(g, &gx, sm), job(f, &gx, ry), job(g, &fx, cx)];
+            column_group(&mut jobs, w, c0, &spans);
+        });
     }
     recycle_buffer(gx);
     recycle_buffer(fx);
@@ -726,6 +808,7 @@ pub fn responses<T: Real>(
         smooth,
         across_columns,
         across_rows,
+        input_max_abs,
     }
 }
 
