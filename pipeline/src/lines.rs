@@ -81,17 +81,22 @@ pub struct LineDetection {
 /// undefined, get 0.
 pub fn strength(resp: &Responses<f32>) -> Vec<f32> {
     let (w, h) = (resp.w, resp.h);
-    let mut out = crate::ziou::take_buffer::<f32>(w * h);
     if w < 3 || h < 3 {
-        return out;
+        return crate::ziou::take_buffer::<f32>(w * h);
     }
+    // Every value is written below (the border ones with 0), so the buffer
+    // needs no zeroing pass.
+    let mut out = crate::ziou::take_buffer_dirty::<f32>(w * h);
     let s = &resp.smooth;
     // Whole rows at a time, the neighbours as shifted slices, so the loop
     // vectorises; the arithmetic is that of `tensor`, term for term.
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         if y == 0 || y + 1 >= h {
+            row.fill(0.0);
             return;
         }
+        row[0] = 0.0;
+        row[w - 1] = 0.0;
         let up = &s[(y - 1) * w..y * w];
         let dn = &s[(y + 1) * w..(y + 2) * w];
         let rx = &resp.across_columns[y * w + 1..(y + 1) * w - 1];

@@ -465,10 +465,13 @@ pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Me
     {
         use rayon::prelude::*;
         exact
-            .par_iter_mut()
-            .zip(det.pixels.par_iter())
-            .with_min_len(1024)
-            .for_each(|(q, p)| *q = map.exact(p.u, p.v));
+            .par_chunks_mut(1024)
+            .zip(det.pixels.par_chunks(1024))
+            .for_each_init(Vec::new, |raw, (q, px)| {
+                raw.clear();
+                raw.extend(px.iter().map(|p| [p.u, p.v]));
+                map.exact_many(raw, q);
+            });
     }
     for (k, (p, &q)) in det.pixels.iter().zip(&exact).enumerate() {
         let f = to_frame(q);

@@ -181,6 +181,52 @@ impl UndistortMap {
         }
         q
     }
+
+    /// [`UndistortMap::exact`] of many raw positions into `out` (same
+    /// length). Each position takes the two Newton steps that usually
+    /// suffice, in a loop without branches, so the work of neighbouring
+    /// positions overlaps; a position whose second step is not yet below
+    /// 1e-6 px (or whose Jacobian is degenerate) is redone by `exact`.
+    pub fn exact_many(&self, raw: &[[f64; 2]], out: &mut [[f64; 2]]) {
+        assert_eq!(raw.len(), out.len(), "exact_many: lengths");
+        if self.identity {
+            out.copy_from_slice(raw);
+            return;
+        }
+        for (o, r) in out.iter_mut().zip(raw) {
+            *o = self.interp(r[0], r[1]);
+        }
+        let mut redo = false;
+        for (q, r) in out.iter_mut().zip(raw) {
+            let mut last = [0.0f64; 2];
+            let mut ok = true;
+            for _ in 0..2 {
+                let (f, j) = self.forward(*q);
+                let (ex, ey) = (f[0] - r[0], f[1] - r[1]);
+                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+                ok &= det.abs() >= 1e-12;
+                let inv = 1.0 / det;
+                last = [
+                    (j[1][1] * ex - j[0][1] * ey) * inv,
+                    (j[0][0] * ey - j[1][0] * ex) * inv,
+                ];
+                q[0] -= last[0];
+                q[1] -= last[1];
+            }
+            ok &= last[0].abs() < 1e-6 && last[1].abs() < 1e-6;
+            if !ok {
+                q[0] = f64::NAN;
+                redo = true;
+            }
+        }
+        if redo {
+            for (q, r) in out.iter_mut().zip(raw) {
+                if q[0].is_nan() {
+                    *q = self.exact(r[0], r[1]);
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -241,6 +287,47 @@ mod tests {
             }
             let a = map.approx(u, v);
             assert!((a[0] - q[0]).abs() < 0.2 && (a[1] - q[1]).abs() < 0.2);
+        }
+    }
+
+    #[test]
+    fn batch_equals_pointwise_exact_inverse() {
+        let lens = Lens {
+            width_px: 400,
+            height_px: 300,
+            intrinsics: Intrinsics {
+                fx_px: 380.0,
+                fy_px: 381.0,
+                cx_px: 201.0,
+                cy_px: 148.0,
+            },
+            distortion: Distortion {
+                k1: -0.25,
+                k2: 0.1,
+                p1: 0.001,
+                p2: -0.002,
+                k3: -0.01,
+            },
+        };
+        let map = UndistortMap::new(&lens, -0.5, -0.5, 399.5, 299.5, 32.0);
+        let raw: Vec<[f64; 2]> = (0..2000)
+            .map(|k| {
+                [
+                    (k as f64 * 37.17) % 400.0 - 0.5,
+                    (k as f64 * 11.91) % 300.0 - 0.5,
+                ]
+            })
+            .collect();
+        let mut out = vec![[0.0; 2]; raw.len()];
+        map.exact_many(&raw, &mut out);
+        for (r, q) in raw.iter().zip(&out) {
+            let back = lens.raw_from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
+            assert!(
+                (back.x - r[0]).abs() < 1e-9 && (back.y - r[1]).abs() < 1e-9,
+                "{r:?} → {q:?} → {back:?}"
+            );
+            let e = map.exact(r[0], r[1]);
+            assert!((e[0] - q[0]).abs() < 1e-9 && (e[1] - q[1]).abs() < 1e-9);
         }
     }
 

@@ -486,15 +486,29 @@ fn row_block<T: Real>(
     s: &mut RowScratch<T>,
 ) -> T {
     let mut level = T::zero();
-    for l in 0..LANES {
+    let rows: [&[T]; LANES] = std::array::from_fn(|l| {
         let r = r0 + l.min(nl - 1);
-        let row = &src[r * w..(r + 1) * w];
-        for (xu, v) in s.x.iter_mut().zip(row) {
-            xu[l] = *v;
+        &src[r * w..(r + 1) * w]
+    });
+    for row in &rows[..nl] {
+        level = level.max_of(T::max_abs(row));
+    }
+    // Interleaved in 8 × 8 tiles, a fixed-size transpose the compiler can
+    // turn into shuffles.
+    let tiles = w / LANES;
+    for (t, tile) in s.x[..tiles * LANES].chunks_exact_mut(LANES).enumerate() {
+        let u = t * LANES;
+        let block: [[T; LANES]; LANES] = std::array::from_fn(|l| {
+            rows[l][u..u + LANES]
+                .try_into()
+                .unwrap_or([T::zero(); LANES])
+        });
+        for (k, xu) in tile.iter_mut().enumerate() {
+            *xu = std::array::from_fn(|l| block[l][k]);
         }
-        if l < nl {
-            level = level.max_of(T::max_abs(row));
-        }
+    }
+    for u in tiles * LANES..w {
+        s.x[u] = std::array::from_fn(|l| rows[l][u]);
     }
     // The columns outside every interval (the hole) are set to zero.
     let mut next = 0;
