@@ -177,13 +177,17 @@ impl Sorted {
         for ring in 0..self.rings {
             // A point at radius r ∈ [a, b] within `band` of the line has
             // p·n = ρ' ∈ [ρ − band, ρ + band] and, on the λ > 0 branch,
-            // φ = θ + acos(ρ' / r): acos falls as ρ' / r grows, so the
-            // extremes are at (ρ + band) / a and (ρ − band) / b. The radii
-            // are widened by a hair for rounding at the ring edges.
-            let a = (self.r0 + ring as f64 * R_BIN) * (1.0 - 1e-9);
+            // φ = θ + acos(ρ' / r): acos falls as ρ' / r grows, so φ's
+            // extremes are at the extremes of ρ' / r (a positive numerator
+            // is largest over a, a negative one over b). The radii are
+            // widened by a hair for rounding at the ring edges.
+            let a = ((self.r0 + ring as f64 * R_BIN) * (1.0 - 1e-9)).max(1e-9);
             let b = (self.r0 + (ring + 1) as f64 * R_BIN) * (1.0 + 1e-9);
-            let lo = theta + ((rho + band) / a.max(1e-9)).clamp(-1.0, 1.0).acos();
-            let hi = theta + ((rho - band) / b).clamp(-1.0, 1.0).acos();
+            let (top, bottom) = (rho + band, rho - band);
+            let ratio_max = top / if top >= 0.0 { a } else { b };
+            let ratio_min = bottom / if bottom >= 0.0 { b } else { a };
+            let lo = theta + ratio_max.clamp(-1.0, 1.0).acos();
+            let hi = theta + ratio_min.clamp(-1.0, 1.0).acos();
             // Whole sectors from the one before `lo` to the one after `hi`,
             // the range wrapping at most once.
             let s_lo = ((lo + pi) / bw).floor() - 1.0;
@@ -193,7 +197,8 @@ impl Sorted {
                 let (i0, i1) = (self.start[base + s0], self.start[base + s1]);
                 out.extend_from_slice(&self.order[i0 as usize..i1 as usize]);
             };
-            if !(s_hi - s_lo + 1.0 < BINS as f64) {
+            // (A NaN bound also takes every sector.)
+            if (s_hi - s_lo + 1.0).partial_cmp(&(BINS as f64)) != Some(std::cmp::Ordering::Less) {
                 take(0, BINS);
                 continue;
             }
@@ -431,4 +436,54 @@ pub fn extract(points: &[FramePoint], opts: &ExtractOptions) -> (Vec<FittedLine>
     stats.refine_ms = refine_time * 1e3;
     stats.hough_ms = (total - refine_time) * 1e3;
     (lines, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// The binned candidates hold every point within the band of the
+        /// line on its λ > 0 branch, as a brute-force scan finds them.
+        #[test]
+        fn binned_candidates_hold_every_band_member(
+            pts in proptest::collection::vec((0.0f64..std::f64::consts::TAU, 300.0f64..700.0), 1..400),
+            theta in 0.0f64..std::f64::consts::TAU,
+            rho in -50.0f64..400.0,
+            band in 0.5f64..6.0,
+            on_line in proptest::collection::vec((250.0f64..800.0, -8.0f64..8.0), 0..100),
+        ) {
+            // Random points, and points near the line itself.
+            let (c, s) = (theta.cos(), theta.sin());
+            let mut points: Vec<FramePoint> = pts
+                .iter()
+                .map(|&(phi, r)| (r * phi.cos(), r * phi.sin()))
+                .chain(on_line.iter().map(|&(lam, e)| {
+                    (
+                        (rho + e) * c - lam * s,
+                        (rho + e) * s + lam * c,
+                    )
+                }))
+                .enumerate()
+                .map(|(index, (x, y))| FramePoint { x, y, w: 1.0, normal: None, index })
+                .collect();
+            points.truncate(500);
+            let sorted = Sorted::new(&points);
+            let mut cand = Vec::new();
+            sorted.candidates(theta, rho, band, &mut cand);
+            let mut got = cand.clone();
+            got.sort_unstable();
+            got.dedup();
+            prop_assert_eq!(got.len(), cand.len(), "a candidate listed twice");
+            for (k, p) in points.iter().enumerate() {
+                let member = (p.x * c + p.y * s - rho).abs() <= band && -p.x * s + p.y * c > 0.0;
+                prop_assert!(
+                    !member || got.binary_search(&k).is_ok(),
+                    "point {} at ({:.2}, {:.2}) missed", k, p.x, p.y
+                );
+            }
+        }
+    }
 }

@@ -353,7 +353,7 @@ pub fn detect_lines<R: Fn(usize, usize) -> bool + Sync>(
                     let ip = ((y as isize + sy) as usize) * w + (x as isize + sx) as usize;
                     let im = ((y as isize - sy) as usize) * w + (x as isize - sx) as usize;
                     let (lp, lm) = (lam[ip], lam[im]);
-                    if !(l0 > lm && l0 >= lp) || !in_region(x, y) {
+                    if !(l0 > lm && l0 >= lp && in_region(x, y)) {
                         continue;
                     }
                     // Parabola through (−1, lm), (0, l0), (1, lp) along the step.
@@ -498,6 +498,86 @@ mod tests {
         assert!(inner.len() > 50);
         for p in inner {
             assert!((p.v - 40.3).abs() < 0.05, "{p:?}");
+        }
+    }
+
+    /// The plain references: a comparison sort's median, and hysteresis by
+    /// flood fill on a dense grid.
+    fn median_by_sorting(v: &[f32]) -> f32 {
+        let mut s = v.to_vec();
+        s.sort_by(f32::total_cmp);
+        s.get(s.len() / 2).copied().unwrap_or(0.0)
+    }
+
+    fn hysteresis_by_flood_fill(w: usize, h: usize, cells: &[(usize, usize, bool)]) -> Vec<bool> {
+        let mut id = vec![usize::MAX; w * h];
+        for (k, &(x, y, _)) in cells.iter().enumerate() {
+            id[y * w + x] = k;
+        }
+        let mut keep = vec![false; cells.len()];
+        for (k, &(_, _, strong)) in cells.iter().enumerate() {
+            if !strong || keep[k] {
+                continue;
+            }
+            keep[k] = true;
+            let mut stack = vec![k];
+            while let Some(j) = stack.pop() {
+                let (x, y, _) = cells[j];
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                        if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                            continue;
+                        }
+                        let n = id[ny as usize * w + nx as usize];
+                        if n != usize::MAX && !keep[n] {
+                            keep[n] = true;
+                            stack.push(n);
+                        }
+                    }
+                }
+            }
+        }
+        keep
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        #[test]
+        fn radix_median_equals_sorting(
+            v in proptest::collection::vec(
+                proptest::prop_oneof![0.0f32..1e-3, 0.0f32..10.0, 1e3f32..1e6, proptest::strategy::Just(0.0f32)],
+                0..3000,
+            ),
+        ) {
+            let want = median_by_sorting(&v);
+            let mut work = v.clone();
+            proptest::prop_assert_eq!(median(&mut work), want);
+        }
+
+        #[test]
+        fn sparse_hysteresis_equals_flood_fill(
+            w in 1usize..40,
+            h in 1usize..40,
+            density in 0.05f64..0.9,
+            strong_share in 0.0f64..0.3,
+            seed in 0u64..1_000_000,
+        ) {
+            // A random sparse candidate map, rows in increasing column.
+            let mut rng = synth::SplitMix(seed);
+            let mut rows: Vec<Vec<(usize, bool)>> = vec![Vec::new(); h];
+            let mut cells = Vec::new();
+            for (y, row) in rows.iter_mut().enumerate() {
+                for x in 0..w {
+                    if rng.uniform() < density {
+                        let strong = rng.uniform() < strong_share;
+                        row.push((x, strong));
+                        cells.push((x, y, strong));
+                    }
+                }
+            }
+            let fast = hysteresis(&rows, |c| *c);
+            proptest::prop_assert_eq!(fast, hysteresis_by_flood_fill(w, h, &cells));
         }
     }
 

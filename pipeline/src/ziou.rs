@@ -507,8 +507,8 @@ fn row_block<T: Real>(
             *xu = std::array::from_fn(|l| block[l][k]);
         }
     }
-    for u in tiles * LANES..w {
-        s.x[u] = std::array::from_fn(|l| rows[l][u]);
+    for (u, xu) in s.x.iter_mut().enumerate().skip(tiles * LANES) {
+        *xu = std::array::from_fn(|l| rows[l][u]);
     }
     // The columns outside every interval (the hole) are set to zero.
     let mut next = 0;
