@@ -309,7 +309,21 @@ fn ms(t: Instant) -> f64 {
 /// invalid rig or options, an image of the wrong size, a ring outside the
 /// image); an image without trajectories gives an empty result with a
 /// diagnostic.
+///
+/// The whole measurement runs on one of rayon's threads, whose nested
+/// parallel loops then stay on the pool: called from outside it, each
+/// parallel loop would otherwise hand its work to the pool and wait, and
+/// with one thread that is a round trip between threads (and often
+/// between cores, with their caches) for every stage.
 pub fn measure(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<Measurement, Error> {
+    rayon::scope(|_| measure_in_pool(image, rig, opts))
+}
+
+fn measure_in_pool(
+    image: &GrayImage,
+    rig: &Rig,
+    opts: &MeasureOptions,
+) -> Result<Measurement, Error> {
     let t_all = Instant::now();
     rig.validate()?;
     opts.validate()?;
