@@ -12,7 +12,7 @@ use pipeline::extract::{ExtractOptions, FramePoint, extract};
 use pipeline::lines::{LineOptions, detect_lines, strength};
 use pipeline::rig::{EXAMPLE_RIG, Rig};
 use pipeline::ziou::{ZiouFilter, recycle_buffer, recycle_responses, responses};
-use pipeline::{MeasureOptions, measure};
+use pipeline::{MeasureOptions, StageTimings, measure};
 use std::hint::black_box;
 
 /// The paper's rig with the benchmark's 300 px ring.
@@ -36,11 +36,37 @@ fn bench(c: &mut Criterion) {
     let opts = MeasureOptions::default();
     let m = measure(&img, &rig, &opts).expect("bench measurement");
     eprintln!(
-        "bench exposure: {} trajectories, {} ring line pixels, window {:?}, stage times {:?}",
+        "bench exposure: {} trajectories, {} ring line pixels, window {:?}",
         m.trajectories.len(),
         m.summary.detection.ring_line_pixels,
         m.summary.detection.window_px,
-        m.timings_ms
+    );
+    // Each stage's median inside the measurement (its own clock), over
+    // warm runs: what the stage benchmarks below time in isolation.
+    let runs: Vec<StageTimings> = (0..60)
+        .map(|_| {
+            measure(&img, &rig, &opts)
+                .expect("bench measurement")
+                .timings_ms
+        })
+        .skip(10)
+        .collect();
+    let median = |f: fn(&StageTimings) -> f64| {
+        let mut v: Vec<f64> = runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    eprintln!(
+        "stage medians in the measurement (ms): setup {:.2}, filter {:.2}, lines {:.2}, \
+         undistort {:.2}, hough {:.2}, refine {:.2}, kinematics {:.2}, total {:.2}",
+        median(|t| t.setup_ms),
+        median(|t| t.filter_ms),
+        median(|t| t.lines_ms),
+        median(|t| t.undistort_ms),
+        median(|t| t.hough_ms),
+        median(|t| t.refine_ms),
+        median(|t| t.kinematics_ms),
+        median(|t| t.total_ms),
     );
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(30);
