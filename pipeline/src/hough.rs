@@ -29,8 +29,13 @@ pub struct HoughSpace {
     pub n_rho: usize,
     /// Cosine and sine of each θ column, in `f32`: the votes are computed
     /// in single precision, four to a vector register, to 1e-4 px.
+    ///
+    /// The tables run on past the last column, repeating from column 0,
+    /// twice round and a block more, so a window reads on without a wrap;
+    /// `col_base[i]` is the first cell number of column `i mod n_theta`.
     cos: Vec<f32>,
     sin: Vec<f32>,
+    col_base: Vec<u32>,
     /// The ρ range in single precision, for the votes.
     rho_min_f32: f32,
     rho_max_f32: f32,
@@ -49,6 +54,9 @@ pub struct HoughSpace {
     inv_theta_cell: f64,
     inv_rho_cell: f32,
 }
+
+/// Columns per block of the fast vote.
+const LANE_CELLS: usize = 4;
 
 /// `⌊v⌋` for a moderate `v`, without the library call that `f64::floor`
 /// is on baseline x86-64.
@@ -100,12 +108,15 @@ impl HoughSpace {
         let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
         let theta_cell = TAU / n_theta as f64;
         let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
-        let (sin, cos): (Vec<f32>, Vec<f32>) = (0..n_theta)
+        let (sin, cos): (Vec<f32>, Vec<f32>) = (0..2 * n_theta + LANE_CELLS)
             .map(|i| {
-                let (s, c) = Self::theta_of(theta_cell, i).sin_cos();
+                let (s, c) = Self::theta_of(theta_cell, i % n_theta).sin_cos();
                 (s as f32, c as f32)
             })
             .unzip();
+        let col_base = (0..2 * n_theta + LANE_CELLS)
+            .map(|i| ((i % n_theta) * n_rho) as u32)
+            .collect();
         HoughSpace {
             n_theta,
             theta_cell,
@@ -115,6 +126,7 @@ impl HoughSpace {
             n_rho,
             cos,
             sin,
+            col_base,
             rho_min_f32: rho_min as f32,
             rho_max_f32: rho_max as f32,
             acc: vec![0; n_theta * n_rho],
@@ -261,9 +273,9 @@ impl HoughSpace {
     }
 
     /// Appends the cells a point votes for (fast window), in θ order. The
-    /// window's cells are tested in a loop without branches, which the
-    /// compiler vectorises (a failed cell is marked `u32::MAX`), then the
-    /// marks are squeezed out: the tests' outcomes are too irregular for a
+    /// window's columns are tested in blocks of `LANE_CELLS` without
+    /// branches (four to a vector register on x86-64), and the passing
+    /// cells packed into `out`: the tests' outcomes are too irregular for a
     /// branch predictor.
     pub fn append_cells(&self, p: &Vote, out: &mut Vec<u32>) {
         let (i_lo, count) = self.window(p.x, p.y, p.normal);
@@ -274,56 +286,110 @@ impl HoughSpace {
         if !(0..nt).contains(&first) {
             first = i_lo.rem_euclid(nt);
         }
-        let first = first as usize;
         let orient = self.orientation_of(p.normal);
-        let base = out.len();
-        // The window wraps at most once.
-        let head = (first + count).min(nt as usize);
-        self.mark_cells(p.x, p.y, orient, first, head - first, out);
-        self.mark_cells(p.x, p.y, orient, 0, count - (head - first), out);
-        let mut n = base;
-        for k in base..base + count {
-            let c = out[k];
-            out[n] = c;
-            n += (c != u32::MAX) as usize;
+        let mut k = 0;
+        while k < count {
+            // first < n_theta and k < count ≤ n_theta: within the tables.
+            let i = first as usize + k;
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: SSE2 is part of every x86-64 processor (the target's
+            // baseline), so the block's vector instructions always exist.
+            let (cells, mut pass) = unsafe { self.mark_block(p.x as f32, p.y as f32, orient, i) };
+            #[cfg(not(target_arch = "x86_64"))]
+            let (cells, mut pass) = self.mark_block_scalar(p.x as f32, p.y as f32, orient, i);
+            // Lanes past the window's end do not count.
+            pass &= (1u32 << (count - k).min(LANE_CELLS)) - 1;
+            let mut packed = [0u32; LANE_CELLS];
+            let mut n = 0;
+            for (l, &c) in cells.iter().enumerate() {
+                packed[n] = c;
+                n += ((pass >> l) & 1) as usize;
+            }
+            out.extend_from_slice(&packed[..n]);
+            k += LANE_CELLS;
         }
-        out.truncate(n);
     }
 
-    /// Appends the cell numbers of θ columns `i0..i0 + n` for the point,
-    /// or `u32::MAX` where a test fails.
+    /// The cell numbers of θ columns `i..i + LANE_CELLS` for the point and
+    /// the bit mask of those whose tests pass (bit `l` for column `i + l`);
+    /// the arithmetic is `cell`'s, operation for operation.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "sse2")]
     #[inline]
-    fn mark_cells(
+    fn mark_block(
         &self,
-        x: f64,
-        y: f64,
+        x: f32,
+        y: f32,
         (cb, sb, ct): (f32, f32, f32),
-        i0: usize,
-        n: usize,
-        out: &mut Vec<u32>,
-    ) {
-        let (cos, sin) = (&self.cos[i0..i0 + n], &self.sin[i0..i0 + n]);
-        let (x, y) = (x as f32, y as f32);
+        i: usize,
+    ) -> ([u32; LANE_CELLS], u32) {
+        use std::arch::x86_64::*;
+        let (cos, sin) = (&self.cos[i..i + LANE_CELLS], &self.sin[i..i + LANE_CELLS]);
+        let col = &self.col_base[i..i + LANE_CELLS];
+        let c = _mm_set_ps(cos[3], cos[2], cos[1], cos[0]);
+        let s = _mm_set_ps(sin[3], sin[2], sin[1], sin[0]);
+        let (vx, vy) = (_mm_set1_ps(x), _mm_set1_ps(y));
+        let rho = _mm_add_ps(_mm_mul_ps(vx, c), _mm_mul_ps(vy, s));
+        // −x·s + y·c: the negation is exact and the sum commutes.
+        let lam = _mm_sub_ps(_mm_mul_ps(vy, c), _mm_mul_ps(vx, s));
+        let (rho_min, rho_max) = (_mm_set1_ps(self.rho_min_f32), _mm_set1_ps(self.rho_max_f32));
+        let t = _mm_mul_ps(_mm_sub_ps(rho, rho_min), _mm_set1_ps(self.inv_rho_cell));
+        // Clamped, so the truncation is exact where the tests pass.
+        let t = _mm_min_ps(
+            _mm_max_ps(t, _mm_setzero_ps()),
+            _mm_set1_ps(self.n_rho as f32),
+        );
+        let j = _mm_cvttps_epi32(t);
+        let dot = _mm_add_ps(
+            _mm_mul_ps(c, _mm_set1_ps(cb)),
+            _mm_mul_ps(s, _mm_set1_ps(sb)),
+        );
+        let abs = _mm_and_ps(dot, _mm_castsi128_ps(_mm_set1_epi32(0x7fff_ffff)));
+        let ok = _mm_and_ps(
+            _mm_and_ps(
+                _mm_cmpgt_ps(lam, _mm_setzero_ps()),
+                _mm_and_ps(_mm_cmpge_ps(rho, rho_min), _mm_cmplt_ps(rho, rho_max)),
+            ),
+            _mm_and_ps(
+                _mm_castsi128_ps(_mm_cmplt_epi32(j, _mm_set1_epi32(self.n_rho as i32))),
+                _mm_cmpge_ps(abs, _mm_set1_ps(ct)),
+            ),
+        );
+        let base = _mm_set_epi32(col[3] as i32, col[2] as i32, col[1] as i32, col[0] as i32);
+        // SAFETY: a vector of four 32-bit integers and `[u32; 4]` have the
+        // same size, and every bit pattern is a valid `u32`.
+        let cells: [u32; LANE_CELLS] = unsafe { std::mem::transmute(_mm_add_epi32(base, j)) };
+        (cells, _mm_movemask_ps(ok) as u32)
+    }
+
+    /// The same as the x86-64 version, lane by lane: what other targets
+    /// run, and the x86-64 version's check.
+    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+    fn mark_block_scalar(
+        &self,
+        x: f32,
+        y: f32,
+        (cb, sb, ct): (f32, f32, f32),
+        i: usize,
+    ) -> ([u32; LANE_CELLS], u32) {
         let (rho_min, rho_max) = (self.rho_min_f32, self.rho_max_f32);
-        let (inv, n_rho) = (self.inv_rho_cell, self.n_rho as u32);
-        let base = out.len();
-        out.resize(base + n, 0);
-        for (k, ((o, &c), &s)) in out[base..].iter_mut().zip(cos).zip(sin).enumerate() {
+        let n_rho = self.n_rho as u32;
+        let mut cells = [0u32; LANE_CELLS];
+        let mut pass = 0u32;
+        for (l, cell) in cells.iter_mut().enumerate() {
+            let (c, s) = (self.cos[i + l], self.sin[i + l]);
             let rho = x * c + y * s;
             let lam = -x * s + y * c;
-            // Clamped, so the conversion is exact where the tests pass.
-            let j = ((rho - rho_min) * inv).clamp(0.0, n_rho as f32) as u32;
+            let j = ((rho - rho_min) * self.inv_rho_cell).clamp(0.0, n_rho as f32) as u32;
             let ok = (lam > 0.0)
                 & (rho >= rho_min)
                 & (rho < rho_max)
                 & (j < n_rho)
                 & ((c * cb + s * sb).abs() >= ct);
-            *o = if ok {
-                (i0 + k) as u32 * n_rho + j
-            } else {
-                u32::MAX
-            };
+            *cell = self.col_base[i + l] + j;
+            pass |= (ok as u32) << l;
         }
+        (cells, pass)
     }
 
     /// The plain reference: votes over every θ column.
@@ -475,6 +541,32 @@ mod tests {
                 fast.vote(p, -1);
             }
             prop_assert!(fast.acc.iter().all(|&a| a == 0));
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        #[test]
+        fn vector_block_equals_scalar_block(
+            x in -700.0f32..700.0,
+            y in -700.0f32..700.0,
+            beta in 0.0f64..std::f64::consts::TAU,
+            tol_deg in 0.5f64..40.0,
+            col in 0usize..720,
+        ) {
+            let mut h = HoughSpace::new(0.5f64.to_radians(), 60.0, 320.0, 1.5);
+            h.set_orientation_tol(Some(tol_deg.to_radians()));
+            let orient = h.orientation_of(Some(unit(beta)));
+            // SAFETY: SSE2 is part of every x86-64 processor.
+            let fast = unsafe { h.mark_block(x, y, orient, col) };
+            let slow = h.mark_block_scalar(x, y, orient, col);
+            prop_assert_eq!(fast.1, slow.1);
+            for l in 0..LANE_CELLS {
+                if (fast.1 >> l) & 1 == 1 {
+                    prop_assert_eq!(fast.0[l], slow.0[l]);
+                }
+            }
         }
     }
 
