@@ -264,14 +264,6 @@ impl HoughSpace {
         }
     }
 
-    /// The cells a point votes for (fast window), in θ order.
-    pub fn cells_of(&self, p: &Vote, out: &mut Vec<usize>) {
-        let mut buf = Vec::new();
-        self.append_cells(p, &mut buf);
-        out.clear();
-        out.extend(buf.iter().map(|&c| c as usize));
-    }
-
     /// Appends the cells a point votes for (fast window), in θ order. The
     /// window's columns are tested in blocks of `LANE_CELLS` without
     /// branches (four to a vector register on x86-64), and the passing

@@ -234,9 +234,9 @@ mod tests {
     use super::*;
     use crate::camera::{Distortion, IdealPixel, Intrinsics};
 
-    #[test]
-    fn exact_inverts_the_forward_model() {
-        let lens = Lens {
+    /// A strongly distorted lens with tangential terms.
+    fn test_lens() -> Lens {
+        Lens {
             width_px: 400,
             height_px: 300,
             intrinsics: Intrinsics {
@@ -252,7 +252,12 @@ mod tests {
                 p2: -0.002,
                 k3: -0.01,
             },
-        };
+        }
+    }
+
+    #[test]
+    fn exact_inverts_the_forward_model() {
+        let lens = test_lens();
         let map = UndistortMap::new(&lens, 0.0, 0.0, 399.0, 299.0, 16.0);
         for k in 0..500 {
             let u = (k as f64 * 37.17) % 399.0;
@@ -292,23 +297,7 @@ mod tests {
 
     #[test]
     fn batch_equals_pointwise_exact_inverse() {
-        let lens = Lens {
-            width_px: 400,
-            height_px: 300,
-            intrinsics: Intrinsics {
-                fx_px: 380.0,
-                fy_px: 381.0,
-                cx_px: 201.0,
-                cy_px: 148.0,
-            },
-            distortion: Distortion {
-                k1: -0.25,
-                k2: 0.1,
-                p1: 0.001,
-                p2: -0.002,
-                k3: -0.01,
-            },
-        };
+        let lens = test_lens();
         let map = UndistortMap::new(&lens, -0.5, -0.5, 399.5, 299.5, 32.0);
         let raw: Vec<[f64; 2]> = (0..2000)
             .map(|k| {
@@ -333,23 +322,7 @@ mod tests {
 
     #[test]
     fn row_sweep_equals_pointwise_approximation() {
-        let lens = Lens {
-            width_px: 400,
-            height_px: 300,
-            intrinsics: Intrinsics {
-                fx_px: 380.0,
-                fy_px: 381.0,
-                cx_px: 201.0,
-                cy_px: 148.0,
-            },
-            distortion: Distortion {
-                k1: -0.25,
-                k2: 0.1,
-                p1: 0.001,
-                p2: -0.002,
-                k3: -0.01,
-            },
-        };
+        let lens = test_lens();
         let map = UndistortMap::new(&lens, -0.5, -0.5, 399.5, 299.5, 32.0);
         let mut row = vec![[0.0; 2]; 101];
         for v in [-0.5, 0.0, 17.3, 150.0, 299.5] {
