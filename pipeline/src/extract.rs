@@ -111,6 +111,9 @@ struct Sorted {
     /// Radius of ring 0's inner edge, and the number of rings.
     r0: f64,
     rings: usize,
+    /// The largest radius: the last ring reaches it (the ring count is
+    /// capped, so the last ring may be wider than the others).
+    r_max: f64,
 }
 
 /// Sectors of [`Sorted`]: about 0.35° each.
@@ -136,7 +139,7 @@ impl Sorted {
             (lo.min(r), hi.max(r))
         });
         let r0 = if r_lo.is_finite() { r_lo } else { 0.0 };
-        let rings = (((r_hi - r0) / R_BIN) as usize + 1).min(4096);
+        let rings = (((r_hi - r0) / R_BIN) as usize + 1).min(512);
         let keys: Vec<u32> = points
             .iter()
             .map(|p| {
@@ -162,6 +165,7 @@ impl Sorted {
             order,
             r0,
             rings,
+            r_max: r_hi,
         }
     }
 
@@ -182,7 +186,12 @@ impl Sorted {
             // is largest over a, a negative one over b). The radii are
             // widened by a hair for rounding at the ring edges.
             let a = ((self.r0 + ring as f64 * R_BIN) * (1.0 - 1e-9)).max(1e-9);
-            let b = (self.r0 + (ring + 1) as f64 * R_BIN) * (1.0 + 1e-9);
+            let outer = if ring + 1 == self.rings {
+                self.r_max.max(self.r0 + (ring + 1) as f64 * R_BIN)
+            } else {
+                self.r0 + (ring + 1) as f64 * R_BIN
+            };
+            let b = outer * (1.0 + 1e-9);
             let (top, bottom) = (rho + band, rho - band);
             let ratio_max = top / if top >= 0.0 { a } else { b };
             let ratio_min = bottom / if bottom >= 0.0 { b } else { a };
@@ -485,5 +494,32 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn capped_rings_still_hold_far_points() {
+        // Radii from 300 to 20,000 px: more rings than the cap, so the last
+        // ring is wide; points along a line must all be found.
+        let (theta, rho) = (0.7f64, 120.0);
+        let (c, s) = (theta.cos(), theta.sin());
+        let points: Vec<FramePoint> = (0..400)
+            .map(|k| {
+                let lam = 300.0 + 50.0 * k as f64;
+                let e = if k % 2 == 0 { 0.8 } else { -0.8 };
+                FramePoint {
+                    x: (rho + e) * c - lam * s,
+                    y: (rho + e) * s + lam * c,
+                    w: 1.0,
+                    normal: None,
+                    index: k,
+                }
+            })
+            .collect();
+        let sorted = Sorted::new(&points);
+        assert!(sorted.rings == 512, "{} rings", sorted.rings);
+        let mut cand = Vec::new();
+        sorted.candidates(theta, rho, 1.0, &mut cand);
+        cand.sort_unstable();
+        assert_eq!(cand, (0..400).collect::<Vec<_>>());
     }
 }
