@@ -190,7 +190,8 @@ impl HoughSpace {
         self.rho_min + (j as f64 + 0.5) * self.rho_cell
     }
 
-    /// The cell a point votes for in θ column `i`, if any.
+    /// The cell a point votes for in θ column `i`, if any (`i` may run on
+    /// past the last column, as the tables do).
     #[inline]
     fn cell(&self, i: usize, x: f32, y: f32) -> Option<usize> {
         let (c, s) = (self.cos[i], self.sin[i]);
@@ -225,9 +226,8 @@ impl HoughSpace {
             let h = self.half_window as i64;
             // Over the window, |θ − b| ≤ (h + 1) cells, so ρ = p·n_θ and
             // λ = p·d_θ stay within r·Δ of their values at b: a point whose
-            // window cannot reach the ρ range or λ > 0 (a quarter of a
-            // spreader image's line pixels) is dropped before the scan. The
-            // 1e-3 px spare covers the single-precision cell tests.
+            // window cannot reach the ρ range or λ > 0 is dropped before the
+            // scan. The 1e-3 px spare covers the single-precision cell tests.
             let reach = (x * x + y * y).sqrt() * (h + 1) as f64 * self.theta_cell + 1e-3;
             let rho_b = x * nx + y * ny;
             let lam_b = -x * ny + y * nx;
@@ -354,8 +354,9 @@ impl HoughSpace {
         (cells, _mm_movemask_ps(ok) as u32)
     }
 
-    /// The same as the x86-64 version, lane by lane: what other targets
-    /// run, and the x86-64 version's check.
+    /// The same as the x86-64 version, lane by lane through the reference
+    /// tests `cell` and `orientation_ok`: what other targets run, and the
+    /// x86-64 version's check. Failing lanes' cell numbers are 0.
     #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     fn mark_block_scalar(
         &self,
@@ -364,22 +365,15 @@ impl HoughSpace {
         (cb, sb, ct): (f32, f32, f32),
         i: usize,
     ) -> ([u32; LANE_CELLS], u32) {
-        let (rho_min, rho_max) = (self.rho_min_f32, self.rho_max_f32);
-        let n_rho = self.n_rho as u32;
         let mut cells = [0u32; LANE_CELLS];
         let mut pass = 0u32;
         for (l, cell) in cells.iter_mut().enumerate() {
-            let (c, s) = (self.cos[i + l], self.sin[i + l]);
-            let rho = x * c + y * s;
-            let lam = -x * s + y * c;
-            let j = ((rho - rho_min) * self.inv_rho_cell).clamp(0.0, n_rho as f32) as u32;
-            let ok = (lam > 0.0)
-                & (rho >= rho_min)
-                & (rho < rho_max)
-                & (j < n_rho)
-                & ((c * cb + s * sb).abs() >= ct);
-            *cell = self.col_base[i + l] + j;
-            pass |= (ok as u32) << l;
+            if let Some(j) = self.cell(i + l, x, y)
+                && self.orientation_ok(i + l, cb, sb, ct)
+            {
+                *cell = self.col_base[i + l] + j as u32;
+                pass |= 1 << l;
+            }
         }
         (cells, pass)
     }

@@ -82,11 +82,11 @@ pub struct LineDetection {
 pub fn strength(resp: &Responses<f32>) -> Vec<f32> {
     let (w, h) = (resp.w, resp.h);
     if w < 3 || h < 3 {
-        return crate::ziou::take_buffer::<f32>(w * h);
+        return crate::pool::take_buffer::<f32>(w * h);
     }
     // Every value is written below (the border ones with 0), so the buffer
     // needs no zeroing pass.
-    let mut out = crate::ziou::take_buffer_dirty::<f32>(w * h);
+    let mut out = crate::pool::take_buffer_dirty::<f32>(w * h);
     let s = &resp.smooth;
     // Whole rows at a time, the neighbours as shifted slices, so the loop
     // vectorises; the arithmetic is that of `tensor`, term for term.
@@ -158,12 +158,12 @@ fn normal_at(resp: &Responses<f32>, x: usize, y: usize, lam: f32) -> (f32, f32) 
     eigenvector(rx, ry, m, lam)
 }
 
-/// Median of a sample of non-negative values (destroys its order): the
-/// element of rank `len / 2`, as `select_nth_unstable` would give. Found by
-/// a radix select on the bit patterns, which for non-negative floats
-/// order as the values do: two passes of a 16-bit histogram instead of a
-/// comparison sort's many.
-fn median(v: &mut [f32]) -> f32 {
+/// Median of a sample of non-negative values: the element of rank
+/// `len / 2`, as `select_nth_unstable` would give. Found by a radix select
+/// on the bit patterns, which for non-negative floats order as the values
+/// do: two passes of a 16-bit histogram instead of a comparison sort's
+/// many.
+fn median(v: &[f32]) -> f32 {
     if v.is_empty() {
         return 0.0;
     }
@@ -182,13 +182,8 @@ fn median(v: &mut [f32]) -> f32 {
         hi += 1;
     }
     hist.fill(0);
-    let mut n = 0usize;
-    for i in 0..v.len() {
-        if (key(v[i]) >> 16) as usize == hi {
-            hist[(key(v[i]) & 0xffff) as usize] += 1;
-            v[n] = v[i];
-            n += 1;
-        }
+    for x in v.iter().filter(|x| (key(**x) >> 16) as usize == hi) {
+        hist[(key(*x) & 0xffff) as usize] += 1;
     }
     let mut lo = 0usize;
     while rank >= hist[lo] as usize {
@@ -307,7 +302,7 @@ pub fn detect_lines<R: Fn(usize, usize) -> bool + Sync>(
             }
         }
     }
-    let med = median(&mut sample);
+    let med = median(&sample);
     let peak = sample.iter().fold(0.0f32, |m, v| m.max(*v));
     for v in sample.iter_mut() {
         *v = (*v - med).abs();
@@ -315,7 +310,7 @@ pub fn detect_lines<R: Fn(usize, usize) -> bool + Sync>(
     // A noise-free image has MAD 0: floor σ at a small fraction of the
     // strongest response, and at the f32 rounding level of the image's
     // values, so rounding residue is not taken for lines.
-    let sigma = (1.4826 * median(&mut sample))
+    let sigma = (1.4826 * median(&sample))
         .max(1e-3 * peak)
         .max(1e-5 * level)
         .max(f32::MIN_POSITIVE);
@@ -388,18 +383,13 @@ pub fn detect_lines<R: Fn(usize, usize) -> bool + Sync>(
             .flat_map(|(y, r)| r.iter().map(move |c| (y, c)))
             .zip(&keep)
             .filter(|(_, k)| **k)
-            .map(|((y, c), _)| {
-                let (nx, ny) = (c.nx as f64, c.ny as f64);
-                let norm = nx.hypot(ny);
-                LinePixel {
-                    iu: (c.x + ox) as u32,
-                    iv: (y + oy) as u32,
-                    u: c.u + ox as f64,
-                    v: c.v + oy as f64,
-                    strength: c.strength,
-                    normal: (norm > 0.0)
-                        .then(|| UnitVector2::new_unchecked(Vector2::new(nx / norm, ny / norm))),
-                }
+            .map(|((y, c), _)| LinePixel {
+                iu: (c.x + ox) as u32,
+                iv: (y + oy) as u32,
+                u: c.u + ox as f64,
+                v: c.v + oy as f64,
+                strength: c.strength,
+                normal: UnitVector2::try_new(Vector2::new(c.nx as f64, c.ny as f64), 0.0),
             }),
     );
     LineDetection {
@@ -551,8 +541,7 @@ mod tests {
             ),
         ) {
             let want = median_by_sorting(&v);
-            let mut work = v.clone();
-            proptest::prop_assert_eq!(median(&mut work), want);
+            proptest::prop_assert_eq!(median(&v), want);
         }
 
         #[test]

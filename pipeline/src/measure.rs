@@ -466,7 +466,7 @@ fn measure_in_pool(
     let mut det = detect_lines(&resp, &lam, (x0, y0), &region, level, &line_opts);
     // The filter's image-sized buffers serve the next measurement.
     crate::ziou::recycle_responses(resp);
-    crate::ziou::recycle_buffer(lam);
+    crate::pool::recycle_buffer(lam);
     timings.lines_ms = ms(t);
 
     // Distortion correction of the sub-pixel line positions; keep the ring.

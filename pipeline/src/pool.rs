@@ -5,17 +5,16 @@
 //! its first touch, which on one core costs as much as a stage of the
 //! pipeline; taken from here ([`take_buffer`], [`take_buffer_dirty`],
 //! [`take_empty`]) and given back when done ([`recycle_buffer`]), they are
-//! warm. Every taken buffer is zeroed or emptied first, so no result ever
-//! depends on what a buffer held before.
+//! warm. A taken buffer is zeroed or emptied first, or, from
+//! [`take_buffer_dirty`], goes to a caller that overwrites every value: no
+//! result ever depends on what a buffer held before.
 
 /// Most large buffers kept for reuse (see [`take_buffer`]).
 const POOL_CAP: usize = 32;
 
 /// Large buffers returned by finished measurements. Fresh allocations of
 /// image-sized buffers are costly: each page of a new mapping faults on its
-/// first touch, which on one core took as long as the whole filter. A
-/// buffer from the pool is zeroed or emptied before reuse, so results never
-/// depend on what it held.
+/// first touch, which on one core took as long as the whole filter.
 static POOL: std::sync::Mutex<Vec<Box<dyn std::any::Any + Send>>> =
     std::sync::Mutex::new(Vec::new());
 
@@ -70,7 +69,7 @@ pub fn take_empty<T: Copy + Send + 'static>(cap: usize) -> Vec<T> {
 }
 
 /// Returns a buffer to the pool for [`take_buffer`] (small buffers are
-/// simply dropped; past `POOL_CAP` buffers the smallest is dropped).
+/// simply dropped; past `POOL_CAP` buffers the oldest is dropped).
 pub fn recycle_buffer<T: Copy + Send + 'static>(v: Vec<T>) {
     if v.capacity() * std::mem::size_of::<T>() < 1 << 16 {
         return;

@@ -156,30 +156,38 @@ impl UndistortMap {
         }
         let mut q = self.interp(u, v);
         for _ in 0..8 {
-            let (r, j) = self.forward(q);
-            let (ex, ey) = (r[0] - u, r[1] - v);
-            if ex.abs() < 1e-10 && ey.abs() < 1e-10 {
+            let (residual, step, regular) = self.newton_step(q, [u, v]);
+            if (residual[0].abs() < 1e-10 && residual[1].abs() < 1e-10) || !regular {
                 break;
             }
-            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-            if det.abs() < 1e-12 {
-                break;
-            }
-            let inv = 1.0 / det;
-            let step = [
-                (j[1][1] * ex - j[0][1] * ey) * inv,
-                (j[0][0] * ey - j[1][0] * ex) * inv,
-            ];
             q[0] -= step[0];
             q[1] -= step[1];
             // Convergence is quadratic: after a step under 1e-6 px the
             // residual is of order 1e-12 px times the distortion's
             // curvature, so a further evaluation to confirm it is skipped.
-            if step[0].abs() < 1e-6 && step[1].abs() < 1e-6 {
+            if converged(step) {
                 break;
             }
         }
         q
+    }
+
+    /// One Newton step from the ideal position `q` towards the raw position
+    /// `raw`: the residual `raw_from_ideal(q) − raw`, the step to subtract
+    /// from `q`, and whether the Jacobian is regular (the step is
+    /// meaningless where it is not). No branch, so neighbouring positions'
+    /// steps overlap in [`UndistortMap::exact_many`].
+    #[inline]
+    fn newton_step(&self, q: [f64; 2], raw: [f64; 2]) -> ([f64; 2], [f64; 2], bool) {
+        let (f, j) = self.forward(q);
+        let (ex, ey) = (f[0] - raw[0], f[1] - raw[1]);
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        let inv = 1.0 / det;
+        let step = [
+            (j[1][1] * ex - j[0][1] * ey) * inv,
+            (j[0][0] * ey - j[1][0] * ex) * inv,
+        ];
+        ([ex, ey], step, det.abs() >= 1e-12)
     }
 
     /// [`UndistortMap::exact`] of many raw positions into `out` (same
@@ -196,37 +204,29 @@ impl UndistortMap {
         for (o, r) in out.iter_mut().zip(raw) {
             *o = self.interp(r[0], r[1]);
         }
-        let mut redo = false;
-        for (q, r) in out.iter_mut().zip(raw) {
-            let mut last = [0.0f64; 2];
-            let mut ok = true;
-            for _ in 0..2 {
-                let (f, j) = self.forward(*q);
-                let (ex, ey) = (f[0] - r[0], f[1] - r[1]);
-                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-                ok &= det.abs() >= 1e-12;
-                let inv = 1.0 / det;
-                last = [
-                    (j[1][1] * ex - j[0][1] * ey) * inv,
-                    (j[0][0] * ey - j[1][0] * ex) * inv,
-                ];
-                q[0] -= last[0];
-                q[1] -= last[1];
+        let mut redo = Vec::new();
+        for (k, (q, r)) in out.iter_mut().zip(raw).enumerate() {
+            let mut done = true;
+            for last in [false, true] {
+                let (_, step, regular) = self.newton_step(*q, *r);
+                q[0] -= step[0];
+                q[1] -= step[1];
+                done &= regular & (!last | converged(step));
             }
-            ok &= last[0].abs() < 1e-6 && last[1].abs() < 1e-6;
-            if !ok {
-                q[0] = f64::NAN;
-                redo = true;
+            if !done {
+                redo.push(k);
             }
         }
-        if redo {
-            for (q, r) in out.iter_mut().zip(raw) {
-                if q[0].is_nan() {
-                    *q = self.exact(r[0], r[1]);
-                }
-            }
+        for k in redo {
+            out[k] = self.exact(raw[k][0], raw[k][1]);
         }
     }
+}
+
+/// A Newton step small enough to end the iteration.
+#[inline]
+fn converged(step: [f64; 2]) -> bool {
+    step[0].abs() < 1e-6 && step[1].abs() < 1e-6
 }
 
 #[cfg(test)]

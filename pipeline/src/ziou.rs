@@ -28,7 +28,7 @@ use std::ops::{Add, Mul, Sub};
 
 use rayon::prelude::*;
 
-pub use crate::pool::{recycle_buffer, take_buffer, take_buffer_dirty};
+use crate::pool::{recycle_buffer, take_buffer_dirty};
 
 /// Scalars the recursions run on (`f32` for images, `f64` for tests). The
 /// inner kernels are written per concrete type (by a macro) so the compiler
