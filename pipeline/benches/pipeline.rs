@@ -7,11 +7,11 @@
 //! `RAYON_NUM_THREADS=1` for the one-core figures.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use model::rig::{EXAMPLE_RIG, Rig};
 use nalgebra::{UnitVector2, Vector2};
 use pipeline::extract::{ExtractOptions, FramePoint, extract};
 use pipeline::lines::{LineOptions, detect_lines, strength};
 use pipeline::pool::recycle_buffer;
-use pipeline::rig::{EXAMPLE_RIG, Rig};
 use pipeline::ziou::{ZiouFilter, recycle_responses, responses};
 use pipeline::{MeasureOptions, StageTimings, measure};
 use std::hint::black_box;

@@ -9,16 +9,10 @@ pub enum Error {
     /// A file could not be read or written.
     #[error("{path}: {message}")]
     Io { path: String, message: String },
-    /// The rig file is not valid TOML or does not have the expected fields.
-    #[error("rig file: {0}")]
-    RigParse(String),
-    /// A field holds a value outside its allowed range.
-    #[error("{field} = {value} is out of range: allowed {allowed}")]
-    InvalidField {
-        field: String,
-        value: String,
-        allowed: String,
-    },
+    /// A rig, a shared range check or a file write failed (the model
+    /// crate's error, passed on unchanged).
+    #[error(transparent)]
+    Model(#[from] model::Error),
     /// The image could not be decoded.
     #[error("image {path}: {message}")]
     ImageDecode { path: String, message: String },
@@ -47,17 +41,4 @@ pub enum Error {
         value: String,
         allowed: String,
     },
-}
-
-/// Checks `lo <= value <= hi` (and finiteness), naming the field otherwise.
-pub fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(())
-    } else {
-        Err(Error::InvalidField {
-            field: field.into(),
-            value: format!("{value}"),
-            allowed: format!("[{lo}, {hi}]"),
-        })
-    }
 }

@@ -46,17 +46,14 @@
 //! - Determinism: every stage gives the same result whatever rayon's thread
 //!   count (per-strip and per-row work, integer vote sums, fixed orders).
 
-pub mod camera;
 pub mod error;
 pub mod extract;
 pub mod gray;
 pub mod hough;
-pub mod kinematics;
 pub mod lines;
 pub mod measure;
 pub mod pool;
 pub mod report;
-pub mod rig;
 pub mod synth;
 pub mod undistort;
 pub mod ziou;

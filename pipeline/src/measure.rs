@@ -21,15 +21,16 @@ use std::time::Instant;
 use nalgebra::{Point2, UnitVector2, Vector2};
 use serde::Serialize;
 
-use crate::camera::{IdealPixel, RawPixel};
 use crate::error::Error;
 use crate::extract::{ExtractOptions, FramePoint, extract};
 use crate::gray::{BinaryImage, GrayImage};
-use crate::kinematics::{concave_correction, omega_out_from_theta_out, outlet_from_theta_out};
 use crate::lines::{LineOptions, detect_lines, strength};
-use crate::rig::{Rig, Sense};
 use crate::undistort::UndistortMap;
 use crate::ziou::{Hole, ZiouFilter, responses};
+use model::camera::{IdealPixel, RawPixel};
+use model::frame::Sense;
+use model::kinematics::{concave_correction, omega_out_from_theta_out, outlet_from_theta_out};
+use model::rig::Rig;
 
 /// Every tunable of the measurement. `Default` gives the paper's filter
 /// (α = 0.75, ω = 0.01) and thresholds derived from the image itself.
@@ -336,14 +337,15 @@ fn measure_in_pool(
         });
     }
     if image.data.len() != image.width as usize * image.height as usize {
-        return Err(Error::InvalidField {
-            field: "image data".into(),
-            value: format!("{} values", image.data.len()),
-            allowed: format!(
+        return Err(model::Error::invalid(
+            "image data",
+            format!("{} values", image.data.len()),
+            format!(
                 "width × height = {}",
                 image.width as usize * image.height as usize
             ),
-        });
+        )
+        .into());
     }
     let mut diagnostics = Vec::new();
     let mut timings = StageTimings::default();
@@ -718,11 +720,12 @@ fn summarise(t: &[Trajectory], bin_deg: f64, detection: Detection) -> Summary {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::camera::{Attitude, Camera, Distortion};
     use crate::extract::{FramePoint, principal_axis};
-    use crate::kinematics::{VaneGeometry, outlet_from_relative_speed};
-    use crate::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection};
     use crate::synth;
+    use model::camera::{Attitude, Camera, Distortion};
+    use model::frame::Sense;
+    use model::kinematics::{VaneGeometry, outlet_from_relative_speed};
+    use model::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection};
     use nalgebra::Point3;
     use proptest::prelude::*;
 
@@ -1072,10 +1075,10 @@ pub(crate) mod tests {
             cw in proptest::bool::ANY,
         ) {
             let f = 944.44;
-            let lens = crate::camera::Lens {
+            let lens = model::camera::Lens {
                 width_px: 1008,
                 height_px: 1018,
-                intrinsics: crate::camera::Intrinsics { fx_px: f, fy_px: f, cx_px: 503.5, cy_px: 508.5 },
+                intrinsics: model::camera::Intrinsics { fx_px: f, fy_px: f, cx_px: 503.5, cy_px: 508.5 },
                 distortion: Distortion::NONE,
             };
             let cam = Camera::new(lens, Point3::new(cam_x, cam_y, height), Attitude::default());

@@ -18,10 +18,10 @@ use nalgebra::Point2;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::camera::{IdealPixel, Lens};
 use crate::error::Error;
 use crate::gray::GrayImage;
 use crate::measure::{Measurement, StageTimings, Summary};
+use model::camera::{IdealPixel, Lens};
 
 /// Header of `trajectories.csv`.
 pub const CSV_HEADER: &str = "theta_vane_deg,theta_out_im_deg,theta_out_deg,omega_out_deg,v_r,v_t,v_k,speed,rho_px,theta_t_deg,pixels,rms_px,start_u_px,start_v_px,end_u_px,end_v_px,ejection_u_ideal_px,ejection_v_ideal_px";
@@ -276,39 +276,16 @@ pub fn write_outputs(
     lens: &Lens,
 ) -> Result<(), Error> {
     for (name, bytes) in output_files(image, m, lens)? {
-        write_atomic(&dir.join(name), &bytes)?;
+        model::io::write_atomic(&dir.join(name), &bytes)?;
     }
     Ok(())
-}
-
-/// Writes `bytes` to `path` whole or not at all: into a temporary file in
-/// the same directory (created if needed), then renamed into place, so a
-/// reader never sees a half-written file and an interrupted run leaves no
-/// truncated output. The workspace's one way of writing an output file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let io = |p: &Path, e: std::io::Error| Error::Io {
-        path: p.display().to_string(),
-        message: e.to_string(),
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    let name = path.file_name().ok_or_else(|| Error::Io {
-        path: path.display().to_string(),
-        message: "not a file name".into(),
-    })?;
-    let tmp = dir.join(format!(".{}.partial", name.to_string_lossy()));
-    std::fs::write(&tmp, bytes).map_err(|e| io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::measure::{MeasureOptions, measure, tests::small_rig, tests::test_image};
-    use crate::rig::Sense;
+    use model::frame::Sense;
     #[test]
     fn outputs_are_well_formed() {
         let center = [-60.0, 180.0];

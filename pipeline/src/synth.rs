@@ -129,7 +129,7 @@ pub struct Streak {
 /// textured, noisy background.
 #[allow(clippy::too_many_arguments)]
 pub fn spreader_exposure(
-    lens: &crate::camera::Lens,
+    lens: &model::camera::Lens,
     center_ideal: [f64; 2],
     r_vane_px: f64,
     n: usize,
@@ -137,7 +137,7 @@ pub fn spreader_exposure(
     length: f64,
     seed: u64,
 ) -> (GrayImage, Vec<Streak>) {
-    use crate::camera::IdealPixel;
+    use model::camera::IdealPixel;
     let mut img = GrayImage::filled(lens.width_px, lens.height_px, 40.0);
     add_clutter(&mut img, 20.0, 6, 40, seed);
     let mut rng = SplitMix(seed);

@@ -9,7 +9,7 @@
 
 use nalgebra::Point2;
 
-use crate::camera::{Lens, RawPixel};
+use model::camera::{Lens, RawPixel};
 
 /// Grid of ideal positions at raw nodes `(x0 + i·step, y0 + j·step)`.
 #[derive(Debug, Clone)]
@@ -128,15 +128,7 @@ impl UndistortMap {
             (q[0] - k.cx_px) * self.inv_f[0],
             (q[1] - k.cy_px) * self.inv_f[1],
         );
-        let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
-        let xd = x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x);
-        let yd = y * radial + d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y;
-        // d radial / d r².
-        let dr = d.k1 + r2 * (2.0 * d.k2 + 3.0 * d.k3 * r2);
-        let jxx = radial + 2.0 * x * x * dr + 2.0 * d.p1 * y + 6.0 * d.p2 * x;
-        let jxy = 2.0 * x * y * dr + 2.0 * d.p1 * x + 2.0 * d.p2 * y;
-        let jyy = radial + 2.0 * y * y * dr + 6.0 * d.p1 * y + 2.0 * d.p2 * x;
+        let ([xd, yd], [[jxx, jxy], [_, jyy]]) = d.distort_with_jacobian(x, y);
         let raw = [k.fx_px * xd + k.cx_px, k.fy_px * yd + k.cy_px];
         // In pixels: diag(fx, fy) · J · diag(1/fx, 1/fy).
         let jac = [
@@ -232,7 +224,7 @@ fn converged(step: [f64; 2]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::{Distortion, IdealPixel, Intrinsics};
+    use model::camera::{Distortion, IdealPixel, Intrinsics};
 
     /// A strongly distorted lens with tangential terms.
     fn test_lens() -> Lens {

@@ -22,6 +22,10 @@ pub enum Error {
     /// Fields that are each valid but impossible together.
     #[error("{field}: {message}")]
     Inconsistent { field: String, message: String },
+    /// A shared range check or the rig failed (the model crate's error,
+    /// passed on unchanged).
+    #[error(transparent)]
+    Model(#[from] model::Error),
     /// The camera or the rig it implies is unusable.
     #[error("camera: {0}")]
     Camera(String),

@@ -30,7 +30,7 @@
 //!   millimetres only in files, in fields whose names say so (`_deg`,
 //!   `_rpm`, `_mm`, `_ms`).
 //! - Pixels follow OpenCV: `u` right, `v` down, pixel centres at integer
-//!   coordinates (see `pipeline::camera`).
+//!   coordinates (see `model::camera`).
 //! - Randomness is reproducible and thread-independent: every granule
 //!   draws from its own ChaCha8 stream (scenario seed, stream = drop number).
 

@@ -10,7 +10,7 @@ use anyhow::Context;
 use crate::cmd::output::write_atomic;
 
 pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Result<ExitCode> {
-    let rig = pipeline::rig::Rig::load(rig).context("reading the rig file")?;
+    let rig = model::rig::Rig::load(rig).context("reading the rig file")?;
     let img = pipeline::load_image(image).context("reading the image")?;
     let opts = pipeline::MeasureOptions {
         refine: !no_refine,

@@ -2,4 +2,4 @@
 //! through the workspace's one atomic writer (temporary file in the same
 //! directory, then rename).
 
-pub use pipeline::report::write_atomic;
+pub use model::io::write_atomic;

@@ -68,7 +68,7 @@ fn render_writes_images_rig_and_truth() {
         std::fs::read(out_dir.join("exposure-001.png")).unwrap()
     );
 
-    let rig = pipeline::rig::Rig::load(&out_dir.join("rig.toml")).unwrap();
+    let rig = model::rig::Rig::load(&out_dir.join("rig.toml")).unwrap();
     assert_eq!((rig.image.width_px, rig.image.height_px), (160, 160));
     assert!((rig.disc.speed_rpm - 800.0).abs() < 1e-12);
     assert!((rig.camera.focal_length_m / rig.camera.pixel_pitch_m - rig.camera.fx_px).abs() < 1e-9);

@@ -11,6 +11,8 @@ pub enum Error {
     Sim(#[from] sim::Error),
     #[error(transparent)]
     Pipeline(#[from] pipeline::Error),
+    #[error(transparent)]
+    Model(#[from] model::Error),
     #[error("{path}: {message}")]
     Io { path: String, message: String },
     #[error("sweep: {0}")]

@@ -4,9 +4,9 @@
 
 use std::time::Instant;
 
+use model::camera::{Lens, RawPixel};
+use model::rig::Rig;
 use nalgebra::Point2;
-use pipeline::camera::{Lens, RawPixel};
-use pipeline::rig::Rig;
 use pipeline::{GrayImage, MeasureOptions, Measurement};
 use serde::{Deserialize, Serialize};
 use sim::render::{self, RenderedExposure};

@@ -26,7 +26,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use pipeline::report::write_atomic;
+use model::io::write_atomic;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;

@@ -18,9 +18,9 @@
 //!    line sweeps through ψ at radius r_f after the drop;
 //! 3. it slides to the tip ([`vane::slide`]), RK4 in the disc frame, and the
 //!    last step is cut to end exactly at the tip;
-//! 4. the outlet velocity is formed by `pipeline::kinematics` from the
+//! 4. the outlet velocity is formed by `model::kinematics` from the
 //!    relative speed u at the tip, and the granule flies
-//!    ([`flight::fly_until_crossing`]) until its horizontal radius reaches
+//!    ([`model::flight::fly_until_crossing`]) until its horizontal radius reaches
 //!    `flight.max_radius_m` or `flight.max_time_s` has passed.
 //!
 //! Every granule's random draws come from its own ChaCha8 stream (the
@@ -32,13 +32,12 @@
 //! as the mirror image (world y → −y) of a ccw one: the feed angles and vane
 //! offsets are mirrored in, positions and velocities mirrored out.
 
-pub mod flight;
 pub mod vane;
 
 use std::f64::consts::TAU;
 
+use model::kinematics::outlet_from_relative_speed;
 use nalgebra::{Point3, Vector3};
-use pipeline::kinematics::outlet_from_relative_speed;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -47,58 +46,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::scenario::{Material, Scenario};
-use flight::{FlightParams, FlightPath, fly_until_crossing};
+use model::flight::{FlightParams, FlightPath, fly_until_crossing};
+use model::frame::Sense;
 use vane::{VaneParams, VanePath, slide};
-
-/// Finds where `f` changes sign inside `[a, b]`, given `f(a) = fa` and
-/// `f(b) = fb` of opposite signs, by the Illinois-modified regula falsi:
-/// bracketing, so it never leaves the interval, and superlinear on the
-/// smooth one-step maps of the integrators. Returns the end of the final
-/// bracket that has `fb`'s sign, so a step of that length reaches the event
-/// and never stops short of it by more than `tol`.
-pub(crate) fn bracketed_root(
-    f: impl Fn(f64) -> f64,
-    (mut a, mut fa): (f64, f64),
-    (mut b, mut fb): (f64, f64),
-    tol: f64,
-) -> f64 {
-    if fb == 0.0 {
-        return b;
-    }
-    let positive_end = fb > 0.0;
-    let mut side = 0i8;
-    for _ in 0..100 {
-        let c = (a * fb - b * fa) / (fb - fa);
-        let c = if c.is_finite() && c > a && c < b {
-            c
-        } else {
-            0.5 * (a + b)
-        };
-        let fc = f(c);
-        if fc == 0.0 {
-            return c;
-        }
-        if (fc > 0.0) == positive_end {
-            b = c;
-            fb = fc;
-            if side == 1 {
-                fa *= 0.5;
-            }
-            side = 1;
-        } else {
-            a = c;
-            fa = fc;
-            if side == -1 {
-                fb *= 0.5;
-            }
-            side = -1;
-        }
-        if b - a <= tol || fb.abs() < 1e-15 {
-            break;
-        }
-    }
-    b
-}
 
 /// A closed time interval `[start_s, end_s]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -306,6 +256,7 @@ fn wrap(x: f64, period: f64) -> f64 {
 struct Setup {
     omega: f64,
     sign: f64,
+    sense: Sense,
     offset: f64,
     cone: f64,
     s_tip: f64,
@@ -323,7 +274,7 @@ struct Setup {
     max_radius: f64,
     max_time: f64,
     seed: u64,
-    geom: pipeline::kinematics::VaneGeometry,
+    geom: model::kinematics::VaneGeometry,
 }
 
 impl Setup {
@@ -338,6 +289,7 @@ impl Setup {
         Setup {
             omega,
             sign,
+            sense: s.disc.sense,
             offset,
             cone,
             s_tip,
@@ -475,14 +427,7 @@ fn simulate_drop(setup: &Setup, k: i64, index: usize, slot_start: f64, slot: f64
     let mut flight = fly_until_crossing(e_model, v0, t_out, &fp, setup.max_time, |p| {
         p.x * p.x + p.y * p.y - r_max * r_max
     });
-    let mirror = setup.sign;
-    flight.map_states(|p, v, a| {
-        (
-            Point3::new(p.x, mirror * p.y, p.z),
-            Vector3::new(v.x, mirror * v.y, v.z),
-            Vector3::new(a.x, mirror * a.y, a.z),
-        )
-    });
+    flight.mirror(setup.sense);
 
     // The truth's angles come from the world-frame velocity projected on the
     // local radial / tangential basis (not from the kinematics' own

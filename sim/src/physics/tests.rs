@@ -24,7 +24,7 @@ fn scenario(rpm: f64, cone_deg: f64, offset: f64, mu_v: f64, mu_d: f64) -> Scena
         seed: 11,
         disc: DiscConfig {
             speed_rpm: rpm,
-            sense: pipeline::rig::Sense::Ccw,
+            sense: model::frame::Sense::Ccw,
             cone_angle_deg: cone_deg,
             vane_count: 4,
             vane_offsets_deg: None,
@@ -174,7 +174,7 @@ fn stuck_granules_are_counted_and_excluded() {
 
 #[test]
 fn pickup_happens_in_the_feed_sector_at_the_feed_radius() {
-    for sense in [pipeline::rig::Sense::Ccw, pipeline::rig::Sense::Cw] {
+    for sense in [model::frame::Sense::Ccw, model::frame::Sense::Cw] {
         let mut s = scenario(800.0, 10.7, -0.024, 0.4, 0.4);
         s.disc.sense = sense;
         s.feed.sector_start_deg = 30.0;
@@ -202,12 +202,12 @@ fn pickup_happens_in_the_feed_sector_at_the_feed_radius() {
             let beta = vane_angle_rad(&s, g.vane, g.t_pickup_s);
             let rp = s.vane_offset_m();
             let (h, t) = match sense {
-                pipeline::rig::Sense::Ccw => (
+                model::frame::Sense::Ccw => (
                     Vector3::new(beta.cos(), beta.sin(), 0.0),
                     Vector3::new(-beta.sin(), beta.cos(), 0.0),
                 ),
                 // Mirrored: t = k × h of the mirror image, mirrored back.
-                pipeline::rig::Sense::Cw => (
+                model::frame::Sense::Cw => (
                     Vector3::new(beta.cos(), beta.sin(), 0.0),
                     Vector3::new(beta.sin(), -beta.cos(), 0.0),
                 ),
@@ -229,7 +229,7 @@ fn clockwise_disc_is_the_mirror_image() {
     let mut ccw = scenario(800.0, 10.7, -0.024, 0.4, 0.4);
     ccw.feed.sector_width_deg = 1e-9;
     let mut cw = ccw.clone();
-    cw.disc.sense = pipeline::rig::Sense::Cw;
+    cw.disc.sense = model::frame::Sense::Cw;
     cw.feed.sector_start_deg = 250.0;
     ccw.feed.sector_start_deg = 110.0 - 1e-9;
     cw.disc.vane_offsets_deg = Some(vec![10.0, 100.0, 190.0, 280.0]);
@@ -504,6 +504,6 @@ fn angles_wrap_into_half_open_ranges() {
     let quarter = 0.25 * TAU / s.omega_rad_s();
     assert!((vane_angle_rad(&s, 1, quarter) - std::f64::consts::PI).abs() < 1e-12);
     let mut cw = s.clone();
-    cw.disc.sense = pipeline::rig::Sense::Cw;
+    cw.disc.sense = model::frame::Sense::Cw;
     assert!(vane_angle_rad(&cw, 1, quarter).abs() < 1e-12);
 }

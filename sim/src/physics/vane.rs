@@ -120,7 +120,7 @@ impl Sliding {
             let (s1, v1) = self.rk4(s, v, tau);
             event(s1, v1)
         };
-        crate::physics::bracketed_root(
+        model::roots::bracketed_root(
             f_at,
             (0.0, event(s, v)),
             (h, f_at(h)),

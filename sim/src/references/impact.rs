@@ -5,7 +5,7 @@
 //! heights. `impact_screen.granules` granules are thrown
 //! ([`crate::physics::simulate_count`] over the exposure window) and each
 //! flies from its ejection point with its outlet velocity
-//! ([`crate::physics::flight::fly_until`], drag of its own diameter) until
+//! ([`model::flight::fly_until`], drag of its own diameter) until
 //! it reaches the screen's radius; those arriving within the sector and the
 //! band leave an impact.
 //!
@@ -22,9 +22,9 @@ use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::physics::flight::{FlightParams, fly_until};
 use crate::physics::{TimeWindow, simulate_count};
 use crate::scenario::Scenario;
+use model::flight::{FlightParams, fly_until};
 
 /// One impact on the screen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -3,7 +3,7 @@
 //! Rope `i` starts at the vane tip E at world polar angle
 //! `rope.theta_vane_deg[i]` (in the ejection plane, at the vane radius) and
 //! runs straight along the outlet velocity that the set horizontal outlet
-//! angle θ_out implies on this disc (`pipeline::kinematics::
+//! angle θ_out implies on this disc (`model::kinematics::
 //! outlet_from_theta_out`), so its vertical angle is Ω_out of MODEL.md §4
 //! (eq. 6). A tightened rope does not sag: gravity's curvature of a real
 //! path is absent, which is what makes the rope a clean check of the
@@ -11,9 +11,9 @@
 //! one Ω_out); the shipped `scenarios/rope-*.toml` pair gives the two
 //! vertical angles of the paper's check, each with several vane locations.
 
+use model::camera::Camera;
+use model::kinematics::{omega_out_from_theta_out, outlet_from_theta_out};
 use nalgebra::{Point3, Unit, Vector3};
-use pipeline::camera::Camera;
-use pipeline::kinematics::{omega_out_from_theta_out, outlet_from_theta_out};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;

@@ -1,11 +1,12 @@
 //! From the `[camera]` section to the workspace's one camera model
-//! (`pipeline::camera::{Lens, Camera}`) and to the rig file a user would
+//! (`model::camera::{Lens, Camera}`) and to the rig file a user would
 //! write for that camera.
 
+use model::camera::{Attitude, Camera, Distortion, Intrinsics, Lens, RawPixel};
+use model::frame::Sense;
+use model::kinematics::VaneGeometry;
+use model::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection, Rig};
 use nalgebra::{Point2, Point3};
-use pipeline::camera::{Attitude, Camera, Distortion, Intrinsics, Lens, RawPixel};
-use pipeline::kinematics::VaneGeometry;
-use pipeline::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection, Rig, Sense};
 
 use crate::error::Error;
 use crate::scenario::optics::CameraConfig;

@@ -4,8 +4,8 @@
 //! grayscale image plus its ground truth ([`RenderedExposure`]); [`rig_for`]
 //! gives the rig (calibration) file a user would write for the scenario's
 //! camera and disc. The pieces:
-//! - [`camera`]: `[camera]` → `pipeline::camera::{Lens, Camera}` (the one
-//!   camera model) and → `pipeline::rig::Rig`;
+//! - [`camera`]: `[camera]` → `model::camera::{Lens, Camera}` (the one
+//!   camera model) and → `model::rig::Rig`;
 //! - [`splat`]: the time integration of moving sources (the streaks);
 //! - [`lighting`]: spotlights and ambient light;
 //! - [`scene`]: background textures, disc plate and hub, haze, and the
@@ -37,9 +37,9 @@ pub mod sensor;
 pub mod splat;
 
 use image::DynamicImage;
+use model::camera::{Camera, RawPixel};
+use model::rig::Rig;
 use nalgebra::{Point2, Point3};
-use pipeline::camera::{Camera, RawPixel};
-use pipeline::rig::Rig;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -18,8 +18,8 @@
 
 use std::f64::consts::TAU;
 
+use model::camera::{Camera, RawPixel};
 use nalgebra::{Point2, Point3, Vector2};
-use pipeline::camera::{Camera, RawPixel};
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Transform};
 
 use crate::render::camera::ray_to_plane;

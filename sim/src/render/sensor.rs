@@ -12,7 +12,7 @@
 //! thread count.
 
 use image::{DynamicImage, GrayImage, ImageBuffer, Luma};
-use pipeline::camera::{Lens, RawPixel};
+use model::camera::{Lens, RawPixel};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson, StandardNormal};
@@ -144,7 +144,7 @@ impl VignetteGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use pipeline::camera::{Distortion, Intrinsics};
+    use model::camera::{Distortion, Intrinsics};
 
     fn lens() -> Lens {
         Lens {

@@ -30,8 +30,8 @@
 
 use std::collections::BTreeMap;
 
+use model::camera::Camera;
 use nalgebra::{Point2, Point3};
-use pipeline::camera::Camera;
 use rayon::prelude::*;
 
 /// Largest image displacement between two consecutive samples of a path.
@@ -410,8 +410,8 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use model::camera::{Attitude, Distortion, Intrinsics, Lens};
     use nalgebra::Vector3;
-    use pipeline::camera::{Attitude, Distortion, Intrinsics, Lens};
     use proptest::prelude::*;
 
     fn small_camera(dist: Distortion) -> Camera {
@@ -453,7 +453,7 @@ mod tests {
                 20.0,
                 |s| {
                     layer.deposit(s.raw.x, s.raw.y, flux * s.dt, fp.deposit_variance);
-                    if cam.lens.contains(pipeline::camera::RawPixel(s.raw)) {
+                    if cam.lens.contains(model::camera::RawPixel(s.raw)) {
                         in_frame += s.dt;
                     }
                 },

@@ -127,7 +127,7 @@ fn drawn_vanes_carry_the_simulated_granules() {
     // The vane surface the renderer sweeps (line p·t = r_p at angle β(t),
     // height (ℓ − ℓ_tip) tan Ω) must hold every granule while it slides.
     // A clockwise disc is drawn in the mirrored (y → −y) model frame.
-    for sense in [pipeline::rig::Sense::Ccw, pipeline::rig::Sense::Cw] {
+    for sense in [model::frame::Sense::Ccw, model::frame::Sense::Cw] {
         let mut s = small_scenario();
         s.disc.sense = sense;
         let m = sense.sign();

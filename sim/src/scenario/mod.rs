@@ -61,8 +61,8 @@ pub mod optics;
 
 use std::path::Path;
 
-use pipeline::kinematics::VaneGeometry;
-use pipeline::rig::Sense;
+use model::frame::Sense;
+use model::kinematics::VaneGeometry;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, check_closed, check_left_open, check_right_open};

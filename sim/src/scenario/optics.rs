@@ -19,7 +19,7 @@ use crate::error::{Error, check_closed, check_left_open, check_right_open};
 ///
 /// The pose is the optical centre's position (horizontal offset from the
 /// axle and height above the ejection plane Π) and an attitude about the
-/// nominal straight-down one (`pipeline::camera::Attitude`).
+/// nominal straight-down one (`model::camera::Attitude`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {

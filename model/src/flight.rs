@@ -1,4 +1,4 @@
-//! Ballistic flight with quadratic drag (MODEL.md §5), with dense output.
+//! Ballistic flight with quadratic drag (docs/model.md §5), with dense output.
 //!
 //! [`FlightParams`] holds the drag constant K, gravity, the wind and the RK4
 //! step; [`fly_until`] integrates `dv/dt = −g k − K |v − w| (v − w)` from an
@@ -10,6 +10,8 @@
 //! last step and the path ends exactly there (no overshoot).
 
 use nalgebra::{Point3, Vector3};
+
+use crate::frame::Sense;
 
 /// The constants of the flight equation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,7 +28,7 @@ pub struct FlightParams {
 
 impl FlightParams {
     /// The drag constant of a sphere of diameter `diameter_m` and density
-    /// `particle_density` in air of density `air_density` (MODEL.md §5).
+    /// `particle_density` in air of density `air_density` (docs/model.md §5).
     pub fn drag_k(
         air_density: f64,
         drag_coefficient: f64,
@@ -185,20 +187,13 @@ impl FlightPath {
         self.nodes.iter().map(|n| (n.t, n.p))
     }
 
-    /// Maps every stored state through `f` (used to mirror a cw disc's paths).
-    pub(crate) fn map_states(
-        &mut self,
-        f: impl Fn(
-            &Point3<f64>,
-            &Vector3<f64>,
-            &Vector3<f64>,
-        ) -> (Point3<f64>, Vector3<f64>, Vector3<f64>),
-    ) {
+    /// The same path for a disc of the given sense: flown in the model's ccw
+    /// frame, a cw disc's path is its mirror image (docs/model.md §1).
+    pub fn mirror(&mut self, sense: Sense) {
         for n in &mut self.nodes {
-            let (p, v, a) = f(&n.p, &n.v, &n.a);
-            n.p = p;
-            n.v = v;
-            n.a = a;
+            n.p = sense.mirror_point(n.p);
+            n.v = sense.mirror_vector(n.v);
+            n.a = sense.mirror_vector(n.a);
         }
     }
 }
@@ -259,7 +254,7 @@ pub fn fly_until_crossing(
                 tau,
             )))
         };
-        crate::physics::bracketed_root(
+        crate::roots::bracketed_root(
             f,
             (0.0, crossing(&last.p)),
             (h, crossing(&next.p)),

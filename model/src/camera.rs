@@ -1,5 +1,5 @@
 //! The one camera model of the workspace: a pinhole with OpenCV's
-//! Brown–Conrady distortion (MODEL.md §6), and a rigid pose in the world.
+//! Brown–Conrady distortion (docs/model.md §6), and a rigid pose in the world.
 //!
 //! Three 2-D frames are kept apart by type, because mixing them is the
 //! classic calibration bug:
@@ -79,14 +79,28 @@ impl Distortion {
         self.as_array().iter().all(|c| *c == 0.0)
     }
 
-    /// Applies the distortion to ideal normalized coordinates (MODEL.md §6).
+    /// Applies the distortion to ideal normalized coordinates (docs/model.md §6).
     pub fn distort(&self, n: Normalized) -> Normalized {
-        let (x, y) = (n.0.x, n.0.y);
+        let (d, _) = self.distort_with_jacobian(n.0.x, n.0.y);
+        Normalized(Point2::new(d[0], d[1]))
+    }
+
+    /// The distortion polynomial at normalized `(x, y)` and its Jacobian
+    /// (rows `x_d`, `y_d`; columns `x`, `y`; symmetric off the diagonal):
+    /// the workspace's one evaluation of it, for projection, for
+    /// [`Distortion::undistort`] and for the pipeline's fast undistortion.
+    #[inline]
+    pub fn distort_with_jacobian(&self, x: f64, y: f64) -> ([f64; 2], [[f64; 2]; 2]) {
         let r2 = x * x + y * y;
         let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
         let xd = x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
         let yd = y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
-        Normalized(Point2::new(xd, yd))
+        // d radial / d r².
+        let dr = self.k1 + r2 * (2.0 * self.k2 + 3.0 * self.k3 * r2);
+        let jxx = radial + 2.0 * x * x * dr + 2.0 * self.p1 * y + 6.0 * self.p2 * x;
+        let jxy = 2.0 * x * y * dr + 2.0 * self.p1 * x + 2.0 * self.p2 * y;
+        let jyy = radial + 2.0 * y * y * dr + 6.0 * self.p1 * y + 2.0 * self.p2 * x;
+        ([xd, yd], [[jxx, jxy], [jxy, jyy]])
     }
 
     /// Inverts [`Distortion::distort`]. Starts with OpenCV's fixed-point
@@ -111,12 +125,11 @@ impl Distortion {
             y = (yd - dy) * icdist;
         }
         for _ in 0..20 {
-            let cur = self.distort(Normalized(Point2::new(x, y))).0;
-            let (ex, ey) = (cur.x - xd, cur.y - yd);
+            let (cur, j) = self.distort_with_jacobian(x, y);
+            let (ex, ey) = (cur[0] - xd, cur[1] - yd);
             if ex.abs() < 1e-15 && ey.abs() < 1e-15 {
                 break;
             }
-            let j = self.jacobian(x, y);
             let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
             if det.abs() < 1e-300 {
                 break;
@@ -125,19 +138,6 @@ impl Distortion {
             y -= (-j[1][0] * ex + j[0][0] * ey) / det;
         }
         Normalized(Point2::new(x, y))
-    }
-
-    /// Jacobian of `distort` at (x, y), rows (x_d, y_d), columns (x, y).
-    fn jacobian(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
-        let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
-        // d(radial)/d(r2)
-        let dr = self.k1 + r2 * (2.0 * self.k2 + 3.0 * r2 * self.k3);
-        let dxdx = radial + x * dr * 2.0 * x + 2.0 * self.p1 * y + self.p2 * 6.0 * x;
-        let dxdy = x * dr * 2.0 * y + 2.0 * self.p1 * x + self.p2 * 2.0 * y;
-        let dydx = y * dr * 2.0 * x + self.p1 * 2.0 * x + 2.0 * self.p2 * y;
-        let dydy = radial + y * dr * 2.0 * y + self.p1 * 6.0 * y + 2.0 * self.p2 * x;
-        [[dxdx, dxdy], [dydx, dydy]]
     }
 }
 

@@ -39,29 +39,10 @@ use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{Distortion, Intrinsics, Lens, RawPixel};
-use crate::error::{Error, check_range};
+use crate::error::Error;
+use crate::frame::Sense;
 use crate::kinematics::VaneGeometry;
-
-/// Rotation sense of the disc, seen from above.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Sense {
-    /// Counter-clockwise seen from above: the positive sense of the model.
-    #[default]
-    Ccw,
-    /// Clockwise seen from above: handled as the mirror image of `Ccw`.
-    Cw,
-}
-
-impl Sense {
-    /// +1 for ccw, −1 for cw.
-    pub fn sign(self) -> f64 {
-        match self {
-            Sense::Ccw => 1.0,
-            Sense::Cw => -1.0,
-        }
-    }
-}
+use crate::limits::{self, check_closed, check_open};
 
 /// `[image]`: the sensor size the calibration belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -160,11 +141,23 @@ impl Rig {
 
     /// Reads, parses and validates a rig file.
     pub fn load(path: &Path) -> Result<Rig, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.display().to_string(),
-            message: e.to_string(),
+            source,
         })?;
-        Rig::from_toml_str(&text)
+        Rig::from_toml_str(&text).map_err(|e| match e {
+            Error::RigParse(m) => Error::RigParse(format!("{}: {m}", path.display())),
+            Error::InvalidField {
+                field,
+                value,
+                allowed,
+            } => Error::InvalidField {
+                field: format!("{} {field}", path.display()),
+                value,
+                allowed,
+            },
+            other => other,
+        })
     }
 
     /// The rig file's text.
@@ -175,19 +168,19 @@ impl Rig {
     /// Checks every field against its allowed range.
     pub fn validate(&self) -> Result<(), Error> {
         let i = &self.image;
-        check_range("image.width_px", i.width_px as f64, 16.0, 65536.0)?;
-        check_range("image.height_px", i.height_px as f64, 16.0, 65536.0)?;
+        limits::IMAGE_SIDE_PX.check("image.width_px", i.width_px as f64)?;
+        limits::IMAGE_SIDE_PX.check("image.height_px", i.height_px as f64)?;
         let c = &self.camera;
-        check_range("camera.fx_px", c.fx_px, 1.0, 1e6)?;
-        check_range("camera.fy_px", c.fy_px, 1.0, 1e6)?;
-        check_range("camera.cx_px", c.cx_px, 0.0, i.width_px as f64)?;
-        check_range("camera.cy_px", c.cy_px, 0.0, i.height_px as f64)?;
+        limits::FOCAL_PX.check("camera.fx_px", c.fx_px)?;
+        limits::FOCAL_PX.check("camera.fy_px", c.fy_px)?;
+        check_closed("camera.cx_px", c.cx_px, 0.0, i.width_px as f64)?;
+        check_closed("camera.cy_px", c.cy_px, 0.0, i.height_px as f64)?;
         for (k, name) in c.dist.iter().zip(["k1", "k2", "p1", "p2", "k3"]) {
-            check_range(&format!("camera.dist ({name})"), *k, -10.0, 10.0)?;
+            limits::DISTORTION_COEFFICIENT.check(&format!("camera.dist ({name})"), *k)?;
         }
-        check_range("camera.pixel_pitch_m", c.pixel_pitch_m, 1e-7, 1e-3)?;
-        check_range("camera.focal_length_m", c.focal_length_m, 1e-4, 1.0)?;
-        check_range(
+        limits::PIXEL_PITCH_M.check("camera.pixel_pitch_m", c.pixel_pitch_m)?;
+        limits::FOCAL_LENGTH_M.check("camera.focal_length_m", c.focal_length_m)?;
+        check_closed(
             "camera.height_above_ejection_plane_m",
             c.height_above_ejection_plane_m,
             0.05,
@@ -195,34 +188,34 @@ impl Rig {
         )?;
         let nominal = c.focal_length_m / c.pixel_pitch_m;
         if (c.fx_px - nominal).abs() > 0.1 * nominal {
-            return Err(Error::InvalidField {
-                field: "camera.fx_px".into(),
-                value: format!("{}", c.fx_px),
-                allowed: format!(
+            return Err(Error::invalid(
+                "camera.fx_px",
+                c.fx_px,
+                format!(
                     "within 10 % of focal_length_m / pixel_pitch_m = {nominal:.2} (the two must describe the same lens)"
                 ),
-            });
+            ));
         }
         let d = &self.disc;
         let (w, h) = (i.width_px as f64, i.height_px as f64);
-        check_range("disc.center_px (u)", d.center_px[0], -2.0 * w, 3.0 * w)?;
-        check_range("disc.center_px (v)", d.center_px[1], -2.0 * h, 3.0 * h)?;
-        check_range_open("disc.speed_rpm", d.speed_rpm, 0.0, 10000.0)?;
-        check_range_open("disc.vane_radius_m", d.vane_radius_m, 0.0, 5.0)?;
-        check_range("disc.vane_pitch_deg", d.vane_pitch_deg, -60.0, 60.0)?;
-        check_range_half_open("disc.cone_angle_deg", d.cone_angle_deg, 0.0, 45.0)?;
+        check_closed("disc.center_px (u)", d.center_px[0], -2.0 * w, 3.0 * w)?;
+        check_closed("disc.center_px (v)", d.center_px[1], -2.0 * h, 3.0 * h)?;
+        limits::SPEED_RPM.check("disc.speed_rpm", d.speed_rpm)?;
+        limits::VANE_RADIUS_M.check("disc.vane_radius_m", d.vane_radius_m)?;
+        limits::VANE_PITCH_DEG.check("disc.vane_pitch_deg", d.vane_pitch_deg)?;
+        limits::CONE_ANGLE_DEG.check("disc.cone_angle_deg", d.cone_angle_deg)?;
         let m = &self.measurement;
         let lo = m.theta_out_min_deg.unwrap_or(DEFAULT_THETA_OUT_MIN_DEG);
         let hi = m
             .theta_out_max_deg
             .unwrap_or_else(|| self.default_theta_out_max_deg());
-        check_range_open("measurement.theta_out_min_deg", lo, 0.0, 90.0)?;
-        check_range_open("measurement.theta_out_max_deg", hi, lo, 90.0)?;
+        check_open("measurement.theta_out_min_deg", lo, 0.0, 90.0)?;
+        check_open("measurement.theta_out_max_deg", hi, lo, 90.0)?;
         if let Some(r) = m.ring_inner_px {
-            check_range_open("measurement.ring_inner_px", r, 0.0, 1e5)?;
+            check_open("measurement.ring_inner_px", r, 0.0, 1e5)?;
         }
         if let Some(r) = m.ring_width_px {
-            check_range_open("measurement.ring_width_px", r, 0.0, 1e5)?;
+            check_open("measurement.ring_width_px", r, 0.0, 1e5)?;
         }
         Ok(())
     }
@@ -258,7 +251,7 @@ impl Rig {
 
     /// Angular speed magnitude, rad/s.
     pub fn omega_rad_s(&self) -> f64 {
-        self.disc.speed_rpm * std::f64::consts::TAU / 60.0
+        crate::units::rad_per_s_from_rpm(self.disc.speed_rpm)
     }
 
     /// `f / Δp` in pixels, taken from the calibrated camera matrix (the
@@ -267,7 +260,7 @@ impl Rig {
         0.5 * (self.camera.fx_px + self.camera.fy_px)
     }
 
-    /// The vane radius in ideal pixels: `r_vane · f / (Δp · H)` (MODEL.md §6).
+    /// The vane radius in ideal pixels: `r_vane · f / (Δp · H)` (docs/model.md §6).
     pub fn vane_radius_px(&self) -> f64 {
         self.disc.vane_radius_m * self.f_over_dp() / self.camera.height_above_ejection_plane_m
     }
@@ -276,7 +269,7 @@ impl Rig {
     /// bounded (the paper's §3.2): a granule sliding without friction from
     /// the axle leaves with at most u = ω r_vane cos α (energy in the
     /// rotating frame; gravity on a concave disc only lowers it), so by
-    /// MODEL.md §4 tan θ_out ≤ cos²α cos Ω / (1 − cos α sin α cos Ω), whatever
+    /// docs/model.md §4 tan θ_out ≤ cos²α cos Ω / (1 − cos α sin α cos Ω), whatever
     /// the speed. Friction only lowers θ_out further. A margin is added.
     pub fn default_theta_out_max_deg(&self) -> f64 {
         let (sa, ca) = self.disc.vane_pitch_deg.to_radians().sin_cos();
@@ -306,30 +299,6 @@ impl Rig {
             .unwrap_or(DEFAULT_RING_INNER_FACTOR * self.vane_radius_px());
         let width = m.ring_width_px.unwrap_or(DEFAULT_RING_WIDTH_PX);
         (inner, inner + width)
-    }
-}
-
-fn check_range_open(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
-    if value.is_finite() && value > lo && value < hi {
-        Ok(())
-    } else {
-        Err(Error::InvalidField {
-            field: field.into(),
-            value: format!("{value}"),
-            allowed: format!("({lo}, {hi}) exclusive"),
-        })
-    }
-}
-
-fn check_range_half_open(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
-    if value.is_finite() && value >= lo && value < hi {
-        Ok(())
-    } else {
-        Err(Error::InvalidField {
-            field: field.into(),
-            value: format!("{value}"),
-            allowed: format!("[{lo}, {hi})"),
-        })
     }
 }
 
