@@ -17,6 +17,13 @@ pub enum Error {
     /// The rig file is not valid TOML or does not have the expected fields.
     #[error("rig file: {0}")]
     RigParse(String),
+    /// An error in a named file (the rig file a user wrote, say).
+    #[error("{path}: {source}")]
+    InFile {
+        path: String,
+        #[source]
+        source: Box<Error>,
+    },
     /// A field holds a value outside its allowed range.
     #[error("{field} = {value} is out of range: allowed {allowed}")]
     InvalidField {

@@ -145,18 +145,9 @@ impl Rig {
             path: path.display().to_string(),
             source,
         })?;
-        Rig::from_toml_str(&text).map_err(|e| match e {
-            Error::RigParse(m) => Error::RigParse(format!("{}: {m}", path.display())),
-            Error::InvalidField {
-                field,
-                value,
-                allowed,
-            } => Error::InvalidField {
-                field: format!("{} {field}", path.display()),
-                value,
-                allowed,
-            },
-            other => other,
+        Rig::from_toml_str(&text).map_err(|e| Error::InFile {
+            path: path.display().to_string(),
+            source: Box::new(e),
         })
     }
 
@@ -385,5 +376,29 @@ mod tests {
         }
         let err = Rig::from_toml_str(&EXAMPLE.replace("[disc]", "[disc]\nbogus = 1")).unwrap_err();
         assert!(err.to_string().contains("bogus"), "{err}");
+    }
+
+    #[test]
+    fn load_errors_name_the_file_and_the_field() {
+        let dir = std::env::temp_dir().join(format!("model-rig-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("bad-rig.toml");
+        std::fs::write(
+            &path,
+            EXAMPLE.replace("speed_rpm = 800.0", "speed_rpm = -5.0"),
+        )
+        .unwrap();
+        let err = Rig::load(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("bad-rig.toml") && err.contains("disc.speed_rpm"),
+            "{err}"
+        );
+        std::fs::write(&path, "[image]\nwidth_px = \"wide\"\n").unwrap();
+        let err = Rig::load(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("bad-rig.toml") && err.contains("width_px"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
