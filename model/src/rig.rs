@@ -208,7 +208,57 @@ impl Rig {
         if let Some(r) = m.ring_width_px {
             check_open("measurement.ring_width_px", r, 0.0, 1e5)?;
         }
+        self.check_pixel_sizes()
+    }
+
+    /// The sizes in pixels that the rig implies, bounded by the image before
+    /// anything is allocated from them: the Hough accumulator grows with the
+    /// vane radius in pixels, and a vane circle (or ring) beyond the
+    /// farthest image corner leaves nothing to measure.
+    fn check_pixel_sizes(&self) -> Result<(), Error> {
+        let reach = self.farthest_corner_px();
+        let r_vane = self.vane_radius_px();
+        if !(r_vane <= reach) {
+            return Err(Error::invalid(
+                "disc.vane_radius_m",
+                self.disc.vane_radius_m,
+                format!(
+                    "a vane circle inside the image's reach: with camera.fx_px, fy_px = {}, {} and \
+                     camera.height_above_ejection_plane_m = {} the vane radius is {r_vane:.4e} px, \
+                     but the farthest image corner is {reach:.1} px from the disc centre",
+                    self.camera.fx_px, self.camera.fy_px, self.camera.height_above_ejection_plane_m
+                ),
+            ));
+        }
+        let (inner, _) = self.ring_px();
+        if !(inner < reach) {
+            return Err(Error::invalid(
+                "measurement.ring_inner_px",
+                inner,
+                format!(
+                    "less than {reach:.1} px, the distance from the disc centre to the farthest image corner"
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// The distance from the disc centre's ideal image A_i to the farthest
+    /// corner of the image, ideal pixels.
+    pub fn farthest_corner_px(&self) -> f64 {
+        let lens = self.lens();
+        let a = lens.ideal_from_raw(self.center_raw()).0;
+        let (w, h) = (
+            self.image.width_px as f64 - 0.5,
+            self.image.height_px as f64 - 0.5,
+        );
+        [(-0.5, -0.5), (w, -0.5), (-0.5, h), (w, h)]
+            .iter()
+            .map(|&(u, v)| {
+                let q = lens.ideal_from_raw(RawPixel(Point2::new(u, v))).0;
+                (q - a).norm()
+            })
+            .fold(0.0, f64::max)
     }
 
     /// The lens (sensor size, camera matrix, distortion).
@@ -400,5 +450,31 @@ mod tests {
             "{err}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn pixel_sizes_are_bounded_by_the_image() {
+        // The example: A_i at the image centre, farthest corner at
+        // √(503.5² + 508.5²) ≈ 715.6 px (pinhole-equivalent, a little more
+        // through the barrel distortion); the vane circle is 369 px.
+        let rig = Rig::from_toml_str(EXAMPLE).unwrap();
+        let reach = rig.farthest_corner_px();
+        assert!(reach > 715.0 && reach < 800.0, "{reach}");
+        // A 4.9 m vane 5 cm under the lens: 9.3e4 px, far beyond the image.
+        let far = EXAMPLE
+            .replace("vane_radius_m = 0.391", "vane_radius_m = 4.9")
+            .replace(
+                "height_above_ejection_plane_m = 1.0",
+                "height_above_ejection_plane_m = 0.05",
+            );
+        let err = Rig::from_toml_str(&far).unwrap_err().to_string();
+        assert!(
+            err.contains("disc.vane_radius_m") && err.contains("farthest image corner"),
+            "{err}"
+        );
+        // A ring that starts beyond the image.
+        let ring = format!("{EXAMPLE}\n[measurement]\nring_inner_px = 900.0\n");
+        let err = Rig::from_toml_str(&ring).unwrap_err().to_string();
+        assert!(err.contains("measurement.ring_inner_px"), "{err}");
     }
 }
