@@ -322,6 +322,58 @@ fn integrate(
     }
 }
 
+/// Where and when a flight meets the ground.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Landing {
+    /// The landing point (its `z` is the ground's height).
+    pub point: Point3<f64>,
+    /// Flight time from the start, s.
+    pub t_s: f64,
+    /// Velocity at impact.
+    pub velocity: Vector3<f64>,
+}
+
+/// Flies from `(p0, v0)` until the height falls to `ground_z_m`, and
+/// returns the landing (docs/model.md §5). Unlike [`fly_until`] it keeps
+/// no path, so a million granules cost no memory: the same RK4 steps, and
+/// the crossing root-found on the step's Hermite interpolant and then
+/// reached by an exact RK4 step. `None` when the granule is still in the
+/// air after `max_time_s` (or starts below the ground).
+pub fn land(
+    p0: Point3<f64>,
+    v0: Vector3<f64>,
+    params: &FlightParams,
+    ground_z_m: f64,
+    max_time_s: f64,
+) -> Option<Landing> {
+    if !(p0.z >= ground_z_m) {
+        return None;
+    }
+    let h_nominal = params.step_s.max(1e-9);
+    let (mut t, mut p, mut v) = (0.0, p0, v0);
+    while t < max_time_s {
+        let h = h_nominal.min(max_time_s - t);
+        let (p1, v1) = params.rk4(&p, &v, h);
+        if p1.z <= ground_z_m {
+            let height = |tau: f64| hermite(&p.coords, &v, &p1.coords, &v1, h, tau).z - ground_z_m;
+            let tau = crate::roots::bracketed_root(
+                |tau| -height(tau),
+                (0.0, -(p.z - ground_z_m)),
+                (h, -(p1.z - ground_z_m)),
+                1e-13 * h,
+            );
+            let (pe, ve) = params.rk4(&p, &v, tau);
+            return Some(Landing {
+                point: Point3::new(pe.x, pe.y, ground_z_m),
+                t_s: t + tau,
+                velocity: ve,
+            });
+        }
+        (t, p, v) = (t + h, p1, v1);
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -450,5 +502,37 @@ mod tests {
         assert_eq!(path.end(), FlightEnd::Stopped);
         let r = path.end_point().x.hypot(path.end_point().y);
         assert!((r - 1.0).abs() < 1e-9, "r = {r}");
+    }
+
+    #[test]
+    fn drag_free_landing_is_the_closed_form() {
+        // R = v_h / g · (v_z + √(v_z² + 2 g h)), t = (v_z + √(v_z² + 2 g h)) / g.
+        let p = params(0.0, 5e-3);
+        for &(vh, vz, h) in &[(30.0, 2.0, 0.8), (12.0, -1.5, 1.0), (45.0, 5.0, 0.7)] {
+            let g: f64 = 9.81;
+            let t = (vz + (vz * vz + 2.0 * g * h).sqrt()) / g;
+            let dir = Vector3::new(0.6, 0.8, 0.0);
+            let v0 = dir * vh + Vector3::new(0.0, 0.0, vz);
+            let l = land(Point3::new(0.1, -0.2, 0.0), v0, &p, -h, 10.0).unwrap();
+            assert!((l.t_s - t).abs() < 1e-9, "{} vs {t}", l.t_s);
+            let r = ((l.point.x - 0.1).powi(2) + (l.point.y + 0.2).powi(2)).sqrt();
+            assert!((r - vh * t).abs() < 1e-8, "{r} vs {}", vh * t);
+            assert_eq!(l.point.z, -h);
+        }
+    }
+
+    #[test]
+    fn landing_with_drag_agrees_with_the_stored_path() {
+        // The same flight by the path-keeping integrator, stopped at the ground.
+        let p = params(0.03, 2e-3);
+        let (p0, v0) = (Point3::new(0.0, 0.0, 0.0), Vector3::new(25.0, 10.0, 3.0));
+        let l = land(p0, v0, &p, -0.8, 10.0).unwrap();
+        let path = fly_until_crossing(p0, v0, 0.0, &p, 10.0, |q| -0.8 - q.z);
+        assert!((path.t_end_s() - l.t_s).abs() < 1e-9);
+        assert!((path.end_point() - l.point).norm() < 1e-7);
+        // Drag shortens the drag-free range.
+        let free = land(p0, v0, &params(0.0, 2e-3), -0.8, 10.0).unwrap();
+        assert!(l.point.coords.xy().norm() < 0.8 * free.point.coords.xy().norm());
+        assert!(land(p0, v0, &p, -0.8, 0.05).is_none());
     }
 }
