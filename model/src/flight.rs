@@ -346,7 +346,7 @@ pub fn land(
     ground_z_m: f64,
     max_time_s: f64,
 ) -> Option<Landing> {
-    if !(p0.z >= ground_z_m) {
+    if p0.z.is_nan() || p0.z < ground_z_m {
         return None;
     }
     let h_nominal = params.step_s.max(1e-9);

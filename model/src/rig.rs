@@ -218,7 +218,7 @@ impl Rig {
     fn check_pixel_sizes(&self) -> Result<(), Error> {
         let reach = self.farthest_corner_px();
         let r_vane = self.vane_radius_px();
-        if !(r_vane <= reach) {
+        if r_vane.is_nan() || r_vane > reach {
             return Err(Error::invalid(
                 "disc.vane_radius_m",
                 self.disc.vane_radius_m,
@@ -231,7 +231,7 @@ impl Rig {
             ));
         }
         let (inner, _) = self.ring_px();
-        if !(inner < reach) {
+        if inner.is_nan() || inner >= reach {
             return Err(Error::invalid(
                 "measurement.ring_inner_px",
                 inner,
