@@ -7,6 +7,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
+#[allow(dead_code)] // wired into the commands with the hardening issue
+mod outset;
 
 #[derive(Parser)]
 #[command(name = "spreadcam", version, about, long_about = None)]
