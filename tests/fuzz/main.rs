@@ -111,14 +111,12 @@ fn run_child(target: &str, seed: u64, start: u64, end: u64, trace: bool) -> Resu
     let stderr = String::from_utf8_lossy(&out.stderr);
     if !trace {
         // Name the input: the traced run prints each index before it runs.
-        if let Err(traced) = run_child(target, seed, start, end, true) {
-            return Err(traced);
-        }
+        run_child(target, seed, start, end, true)?;
     }
     let last = stderr
         .lines()
         .filter_map(|l| l.strip_prefix("fuzz-input "))
-        .last()
+        .next_back()
         .unwrap_or("?");
     let tail: Vec<&str> = stderr.lines().rev().take(12).collect();
     Err(format!(
