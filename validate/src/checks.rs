@@ -1,4 +1,4 @@
-//! The built-in suite of the paper's own checks (MODEL.md §9), run end to
+//! The built-in suite of the paper's own checks (docs/model.md §13), run end to
 //! end on scenarios embedded in the binary, so `spreadcam check` needs no
 //! argument.
 //!
@@ -9,12 +9,16 @@
 
 use serde::{Deserialize, Serialize};
 use sim::references::impact::impact_screen;
+use sim::scenario::Scenario;
 use sim::scenario::optics::{Ambient, BackgroundKind, RopeConfig};
-use sim::scenario::{Kind, Scenario};
 
 use crate::error::Error;
+use model::stats::{mean, sd};
+
 use crate::run::{ValidateOptions, ValidationRun, validate_scenario};
-use crate::stats::{ErrorStats, mean};
+
+/// Scenario `kind` names (defined beside the report that writes them).
+pub use crate::run::kind_name;
 
 /// The paper's concave-disc KCl case (Ω = 10.7°, r_vane = 391 mm,
 /// r_p = −24 mm, 800 rpm, 35 ms).
@@ -189,7 +193,10 @@ pub fn flat_disc_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, 
     let r = &run.report;
     let diffs: Vec<f64> = r.pairs.iter().filter_map(|p| p.speed_err_m_s).collect();
     let mean_true = r.mean_speed_true.unwrap_or(f64::NAN);
-    let sd_pct = (diffs.len() >= 10).then(|| 100.0 * ErrorStats::of(&diffs).std / mean_true);
+    // Fewer than ten pairs make no standard deviation worth comparing.
+    let sd_pct = sd(&diffs)
+        .filter(|_| diffs.len() >= 10)
+        .map(|sd| 100.0 * sd / mean_true);
     let rows = vec![
         CheckRow::at_most(
             "flat disc: std of per-trajectory speed differences",
@@ -339,7 +346,7 @@ fn timing_row(runs: &[(String, ValidationRun)]) -> CheckRow {
         .iter()
         .flat_map(|(_, r)| r.report.per_image.iter().map(|i| i.pipeline_ms))
         .collect();
-    let m = (!times.is_empty()).then(|| mean(&times) / 1e3);
+    let m = mean(&times).map(|ms| ms / 1e3);
     CheckRow::at_most(
         "timing: pipeline per image",
         Some(32.5),
@@ -425,13 +432,4 @@ pub fn table_markdown(rows: &[CheckRow]) -> String {
         ));
     }
     out
-}
-
-/// Scenario `kind` names, for reports.
-pub fn kind_name(k: Kind) -> &'static str {
-    match k {
-        Kind::Exposure => "exposure",
-        Kind::Rope => "rope",
-        Kind::ImpactScreen => "impact-screen",
-    }
 }

@@ -1,7 +1,8 @@
 //! # validate: end-to-end accuracy of the imaging system against ground truth
 //!
 //! The one place where the simulator's truth meets the pipeline's
-//! measurement. Main types and how they relate:
+//! measurement, and the only library crate that depends on both `sim` and
+//! `pipeline` (they share only `model`). Main types and how they relate:
 //!
 //! - [`run::validate_scenario`] renders a scenario's exposures with `sim`,
 //!   measures each with `pipeline` from the image and the rig file only (as
@@ -11,26 +12,36 @@
 //!   quantity.
 //! - [`checks::run_checks`] is the built-in suite of the paper's checks
 //!   (rope model, flat disc against truth, impact screen, backgrounds,
-//!   timing) on scenarios embedded in the binary; each row a
-//!   [`checks::CheckRow`] with the paper's figure, the measured one, the
-//!   target and the aim.
-//! - [`sweep::Sweep`] is a grid over scenario fields;
-//!   [`sweep::run_sweep`] runs it in parallel, resumably and by shard,
-//!   [`sweep::merge`] joins shards.
+//!   timing; the references are docs/model.md §13) on scenarios embedded in
+//!   the binary; each row a [`checks::CheckRow`] with the paper's figure,
+//!   the measured one, the target and the aim.
+//! - [`sweep::Sweep`] is a grid over scenario fields ([`sweep::grid`]);
+//!   [`sweep::run_sweep`] runs it in parallel ([`sweep::run`]), resumably
+//!   and by shard, [`sweep::merge`] joins shards ([`sweep::store`]), and
+//!   [`sweep::summary`] writes `sweep.csv` and heatmaps.
 //! - [`report`] and [`plots`] turn results into files (Markdown, SVG).
+//! - [`error::Error`] is the crate's one error type; it wraps `sim`'s,
+//!   `pipeline`'s and `model`'s errors unchanged.
 //!
 //! # Conventions
 //!
 //! - Errors are measured − true. Angles in degrees, speeds in m/s or in
 //!   percent of the true value, as the field names say (`_deg`, `_pct`,
 //!   `_m_s`). θ_vane errors are wrapped to [−180°, 180°).
+//! - What the workspace shares comes from `model`, never a copy: sample
+//!   statistics (`model::stats`: sd with n − 1, docs/model.md §12), seeds
+//!   (`model::seed::splitmix64` for the sweep's case seeds, §12), range
+//!   checks (`model::limits`, so a bad count is reported as
+//!   `field = value is out of range: allowed [lo, hi]`) and the atomic
+//!   writer (`model::io::write_atomic`).
 //! - Matching is geometric, in ideal (distortion-corrected) pixels: truth
-//!   streaks given in raw pixels are corrected with the rig's own lens, the
-//!   same correction the pipeline applies.
+//!   streaks given in raw pixels are corrected with the rig's own lens
+//!   (`model::camera::Lens`), the same correction the pipeline applies.
 //! - Determinism: exposures, cases and matches are processed and reported
 //!   in index order; only the timing fields vary from run to run.
 //! - Means "as a user would report them" are over every identified
 //!   trajectory; means "against truth" over matched ones only.
+//! - Output files are written whole or not at all.
 
 pub mod checks;
 pub mod error;

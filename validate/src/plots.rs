@@ -8,7 +8,7 @@ use crate::error::Error;
 use crate::run::PairError;
 
 fn plot_err(e: impl std::fmt::Display) -> Error {
-    Error::Other(format!("plot: {e}"))
+    Error::Plot(e.to_string())
 }
 
 /// θ_out error (deg) and speed error (%) against the true vane angle.

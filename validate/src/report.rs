@@ -15,7 +15,7 @@ pub fn report_files(name: &str, run: &ValidationRun) -> Result<Vec<(String, Vec<
         (
             "report.json".to_string(),
             serde_json::to_string_pretty(r)
-                .map_err(|e| Error::Other(e.to_string()))?
+                .map_err(|e| Error::Report(e.into()))?
                 .into_bytes(),
         ),
         (

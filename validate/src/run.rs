@@ -5,16 +5,21 @@
 use std::time::Instant;
 
 use model::camera::{Lens, RawPixel};
+use model::limits::check_closed;
 use model::rig::Rig;
+use model::stats::mean;
 use nalgebra::Point2;
-use pipeline::{GrayImage, MeasureOptions, Measurement};
+use pipeline::{GrayImage, MeasureOptions, Measurement, Trajectory};
 use serde::{Deserialize, Serialize};
 use sim::render::{self, RenderedExposure};
 use sim::scenario::{Kind, Scenario};
 
 use crate::error::Error;
-use crate::matching::{MatchOptions, Segment, match_lines};
-use crate::stats::{ErrorStats, mean};
+use crate::matching::{MatchOptions, Matching, Segment, match_lines};
+use crate::stats::ErrorStats;
+
+/// Most exposures one run may render.
+const MAX_IMAGES: usize = 10_000;
 
 /// Options of a validation run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -209,107 +214,139 @@ fn wrap_deg(d: f64) -> f64 {
     (d + 180.0).rem_euclid(360.0) - 180.0
 }
 
-fn opt_mean(xs: &[f64]) -> Option<f64> {
-    (!xs.is_empty()).then(|| mean(xs))
+/// Scenario `kind` names, as `report.json` writes them.
+pub fn kind_name(k: Kind) -> &'static str {
+    match k {
+        Kind::Exposure => "exposure",
+        Kind::Rope => "rope",
+        Kind::ImpactScreen => "impact-screen",
+    }
 }
 
-/// Renders, measures and matches `opts.images` exposures of `s`.
-/// `progress` is called after each exposure with the number done.
-pub fn validate_scenario(
+/// One exposure, rendered and measured from its image and the rig alone.
+struct Measured {
+    exposure: RenderedExposure,
+    image: GrayImage,
+    m: Measurement,
+    render_ms: f64,
+    pipeline_ms: f64,
+}
+
+fn render_and_measure(
     s: &Scenario,
-    opts: &ValidateOptions,
-    progress: &(dyn Fn(usize) + Sync),
-) -> Result<ValidationRun, Error> {
-    s.validate()?;
-    if opts.images == 0 || opts.images > 10_000 {
-        return Err(Error::Other(format!(
-            "images = {} is out of range: allowed [1, 10000]",
-            opts.images
-        )));
+    rig: &Rig,
+    index: usize,
+    opts: &MeasureOptions,
+) -> Result<Measured, Error> {
+    let t_render = Instant::now();
+    let exposure = render::render_exposure(s, index)?;
+    let render_ms = t_render.elapsed().as_secs_f64() * 1e3;
+    let image = GrayImage::from_dynamic(&exposure.image)?;
+    let t_measure = Instant::now();
+    let m = pipeline::measure(&image, rig, opts)?;
+    let pipeline_ms = t_measure.elapsed().as_secs_f64() * 1e3;
+    Ok(Measured {
+        exposure,
+        image,
+        m,
+        render_ms,
+        pipeline_ms,
+    })
+}
+
+/// The measured trajectories as segments in ideal pixels, for the matcher.
+fn measured_segments(m: &Measurement) -> Vec<Segment> {
+    m.trajectories
+        .iter()
+        .map(|t| Segment {
+            a: Point2::new(t.segment_ideal_px[0][0], t.segment_ideal_px[0][1]),
+            b: Point2::new(t.segment_ideal_px[1][0], t.segment_ideal_px[1][1]),
+        })
+        .collect()
+}
+
+/// The errors of trajectory `t` against the truth item it explains.
+fn pair_error(exposure: usize, t: &Trajectory, tr: &TruthItem) -> PairError {
+    let (speed_true, sp_err, sp_pct, vr, vt, vk, vr_pct, vt_pct) = match tr.velocity {
+        Some([v_r, v_t, v_k, speed]) => (
+            Some(speed),
+            Some(t.speed - speed),
+            Some(100.0 * (t.speed - speed) / speed),
+            Some(t.v_r - v_r),
+            Some(t.v_t - v_t),
+            Some(t.v_k - v_k),
+            Some(100.0 * (t.v_r - v_r) / v_r),
+            Some(100.0 * (t.v_t - v_t) / v_t),
+        ),
+        None => (None, None, None, None, None, None, None, None),
+    };
+    PairError {
+        exposure,
+        truth_id: tr.id,
+        pixels: t.pixels,
+        theta_vane_true_deg: tr.theta_vane_deg,
+        theta_out_true_deg: tr.theta_out_deg,
+        theta_out_measured_deg: t.theta_out_deg,
+        omega_out_true_deg: tr.omega_out_deg,
+        omega_out_measured_deg: t.omega_out_deg,
+        theta_out_err_deg: t.theta_out_deg - tr.theta_out_deg,
+        theta_vane_err_deg: wrap_deg(t.theta_vane_deg - tr.theta_vane_deg),
+        omega_out_err_deg: t.omega_out_deg - tr.omega_out_deg,
+        speed_true,
+        speed_measured: t.speed,
+        speed_err_m_s: sp_err,
+        speed_err_pct: sp_pct,
+        v_r_err_m_s: vr,
+        v_t_err_m_s: vt,
+        v_k_err_m_s: vk,
+        v_r_err_pct: vr_pct,
+        v_t_err_pct: vt_pct,
     }
-    let rig = render::rig_for(s)?;
-    let lens = rig.lens();
-    let center = lens.ideal_from_raw(rig.center_raw()).0;
-    let (r_in, r_out) = rig.ring_px();
-    let mut per_image = Vec::new();
-    let mut pairs = Vec::new();
-    let mut false_lines = Vec::new();
-    let mut first = None;
-    let mut all_speed = Vec::new();
-    let mut all_omega = Vec::new();
-    for k in 0..opts.images {
-        let index = opts.first_image + k;
-        let t_render = Instant::now();
-        let exposure = render::render_exposure(s, index)?;
-        let render_ms = t_render.elapsed().as_secs_f64() * 1e3;
-        let image = GrayImage::from_dynamic(&exposure.image)?;
-        let t_measure = Instant::now();
-        let m = pipeline::measure(&image, &rig, &opts.measure)?;
-        let pipeline_ms = t_measure.elapsed().as_secs_f64() * 1e3;
-        let items = truth_items(&exposure, &lens);
-        let measured: Vec<Segment> = m
-            .trajectories
-            .iter()
-            .map(|t| Segment {
-                a: Point2::new(t.segment_ideal_px[0][0], t.segment_ideal_px[0][1]),
-                b: Point2::new(t.segment_ideal_px[1][0], t.segment_ideal_px[1][1]),
-            })
-            .collect();
-        let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
-        let mt = match_lines(&measured, &streaks, (center, r_in, r_out), &opts.matching);
-        for &(i, j) in &mt.pairs {
-            let t = &m.trajectories[i];
-            let tr = &items[j];
-            let (speed_true, sp_err, sp_pct, vr, vt, vk, vr_pct, vt_pct) = match tr.velocity {
-                Some([v_r, v_t, v_k, speed]) => (
-                    Some(speed),
-                    Some(t.speed - speed),
-                    Some(100.0 * (t.speed - speed) / speed),
-                    Some(t.v_r - v_r),
-                    Some(t.v_t - v_t),
-                    Some(t.v_k - v_k),
-                    Some(100.0 * (t.v_r - v_r) / v_r),
-                    Some(100.0 * (t.v_t - v_t) / v_t),
-                ),
-                None => (None, None, None, None, None, None, None, None),
-            };
-            pairs.push(PairError {
-                exposure: index,
-                truth_id: tr.id,
-                pixels: t.pixels,
-                theta_vane_true_deg: tr.theta_vane_deg,
-                theta_out_true_deg: tr.theta_out_deg,
-                theta_out_measured_deg: t.theta_out_deg,
-                omega_out_true_deg: tr.omega_out_deg,
-                omega_out_measured_deg: t.omega_out_deg,
-                theta_out_err_deg: t.theta_out_deg - tr.theta_out_deg,
-                theta_vane_err_deg: wrap_deg(t.theta_vane_deg - tr.theta_vane_deg),
-                omega_out_err_deg: t.omega_out_deg - tr.omega_out_deg,
-                speed_true,
-                speed_measured: t.speed,
-                speed_err_m_s: sp_err,
-                speed_err_pct: sp_pct,
-                v_r_err_m_s: vr,
-                v_t_err_m_s: vt,
-                v_k_err_m_s: vk,
-                v_r_err_pct: vr_pct,
-                v_t_err_pct: vt_pct,
-            });
-        }
-        false_lines.extend(mt.false_detections.iter().map(|&i| {
-            let t = &m.trajectories[i];
-            FalseDetection {
-                exposure: index,
-                theta_vane_deg: t.theta_vane_deg,
-                theta_out_deg: t.theta_out_deg,
-                speed: t.speed,
-                pixels: t.pixels,
-                segment_raw_px: t.segment_raw_px,
-            }
-        }));
-        all_speed.extend(m.trajectories.iter().map(|t| t.speed));
-        all_omega.extend(m.trajectories.iter().map(|t| t.omega_out_deg));
-        per_image.push(ImageSummary {
+}
+
+fn false_detection(exposure: usize, t: &Trajectory) -> FalseDetection {
+    FalseDetection {
+        exposure,
+        theta_vane_deg: t.theta_vane_deg,
+        theta_out_deg: t.theta_out_deg,
+        speed: t.speed,
+        pixels: t.pixels,
+        segment_raw_px: t.segment_raw_px,
+    }
+}
+
+/// What a run gathers, exposure by exposure, in exposure order.
+#[derive(Default)]
+struct Gathered {
+    per_image: Vec<ImageSummary>,
+    pairs: Vec<PairError>,
+    false_lines: Vec<FalseDetection>,
+    /// Speed and Ω_out of every measured trajectory, matched or not.
+    all_speed: Vec<f64>,
+    all_omega: Vec<f64>,
+    first: Option<(GrayImage, Measurement)>,
+}
+
+impl Gathered {
+    /// Adds exposure `index`: its measurement `x`, its truth `items` and
+    /// how the two matched.
+    fn add(&mut self, index: usize, x: Measured, items: &[TruthItem], mt: &Matching) {
+        let m = &x.m;
+        self.pairs.extend(
+            mt.pairs
+                .iter()
+                .map(|&(i, j)| pair_error(index, &m.trajectories[i], &items[j])),
+        );
+        self.false_lines.extend(
+            mt.false_detections
+                .iter()
+                .map(|&i| false_detection(index, &m.trajectories[i])),
+        );
+        self.all_speed
+            .extend(m.trajectories.iter().map(|t| t.speed));
+        self.all_omega
+            .extend(m.trajectories.iter().map(|t| t.omega_out_deg));
+        self.per_image.push(ImageSummary {
             index,
             truth_streaks: items.len(),
             detectable: mt.detectable.len(),
@@ -318,62 +355,188 @@ pub fn validate_scenario(
             matched: mt.pairs.len(),
             false_detections: mt.false_detections.len(),
             duplicates: mt.duplicates.len(),
-            pipeline_ms,
-            render_ms,
+            pipeline_ms: x.pipeline_ms,
+            render_ms: x.render_ms,
         });
-        if first.is_none() {
-            first = Some((image, m));
+        if self.first.is_none() {
+            self.first = Some((x.image, x.m));
         }
+    }
+}
+
+/// One column of the pairs: the values `f` gives, in pair order.
+fn column(pairs: &[PairError], f: impl Fn(&PairError) -> Option<f64>) -> Vec<f64> {
+    pairs.iter().filter_map(f).collect()
+}
+
+fn error_summary(pairs: &[PairError]) -> ErrorSummary {
+    let stats = |f: fn(&PairError) -> Option<f64>| ErrorStats::of(&column(pairs, f));
+    ErrorSummary {
+        theta_out_deg: stats(|p| Some(p.theta_out_err_deg)),
+        theta_vane_deg: stats(|p| Some(p.theta_vane_err_deg)),
+        omega_out_deg: stats(|p| Some(p.omega_out_err_deg)),
+        speed_pct: stats(|p| p.speed_err_pct),
+        speed_m_s: stats(|p| p.speed_err_m_s),
+        v_r_pct: stats(|p| p.v_r_err_pct),
+        v_r_m_s: stats(|p| p.v_r_err_m_s),
+        v_t_pct: stats(|p| p.v_t_err_pct),
+        v_t_m_s: stats(|p| p.v_t_err_m_s),
+        v_k_m_s: stats(|p| p.v_k_err_m_s),
+    }
+}
+
+impl Gathered {
+    /// The whole run's report: totals, error statistics and means.
+    fn into_report(self, kind: &str, images: usize) -> Report {
+        let per_image = self.per_image;
+        let pairs = self.pairs;
+        let sum = |f: fn(&ImageSummary) -> usize| per_image.iter().map(f).sum::<usize>();
+        let detectable = sum(|i| i.detectable);
+        let detected = sum(|i| i.detected);
+        let pipeline_ms: Vec<f64> = per_image.iter().map(|i| i.pipeline_ms).collect();
+        Report {
+            kind: kind.into(),
+            images,
+            detectable,
+            detected,
+            detection_rate: if detectable > 0 {
+                detected as f64 / detectable as f64
+            } else {
+                0.0
+            },
+            trajectories: sum(|i| i.trajectories),
+            matched: sum(|i| i.matched),
+            false_detections: sum(|i| i.false_detections),
+            duplicates: sum(|i| i.duplicates),
+            errors: error_summary(&pairs),
+            mean_speed_true: mean(&column(&pairs, |p| p.speed_true)),
+            mean_speed_measured: mean(&column(&pairs, |p| p.speed_true.map(|_| p.speed_measured))),
+            mean_omega_out_true_deg: mean(&column(&pairs, |p| Some(p.omega_out_true_deg))),
+            mean_omega_out_measured_deg: mean(&column(&pairs, |p| Some(p.omega_out_measured_deg))),
+            mean_speed_all_measured: mean(&self.all_speed),
+            mean_omega_out_all_measured_deg: mean(&self.all_omega),
+            mean_pipeline_ms: mean(&pipeline_ms).unwrap_or(0.0),
+            per_image,
+            pairs,
+            false_lines: self.false_lines,
+        }
+    }
+}
+
+/// Renders, measures and matches `opts.images` exposures of `s`.
+/// `progress` is called after each exposure with the number done.
+///
+/// The stages, per exposure: render it (with its truth), measure the image
+/// with the rig alone, turn the truth into streaks in ideal pixels, match;
+/// then gather everything into the report.
+pub fn validate_scenario(
+    s: &Scenario,
+    opts: &ValidateOptions,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<ValidationRun, Error> {
+    s.validate()?;
+    check_closed("images", opts.images as f64, 1.0, MAX_IMAGES as f64)?;
+    let rig = render::rig_for(s)?;
+    let lens = rig.lens();
+    let center = lens.ideal_from_raw(rig.center_raw()).0;
+    let (r_in, r_out) = rig.ring_px();
+    let mut gathered = Gathered::default();
+    for k in 0..opts.images {
+        let index = opts.first_image + k;
+        let x = render_and_measure(s, &rig, index, &opts.measure)?;
+        let items = truth_items(&x.exposure, &lens);
+        let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
+        let mt = match_lines(
+            &measured_segments(&x.m),
+            &streaks,
+            (center, r_in, r_out),
+            &opts.matching,
+        );
+        gathered.add(index, x, &items, &mt);
         progress(k + 1);
     }
-    let col = |f: &dyn Fn(&PairError) -> Option<f64>| -> Vec<f64> {
-        pairs.iter().filter_map(f).collect()
-    };
-    let errors = ErrorSummary {
-        theta_out_deg: ErrorStats::of(&col(&|p| Some(p.theta_out_err_deg))),
-        theta_vane_deg: ErrorStats::of(&col(&|p| Some(p.theta_vane_err_deg))),
-        omega_out_deg: ErrorStats::of(&col(&|p| Some(p.omega_out_err_deg))),
-        speed_pct: ErrorStats::of(&col(&|p| p.speed_err_pct)),
-        speed_m_s: ErrorStats::of(&col(&|p| p.speed_err_m_s)),
-        v_r_pct: ErrorStats::of(&col(&|p| p.v_r_err_pct)),
-        v_r_m_s: ErrorStats::of(&col(&|p| p.v_r_err_m_s)),
-        v_t_pct: ErrorStats::of(&col(&|p| p.v_t_err_pct)),
-        v_t_m_s: ErrorStats::of(&col(&|p| p.v_t_err_m_s)),
-        v_k_m_s: ErrorStats::of(&col(&|p| p.v_k_err_m_s)),
-    };
-    let sum = |f: fn(&ImageSummary) -> usize| per_image.iter().map(f).sum::<usize>();
-    let detectable = sum(|i| i.detectable);
-    let detected = sum(|i| i.detected);
-    let report = Report {
-        kind: match s.kind {
-            Kind::Exposure => "exposure",
-            Kind::Rope => "rope",
-            Kind::ImpactScreen => "impact-screen",
-        }
-        .into(),
-        images: opts.images,
-        detectable,
-        detected,
-        detection_rate: if detectable > 0 {
-            detected as f64 / detectable as f64
-        } else {
-            0.0
-        },
-        trajectories: sum(|i| i.trajectories),
-        matched: sum(|i| i.matched),
-        false_detections: sum(|i| i.false_detections),
-        duplicates: sum(|i| i.duplicates),
-        errors,
-        mean_speed_true: opt_mean(&col(&|p| p.speed_true)),
-        mean_speed_measured: opt_mean(&col(&|p| p.speed_true.map(|_| p.speed_measured))),
-        mean_omega_out_true_deg: opt_mean(&col(&|p| Some(p.omega_out_true_deg))),
-        mean_omega_out_measured_deg: opt_mean(&col(&|p| Some(p.omega_out_measured_deg))),
-        mean_speed_all_measured: opt_mean(&all_speed),
-        mean_omega_out_all_measured_deg: opt_mean(&all_omega),
-        mean_pipeline_ms: mean(&per_image.iter().map(|i| i.pipeline_ms).collect::<Vec<_>>()),
-        per_image,
-        pairs,
-        false_lines,
-    };
+    let first = gathered.first.take();
+    let report = gathered.into_report(kind_name(s.kind), opts.images);
     Ok(ValidationRun { report, rig, first })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vane_angle_errors_wrap_to_a_half_open_turn() {
+        assert_eq!(wrap_deg(190.0), -170.0);
+        assert_eq!(wrap_deg(-190.0), 170.0);
+        assert_eq!(wrap_deg(180.0), -180.0);
+        assert_eq!(wrap_deg(-180.0), -180.0);
+        assert_eq!(wrap_deg(359.5), -0.5);
+    }
+
+    #[test]
+    fn the_image_count_is_range_checked_by_name() {
+        let s = Scenario::from_toml_str(crate::checks::ROPE_CONCAVE).unwrap();
+        let opts = ValidateOptions {
+            images: 0,
+            ..ValidateOptions::default()
+        };
+        let e = validate_scenario(&s, &opts, &|_| {}).err().unwrap();
+        assert_eq!(
+            e.to_string(),
+            "images = 0 is out of range: allowed [1, 10000]"
+        );
+    }
+
+    #[test]
+    fn pair_errors_are_measured_minus_true() {
+        let tr = TruthItem {
+            id: 7,
+            segment: Segment {
+                a: Point2::new(0.0, 0.0),
+                b: Point2::new(1.0, 0.0),
+            },
+            theta_vane_deg: 350.0,
+            theta_out_deg: 20.0,
+            omega_out_deg: 3.0,
+            velocity: Some([10.0, 30.0, 2.0, 40.0]),
+        };
+        let t = Trajectory {
+            theta_vane_deg: 10.0,
+            theta_out_im_deg: 0.0,
+            theta_out_deg: 21.0,
+            omega_out_deg: 2.5,
+            v_r: 11.0,
+            v_t: 27.0,
+            v_k: 2.5,
+            speed: 42.0,
+            rho_px: 0.0,
+            theta_t_deg: 0.0,
+            pixels: 99,
+            rms_px: 0.0,
+            segment_raw_px: [[0.0; 2]; 2],
+            segment_ideal_px: [[0.0; 2]; 2],
+            ejection_point_ideal_px: [0.0; 2],
+        };
+        let p = pair_error(3, &t, &tr);
+        assert_eq!((p.exposure, p.truth_id, p.pixels), (3, 7, 99));
+        assert_eq!(p.theta_out_err_deg, 1.0);
+        // 10° − 350° is −340°, which is +20° once wrapped.
+        assert_eq!(p.theta_vane_err_deg, 20.0);
+        assert_eq!(p.omega_out_err_deg, -0.5);
+        assert_eq!(p.speed_err_m_s, Some(2.0));
+        assert_eq!(p.speed_err_pct, Some(5.0));
+        assert_eq!(p.v_r_err_pct, Some(10.0));
+        assert_eq!(p.v_t_err_pct, Some(-10.0));
+        assert_eq!(p.v_k_err_m_s, Some(0.5));
+        // A rope has no velocity: no speed errors at all.
+        let rope = pair_error(
+            0,
+            &t,
+            &TruthItem {
+                velocity: None,
+                ..tr
+            },
+        );
+        assert_eq!((rope.speed_true, rope.speed_err_pct), (None, None));
+    }
 }

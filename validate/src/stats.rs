@@ -1,6 +1,8 @@
-//! Summary statistics of error samples, in a fixed order so reports are
-//! byte-identical from run to run.
+//! Summary statistics of error samples, as `report.json` writes them: the
+//! workspace's one definition (`model::stats`, docs/model.md §12), with
+//! zeros where a statistic is undefined, since JSON has no NaN.
 
+use model::stats;
 use serde::{Deserialize, Serialize};
 
 /// Mean, standard deviation, RMS and largest magnitude of a sample.
@@ -21,40 +23,19 @@ pub struct ErrorStats {
 impl ErrorStats {
     /// Statistics of `xs`; all zero for an empty sample.
     pub fn of(xs: &[f64]) -> Self {
-        let n = xs.len();
-        if n == 0 {
+        let (Some(mean), Some(rms)) = (stats::mean(xs), stats::rms(xs)) else {
             return ErrorStats::default();
-        }
-        let mean = xs.iter().sum::<f64>() / n as f64;
-        let var = if n > 1 {
-            xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
-        } else {
-            0.0
         };
-        let rms = (xs.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt();
-        let max_abs = xs.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
         ErrorStats {
-            n,
+            n: xs.len(),
             mean,
-            std: var.sqrt(),
+            std: stats::sd(xs).unwrap_or(0.0),
             rms,
-            max_abs,
+            // `f64::max` skips NaN, so only an all-NaN sample gives NaN
+            // here: report it as 0, like the other undefined statistics.
+            max_abs: stats::max_abs(xs).filter(|m| !m.is_nan()).unwrap_or(0.0),
         }
     }
-}
-
-/// Mean of a sample, 0 when empty.
-pub fn mean(xs: &[f64]) -> f64 {
-    if xs.is_empty() {
-        0.0
-    } else {
-        xs.iter().sum::<f64>() / xs.len() as f64
-    }
-}
-
-/// Sample standard deviation, 0 for fewer than two samples.
-pub fn std_dev(xs: &[f64]) -> f64 {
-    ErrorStats::of(xs).std
 }
 
 #[cfg(test)]
@@ -70,6 +51,35 @@ mod tests {
         assert!((s.std - 7.0_f64.sqrt()).abs() < 1e-15);
         assert!((s.rms - (30.0_f64 / 4.0).sqrt()).abs() < 1e-15);
         assert_eq!(s.max_abs, 4.0);
-        assert_eq!(ErrorStats::of(&[]).n, 0);
+    }
+
+    #[test]
+    fn undefined_statistics_are_zero() {
+        assert_eq!(ErrorStats::of(&[]), ErrorStats::default());
+        let one = ErrorStats::of(&[-2.5]);
+        assert_eq!((one.n, one.mean, one.std), (1, -2.5, 0.0));
+        assert_eq!((one.rms, one.max_abs), (2.5, 2.5));
+        assert_eq!(ErrorStats::of(&[f64::NAN]).max_abs, 0.0);
+        // A NaN among numbers does not hide their largest magnitude.
+        assert_eq!(ErrorStats::of(&[f64::NAN, -3.0, 1.0]).max_abs, 3.0);
+    }
+
+    /// The former hand-written formulas, kept as the reference: the report
+    /// numbers must not move by a bit when the statistics come from `model`.
+    #[test]
+    fn bit_identical_to_the_plain_formulas() {
+        let xs: Vec<f64> = (0..97)
+            .map(|i| ((i * 37 % 101) as f64 - 50.3) * 0.0173 + 1e-3 * (i as f64).sin())
+            .collect();
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let rms = (xs.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+        let max_abs = xs.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        let s = ErrorStats::of(&xs);
+        assert_eq!(s.mean.to_bits(), mean.to_bits());
+        assert_eq!(s.std.to_bits(), var.sqrt().to_bits());
+        assert_eq!(s.rms.to_bits(), rms.to_bits());
+        assert_eq!(s.max_abs.to_bits(), max_abs.to_bits());
     }
 }
