@@ -1,6 +1,7 @@
 //! End-to-end tests of the `spreadcam` binary: one test binary, one module
-//! per subcommand.
+//! per subcommand, and one for the workspace's architecture.
 
+mod architecture;
 mod measure;
 mod render;
 mod simulate;
