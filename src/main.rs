@@ -1,5 +1,13 @@
 //! `spreadcam`: simulate, render, measure and validate single-image outlet
 //! velocity measurement for centrifugal spreaders.
+//!
+//! The binary is the one package that uses every crate: `simulate` and
+//! `render` call `sim`, `measure` calls `pipeline` with an image and a rig
+//! file only, and `validate`, `check`, `sweep` and `merge` call `validate`,
+//! which joins the two (the layering is asserted by `tests/e2e/architecture.rs`).
+//! Each subcommand lives in `src/cmd/`, writes its files whole or not at all
+//! and returns its exit code: 0 on success, 1 when `check` finds a failing
+//! check, 2 on an error (printed with its causes).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -119,8 +127,64 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             ExitCode::from(2)
         }
+    }
+}
+
+/// The error and its causes, joined by ": ". The workspace's error types
+/// print their source inside their own message (so a message stands alone
+/// in a case record or a log) and also expose it as `source()`: a cause
+/// whose text ends the message before it is therefore already printed, and
+/// is skipped rather than repeated.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    let mut prev = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !prev.is_empty() && prev.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+        prev = text;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_chain;
+
+    /// An error that prints its source within its own message.
+    #[derive(Debug)]
+    struct Wrapping(std::io::Error);
+
+    impl std::fmt::Display for Wrapping {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "rig.toml: {}", self.0)
+        }
+    }
+
+    impl std::error::Error for Wrapping {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.0)
+        }
+    }
+
+    #[test]
+    fn a_source_already_in_the_message_is_not_repeated() {
+        let io = std::io::Error::other("gone");
+        let e = anyhow::Error::new(Wrapping(io)).context("reading the rig file");
+        assert_eq!(error_chain(&e), "reading the rig file: rig.toml: gone");
+    }
+
+    #[test]
+    fn a_source_not_in_the_message_is_printed() {
+        let e = anyhow::Error::new(std::io::Error::other("disk full")).context("writing out");
+        assert_eq!(error_chain(&e), "writing out: disk full");
     }
 }
