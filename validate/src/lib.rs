@@ -10,6 +10,10 @@
 //!   ([`matching::match_lines`]) and gathers the errors into a
 //!   [`run::Report`] (`report.json`), with [`stats::ErrorStats`] for each
 //!   quantity.
+//! - [`strict::strict_pairs`] and [`strict::StrictScore`]: strict scoring,
+//!   one-to-one matches within 0.15° of θ_out and 0.5° of θ_vane (a
+//!   min-cost assignment), with recall, precision, bias, tails and the
+//!   coverage of the flow sector.
 //! - [`checks::run_checks`] is the built-in suite of the paper's checks
 //!   (rope model, flat disc against truth, impact screen, backgrounds,
 //!   timing; the references are docs/model.md §13) on scenarios embedded in
@@ -50,6 +54,7 @@ pub mod plots;
 pub mod report;
 pub mod run;
 pub mod stats;
+pub mod strict;
 pub mod sweep;
 
 pub use error::Error;
