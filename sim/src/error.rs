@@ -1,4 +1,7 @@
-//! The simulator's one error type.
+//! The simulator's one error type. Range checks are the model crate's
+//! (`model::limits`), so an out-of-range value reaches the user as
+//! [`Error::Model`] with the workspace's one message format,
+//! `field = value is out of range: allowed [lo, hi]`.
 
 use thiserror::Error;
 
@@ -6,65 +9,48 @@ use thiserror::Error;
 /// read, a scenario that cannot be parsed, or a value outside its range.
 #[derive(Debug, Error)]
 pub enum Error {
-    /// A file could not be read or written.
-    #[error("{path}: {message}")]
-    Io { path: String, message: String },
-    /// The scenario is not valid TOML, has an unknown key or a wrong type.
-    #[error("scenario: {0}")]
-    Parse(String),
-    /// A field holds a value outside its allowed range.
-    #[error("{field} = {value} is out of range: allowed {allowed}")]
-    InvalidField {
-        field: String,
-        value: String,
-        allowed: String,
+    /// A file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
     },
+    /// A rendered image could not be encoded.
+    #[error("{what}: {source}")]
+    Encode {
+        what: String,
+        #[source]
+        source: image::ImageError,
+    },
+    /// The scenario is not valid TOML, has an unknown key or a wrong type
+    /// (`file` is the scenario's path when it was read from one).
+    #[error("scenario: {}{source}", file_prefix(.file))]
+    Parse {
+        file: Option<String>,
+        #[source]
+        source: toml::de::Error,
+    },
+    /// A scenario could not be written as TOML.
+    #[error("scenario: {0}")]
+    Serialize(#[source] toml::ser::Error),
     /// Fields that are each valid but impossible together.
     #[error("{field}: {message}")]
     Inconsistent { field: String, message: String },
-    /// A shared range check or the rig failed (the model crate's error,
-    /// passed on unchanged).
+    /// A field outside its range (the shared range check) or a bad rig (the
+    /// model crate's error, passed on unchanged).
     #[error(transparent)]
     Model(#[from] model::Error),
-    /// The camera or the rig it implies is unusable.
-    #[error("camera: {0}")]
-    Camera(String),
+}
+
+fn file_prefix(file: &Option<String>) -> String {
+    file.as_ref().map(|f| format!("{f}: ")).unwrap_or_default()
 }
 
 impl Error {
-    /// An out-of-range error for `field`.
+    /// An out-of-range error for `field`: the model crate's, so its text is
+    /// the one every range check of the workspace gives.
     pub fn invalid(field: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
-        Error::InvalidField {
-            field: field.into(),
-            value: value.to_string(),
-            allowed: allowed.into(),
-        }
-    }
-}
-
-/// Checks `lo <= value <= hi` and finiteness.
-pub fn check_closed(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(())
-    } else {
-        Err(Error::invalid(field, value, format!("[{lo}, {hi}]")))
-    }
-}
-
-/// Checks `lo < value <= hi` and finiteness.
-pub fn check_left_open(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
-    if value.is_finite() && value > lo && value <= hi {
-        Ok(())
-    } else {
-        Err(Error::invalid(field, value, format!("({lo}, {hi}]")))
-    }
-}
-
-/// Checks `lo <= value < hi` and finiteness.
-pub fn check_right_open(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), Error> {
-    if value.is_finite() && value >= lo && value < hi {
-        Ok(())
-    } else {
-        Err(Error::invalid(field, value, format!("[{lo}, {hi})")))
+        Error::Model(model::Error::invalid(field, value, allowed))
     }
 }

@@ -5,7 +5,8 @@
 //!   is stored in 16 bits, scaled by 16);
 //! - `DIR/rig.toml`: the calibration a user would write for the camera;
 //! - `DIR/truth.json`: `{ "exposures": [{ "index", "t0_s", "duration_s",
-//!   "granules": [GranuleTruth fields + optional "streak"], "ropes"? }] }`;
+//!   "granules": [the granule records of `simulate`'s truth + optional
+//!   "streak"], "ropes"? }] }` (the schema is `sim::truth::RenderTruth`);
 //! - for an `impact-screen` scenario, also `DIR/impacts.csv` and
 //!   `DIR/impact-screen.json` (the reference mean Ω_out beside the truth).
 

@@ -1,6 +1,7 @@
 //! `spreadcam simulate SCENARIO --out DIR`: integrates the granules that are
 //! on a vane or in flight during the scenario's exposure and writes their
-//! ground truth to `DIR/truth.json`.
+//! ground truth to `DIR/truth.json` (the schema is `sim::truth::
+//! SimulationTruth`; `summary.sd_speed` is the sample sd, n − 1):
 //!
 //! ```json
 //! { "scenario": "scenarios/paper-concave-kcl.toml",
@@ -19,79 +20,16 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use serde::Serialize;
-use sim::physics::{GranuleTruth, TimeWindow, simulate};
+use sim::physics::{TimeWindow, simulate};
 use sim::scenario::Scenario;
+use sim::truth::SimulationTruth;
 
 use crate::cmd::output::write_atomic;
 
-/// One granule in `truth.json`: the truth plus when it was picked up and how
-/// bright it is.
-#[derive(Serialize)]
-struct Entry<'a> {
-    index: usize,
-    #[serde(flatten)]
-    truth: &'a GranuleTruth,
-    t_pickup_s: f64,
-    reflectance: f64,
-}
-
-#[derive(Serialize)]
-struct Summary {
-    count: usize,
-    stuck: usize,
-    drops: usize,
-    mean_speed: f64,
-    sd_speed: f64,
-    mean_theta_out_deg: f64,
-    mean_omega_out_deg: f64,
-}
-
-#[derive(Serialize)]
-struct Truth<'a> {
-    scenario: String,
-    window_s: [f64; 2],
-    summary: Summary,
-    granules: Vec<Entry<'a>>,
-}
-
-fn mean(xs: impl Iterator<Item = f64>) -> Option<f64> {
-    let (n, sum) = xs.fold((0usize, 0.0), |(n, s), x| (n + 1, s + x));
-    (n > 0).then(|| sum / n as f64)
-}
-
 pub fn run(scenario: &Path, out: &Path) -> Result<ExitCode> {
     let s = Scenario::load(scenario)?;
-    let window = TimeWindow::exposure(&s);
-    let sim = simulate(&s, window)?;
-    let g = &sim.granules;
-    // JSON has no NaN: an empty simulation reports zeros and count 0.
-    let mean_speed = mean(g.iter().map(|g| g.truth.speed)).unwrap_or(0.0);
-    let sd_speed = mean(g.iter().map(|g| (g.truth.speed - mean_speed).powi(2)))
-        .map(f64::sqrt)
-        .unwrap_or(0.0);
-    let truth = Truth {
-        scenario: scenario.display().to_string(),
-        window_s: [window.start_s, window.end_s],
-        summary: Summary {
-            count: g.len(),
-            stuck: sim.stuck,
-            drops: sim.drops,
-            mean_speed,
-            sd_speed,
-            mean_theta_out_deg: mean(g.iter().map(|g| g.truth.theta_out_deg)).unwrap_or(0.0),
-            mean_omega_out_deg: mean(g.iter().map(|g| g.truth.omega_out_deg)).unwrap_or(0.0),
-        },
-        granules: g
-            .iter()
-            .map(|g| Entry {
-                index: g.index,
-                truth: &g.truth,
-                t_pickup_s: g.t_pickup_s,
-                reflectance: g.reflectance,
-            })
-            .collect(),
-    };
+    let sim = simulate(&s, TimeWindow::exposure(&s))?;
+    let truth = SimulationTruth::new(scenario.display().to_string(), &sim);
     let json = serde_json::to_vec_pretty(&truth).context("serialising truth.json")?;
     let path = out.join("truth.json");
     write_atomic(&path, &json)?;

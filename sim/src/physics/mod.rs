@@ -10,7 +10,7 @@
 //! [`Granule::position_at`] / [`Granule::velocity_at`] for the renderer.
 //! [`vane_angle_rad`] gives the disc's pose for drawing the turning vanes.
 //!
-//! The sequence per granule (MODEL.md §2–5):
+//! The sequence per granule (docs/model.md §2–5):
 //! 1. drop k falls at a time uniform in its slot `[kΔ, (k+1)Δ)` (Δ = mean
 //!    granule mass / mass flow), at a world polar angle ψ uniform in the feed
 //!    sector and a radius r_f uniform in the feed's range;
@@ -32,23 +32,22 @@
 //! as the mirror image (world y → −y) of a ccw one: the feed angles and vane
 //! offsets are mirrored in, positions and velocities mirrored out.
 
+mod feed;
+mod granule;
+mod pose;
 pub mod vane;
 
 use std::f64::consts::TAU;
 
-use model::kinematics::outlet_from_relative_speed;
-use nalgebra::{Point3, Vector3};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::scenario::{Material, Scenario};
-use model::flight::{FlightParams, FlightPath, fly_until_crossing};
-use model::frame::Sense;
-use vane::{VaneParams, VanePath, slide};
+use crate::scenario::Scenario;
+use feed::{Drop, Setup, simulate_drop};
+pub use granule::Granule;
+use vane::slide;
+use vane::VaneParams;
 
 /// A closed time interval `[start_s, end_s]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -104,118 +103,6 @@ pub struct GranuleTruth {
     pub diameter_m: f64,
 }
 
-/// The disc quantities a granule's path needs to turn disc-frame states
-/// into world positions.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct DiscPose {
-    omega: f64,
-    offset: f64,
-    cone: f64,
-    s_tip: f64,
-    /// Model-frame (ccw) angle of the vane's h at t = 0.
-    phase: f64,
-    /// −1 for a cw disc (mirror y), +1 for ccw.
-    mirror: f64,
-}
-
-impl DiscPose {
-    /// Model-frame world position and velocity of a point at `(s, ṡ)` on the
-    /// vane at time `t`.
-    fn state(&self, t: f64, s: f64, sdot: f64) -> (Point3<f64>, Vector3<f64>) {
-        let beta = self.phase + self.omega * t;
-        let (sb, cb) = beta.sin_cos();
-        let h = Vector3::new(cb, sb, 0.0);
-        let tdir = Vector3::new(-sb, cb, 0.0);
-        let (so, co) = self.cone.sin_cos();
-        let ell = s * co;
-        let p = Point3::from(
-            self.offset * tdir + ell * h + Vector3::new(0.0, 0.0, (s - self.s_tip) * so),
-        );
-        let e = co * h + Vector3::new(0.0, 0.0, so);
-        let v = self.omega * Vector3::new(-p.y, p.x, 0.0) + sdot * e;
-        (p, v)
-    }
-
-    fn mirror_p(&self, p: Point3<f64>) -> Point3<f64> {
-        Point3::new(p.x, self.mirror * p.y, p.z)
-    }
-
-    fn mirror_v(&self, v: Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(v.x, self.mirror * v.y, v.z)
-    }
-}
-
-/// One simulated granule with its truth and path.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Granule {
-    /// Drop ordinal: in [`simulate`], counted from the oldest drop kept
-    /// (so increasing in drop order, with gaps where drops were irrelevant
-    /// or stuck); in [`simulate_count`], the drop number 0..count.
-    pub index: usize,
-    /// Index of the vane that threw it.
-    pub vane: usize,
-    pub diameter_m: f64,
-    pub reflectance: f64,
-    /// Time it fell onto the disc, s.
-    pub t_drop_s: f64,
-    /// Time a vane picked it up, s.
-    pub t_pickup_s: f64,
-    /// Time it left the tip, s.
-    pub t_out_s: f64,
-    /// Per-granule friction coefficients (vane, disc).
-    pub friction_vane: f64,
-    pub friction_disc: f64,
-    pub truth: GranuleTruth,
-    pose: DiscPose,
-    vane_path: VanePath,
-    /// World frame (already mirrored for a cw disc).
-    flight: FlightPath,
-}
-
-impl Granule {
-    /// World position at `t_s`; `None` outside `[t_pickup_s, t_end_s]`.
-    pub fn position_at(&self, t_s: f64) -> Option<Point3<f64>> {
-        if t_s < self.t_out_s {
-            let (s, sdot) = self.vane_path.state_at(t_s - self.t_pickup_s)?;
-            let (p, _) = self.pose.state(t_s, s, sdot);
-            Some(self.pose.mirror_p(p))
-        } else {
-            self.flight.position_at(t_s)
-        }
-    }
-
-    /// World velocity at `t_s`; `None` outside `[t_pickup_s, t_end_s]`.
-    pub fn velocity_at(&self, t_s: f64) -> Option<Vector3<f64>> {
-        if t_s < self.t_out_s {
-            let (s, sdot) = self.vane_path.state_at(t_s - self.t_pickup_s)?;
-            let (_, v) = self.pose.state(t_s, s, sdot);
-            Some(self.pose.mirror_v(v))
-        } else {
-            self.flight.velocity_at(t_s)
-        }
-    }
-
-    /// End of the followed flight, s.
-    pub fn t_end_s(&self) -> f64 {
-        self.flight.t_end_s()
-    }
-
-    /// The flight part of the path (world frame).
-    pub fn flight(&self) -> &FlightPath {
-        &self.flight
-    }
-
-    /// The slide along the vane (disc frame, times from pickup).
-    pub fn vane_path(&self) -> &VanePath {
-        &self.vane_path
-    }
-
-    /// Whether the granule is on a vane or in flight at some time in `w`.
-    pub fn overlaps(&self, w: &TimeWindow) -> bool {
-        self.t_pickup_s <= w.end_s && self.t_end_s() >= w.start_s
-    }
-}
-
 /// The granules of a scenario relevant to a window, with diagnostics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Simulation {
@@ -241,7 +128,7 @@ impl Simulation {
 pub fn vane_angle_rad(s: &Scenario, vane: usize, t_s: f64) -> f64 {
     let offsets = s.vane_offsets_rad();
     let phi = offsets.get(vane).copied().unwrap_or(0.0);
-    wrap(phi + s.disc.sense.sign() * s.omega_rad_s() * t_s, TAU)
+    wrap(phi + s.disc.sense.mirror_angle(s.omega_rad_s() * t_s), TAU)
 }
 
 /// `x` wrapped into `[0, period)`. `rem_euclid` alone can return `period`
@@ -250,221 +137,6 @@ pub fn vane_angle_rad(s: &Scenario, vane: usize, t_s: f64) -> f64 {
 fn wrap(x: f64, period: f64) -> f64 {
     let r = x.rem_euclid(period);
     if r >= period { 0.0 } else { r }
-}
-
-/// Everything per-scenario the per-granule work shares.
-struct Setup {
-    omega: f64,
-    sign: f64,
-    sense: Sense,
-    offset: f64,
-    cone: f64,
-    s_tip: f64,
-    step_vane_s: f64,
-    /// Model-frame vane phases.
-    phases: Vec<f64>,
-    material: Material,
-    feed_r: (f64, f64),
-    /// World-frame feed sector start and width, radians.
-    sector: (f64, f64),
-    g: f64,
-    air_density: f64,
-    wind_model: Vector3<f64>,
-    flight_step_s: f64,
-    max_radius: f64,
-    max_time: f64,
-    seed: u64,
-    geom: model::kinematics::VaneGeometry,
-}
-
-impl Setup {
-    fn new(s: &Scenario) -> Self {
-        let omega = s.omega_rad_s();
-        let sign = s.disc.sense.sign();
-        let offset = s.vane_offset_m();
-        let cone = s.disc.cone_angle_deg.to_radians();
-        let r_tip = s.disc.vane_radius_m;
-        let s_tip = (r_tip * r_tip - offset * offset).sqrt() / cone.cos();
-        let w = s.flight.wind_m_s;
-        Setup {
-            omega,
-            sign,
-            sense: s.disc.sense,
-            offset,
-            cone,
-            s_tip,
-            step_vane_s: s.disc.step_deg.to_radians() / omega,
-            phases: s.vane_offsets_rad().iter().map(|p| sign * p).collect(),
-            material: s.granules.resolve(),
-            feed_r: (s.feed.radius_min_m, s.feed.radius_max_m),
-            sector: (
-                s.feed.sector_start_deg.to_radians(),
-                s.feed.sector_width_deg.to_radians(),
-            ),
-            g: s.flight.gravity_m_s2,
-            air_density: s.flight.air_density_kg_per_m3,
-            wind_model: Vector3::new(w[0], sign * w[1], w[2]),
-            flight_step_s: s.flight.step_ms * 1e-3,
-            max_radius: s.flight.max_radius_m,
-            max_time: s.flight.max_time_s,
-            seed: s.seed,
-            geom: s.vane_geometry(),
-        }
-    }
-
-    /// Mean granule mass, kg (E[d³] of the normal, truncation neglected).
-    fn mean_mass(&self) -> f64 {
-        let m = &self.material;
-        let d = m.diameter_mean_mm * 1e-3;
-        let sd = m.diameter_sd_mm * 1e-3;
-        m.density_kg_per_m3 * std::f64::consts::PI / 6.0 * (d * d * d + 3.0 * d * sd * sd)
-    }
-
-    fn rng(&self, k: i64) -> ChaCha8Rng {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(k as u64);
-        rng
-    }
-}
-
-/// A standard normal truncated at ±3.
-fn normal3(rng: &mut ChaCha8Rng) -> f64 {
-    loop {
-        let z: f64 = rng.sample(StandardNormal);
-        if z.abs() <= 3.0 {
-            return z;
-        }
-    }
-}
-
-/// The outcome of one drop.
-enum Drop {
-    Stuck,
-    Thrown(Box<Granule>),
-}
-
-/// Simulates drop `k`, falling at `slot_start + U · slot` (U from its stream).
-fn simulate_drop(setup: &Setup, k: i64, index: usize, slot_start: f64, slot: f64) -> Drop {
-    let mut rng = setup.rng(k);
-    // Fixed draw order, so a granule's properties never depend on others.
-    let u_time: f64 = rng.random();
-    let u_angle: f64 = rng.random();
-    let u_radius: f64 = rng.random();
-    let z_d = normal3(&mut rng);
-    let z_mv = normal3(&mut rng);
-    let z_md = normal3(&mut rng);
-    let z_refl = normal3(&mut rng);
-    let m = &setup.material;
-    let t_drop = slot_start + u_time * slot;
-    let psi_world = setup.sector.0 + u_angle * setup.sector.1;
-    let psi = setup.sign * psi_world;
-    let r_f = setup.feed_r.0 + u_radius * (setup.feed_r.1 - setup.feed_r.0);
-    let diameter = (m.diameter_mean_mm + m.diameter_sd_mm * z_d) * 1e-3;
-    let mu_v = (m.friction_vane + m.friction_sd * z_mv).max(0.0);
-    let mu_d = (m.friction_disc + m.friction_sd * z_md).max(0.0);
-    let reflectance = (m.reflectance + m.reflectance_sd * z_refl).clamp(0.0, 1.0);
-
-    // Pickup: the vane line passes world angle ψ at radius r_f when
-    // β_i(t) + δ = ψ, with δ the polar angle of that point relative to h.
-    let ell_f = (r_f * r_f - setup.offset * setup.offset).max(0.0).sqrt();
-    let delta = setup.offset.atan2(ell_f);
-    let (vane, t_pickup) = setup
-        .phases
-        .iter()
-        .enumerate()
-        .map(|(i, phi)| {
-            let wait = (psi - delta - phi - setup.omega * t_drop).rem_euclid(TAU) / setup.omega;
-            (i, t_drop + wait)
-        })
-        .fold(
-            (0, f64::INFINITY),
-            |best, c| if c.1 < best.1 { c } else { best },
-        );
-
-    let params = VaneParams {
-        omega: setup.omega,
-        cone: setup.cone,
-        offset: setup.offset,
-        mu_vane: mu_v,
-        mu_disc: mu_d,
-        g: setup.g,
-        s_tip: setup.s_tip,
-        step_s: setup.step_vane_s,
-    };
-    let s0 = ell_f / setup.cone.cos();
-    let Ok(vane_path) = slide(&params, s0) else {
-        return Drop::Stuck;
-    };
-    // The vane's phase at t = 0 such that β(t) = phase + ω t.
-    let pose = DiscPose {
-        omega: setup.omega,
-        offset: setup.offset,
-        cone: setup.cone,
-        s_tip: setup.s_tip,
-        phase: setup.phases[vane],
-        mirror: setup.sign,
-    };
-    let t_out = t_pickup + vane_path.duration_s();
-    let u = vane_path.outlet_speed();
-    let (e_model, _) = pose.state(t_out, setup.s_tip, u);
-    let outlet = outlet_from_relative_speed(&setup.geom, setup.omega, u);
-    let r_hat = Vector3::new(e_model.x, e_model.y, 0.0).normalize();
-    let t_hat = Vector3::new(-r_hat.y, r_hat.x, 0.0);
-    let v0 = outlet.v_r * r_hat + outlet.v_t * t_hat + Vector3::new(0.0, 0.0, outlet.v_k);
-
-    let fp = FlightParams {
-        drag_k_per_m: FlightParams::drag_k(
-            setup.air_density,
-            m.drag_coefficient,
-            m.density_kg_per_m3,
-            diameter,
-        ),
-        g_m_s2: setup.g,
-        wind_m_s: setup.wind_model,
-        step_s: setup.flight_step_s,
-    };
-    let r_max = setup.max_radius;
-    let mut flight = fly_until_crossing(e_model, v0, t_out, &fp, setup.max_time, |p| {
-        p.x * p.x + p.y * p.y - r_max * r_max
-    });
-    flight.mirror(setup.sense);
-
-    // The truth's angles come from the world-frame velocity projected on the
-    // local radial / tangential basis (not from the kinematics' own
-    // accessors), so tests can hold the two against each other.
-    let v_r = v0.dot(&r_hat);
-    let v_t = v0.dot(&t_hat);
-    let v_k = v0.z;
-    let v_h = v_r.hypot(v_t);
-    let e_world = pose.mirror_p(e_model);
-    let truth = GranuleTruth {
-        vane,
-        t_out_s: t_out,
-        theta_vane_deg: wrap(e_world.y.atan2(e_world.x).to_degrees(), 360.0),
-        theta_out_deg: v_r.atan2(v_t).to_degrees(),
-        omega_out_deg: v_k.atan2(v_h).to_degrees(),
-        v_r: outlet.v_r,
-        v_t: outlet.v_t,
-        v_k: outlet.v_k,
-        speed: v0.norm(),
-        ejection_point_m: [e_world.x, e_world.y, e_world.z],
-        diameter_m: diameter,
-    };
-    Drop::Thrown(Box::new(Granule {
-        index,
-        vane,
-        diameter_m: diameter,
-        reflectance,
-        t_drop_s: t_drop,
-        t_pickup_s: t_pickup,
-        t_out_s: t_out,
-        friction_vane: mu_v,
-        friction_disc: mu_d,
-        truth,
-        pose,
-        vane_path,
-        flight,
-    }))
 }
 
 /// Caps on the work of one simulation, so an absurd mass flow is a clear

@@ -342,7 +342,7 @@ fn dense_output_is_continuous_at_the_outlet() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
-    /// MODEL §4's exact relations (the paper's eqs. 2–6), written out here,
+    /// docs/model.md §4's exact relations (the paper's eqs. 2–6), written out here,
     /// hold for every simulated outlet state; and the truth agrees with an
     /// independent world-frame outlet velocity ω k × E + u e.
     #[test]

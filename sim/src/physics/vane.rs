@@ -1,4 +1,4 @@
-//! Sliding along one straight vane in the disc frame (MODEL.md §3).
+//! Sliding along one straight vane in the disc frame (docs/model.md §3).
 //!
 //! [`VaneParams`] holds the constants of the sliding equation for one
 //! granule; [`slide`] integrates it with fixed-step RK4 from rest at a given
@@ -35,7 +35,7 @@ pub struct VaneParams {
 }
 
 impl VaneParams {
-    /// Vane normal force per unit mass, along +t (MODEL.md §3).
+    /// Vane normal force per unit mass, along +t (docs/model.md §3).
     pub fn normal_vane(&self, sdot: f64) -> f64 {
         Sliding::new(self).normal_vane(sdot)
     }

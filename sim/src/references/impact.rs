@@ -1,4 +1,4 @@
-//! The carbon-paper impact screen (MODEL.md §9).
+//! The carbon-paper impact screen (docs/model.md §13).
 //!
 //! The screen is a vertical cylinder about the axle (radius
 //! `impact_screen.radius_m`) covering an azimuth sector and a band of

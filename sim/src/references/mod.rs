@@ -1,5 +1,5 @@
 //! The physical references the paper validated its measurement against
-//! (MODEL.md §9):
+//! (docs/model.md §13):
 //! - [`rope`]: static tightened ropes standing for trajectories, each from
 //!   a simulated vane tip at a set horizontal outlet angle; rendered by
 //!   [`crate::render::render_exposure`] for `kind = "rope"` scenarios, the

@@ -4,7 +4,7 @@
 //! `rope.theta_vane_deg[i]` (in the ejection plane, at the vane radius) and
 //! runs straight along the outlet velocity that the set horizontal outlet
 //! angle θ_out implies on this disc (`model::kinematics::
-//! outlet_from_theta_out`), so its vertical angle is Ω_out of MODEL.md §4
+//! outlet_from_theta_out`), so its vertical angle is Ω_out of docs/model.md §4
 //! (eq. 6). A tightened rope does not sag: gravity's curvature of a real
 //! path is absent, which is what makes the rope a clean check of the
 //! concave correction. One scenario holds one disc (one cone angle, hence

@@ -1,6 +1,6 @@
 //! From the `[camera]` section to the workspace's one camera model
 //! (`model::camera::{Lens, Camera}`) and to the rig file a user would
-//! write for that camera.
+//! write for that camera, with the rig's failures told in scenario terms.
 
 use model::camera::{Attitude, Camera, Distortion, Intrinsics, Lens, RawPixel};
 use model::frame::Sense;
@@ -9,6 +9,7 @@ use model::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection, R
 use nalgebra::{Point2, Point3};
 
 use crate::error::Error;
+use crate::scenario::Scenario;
 use crate::scenario::optics::CameraConfig;
 
 /// The lens the configuration describes: `f_x = f_y = f / Δp`, principal
@@ -50,16 +51,26 @@ pub struct DiscFacts {
     pub sense: Sense,
 }
 
+/// Why the rig a camera and disc imply is unusable, in the rig's terms;
+/// [`scenario_error`] names the scenario fields behind it.
+#[derive(Debug)]
+pub enum RigProblem {
+    /// The axle's point in the ejection plane does not image at all.
+    CentreBehindCamera,
+    /// A rig field is out of its range ([`Rig::validate`]).
+    Invalid(model::Error),
+}
+
 /// The rig (calibration) file for a camera and disc, as a user would write
 /// it: the calibrated intrinsics and distortion, the camera's height above
 /// the ejection plane, and the disc centre as seen in the raw image. For a
 /// tilted camera it still states the nominal (untilted) belief, because
-/// that is what the measurement model assumes.
-pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, Error> {
+/// that is what the measurement model assumes. The rig is validated.
+pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, RigProblem> {
     let cam = camera_from_config(c);
     let centre = cam
         .project(&Point3::origin())
-        .ok_or_else(|| Error::Camera("the disc centre is behind the camera".into()))?;
+        .ok_or(RigProblem::CentreBehindCamera)?;
     let k = cam.lens.intrinsics;
     let rig = Rig {
         image: ImageSection {
@@ -86,9 +97,67 @@ pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, Error> 
         },
         measurement: MeasurementSection::default(),
     };
-    rig.validate()
-        .map_err(|e| Error::Camera(format!("the rig this camera implies is invalid: {e}")))?;
+    rig.validate().map_err(RigProblem::Invalid)?;
     Ok(rig)
+}
+
+/// The pose fields that place the disc centre's image.
+const POSE_FIELDS: &str = "camera.offset_x_m, camera.offset_y_m";
+
+/// A rig problem as an error naming the scenario fields that determine the
+/// failing rig field (the user wrote a scenario, not the rig).
+pub fn scenario_error(problem: RigProblem, s: &Scenario) -> Error {
+    let (field, value, allowed) = match problem {
+        RigProblem::CentreBehindCamera => {
+            return Error::Inconsistent {
+                field: POSE_FIELDS.into(),
+                message: "the disc centre (the axle in the ejection plane) is behind the camera; \
+                          place the camera over the disc (with camera.height_m and the tilts)"
+                    .into(),
+            };
+        }
+        RigProblem::Invalid(model::Error::InvalidField {
+            field,
+            value,
+            allowed,
+        }) => (field, value, allowed),
+        RigProblem::Invalid(other) => return Error::Model(other),
+    };
+    let pitch_field = if s.disc.vane_pitch_deg.is_some() {
+        "disc.vane_pitch_deg"
+    } else {
+        "disc.vane_offset_m"
+    };
+    let (names, hint) = match field.as_str() {
+        "image.width_px" => ("camera.width_px", ""),
+        "image.height_px" => ("camera.height_px", ""),
+        "camera.fx_px" | "camera.fy_px" => ("camera.focal_length_m, camera.pixel_pitch_m", ""),
+        "camera.cx_px" => ("camera.cx_px", ""),
+        "camera.cy_px" => ("camera.cy_px", ""),
+        "camera.pixel_pitch_m" => ("camera.pixel_pitch_m", ""),
+        "camera.focal_length_m" => ("camera.focal_length_m", ""),
+        "camera.height_above_ejection_plane_m" => ("camera.height_m", ""),
+        "disc.speed_rpm" => ("disc.speed_rpm", ""),
+        "disc.vane_radius_m" => ("disc.vane_radius_m", ""),
+        "disc.vane_pitch_deg" => (pitch_field, ""),
+        "disc.cone_angle_deg" => ("disc.cone_angle_deg", ""),
+        // Named alike in both files: "camera.dist (k1)", ….
+        f if f.starts_with("camera.dist") => (f, ""),
+        f if f.starts_with("disc.center_px") => (
+            POSE_FIELDS,
+            "; the disc centre (the axle in the ejection plane) images too far outside \
+             the frame: place the camera over the disc (camera.offset_x_m, \
+             camera.offset_y_m, camera.height_m, the tilts) or widen the image",
+        ),
+        // The measurement defaults follow from the vane geometry.
+        _ => ("disc.vane_pitch_deg, disc.cone_angle_deg", ""),
+    };
+    Error::Inconsistent {
+        field: names.into(),
+        message: format!(
+            "gives the rig file's {field} = {value}, outside its allowed {allowed}{hint}"
+        ),
+    }
 }
 
 /// Where a raw pixel's line of sight meets the horizontal plane `z = z_w`

@@ -13,7 +13,7 @@
 //! - [`sensor`]: electrons → shot/read noise, full well, gain, bit depth.
 //!
 //! The pixel value is the time integral of the irradiance over the open
-//! shutter `[t₀, t₀ + T]` (MODEL.md §7): the static scene contributes its
+//! shutter `[t₀, t₀ + T]` (docs/model.md §7): the static scene contributes its
 //! radiance × T (less the time a vane hides it), each vane its radiance ×
 //! the time it covers the pixel, each granule its flux × the time its image
 //! covers the pixel, so a streak's brightness falls as 1/speed. Every
@@ -30,8 +30,11 @@
 //! texture belongs to the scenario seed (the same tarpaulin in every
 //! frame); the sensor noise to the exposure.
 
+pub mod accumulate;
+pub mod background;
 pub mod camera;
 pub mod lighting;
+pub mod rays;
 pub mod scene;
 pub mod sensor;
 pub mod splat;
@@ -41,60 +44,20 @@ use model::camera::{Camera, RawPixel};
 use model::rig::Rig;
 use nalgebra::{Point2, Point3};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+use model::seed::derive_seed;
 
 use crate::error::Error;
-use crate::physics::{self, Granule, GranuleTruth, TimeWindow};
-use crate::references::rope::{Rope, RopeTruth, ropes_for};
+use crate::physics::{self, Granule, TimeWindow};
+use crate::references::rope::{Rope, ropes_for};
 use crate::scenario::{Kind, Scenario};
-use camera::{DiscFacts, camera_from_config, rig_from_parts};
+/// The truth types live in [`crate::truth`]; `TruthFile` is render's file.
+pub use crate::truth::{
+    ExposureTruth, GranuleRecord, RenderTruth as TruthFile, StreakTruth,
+};
+use camera::{DiscFacts, camera_from_config, rig_from_parts, scenario_error};
 use lighting::Lights;
 use scene::{Background, DiscShape, RayGrid, VaneSweep};
 use splat::{Accumulator, Footprint, sample_path};
-
-/// The visible part of a granule's flight during the exposure, raw pixels.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct StreakTruth {
-    /// First in-frame point of the flight during the exposure.
-    pub start_px: [f64; 2],
-    /// Last in-frame point of the flight during the exposure.
-    pub end_px: [f64; 2],
-    /// True when the streak starts at the ejection point: the granule left
-    /// the vane while the shutter was open, with its ejection point in frame.
-    pub reaches_ejection_point: bool,
-}
-
-/// One granule of an exposure: its physics truth and its streak.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GranuleRecord {
-    #[serde(flatten)]
-    pub truth: GranuleTruth,
-    /// Absent when the granule's flight is not in frame during the exposure
-    /// (or it is still on its vane when the shutter closes).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub streak: Option<StreakTruth>,
-}
-
-/// The ground truth of one exposure.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ExposureTruth {
-    pub index: usize,
-    /// Shutter opening, s.
-    pub t0_s: f64,
-    /// Shutter duration, s.
-    pub duration_s: f64,
-    /// Every granule on a vane or in flight during the exposure.
-    pub granules: Vec<GranuleRecord>,
-    /// The ropes of a rope scenario (empty otherwise).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub ropes: Vec<RopeTruth>,
-}
-
-/// `truth.json`: `{ "exposures": [ExposureTruth, …] }`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TruthFile {
-    pub exposures: Vec<ExposureTruth>,
-}
 
 /// A rendered exposure.
 #[derive(Debug, Clone)]
@@ -110,9 +73,9 @@ impl RenderedExposure {
         let mut out = std::io::Cursor::new(Vec::new());
         self.image
             .write_to(&mut out, image::ImageFormat::Png)
-            .map_err(|e| Error::Io {
-                path: "exposure.png".into(),
-                message: e.to_string(),
+            .map_err(|source| Error::Encode {
+                what: "exposure.png".into(),
+                source,
             })?;
         Ok(out.into_inner())
     }
@@ -123,7 +86,9 @@ pub fn camera_for(s: &Scenario) -> Camera {
     camera_from_config(&s.camera)
 }
 
-/// The rig file a user would write for the scenario's camera and disc.
+/// The rig file a user would write for the scenario's camera and disc,
+/// validated; a failure names the scenario fields behind it (so
+/// `Scenario::validate`, which calls this, guarantees a valid rig).
 pub fn rig_for(s: &Scenario) -> Result<Rig, Error> {
     rig_from_parts(
         &s.camera,
@@ -133,17 +98,7 @@ pub fn rig_for(s: &Scenario) -> Result<Rig, Error> {
             sense: s.disc.sense,
         },
     )
-}
-
-/// SplitMix64 of `seed` and `salt`: derived seeds for exposures and noise.
-pub fn derive_seed(seed: u64, salt: u64) -> u64 {
-    let mut z = seed
-        ^ salt
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .wrapping_add(0x6A09_E667_F3BC_C909);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    .map_err(|p| scenario_error(p, s))
 }
 
 /// The scenario whose granules exposure `index` shows.
@@ -238,7 +193,7 @@ fn render_scene(
     if s.kind != Kind::Rope {
         let geom = s.vane_geometry();
         let rp = geom.offset_m();
-        let mirror = s.disc.sense.sign();
+        let sense = s.disc.sense;
         let sweep = VaneSweep {
             omega_rad_s: s.omega_rad_s(),
             offset_m: rp,
@@ -246,9 +201,9 @@ fn render_scene(
             ell_inner_m: (s.disc.inner_radius_m.powi(2) - rp * rp).max(0.0).sqrt(),
             ell_tip_m: (geom.vane_radius_m.powi(2) - rp * rp).max(0.0).sqrt(),
             angles_at_open_rad: (0..s.disc.vane_count)
-                .map(|i| mirror * physics::vane_angle_rad(s, i, t0))
+                .map(|i| sense.mirror_angle(physics::vane_angle_rad(s, i, t0)))
                 .collect(),
-            mirror,
+            sense,
             width_m: s.lighting.vane_width_m,
             radiance_e_per_s: s.lighting.vane_e_per_s,
         };
@@ -277,10 +232,7 @@ fn render_scene(
                     sp.footprint.deposit_variance,
                 );
             }
-            records.push(GranuleRecord {
-                truth: g.truth.clone(),
-                streak: sp.streak,
-            });
+            records.push(GranuleRecord::new(g, sp.streak));
         }
     }
     let mut rope_truths = Vec::with_capacity(ropes.len());

@@ -7,12 +7,13 @@
 //! are `Luma8`; 12- and 16-bit images are `Luma16`, a 12-bit value `n` being
 //! stored as `16 n`.
 //!
-//! Noise comes from one ChaCha8 stream per image row, derived from the
-//! exposure's seed and the row number, so the image does not depend on the
-//! thread count.
+//! Noise comes from one ChaCha8 stream per image row, seeded by
+//! `model::seed::stream_seed` from the exposure's seed and the row number,
+//! so the image does not depend on the thread count.
 
 use image::{DynamicImage, GrayImage, ImageBuffer, Luma};
 use model::camera::{Lens, RawPixel};
+use model::seed::stream_seed;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson, StandardNormal};
@@ -33,15 +34,6 @@ pub fn vignetting_factor(lens: &Lens, strength: f64, u: f64, v: f64) -> f64 {
     1.0 - strength * (1.0 - cos2 * cos2)
 }
 
-/// A seed for row `row` of an image whose noise seed is `seed`.
-fn row_seed(seed: u64, row: usize) -> u64 {
-    // SplitMix64 finaliser: neighbouring rows get unrelated streams.
-    let mut z = seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Digital numbers (as f64, already rounded and clamped) from electrons.
 pub fn digitize(electrons: &[f64], lens: &Lens, cfg: &SensorConfig, seed: u64) -> Vec<f64> {
     let w = lens.width_px as usize;
@@ -55,7 +47,7 @@ pub fn digitize(electrons: &[f64], lens: &Lens, cfg: &SensorConfig, seed: u64) -
         .zip(electrons.par_chunks(w))
         .enumerate()
         .for_each(|(y, (dst, src))| {
-            let mut rng = ChaCha8Rng::seed_from_u64(row_seed(seed, y));
+            let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(seed, y as u64));
             for (x, (d, e)) in dst.iter_mut().zip(src).enumerate() {
                 let mean = (e * vig.at(x, y)).max(0.0);
                 let mut signal = if cfg.shot_noise && mean > 0.0 {

@@ -12,7 +12,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, check_closed, check_left_open, check_right_open};
+use model::limits::{self, check_closed, check_left_open, check_right_open};
+
+use crate::error::Error;
 
 /// `[camera]`: the lens (OpenCV camera matrix and distortion), its pose in
 /// the world, and the optical blur.
@@ -277,7 +279,7 @@ impl SensorConfig {
 /// ropes stand for trajectories: each starts at a simulated vane tip at
 /// vane location `theta_vane_deg[i]` and leaves it at the set horizontal
 /// outlet angle `theta_out_deg` and at the vertical angle Ω_out that the
-/// disc's cone angle implies (MODEL.md §4, eq. 6). One scenario is one cone
+/// disc's cone angle implies (docs/model.md §4, eq. 6). One scenario is one cone
 /// angle; the shipped pair `scenarios/rope-*.toml` gives the two vertical
 /// angles of the paper's check.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -372,10 +374,26 @@ pub fn validate_optics(
     impact_screen: Option<&ImpactScreenConfig>,
 ) -> Result<(), Error> {
     let c = camera;
-    check_closed("camera.width_px", c.width_px as f64, 16.0, 8192.0)?;
-    check_closed("camera.height_px", c.height_px as f64, 16.0, 8192.0)?;
-    check_closed("camera.focal_length_m", c.focal_length_m, 1e-3, 0.2)?;
-    check_closed("camera.pixel_pitch_m", c.pixel_pitch_m, 1e-6, 1e-3)?;
+    // The quantities the rig file states too are held to the rig's limits.
+    limits::IMAGE_SIDE_PX.check("camera.width_px", c.width_px as f64)?;
+    limits::IMAGE_SIDE_PX.check("camera.height_px", c.height_px as f64)?;
+    limits::FOCAL_LENGTH_M.check("camera.focal_length_m", c.focal_length_m)?;
+    limits::PIXEL_PITCH_M.check("camera.pixel_pitch_m", c.pixel_pitch_m)?;
+    // The rig's camera matrix holds f / Δp.
+    let f_px = c.focal_length_m / c.pixel_pitch_m;
+    if !limits::FOCAL_PX.contains(f_px) {
+        return Err(Error::invalid(
+            "camera.focal_length_m",
+            c.focal_length_m,
+            format!(
+                "[{}, {}] for camera.pixel_pitch_m = {} (f / Δp within {} pixels)",
+                limits::FOCAL_PX.lo * c.pixel_pitch_m,
+                limits::FOCAL_PX.hi * c.pixel_pitch_m,
+                c.pixel_pitch_m,
+                limits::FOCAL_PX
+            ),
+        ));
+    }
     if let Some(cx) = c.cx_px {
         check_closed("camera.cx_px", cx, 0.0, c.width_px as f64)?;
     }
@@ -383,7 +401,7 @@ pub fn validate_optics(
         check_closed("camera.cy_px", cy, 0.0, c.height_px as f64)?;
     }
     for (k, name) in c.dist.iter().zip(["k1", "k2", "p1", "p2", "k3"]) {
-        check_closed(&format!("camera.dist ({name})"), *k, -1.0, 1.0)?;
+        limits::DISTORTION_COEFFICIENT.check(&format!("camera.dist ({name})"), *k)?;
     }
     check_closed("camera.height_m", c.height_m, 0.2, 10.0)?;
     check_closed("camera.offset_x_m", c.offset_x_m, -5.0, 5.0)?;

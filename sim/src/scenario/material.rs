@@ -1,0 +1,157 @@
+//! Granule materials: the named presets and the per-field overrides of a
+//! scenario's `[granules]` section.
+
+use serde::{Deserialize, Serialize};
+
+/// The named material presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MaterialPreset {
+    /// Potassium chloride (muriate of potash), the paper's concave-disc tests.
+    Kcl,
+    /// Prilled ammonium nitrate.
+    AmmoniumNitrate,
+    /// A compound NPK granule.
+    Npk,
+    /// 6 mm plastic spheres, the paper's stroboscopic comparison.
+    #[serde(rename = "plastic-6mm")]
+    Plastic6mm,
+}
+
+/// The resolved granule material: the preset with the overrides applied.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    /// Particle density, kg/m³.
+    pub density_kg_per_m3: f64,
+    /// Mean diameter, mm.
+    pub diameter_mean_mm: f64,
+    /// Standard deviation of the diameter, mm (normal, truncated at ±3 sd).
+    pub diameter_sd_mm: f64,
+    /// Mean Coulomb friction coefficient against the vane.
+    pub friction_vane: f64,
+    /// Mean Coulomb friction coefficient against the disc.
+    pub friction_disc: f64,
+    /// Standard deviation of both friction coefficients per granule
+    /// (normal, truncated at ±3 sd and at 0).
+    pub friction_sd: f64,
+    /// Drag coefficient C_d.
+    pub drag_coefficient: f64,
+    /// Mean diffuse reflectance in [0, 1].
+    pub reflectance: f64,
+    /// Standard deviation of the reflectance per granule.
+    pub reflectance_sd: f64,
+}
+
+impl MaterialPreset {
+    /// The preset's values. Densities are particle densities; friction
+    /// coefficients are typical of fertilizer on painted steel; drag
+    /// coefficients are those of a sphere at Re ~ 10⁴ (plus a little for
+    /// irregular crystals).
+    pub fn material(self) -> Material {
+        match self {
+            MaterialPreset::Kcl => Material {
+                density_kg_per_m3: 1990.0,
+                diameter_mean_mm: 3.0,
+                diameter_sd_mm: 0.6,
+                friction_vane: 0.45,
+                friction_disc: 0.45,
+                friction_sd: 0.03,
+                drag_coefficient: 0.5,
+                reflectance: 0.75,
+                reflectance_sd: 0.08,
+            },
+            MaterialPreset::AmmoniumNitrate => Material {
+                density_kg_per_m3: 1650.0,
+                diameter_mean_mm: 2.8,
+                diameter_sd_mm: 0.5,
+                friction_vane: 0.35,
+                friction_disc: 0.35,
+                friction_sd: 0.03,
+                drag_coefficient: 0.45,
+                reflectance: 0.85,
+                reflectance_sd: 0.05,
+            },
+            MaterialPreset::Npk => Material {
+                density_kg_per_m3: 1700.0,
+                diameter_mean_mm: 3.3,
+                diameter_sd_mm: 0.7,
+                friction_vane: 0.42,
+                friction_disc: 0.42,
+                friction_sd: 0.04,
+                drag_coefficient: 0.47,
+                reflectance: 0.55,
+                reflectance_sd: 0.1,
+            },
+            MaterialPreset::Plastic6mm => Material {
+                density_kg_per_m3: 1050.0,
+                diameter_mean_mm: 6.0,
+                diameter_sd_mm: 0.02,
+                friction_vane: 0.25,
+                friction_disc: 0.25,
+                friction_sd: 0.01,
+                drag_coefficient: 0.47,
+                reflectance: 0.9,
+                reflectance_sd: 0.02,
+            },
+        }
+    }
+}
+
+/// `[granules]`: a preset plus optional overrides of any of its fields.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GranuleConfig {
+    pub material: MaterialPreset,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_kg_per_m3: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diameter_mean_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diameter_sd_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_vane: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_disc: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_sd: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drag_coefficient: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reflectance: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reflectance_sd: Option<f64>,
+}
+
+impl GranuleConfig {
+    /// A preset with no overrides.
+    pub fn preset(material: MaterialPreset) -> Self {
+        GranuleConfig {
+            material,
+            density_kg_per_m3: None,
+            diameter_mean_mm: None,
+            diameter_sd_mm: None,
+            friction_vane: None,
+            friction_disc: None,
+            friction_sd: None,
+            drag_coefficient: None,
+            reflectance: None,
+            reflectance_sd: None,
+        }
+    }
+
+    /// The preset with the overrides applied.
+    pub fn resolve(&self) -> Material {
+        let p = self.material.material();
+        Material {
+            density_kg_per_m3: self.density_kg_per_m3.unwrap_or(p.density_kg_per_m3),
+            diameter_mean_mm: self.diameter_mean_mm.unwrap_or(p.diameter_mean_mm),
+            diameter_sd_mm: self.diameter_sd_mm.unwrap_or(p.diameter_sd_mm),
+            friction_vane: self.friction_vane.unwrap_or(p.friction_vane),
+            friction_disc: self.friction_disc.unwrap_or(p.friction_disc),
+            friction_sd: self.friction_sd.unwrap_or(p.friction_sd),
+            drag_coefficient: self.drag_coefficient.unwrap_or(p.drag_coefficient),
+            reflectance: self.reflectance.unwrap_or(p.reflectance),
+            reflectance_sd: self.reflectance_sd.unwrap_or(p.reflectance_sd),
+        }
+    }
+}
