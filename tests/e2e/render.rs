@@ -148,3 +148,80 @@ fn bad_camera_field_is_a_clear_error() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bogus_px"));
 }
+
+#[test]
+fn rendered_and_simulated_granules_match_by_index() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = small_scenario(dir.path(), "flat-plastic-spheres.toml", 96, &[]);
+    let render_dir = dir.path().join("render");
+    let out = render(&scenario, &render_dir, 1);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let sim_dir = dir.path().join("sim");
+    let out = Command::new(env!("CARGO_BIN_EXE_spreadcam"))
+        .arg("simulate")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&sim_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read = |p: PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let rendered = read(render_dir.join("truth.json"));
+    let simulated = read(sim_dir.join("truth.json"));
+    let rendered = rendered["exposures"][0]["granules"].as_array().unwrap();
+    let simulated = simulated["granules"].as_array().unwrap();
+    // Exposure 0 shows the scenario seed's granules over the same window.
+    assert_eq!(rendered.len(), simulated.len());
+    assert!(rendered.iter().any(|g| g.get("streak").is_some()));
+    for g in rendered {
+        let mut g = g.as_object().unwrap().clone();
+        g.remove("streak");
+        let twin = simulated
+            .iter()
+            .find(|t| t["index"] == g["index"])
+            .unwrap_or_else(|| panic!("no simulated granule {}", g["index"]));
+        let twin = twin.as_object().unwrap();
+        assert_eq!(twin.len(), 14, "{twin:?}");
+        assert_eq!(&g, twin);
+    }
+}
+
+#[test]
+fn a_camera_that_cannot_see_the_disc_centre_names_camera_fields() {
+    // 16 × 16 pixels of 9 µm (a 1.6° field of view) at the default pose: the
+    // disc centre would image hundreds of pixels outside the frame.
+    let dir = tempfile::tempdir().unwrap();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join("paper-concave-kcl.toml");
+    let mut table: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
+    let cam = table
+        .entry("camera")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .unwrap();
+    cam.insert("width_px".into(), 16.into());
+    cam.insert("height_px".into(), 16.into());
+    cam.insert("pixel_pitch_m".into(), 9e-6.into());
+    let scenario = dir.path().join("tiny.toml");
+    std::fs::write(&scenario, toml::to_string(&table).unwrap()).unwrap();
+    let out_dir = dir.path().join("out");
+    let out = render(&scenario, &out_dir, 1);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("camera.offset_x_m, camera.offset_y_m:"),
+        "stderr: {err}"
+    );
+    assert!(!out_dir.join("exposure-000.png").exists());
+}

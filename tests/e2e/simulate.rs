@@ -65,6 +65,19 @@ fn simulate_writes_a_physical_truth_file() {
         .sum::<f64>()
         / granules.len() as f64;
     assert!((mean - direct).abs() < 1e-9);
+    // The sample standard deviation, n − 1 in the denominator.
+    let n = granules.len() as f64;
+    let var = granules
+        .iter()
+        .map(|g| (g["speed"].as_f64().unwrap() - direct).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
+    let sd = truth["summary"]["sd_speed"].as_f64().unwrap();
+    assert!(
+        (sd - var.sqrt()).abs() < 1e-9,
+        "sd_speed {sd} vs {}",
+        var.sqrt()
+    );
 }
 
 #[test]

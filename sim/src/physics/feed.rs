@@ -111,7 +111,13 @@ pub(super) enum Drop {
 }
 
 /// Simulates drop `k`, falling at `slot_start + U · slot` (U from its stream).
-pub(super) fn simulate_drop(setup: &Setup, k: i64, index: usize, slot_start: f64, slot: f64) -> Drop {
+pub(super) fn simulate_drop(
+    setup: &Setup,
+    k: i64,
+    index: usize,
+    slot_start: f64,
+    slot: f64,
+) -> Drop {
     let mut rng = setup.rng(k);
     // Fixed draw order, so a granule's properties never depend on others.
     let u_time: f64 = rng.random();

@@ -30,7 +30,12 @@
 //!
 //! The model disc turns counter-clockwise; a clockwise disc is simulated
 //! as the mirror image (world y → −y) of a ccw one: the feed angles and vane
-//! offsets are mirrored in, positions and velocities mirrored out.
+//! offsets are mirrored in, positions and velocities mirrored out, all
+//! through `model::frame::Sense`.
+//!
+//! The parts: `feed` (one drop's draws, pickup, slide and flight), `pose`
+//! (a vane's disc-frame state in the world), `granule` ([`Granule`] and its
+//! path) and [`vane`] (the slide itself).
 
 mod feed;
 mod granule;
@@ -46,8 +51,7 @@ use crate::error::Error;
 use crate::scenario::Scenario;
 use feed::{Drop, Setup, simulate_drop};
 pub use granule::Granule;
-use vane::slide;
-use vane::VaneParams;
+use vane::{VaneParams, slide};
 
 /// A closed time interval `[start_s, end_s]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

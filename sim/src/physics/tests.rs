@@ -5,6 +5,7 @@ use super::*;
 use crate::scenario::{
     DiscConfig, ExposureConfig, FeedConfig, FlightConfig, GranuleConfig, Kind, MaterialPreset,
 };
+use nalgebra::{Point3, Vector3};
 use proptest::prelude::*;
 
 const G: f64 = 9.81;

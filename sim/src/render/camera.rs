@@ -155,7 +155,8 @@ pub fn scenario_error(problem: RigProblem, s: &Scenario) -> Error {
     Error::Inconsistent {
         field: names.into(),
         message: format!(
-            "gives the rig file's {field} = {value}, outside its allowed {allowed}{hint}"
+            "the rig file this scenario implies would have {field} = {value}, \
+             outside its allowed {allowed}{hint}"
         ),
     }
 }

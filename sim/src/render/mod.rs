@@ -3,14 +3,21 @@
 //! [`render_exposure`] renders exposure `index` of a scenario to a
 //! grayscale image plus its ground truth ([`RenderedExposure`]); [`rig_for`]
 //! gives the rig (calibration) file a user would write for the scenario's
-//! camera and disc. The pieces:
+//! camera and disc (a rig failure named by the scenario fields behind it).
+//! The truth types are [`crate::truth`]'s, re-exported here. The pieces:
 //! - [`camera`]: `[camera]` → `model::camera::{Lens, Camera}` (the one
 //!   camera model) and → `model::rig::Rig`;
-//! - [`splat`]: the time integration of moving sources (the streaks);
+//! - [`rays`]: every pixel's line of sight on the ejection and background
+//!   planes;
+//! - [`background`]: the procedural tarpaulins and land;
+//! - [`splat`]: the path sampler of moving sources (the streaks), and
+//!   [`accumulate`]: their deposits, blurred and summed;
 //! - [`lighting`]: spotlights and ambient light;
-//! - [`scene`]: background textures, disc plate and hub, haze, and the
-//!   turning vanes' blurred arcs;
+//! - [`scene`]: the static radiance (background, disc plate and hub, haze)
+//!   and the turning vanes' blurred arcs;
 //! - [`sensor`]: electrons → shot/read noise, full well, gain, bit depth.
+//!
+//! Derived seeds (exposures, noise, textures) are `model::seed::derive_seed`.
 //!
 //! The pixel value is the time integral of the irradiance over the open
 //! shutter `[t₀, t₀ + T]` (docs/model.md §7): the static scene contributes its
@@ -42,18 +49,16 @@ pub mod splat;
 use image::DynamicImage;
 use model::camera::{Camera, RawPixel};
 use model::rig::Rig;
+use model::seed::derive_seed;
 use nalgebra::{Point2, Point3};
 use rayon::prelude::*;
-use model::seed::derive_seed;
 
 use crate::error::Error;
 use crate::physics::{self, Granule, TimeWindow};
 use crate::references::rope::{Rope, ropes_for};
 use crate::scenario::{Kind, Scenario};
 /// The truth types live in [`crate::truth`]; `TruthFile` is render's file.
-pub use crate::truth::{
-    ExposureTruth, GranuleRecord, RenderTruth as TruthFile, StreakTruth,
-};
+pub use crate::truth::{ExposureTruth, GranuleRecord, RenderTruth as TruthFile, StreakTruth};
 use camera::{DiscFacts, camera_from_config, rig_from_parts, scenario_error};
 use lighting::Lights;
 use scene::{Background, DiscShape, RayGrid, VaneSweep};

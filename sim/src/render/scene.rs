@@ -186,7 +186,11 @@ pub fn vane_exposure(
     let spot_az: Vec<f64> = lights
         .spots
         .iter()
-        .map(|s| sweep.sense.mirror_angle(s.position_w.y.atan2(s.position_w.x)))
+        .map(|s| {
+            sweep
+                .sense
+                .mirror_angle(s.position_w.y.atan2(s.position_w.x))
+        })
         .collect();
     let fields = [
         rays.node_coordinate(true, 0),

@@ -197,3 +197,65 @@ fn rope_axis_records_its_set_brightness() {
         s.rope.as_ref().unwrap().theta_vane_deg.len()
     );
 }
+
+/// The seeds of earlier releases, written out: `model::seed` must give the
+/// same streams, or every rendered image would change.
+#[test]
+fn seeds_are_the_splitmix_derivations_of_earlier_releases() {
+    fn finalise(mut z: u64) -> u64 {
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    let derive = |seed: u64, salt: u64| {
+        finalise(
+            seed ^ salt
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                .wrapping_add(0x6A09_E667_F3BC_C909),
+        )
+    };
+    let row = |seed: u64, row: u64| finalise(seed ^ row.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    for seed in [0, 1, 7, 0xDEAD_BEEF, u64::MAX] {
+        for salt in [0, 1, 2, 0x5E45, 0xBAC6, 0x4A2E, 1017, u64::MAX] {
+            assert_eq!(model::seed::derive_seed(seed, salt), derive(seed, salt));
+            assert_eq!(model::seed::stream_seed(seed, salt), row(seed, salt));
+        }
+    }
+}
+
+/// The truth of a rendered granule is the simulated granule's record, field
+/// for field, plus its streak.
+#[test]
+fn rendered_granules_carry_the_simulated_records() {
+    let s = small_scenario();
+    let r = render_exposure(&s, 0).unwrap();
+    let sim = physics::simulate(&s, TimeWindow::exposure(&s)).unwrap();
+    let simulated = crate::truth::SimulationTruth::new("x".into(), &sim);
+    assert_eq!(r.truth.granules.len(), simulated.granules.len());
+    assert!(r.truth.granules.iter().any(|g| g.streak.is_some()));
+    for g in &r.truth.granules {
+        let twin = simulated
+            .granules
+            .iter()
+            .find(|t| t.index == g.index)
+            .expect("a simulated granule with the same index");
+        assert_eq!(twin.truth, g.truth);
+        assert_eq!(twin.t_pickup_s, g.t_pickup_s);
+        assert_eq!(twin.reflectance, g.reflectance);
+        assert!(twin.streak.is_none());
+    }
+}
+
+/// A 16 × 16 camera with the paper's field of view (pixels 63 times
+/// larger) is a valid scenario and renders.
+#[test]
+fn sixteen_pixel_camera_with_the_field_of_view_renders() {
+    let mut s = small_scenario();
+    s.camera.width_px = 16;
+    s.camera.height_px = 16;
+    s.camera.pixel_pitch_m = 9e-6 * 1008.0 / 16.0;
+    s.validate().unwrap();
+    let r = render_exposure(&s, 0).unwrap();
+    assert_eq!((r.image.width(), r.image.height()), (16, 16));
+    assert_eq!(rig_for(&s).unwrap().image.width_px, 16);
+}

@@ -257,3 +257,170 @@ fn range_errors_give_value_and_range() {
             .to_string();
     assert!(err.contains("45") && err.contains("[0, 45)"), "{err}");
 }
+
+/// Whether `dotted` (`camera.offset_x_m`, `camera.dist (k1)`) is a key the
+/// scenario file has: an error must name what the user can write.
+fn is_scenario_field(s: &Scenario, dotted: &str) -> bool {
+    let table: toml::Table = s.to_toml_string().unwrap().parse().unwrap();
+    let path = dotted.split(" (").next().unwrap();
+    let mut at = toml::Value::Table(table);
+    for key in path.split('.') {
+        match at.get(key) {
+            Some(v) => at = v.clone(),
+            None => return false,
+        }
+    }
+    true
+}
+
+/// The fields an error names: `field` of a range error, or the
+/// comma-separated list of an inconsistency.
+fn named_fields(e: &Error) -> Vec<String> {
+    match e {
+        Error::Model(model::Error::InvalidField { field, .. }) => vec![field.clone()],
+        Error::Inconsistent { field, .. } => field.split(", ").map(str::to_owned).collect(),
+        other => panic!("not a field error: {other}"),
+    }
+}
+
+#[test]
+fn a_camera_far_from_the_disc_image_fails_validation_on_camera_fields() {
+    // 16 × 16 pixels of 9 µm: a 1.6° field of view, which the default pose
+    // (0.45 m off the axle at 1 m) leaves far from the disc centre. The rig
+    // would state the centre ~370 px outside the frame; the scenario check
+    // names the pose, not the rig's disc.center_px.
+    let text = format!("{BASE}\n[camera]\nwidth_px = 16\nheight_px = 16\n");
+    let err = Scenario::from_toml_str(&text).unwrap_err();
+    let fields = named_fields(&err);
+    assert_eq!(fields, ["camera.offset_x_m", "camera.offset_y_m"], "{err}");
+    let s: Scenario = toml::from_str(&text).unwrap();
+    assert!(fields.iter().all(|f| is_scenario_field(&s, f)), "{err}");
+    assert!(err.to_string().contains("disc.center_px"), "{err}");
+    // Over the axle the same camera sees the disc centre and validates.
+    let centred = text.replace(
+        "height_px = 16\n",
+        "height_px = 16\noffset_x_m = 0.0\noffset_y_m = 0.0\n",
+    );
+    Scenario::from_toml_str(&centred).unwrap();
+}
+
+#[test]
+fn rig_limits_are_the_scenario_limits() {
+    // Shared with the rig: the rig's range, the scenario's field name.
+    let cases = [
+        (
+            "speed_rpm = 800.0",
+            "speed_rpm = 20000.1",
+            "disc.speed_rpm",
+            "(0, 20000]",
+        ),
+        (
+            "vane_radius_m = 0.391",
+            "vane_radius_m = 5.5",
+            "disc.vane_radius_m",
+            "(0, 5]",
+        ),
+        (
+            "vane_offset_m = -0.024",
+            "vane_pitch_deg = -61.0",
+            "disc.vane_pitch_deg",
+            "[-60, 60]",
+        ),
+    ];
+    for (from, to, field, allowed) in cases {
+        let err = Scenario::from_toml_str(&BASE.replace(from, to))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with(&format!("{field} = ")) && err.contains(allowed),
+            "{err}"
+        );
+    }
+    // Up to the shared limit the rig follows.
+    let fast =
+        Scenario::from_toml_str(&BASE.replace("speed_rpm = 800.0", "speed_rpm = 20000.0")).unwrap();
+    assert_eq!(
+        crate::render::rig_for(&fast).unwrap().disc.speed_rpm,
+        20000.0
+    );
+    // An offset asking for a 67° pitch (sin α = 0.36 / 0.391), inside the
+    // inner radius, is named as the offset the user wrote.
+    let steep = BASE
+        .replace("inner_radius_m = 0.2", "inner_radius_m = 0.385")
+        .replace("vane_offset_m = -0.024", "vane_offset_m = 0.36");
+    let err = Scenario::from_toml_str(&steep).unwrap_err().to_string();
+    assert!(err.starts_with("disc.vane_offset_m = 0.36"), "{err}");
+    for (cam, field) in [
+        ("width_px = 65537", "camera.width_px"),
+        ("dist = [10.5, 0.0, 0.0, 0.0, 0.0]", "camera.dist (k1)"),
+        ("pixel_pitch_m = 2e-3", "camera.pixel_pitch_m"),
+        ("focal_length_m = 1.5", "camera.focal_length_m"),
+        // f / Δp = 0.1 pixel: outside the rig's camera matrix range.
+        (
+            "focal_length_m = 1e-4\npixel_pitch_m = 1e-3",
+            "camera.focal_length_m",
+        ),
+    ] {
+        let err = Scenario::from_toml_str(&format!("{BASE}\n[camera]\n{cam}\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with(&format!("{field} = ")), "{cam}: {err}");
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(96))]
+
+    /// A scenario that validates yields a rig file that the model accepts
+    /// (as written to disk and read back); one that does not names a
+    /// field of the scenario file.
+    #[test]
+    fn valid_scenarios_give_valid_rigs(
+        speed in 1.0f64..20_000.0, cone in 0.0f64..44.9, radius in 0.05f64..5.0,
+        inner_frac in 0.1f64..0.95, offset_frac in -0.99f64..0.99, by_pitch: bool,
+        width in 16u32..600, height in 16u32..600, focal in 1e-3f64..0.05, pitch in 1e-6f64..5e-4,
+        height_m in 0.2f64..10.0, ox in -3.0f64..3.0, oy in -3.0f64..3.0,
+        tilt_x in -30.0f64..30.0, tilt_y in -30.0f64..30.0, roll in -180.0f64..180.0,
+        k1 in -0.5f64..0.5, k2 in -0.2f64..0.2,
+    ) {
+        let mut s = Scenario::from_toml_str(BASE).unwrap();
+        s.disc.speed_rpm = speed;
+        s.disc.cone_angle_deg = cone;
+        s.disc.vane_radius_m = radius;
+        s.disc.inner_radius_m = inner_frac * radius;
+        let rp = offset_frac * s.disc.inner_radius_m;
+        if by_pitch {
+            s.disc.vane_offset_m = None;
+            s.disc.vane_pitch_deg = Some((rp / radius).asin().to_degrees());
+        } else {
+            s.disc.vane_offset_m = Some(rp);
+        }
+        s.feed.radius_min_m = s.disc.inner_radius_m;
+        s.feed.radius_max_m = 0.5 * (s.disc.inner_radius_m + radius);
+        s.flight.max_radius_m = 1.5 * radius + 0.1;
+        s.camera.width_px = width;
+        s.camera.height_px = height;
+        s.camera.focal_length_m = focal;
+        s.camera.pixel_pitch_m = pitch;
+        s.camera.height_m = height_m;
+        s.camera.offset_x_m = ox;
+        s.camera.offset_y_m = oy;
+        s.camera.tilt_x_deg = tilt_x;
+        s.camera.tilt_y_deg = tilt_y;
+        s.camera.roll_deg = roll;
+        s.camera.dist = [k1, k2, 0.0, 0.0, 0.0];
+        match s.validate() {
+            Ok(()) => {
+                let rig = crate::render::rig_for(&s).unwrap();
+                let back = model::rig::Rig::from_toml_str(&rig.to_toml_string()).unwrap();
+                proptest::prop_assert_eq!(back.disc.speed_rpm, speed);
+                proptest::prop_assert_eq!((back.image.width_px, back.image.height_px), (width, height));
+            }
+            Err(e) => {
+                for f in named_fields(&e) {
+                    proptest::prop_assert!(is_scenario_field(&s, &f), "{} names {}", e, f);
+                }
+            }
+        }
+    }
+}
