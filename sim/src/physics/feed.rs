@@ -209,7 +209,7 @@ pub(super) fn simulate_drop(
     let v_t = v0.dot(&t_hat);
     let v_k = v0.z;
     let v_h = v_r.hypot(v_t);
-    let e_world = pose.to_world_point(e_model);
+    let e_world = pose.world_point(e_model);
     let truth = GranuleTruth {
         vane,
         t_out_s: t_out,

@@ -41,7 +41,7 @@ impl Granule {
         if t_s < self.t_out_s {
             let (s, sdot) = self.vane_path.state_at(t_s - self.t_pickup_s)?;
             let (p, _) = self.pose.state(t_s, s, sdot);
-            Some(self.pose.to_world_point(p))
+            Some(self.pose.world_point(p))
         } else {
             self.flight.position_at(t_s)
         }
@@ -52,7 +52,7 @@ impl Granule {
         if t_s < self.t_out_s {
             let (s, sdot) = self.vane_path.state_at(t_s - self.t_pickup_s)?;
             let (_, v) = self.pose.state(t_s, s, sdot);
-            Some(self.pose.to_world_vector(v))
+            Some(self.pose.world_vector(v))
         } else {
             self.flight.velocity_at(t_s)
         }

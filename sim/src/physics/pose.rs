@@ -39,12 +39,12 @@ impl DiscPose {
     }
 
     /// A model-frame point in the world (the mirror for a cw disc).
-    pub(super) fn to_world_point(&self, p: Point3<f64>) -> Point3<f64> {
+    pub(super) fn world_point(&self, p: Point3<f64>) -> Point3<f64> {
         self.sense.mirror_point(p)
     }
 
     /// A model-frame vector in the world (the mirror for a cw disc).
-    pub(super) fn to_world_vector(&self, v: Vector3<f64>) -> Vector3<f64> {
+    pub(super) fn world_vector(&self, v: Vector3<f64>) -> Vector3<f64> {
         self.sense.mirror_vector(v)
     }
 }

@@ -7,14 +7,13 @@
 //! monochrome camera with an 8.5 mm lens, 9 µm pixels, about 1 m above the
 //! ejection plane, sitting above the outgoing flow), four spotlights 10 cm
 //! above the disc and ambient laboratory light, a dark plastic tarpaulin
-//! and an 8-bit sensor. [`validate_sections`] checks every field and names
+//! and an 8-bit sensor. [`validate_sections`] (in `checks`) checks every field and names
 //! the offending one (`camera.height_m`, `sensor.bit_depth`, …).
 
 use serde::{Deserialize, Serialize};
 
-use model::limits::{self, check_closed, check_left_open, check_right_open};
-
-use crate::error::Error;
+/// The sections' checks live with the scenario's other checks.
+pub use super::checks::{validate_optics, validate_sections};
 
 /// `[camera]`: the lens (OpenCV camera matrix and distortion), its pose in
 /// the world, and the optical blur.
@@ -339,171 +338,6 @@ impl Default for ImpactScreenConfig {
             granules: 400,
         }
     }
-}
-
-/// Checks a scenario's optics sections (called by `Scenario::validate`).
-pub fn validate_sections(s: &super::Scenario) -> Result<(), Error> {
-    validate_optics(
-        &s.camera,
-        &s.lighting,
-        &s.background,
-        &s.sensor,
-        s.rope.as_ref(),
-        s.impact_screen.as_ref(),
-    )?;
-    if let Some(i) = &s.impact_screen
-        && i.radius_m <= s.disc.vane_radius_m
-    {
-        return Err(Error::invalid(
-            "impact_screen.radius_m",
-            i.radius_m,
-            format!("> disc.vane_radius_m = {}", s.disc.vane_radius_m),
-        ));
-    }
-    Ok(())
-}
-
-/// Checks the optics sections, naming the field, the value and the
-/// allowed range on error.
-pub fn validate_optics(
-    camera: &CameraConfig,
-    lighting: &LightingConfig,
-    background: &BackgroundConfig,
-    sensor: &SensorConfig,
-    rope: Option<&RopeConfig>,
-    impact_screen: Option<&ImpactScreenConfig>,
-) -> Result<(), Error> {
-    let c = camera;
-    // The quantities the rig file states too are held to the rig's limits.
-    limits::IMAGE_SIDE_PX.check("camera.width_px", c.width_px as f64)?;
-    limits::IMAGE_SIDE_PX.check("camera.height_px", c.height_px as f64)?;
-    limits::FOCAL_LENGTH_M.check("camera.focal_length_m", c.focal_length_m)?;
-    limits::PIXEL_PITCH_M.check("camera.pixel_pitch_m", c.pixel_pitch_m)?;
-    // The rig's camera matrix holds f / Δp.
-    let f_px = c.focal_length_m / c.pixel_pitch_m;
-    if !limits::FOCAL_PX.contains(f_px) {
-        return Err(Error::invalid(
-            "camera.focal_length_m",
-            c.focal_length_m,
-            format!(
-                "[{}, {}] for camera.pixel_pitch_m = {} (f / Δp within {} pixels)",
-                limits::FOCAL_PX.lo * c.pixel_pitch_m,
-                limits::FOCAL_PX.hi * c.pixel_pitch_m,
-                c.pixel_pitch_m,
-                limits::FOCAL_PX
-            ),
-        ));
-    }
-    if let Some(cx) = c.cx_px {
-        check_closed("camera.cx_px", cx, 0.0, c.width_px as f64)?;
-    }
-    if let Some(cy) = c.cy_px {
-        check_closed("camera.cy_px", cy, 0.0, c.height_px as f64)?;
-    }
-    for (k, name) in c.dist.iter().zip(["k1", "k2", "p1", "p2", "k3"]) {
-        limits::DISTORTION_COEFFICIENT.check(&format!("camera.dist ({name})"), *k)?;
-    }
-    check_closed("camera.height_m", c.height_m, 0.2, 10.0)?;
-    check_closed("camera.offset_x_m", c.offset_x_m, -5.0, 5.0)?;
-    check_closed("camera.offset_y_m", c.offset_y_m, -5.0, 5.0)?;
-    check_closed("camera.tilt_x_deg", c.tilt_x_deg, -30.0, 30.0)?;
-    check_closed("camera.tilt_y_deg", c.tilt_y_deg, -30.0, 30.0)?;
-    check_closed("camera.roll_deg", c.roll_deg, -180.0, 180.0)?;
-    check_closed("camera.psf_sigma_px", c.psf_sigma_px, 0.0, 5.0)?;
-
-    let l = lighting;
-    if l.spot_azimuths_deg.len() > 16 {
-        return Err(Error::invalid(
-            "lighting.spot_azimuths_deg",
-            format!("{} spotlights", l.spot_azimuths_deg.len()),
-            "at most 16 spotlights",
-        ));
-    }
-    for a in &l.spot_azimuths_deg {
-        check_closed("lighting.spot_azimuths_deg", *a, -360.0, 360.0)?;
-    }
-    check_left_open("lighting.spot_radius_m", l.spot_radius_m, 0.0, 20.0)?;
-    check_closed("lighting.spot_height_m", l.spot_height_m, -1.0, 2.0)?;
-    check_left_open(
-        "lighting.spot_beam_half_angle_deg",
-        l.spot_beam_half_angle_deg,
-        0.0,
-        90.0,
-    )?;
-    check_closed(
-        "lighting.spot_white_e_per_s_at_1m",
-        l.spot_white_e_per_s_at_1m,
-        0.0,
-        1e12,
-    )?;
-    check_left_open(
-        "lighting.spot_min_distance_m",
-        l.spot_min_distance_m,
-        0.0,
-        10.0,
-    )?;
-    check_closed("lighting.haze", l.haze, 0.0, 1.0)?;
-    check_closed("lighting.vane_e_per_s", l.vane_e_per_s, 0.0, 1e12)?;
-    check_left_open("lighting.vane_width_m", l.vane_width_m, 0.0, 0.1)?;
-
-    let b = background;
-    check_left_open("background.depth_m", b.depth_m, 0.0, 20.0)?;
-    if let Some(a) = b.albedo {
-        check_closed("background.albedo", a, 0.0, 1.0)?;
-    }
-    check_closed("background.disc_e_per_s", b.disc_e_per_s, 0.0, 1e12)?;
-
-    let s = sensor;
-    if ![8, 12, 16].contains(&s.bit_depth) {
-        return Err(Error::invalid(
-            "sensor.bit_depth",
-            s.bit_depth,
-            "8, 12 or 16",
-        ));
-    }
-    check_left_open("sensor.full_well_e", s.full_well_e, 0.0, 1e7)?;
-    check_closed("sensor.read_noise_e", s.read_noise_e, 0.0, 1e4)?;
-    check_closed("sensor.dark_offset_e", s.dark_offset_e, 0.0, s.full_well_e)?;
-    if let Some(g) = s.gain_e_per_dn {
-        check_left_open("sensor.gain_e_per_dn", g, 0.0, 1e6)?;
-    }
-    check_closed("sensor.vignetting", s.vignetting, 0.0, 1.0)?;
-
-    if let Some(r) = rope {
-        check_right_open("rope.theta_out_deg", r.theta_out_deg, 1.0, 89.0)?;
-        if r.theta_vane_deg.is_empty() || r.theta_vane_deg.len() > 64 {
-            return Err(Error::invalid(
-                "rope.theta_vane_deg",
-                format!("{} entries", r.theta_vane_deg.len()),
-                "1 to 64 vane locations",
-            ));
-        }
-        for a in &r.theta_vane_deg {
-            check_closed("rope.theta_vane_deg", *a, -360.0, 360.0)?;
-        }
-        check_left_open("rope.diameter_m", r.diameter_m, 0.0, 0.05)?;
-        check_left_open("rope.length_m", r.length_m, 0.0, 10.0)?;
-        check_left_open("rope.brightness", r.brightness, 0.0, 1.0)?;
-    }
-    if let Some(i) = impact_screen {
-        check_left_open("impact_screen.radius_m", i.radius_m, 0.0, 20.0)?;
-        check_closed("impact_screen.z_min_m", i.z_min_m, -5.0, 5.0)?;
-        check_left_open("impact_screen.z_max_m", i.z_max_m, i.z_min_m, 5.0)?;
-        check_closed(
-            "impact_screen.azimuth_min_deg",
-            i.azimuth_min_deg,
-            -360.0,
-            360.0,
-        )?;
-        check_left_open(
-            "impact_screen.azimuth_max_deg",
-            i.azimuth_max_deg,
-            i.azimuth_min_deg,
-            i.azimuth_min_deg + 360.0,
-        )?;
-        check_closed("impact_screen.granules", i.granules as f64, 1.0, 100000.0)?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]
