@@ -138,7 +138,13 @@ pub fn scenario_error(problem: RigProblem, s: &Scenario) -> Error {
         "camera.focal_length_m" => ("camera.focal_length_m", ""),
         "camera.height_above_ejection_plane_m" => ("camera.height_m", ""),
         "disc.speed_rpm" => ("disc.speed_rpm", ""),
-        "disc.vane_radius_m" => ("disc.vane_radius_m", ""),
+        "disc.vane_radius_m" | "measurement.ring_inner_px" => (
+            "disc.vane_radius_m, camera.height_m",
+            "; the vane tips (and the examined ring just outside them) must image \
+             inside the frame: widen the field of view (camera.focal_length_m, \
+             camera.pixel_pitch_m, camera.width_px, camera.height_px) or place the camera \
+             over the disc",
+        ),
         "disc.vane_pitch_deg" => (pitch_field, ""),
         "disc.cone_angle_deg" => ("disc.cone_angle_deg", ""),
         // Named alike in both files: "camera.dist (k1)", ….

@@ -296,12 +296,26 @@ fn a_camera_far_from_the_disc_image_fails_validation_on_camera_fields() {
     let s: Scenario = toml::from_str(&text).unwrap();
     assert!(fields.iter().all(|f| is_scenario_field(&s, f)), "{err}");
     assert!(err.to_string().contains("disc.center_px"), "{err}");
-    // Over the axle the same camera sees the disc centre and validates.
+    // Over the axle the same camera sees the disc centre, but its 17 mm
+    // field holds none of the 0.391 m vane circle: refused on the fields
+    // that set the vane's image.
     let centred = text.replace(
         "height_px = 16\n",
         "height_px = 16\noffset_x_m = 0.0\noffset_y_m = 0.0\n",
     );
-    Scenario::from_toml_str(&centred).unwrap();
+    let err = Scenario::from_toml_str(&centred).unwrap_err();
+    assert_eq!(
+        named_fields(&err),
+        ["disc.vane_radius_m", "camera.height_m"],
+        "{err}"
+    );
+    // 16 px of 0.85 mm behind the 8.5 mm lens see 1.6 m of the ejection
+    // plane (10 px per metre): the vane circle is 3.9 px, inside the frame.
+    let wide = centred.replace(
+        "height_px = 16\n",
+        "height_px = 16\npixel_pitch_m = 8.5e-4\n",
+    );
+    Scenario::from_toml_str(&wide).unwrap();
 }
 
 #[test]
