@@ -1,63 +1,91 @@
 //! # pipeline: measuring outlet velocities from one motion-blurred image
 //!
-//! The measurement of the paper's §3.3 (MODEL.md §8), from an image file and
-//! a [`rig::Rig`] (calibration) file only: it never sees the simulator or
-//! any ground truth, so it runs unchanged on a real camera image.
+//! The measurement of the paper's §3.3 (docs/model.md §8–§11), from an
+//! image file and a [`model::rig::Rig`] (calibration) file only: it never
+//! sees the simulator or any ground truth, so it runs unchanged on a real
+//! camera image. The camera model, the frames and the kinematics are the
+//! `model` crate's.
 //!
 //! Main types and how they relate:
-//! - [`rig::Rig`]: the calibration file (camera in OpenCV form, disc geometry).
-//! - [`camera`]: the workspace's one camera model ([`camera::Lens`],
-//!   [`camera::Camera`]); the simulator renders through it too.
-//! - [`kinematics`]: the workspace's one set of outlet kinematics (MODEL.md §4).
-//! - [`GrayImage`] / [`load_image`]: the input image ([`gray`]).
-//! - [`measure()`] with [`MeasureOptions`] → [`Measurement`]: the whole
-//!   measurement ([`measure`] module), made of the stages
-//!   [`ziou`] (Ziou's recursive line filter), [`lines`] (strength,
-//!   non-maximum suppression, hysteresis, sub-pixel ridge positions),
-//!   [`undistort`] (distortion correction of those positions),
-//!   [`hough`] (the polar Hough transform about the disc centre) and
-//!   [`extract`] (iterative peak extraction and inertia-axis refinement),
-//!   then eq. 10, 11, 18 and the kinematics.
+//! - [`GrayImage`] / [`load_image`]: the input image.
+//! - [`MeasureOptions`]: every tunable, the paper's values by default.
+//! - [`measure()`] → [`Measurement`]: the whole measurement, with fresh
+//!   buffers; [`measure_with`] reuses a caller's [`Scratch`] (no page
+//!   faults from one image to the next).
+//! - [`Measurement`]: the [`Trajectory`] rows, a [`Summary`] ([`Stats`],
+//!   [`ProfileBin`]s, [`Detection`]), [`StageTimings`], diagnostics and the
+//!   binary line image ([`BinaryImage`]).
 //! - [`report`]: the output files (CSV, JSON, overlay and binary PNGs,
 //!   velocity SVG) as bytes, or written into a directory.
-//! - [`pool`]: large buffers reused from one measurement to the next.
 //! - [`synth`]: analytic test images (lines with a Gaussian profile, noise,
 //!   clutter, spreader-like exposures) for tests and benchmarks.
 //!
+//! Layout: `measure.rs` is the orchestrator, calling the stages of
+//! `stages/` in order — `ring` (examined ring, window, hole), `filter`
+//! (Ziou's recursive filter: `kernel`, `rows`, `columns`), `ridges`
+//! (strength, non-maximum suppression, hysteresis, sub-pixel ridges),
+//! `undistort` (line pixels → points of the frame), `hough` and `extract`
+//! (polar Hough transform, peak extraction, refinement), `geometry`
+//! (eq. 10, 11, 18 and the kinematics); `options.rs`, `output.rs` and
+//! `scratch.rs` hold what goes in, what comes out and the reused buffers.
+//! The stages are internal; the `bench` feature exposes them to the
+//! benchmark ([`bench`]).
+//!
 //! # Conventions
 //! - World: origin at the axle in the ejection plane Π, z up. Disc rotation
-//!   counter-clockwise seen from above is positive; clockwise is mirrored.
-//! - Camera frame x right, y down, z along the optical axis; nominal camera
-//!   looks straight down with image u along world +x, image v along world −y.
+//!   counter-clockwise seen from above is positive; clockwise is mirrored
+//!   ([`model::frame::Sense`]).
 //! - Pixels: OpenCV conventions, u right, v down, pixel centres at integers.
-//!   "Raw" pixels are as recorded (distorted), "ideal" pixels are after
-//!   distortion correction. The measurement's geometry is done in ideal
-//!   pixels.
-//! - Measurement frame "seen from above": origin at A_i (the ideal image of
-//!   the disc centre), `x = u − A_i.u`, `y = −(v − A_i.v)` for a ccw disc and
-//!   `y = +(v − A_i.v)` for a cw disc (its mirror image), so one ccw
-//!   computation serves both. A trajectory line has normal angle θ_T and
-//!   distance ρ: points `ρ n + λ d`, `n = (cos θ_T, sin θ_T)`,
-//!   `d = (−sin θ_T, cos θ_T)`, granules moving along `+d`.
+//!   [`model::camera::RawPixel`]s are as recorded (distorted),
+//!   [`model::camera::IdealPixel`]s are after distortion correction. The
+//!   filter and the ridges work in raw pixels; from the undistortion on,
+//!   everything is in ideal pixels.
+//! - Measurement frame "seen from above" ([`model::frame::DiscFrame`],
+//!   docs/model.md §1): origin at A_i (the ideal image of the disc centre),
+//!   `x = u − A_i.u`, `y = −s (v − A_i.v)` with `s = +1` for a ccw disc and
+//!   `−1` for a cw disc (its mirror image), so one ccw computation serves
+//!   both. A trajectory line ([`model::frame::Line`], with its angle θ_T
+//!   kept beside it) has normal `n = (cos θ_T, sin θ_T)` and distance ρ:
+//!   points `ρ n + λ d`, `d = (−sin θ_T, cos θ_T)`, granules moving along
+//!   `+d`.
 //! - Reported vane angles θ_vane are world polar angles of the ejection
 //!   point, degrees in [0, 360); `theta_t_deg` is in the (mirrored) frame.
 //! - Angles in radians inside the code, degrees only in files (`_deg`);
-//!   velocities in m/s.
+//!   velocities in m/s. Hot loops keep plain `f32`/`f64` tables inside a
+//!   stage; the types above are used at the stages' boundaries.
 //! - Determinism: every stage gives the same result whatever rayon's thread
-//!   count (per-strip and per-row work, integer vote sums, fixed orders).
+//!   count (per-strip and per-row work, integer vote sums, fixed orders),
+//!   and whatever a reused [`Scratch`] held.
+//! - `unsafe` is denied in the crate and allowed on one module only: the
+//!   SSE2 block of the Hough vote, beside its scalar twin and a proptest
+//!   holding them equal.
 
-pub mod error;
-pub mod extract;
-pub mod gray;
-pub mod hough;
-pub mod lines;
-pub mod measure;
-pub mod pool;
+#![deny(unsafe_code)]
+
+mod error;
+mod gray;
+mod measure;
+mod options;
+mod output;
 pub mod report;
+mod scratch;
+mod stages;
 pub mod synth;
-pub mod undistort;
-pub mod ziou;
 
 pub use error::Error;
 pub use gray::{BinaryImage, GrayImage, encode_png16, load_image};
-pub use measure::{MeasureOptions, Measurement, StageTimings, Summary, Trajectory, measure};
+pub use measure::{measure, measure_with};
+pub use options::MeasureOptions;
+pub use output::{Detection, Measurement, ProfileBin, StageTimings, Stats, Summary, Trajectory};
+pub use scratch::Scratch;
+
+/// The stages, for the benchmark only (`--features bench`): not a stable
+/// interface.
+#[cfg(feature = "bench")]
+pub mod bench {
+    pub use crate::stages::FramePoint;
+    pub use crate::stages::extract::{ExtractOptions, ExtractScratch, extract};
+    pub use crate::stages::filter::{FilterScratch, Hole, ZiouFilter};
+    pub use crate::stages::ridges::{LineOptions, LinePixel, detect_lines, strength};
+    pub use crate::stages::undistort::UndistortMap;
+}

@@ -4,7 +4,7 @@
 //! - `trajectories.csv`: one row per trajectory (see [`CSV_HEADER`]);
 //!   angles in degrees, velocities in m/s, positions in pixels (segment end
 //!   points in raw image coordinates, the ejection point in ideal pixels);
-//! - `summary.json`: [`crate::measure::Summary`] flattened, plus
+//! - `summary.json`: [`crate::Summary`] flattened, plus
 //!   `timings_ms` and `diagnostics`;
 //! - `overlay.png`: the image in gray with the trajectories in colour
 //!   (the paper's Fig. 7);
@@ -20,7 +20,7 @@ use serde::Serialize;
 
 use crate::error::Error;
 use crate::gray::GrayImage;
-use crate::measure::{Measurement, StageTimings, Summary};
+use crate::output::{Measurement, StageTimings, Summary};
 use model::camera::{IdealPixel, Lens};
 
 /// Header of `trajectories.csv`.
@@ -212,8 +212,8 @@ pub fn velocity_svg(m: &Measurement) -> Result<String, Error> {
             .y_desc("velocity (m/s)")
             .draw()
             .map_err(|e| err(e.to_string()))?;
-        type Pick = fn(&crate::measure::Trajectory) -> f64;
-        type PickBin = fn(&crate::measure::ProfileBin) -> Option<f64>;
+        type Pick = fn(&crate::output::Trajectory) -> f64;
+        type PickBin = fn(&crate::output::ProfileBin) -> Option<f64>;
         let series: [(&str, RGBColor, Pick, PickBin); 4] = [
             ("speed", BLACK, |t| t.speed, |b| b.speed),
             ("v_R", RED, |t| t.v_r, |b| b.v_r),
@@ -284,7 +284,8 @@ pub fn write_outputs(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::measure::{MeasureOptions, measure, tests::small_rig, tests::test_image};
+    use crate::MeasureOptions;
+    use crate::measure::{measure, tests::small_rig, tests::test_image};
     use model::frame::Sense;
     #[test]
     fn outputs_are_well_formed() {

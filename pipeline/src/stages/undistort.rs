@@ -1,4 +1,6 @@
-//! Distortion correction of line-pixel positions (MODEL.md §6), fast.
+//! Distortion correction of line-pixel positions (docs/model.md §6), fast,
+//! and the step that puts the line pixels into the frame seen from above
+//! ([`frame_points`], docs/model.md §1 and §8).
 //!
 //! [`UndistortMap`] samples the raw → ideal map of a [`Lens`] on a coarse
 //! grid of raw pixels; between nodes it interpolates bilinearly, which is a
@@ -7,9 +9,16 @@
 //! analytic Jacobian, to far below 1e-6 px. A lens
 //! without distortion maps identically.
 
-use nalgebra::Point2;
+use nalgebra::{Point2, UnitVector2};
+use rayon::prelude::*;
 
-use model::camera::{Lens, RawPixel};
+use model::camera::{IdealPixel, Lens, RawPixel};
+use model::frame::DiscFrame;
+
+use super::FramePoint;
+use super::filter::resize_dirty;
+use super::ridges::LinePixel;
+use crate::gray::BinaryImage;
 
 /// Grid of ideal positions at raw nodes `(x0 + i·step, y0 + j·step)`.
 #[derive(Debug, Clone)]
@@ -78,7 +87,8 @@ impl UndistortMap {
     }
 
     /// Approximate ideal position (interpolated; within a few hundredths of
-    /// a pixel for usual lenses), for masks.
+    /// a pixel for usual lenses): the reference of [`UndistortMap::approx_row`].
+    #[cfg(test)]
     pub fn approx(&self, u: f64, v: f64) -> [f64; 2] {
         if self.identity {
             return [u, v];
@@ -86,10 +96,12 @@ impl UndistortMap {
         self.interp(u, v)
     }
 
-    /// [`UndistortMap::approx`] at the raw points `(u0 + k·du, v)`,
+    /// Approximate (interpolated) ideal positions, within a few hundredths
+    /// of a pixel for usual lenses, for masks: at the raw points `(u0 + k·du, v)`,
     /// `k = 0..out.len()`, in one sweep: along a row the bilinear blend
     /// between two rows of nodes is made once per node, leaving one linear
-    /// interpolation per point (equal to `approx` up to rounding).
+    /// interpolation per point (equal to the pointwise bilinear
+    /// interpolation up to rounding).
     pub fn approx_row(&self, v: f64, u0: f64, du: f64, out: &mut [[f64; 2]]) {
         if self.identity {
             for (k, q) in out.iter_mut().enumerate() {
@@ -215,6 +227,52 @@ impl UndistortMap {
     }
 }
 
+/// The line pixels inside the ring `[inner, outer]` (ideal radius about
+/// A_i) as points of `frame`, in pixel order, replacing the contents of
+/// `points`; each is also set in `binary`. `exact` is a buffer for the
+/// ideal positions. The Newton polish is the costly part: it runs on
+/// rayon's threads, in fixed chunks of pixels.
+#[allow(clippy::too_many_arguments)]
+pub fn frame_points(
+    map: &UndistortMap,
+    frame: &DiscFrame,
+    (inner, outer): (f64, f64),
+    pixels: &[LinePixel],
+    exact: &mut Vec<[f64; 2]>,
+    points: &mut Vec<FramePoint>,
+    binary: &mut BinaryImage,
+) {
+    // Every value is written by `exact_many`.
+    resize_dirty(exact, pixels.len());
+    exact
+        .par_chunks_mut(1024)
+        .zip(pixels.par_chunks(1024))
+        .for_each_init(Vec::new, |raw, (q, px)| {
+            raw.clear();
+            raw.extend(px.iter().map(|p| [p.u, p.v]));
+            map.exact_many(raw, q);
+        });
+    points.clear();
+    points.reserve(pixels.len());
+    let w = binary.width as usize;
+    for (p, q) in pixels.iter().zip(exact.iter()) {
+        let f = frame.from_ideal(IdealPixel(Point2::new(q[0], q[1])));
+        let r = f.0.x.hypot(f.0.y);
+        if r < inner || r > outer {
+            continue;
+        }
+        binary.data[p.iv as usize * w + p.iu as usize] = 255;
+        // The normal in the frame: v flipped (and mirrored for cw).
+        points.push(FramePoint {
+            pos: f,
+            w: p.strength as f64,
+            normal: p
+                .normal
+                .map(|n| UnitVector2::new_unchecked(frame.vector_from_ideal(n.into_inner()))),
+        });
+    }
+}
+
 /// A Newton step small enough to end the iteration.
 #[inline]
 fn converged(step: [f64; 2]) -> bool {
@@ -224,7 +282,7 @@ fn converged(step: [f64; 2]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use model::camera::{Distortion, IdealPixel, Intrinsics};
+    use model::camera::{Distortion, Intrinsics};
 
     /// A strongly distorted lens with tangential terms.
     fn test_lens() -> Lens {

@@ -1,4 +1,4 @@
-//! The polar Hough transform about the disc centre (MODEL.md §8.3).
+//! The polar Hough transform about the disc centre (docs/model.md §9).
 //!
 //! Points are given in the frame "seen from above" with origin at the disc
 //! centre's image A_i, mirrored for a clockwise disc so the geometry is
@@ -11,7 +11,13 @@
 //!
 //! Main types: [`HoughSpace`] (cells and accumulator), with
 //! [`HoughSpace::vote`] (the fast windowed vote) and
-//! [`HoughSpace::vote_reference`] (votes over every θ_T, for tests).
+//! [`HoughSpace::vote_reference`] (votes over every θ_T, for tests), and
+//! [`VoteLists`], the per-point cell lists a measurement keeps (and reuses
+//! from one measurement to the next). The vector block of the vote is in
+//! `block`.
+
+#[allow(unsafe_code)]
+mod block;
 
 use std::f64::consts::TAU;
 
@@ -53,6 +59,19 @@ pub struct HoughSpace {
     half_window: usize,
     inv_theta_cell: f64,
     inv_rho_cell: f32,
+}
+
+/// The cells each point of a list votes for (see
+/// [`HoughSpace::cell_lists`]), with the per-thread parts they are built
+/// in: buffers a measurement reuses.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct VoteLists {
+    /// Every point's cells, concatenated in point order.
+    pub cells: Vec<u32>,
+    /// Point `k`'s cells are `cells[offsets[k]..offsets[k + 1]]`.
+    pub offsets: Vec<usize>,
+    /// Per-thread lists, concatenated into the two above.
+    parts: Vec<(Vec<u32>, Vec<usize>)>,
 }
 
 /// Columns per block of the fast vote.
@@ -103,8 +122,23 @@ pub(crate) fn atan2_approx(y: f64, x: f64) -> f64 {
 }
 
 impl HoughSpace {
-    /// Cells of about `theta_cell` radians and `rho_cell` pixels.
+    /// Cells of about `theta_cell` radians and `rho_cell` pixels, with a
+    /// fresh accumulator.
+    #[cfg(test)]
     pub fn new(theta_cell: f64, rho_min: f64, rho_max: f64, rho_cell: f64) -> Self {
+        Self::with_buffer(theta_cell, rho_min, rho_max, rho_cell, Vec::new())
+    }
+
+    /// Cells of about `theta_cell` radians and `rho_cell` pixels, with the
+    /// accumulator in `acc` (emptied and zeroed first), a buffer from a
+    /// previous measurement ([`HoughSpace::into_buffer`]).
+    pub fn with_buffer(
+        theta_cell: f64,
+        rho_min: f64,
+        rho_max: f64,
+        rho_cell: f64,
+        mut acc: Vec<u32>,
+    ) -> Self {
         let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
         let theta_cell = TAU / n_theta as f64;
         let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
@@ -129,13 +163,22 @@ impl HoughSpace {
             col_base,
             rho_min_f32: rho_min as f32,
             rho_max_f32: rho_max as f32,
-            acc: vec![0; n_theta * n_rho],
+            acc: {
+                acc.clear();
+                acc.resize(n_theta * n_rho, 0);
+                acc
+            },
             orientation_tol: None,
             cos_tol: 1.0,
             half_window: 0,
             inv_theta_cell: 1.0 / theta_cell,
             inv_rho_cell: (1.0 / rho_cell) as f32,
         }
+    }
+
+    /// The accumulator's buffer, for [`HoughSpace::with_buffer`].
+    pub fn into_buffer(self) -> Vec<u32> {
+        self.acc
     }
 
     /// Restricts each point's votes to θ_T within `tol` radians of its
@@ -152,11 +195,6 @@ impl HoughSpace {
     fn oriented(&self) -> bool {
         self.orientation_tol
             .is_some_and(|t| t < std::f64::consts::FRAC_PI_4)
-    }
-
-    /// The orientation tolerance, radians.
-    pub fn orientation_tol(&self) -> Option<f64> {
-        self.orientation_tol
     }
 
     /// True when θ column `i` agrees with the normal whose cosine and sine
@@ -255,6 +293,7 @@ impl HoughSpace {
     }
 
     /// Adds (`delta = 1`) or removes (`delta = −1`) a point's votes.
+    #[cfg(test)]
     pub fn vote(&mut self, p: &Vote, delta: i32) {
         let mut buf = Vec::new();
         self.append_cells(p, &mut buf);
@@ -283,12 +322,7 @@ impl HoughSpace {
         while k < count {
             // first < n_theta and k < count ≤ n_theta: within the tables.
             let i = first as usize + k;
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: SSE2 is part of every x86-64 processor (the target's
-            // baseline), so the block's vector instructions always exist.
-            let (cells, mut pass) = unsafe { self.mark_block(p.x as f32, p.y as f32, orient, i) };
-            #[cfg(not(target_arch = "x86_64"))]
-            let (cells, mut pass) = self.mark_block_scalar(p.x as f32, p.y as f32, orient, i);
+            let (cells, mut pass) = self.mark(p.x as f32, p.y as f32, orient, i);
             // Lanes past the window's end do not count.
             pass &= (1u32 << (count - k).min(LANE_CELLS)) - 1;
             let mut packed = [0u32; LANE_CELLS];
@@ -302,83 +336,8 @@ impl HoughSpace {
         }
     }
 
-    /// The cell numbers of θ columns `i..i + LANE_CELLS` for the point and
-    /// the bit mask of those whose tests pass (bit `l` for column `i + l`);
-    /// the arithmetic is `cell`'s, operation for operation.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "sse2")]
-    #[inline]
-    fn mark_block(
-        &self,
-        x: f32,
-        y: f32,
-        (cb, sb, ct): (f32, f32, f32),
-        i: usize,
-    ) -> ([u32; LANE_CELLS], u32) {
-        use std::arch::x86_64::*;
-        let (cos, sin) = (&self.cos[i..i + LANE_CELLS], &self.sin[i..i + LANE_CELLS]);
-        let col = &self.col_base[i..i + LANE_CELLS];
-        let c = _mm_set_ps(cos[3], cos[2], cos[1], cos[0]);
-        let s = _mm_set_ps(sin[3], sin[2], sin[1], sin[0]);
-        let (vx, vy) = (_mm_set1_ps(x), _mm_set1_ps(y));
-        let rho = _mm_add_ps(_mm_mul_ps(vx, c), _mm_mul_ps(vy, s));
-        // −x·s + y·c: the negation is exact and the sum commutes.
-        let lam = _mm_sub_ps(_mm_mul_ps(vy, c), _mm_mul_ps(vx, s));
-        let (rho_min, rho_max) = (_mm_set1_ps(self.rho_min_f32), _mm_set1_ps(self.rho_max_f32));
-        let t = _mm_mul_ps(_mm_sub_ps(rho, rho_min), _mm_set1_ps(self.inv_rho_cell));
-        // Clamped, so the truncation is exact where the tests pass.
-        let t = _mm_min_ps(
-            _mm_max_ps(t, _mm_setzero_ps()),
-            _mm_set1_ps(self.n_rho as f32),
-        );
-        let j = _mm_cvttps_epi32(t);
-        let dot = _mm_add_ps(
-            _mm_mul_ps(c, _mm_set1_ps(cb)),
-            _mm_mul_ps(s, _mm_set1_ps(sb)),
-        );
-        let abs = _mm_and_ps(dot, _mm_castsi128_ps(_mm_set1_epi32(0x7fff_ffff)));
-        let ok = _mm_and_ps(
-            _mm_and_ps(
-                _mm_cmpgt_ps(lam, _mm_setzero_ps()),
-                _mm_and_ps(_mm_cmpge_ps(rho, rho_min), _mm_cmplt_ps(rho, rho_max)),
-            ),
-            _mm_and_ps(
-                _mm_castsi128_ps(_mm_cmplt_epi32(j, _mm_set1_epi32(self.n_rho as i32))),
-                _mm_cmpge_ps(abs, _mm_set1_ps(ct)),
-            ),
-        );
-        let base = _mm_set_epi32(col[3] as i32, col[2] as i32, col[1] as i32, col[0] as i32);
-        // SAFETY: a vector of four 32-bit integers and `[u32; 4]` have the
-        // same size, and every bit pattern is a valid `u32`.
-        let cells: [u32; LANE_CELLS] = unsafe { std::mem::transmute(_mm_add_epi32(base, j)) };
-        (cells, _mm_movemask_ps(ok) as u32)
-    }
-
-    /// The same as the x86-64 version, lane by lane through the reference
-    /// tests `cell` and `orientation_ok`: what other targets run, and the
-    /// x86-64 version's check. Failing lanes' cell numbers are 0.
-    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-    fn mark_block_scalar(
-        &self,
-        x: f32,
-        y: f32,
-        (cb, sb, ct): (f32, f32, f32),
-        i: usize,
-    ) -> ([u32; LANE_CELLS], u32) {
-        let mut cells = [0u32; LANE_CELLS];
-        let mut pass = 0u32;
-        for (l, cell) in cells.iter_mut().enumerate() {
-            if let Some(j) = self.cell(i + l, x, y)
-                && self.orientation_ok(i + l, cb, sb, ct)
-            {
-                *cell = self.col_base[i + l] + j as u32;
-                pass |= 1 << l;
-            }
-        }
-        (cells, pass)
-    }
-
     /// The plain reference: votes over every θ column.
+    #[cfg(test)]
     pub fn vote_reference(&mut self, p: &Vote) {
         let (cb, sb, ct) = self.orientation_of(p.normal);
         for i in 0..self.n_theta {
@@ -391,10 +350,11 @@ impl HoughSpace {
     }
 
     /// The cells every point votes for, computed on rayon's threads and
-    /// concatenated in point order: point `k` votes for
-    /// `cells[offsets[k]..offsets[k + 1]]`. Kept by the caller, the lists make
-    /// removing a point's votes a matter of decrements.
-    pub fn cell_lists(&self, points: &[Vote]) -> (Vec<u32>, Vec<usize>) {
+    /// concatenated in point order into `lists` (its old contents
+    /// replaced): point `k` votes for `lists.cells[lists.offsets[k]..
+    /// lists.offsets[k + 1]]`. Kept by the caller, the lists make removing
+    /// a point's votes a matter of decrements.
+    pub fn cell_lists(&self, points: &[Vote], lists: &mut VoteLists) {
         use rayon::prelude::*;
         // One chunk per thread: with one thread the lists are built in
         // place, with no copy. The concatenation is the same whatever the
@@ -403,40 +363,47 @@ impl HoughSpace {
             .len()
             .div_ceil(rayon::current_num_threads().max(1))
             .max(1024);
-        let mut parts: Vec<(Vec<u32>, Vec<usize>)> = points
-            .par_chunks(chunk)
-            .map(|pts| {
-                let mut cells = crate::pool::take_empty::<u32>(16 * pts.len());
-                let mut offsets = crate::pool::take_empty::<usize>(pts.len() + 1);
-                offsets.push(0);
-                for p in pts {
-                    self.append_cells(p, &mut cells);
-                    offsets.push(cells.len());
-                }
-                (cells, offsets)
-            })
-            .collect();
-        if parts.len() <= 1 {
-            return parts.pop().unwrap_or_else(|| (Vec::new(), vec![0]));
+        let VoteLists {
+            cells,
+            offsets,
+            parts,
+        } = lists;
+        let fill = |pts: &[Vote], cells: &mut Vec<u32>, offsets: &mut Vec<usize>| {
+            cells.clear();
+            offsets.clear();
+            offsets.push(0);
+            for p in pts {
+                self.append_cells(p, cells);
+                offsets.push(cells.len());
+            }
+        };
+        let n_parts = points.len().div_ceil(chunk);
+        if n_parts <= 1 {
+            fill(points, cells, offsets);
+            return;
         }
-        let total: usize = parts.iter().map(|p| p.0.len()).sum();
-        let mut cells = crate::pool::take_empty::<u32>(total);
-        let mut offsets = crate::pool::take_empty::<usize>(points.len() + 1);
+        if parts.len() < n_parts {
+            parts.resize_with(n_parts, Default::default);
+        }
+        parts[..n_parts]
+            .par_iter_mut()
+            .zip(points.par_chunks(chunk))
+            .for_each(|((c, o), pts)| fill(pts, c, o));
+        cells.clear();
+        offsets.clear();
         offsets.push(0);
-        for (part_cells, part_offsets) in parts {
+        for (part_cells, part_offsets) in &parts[..n_parts] {
             let base = cells.len();
             offsets.extend(part_offsets[1..].iter().map(|o| base + o));
-            cells.extend_from_slice(&part_cells);
-            crate::pool::recycle_buffer(part_cells);
-            crate::pool::recycle_buffer(part_offsets);
+            cells.extend_from_slice(part_cells);
         }
-        (cells, offsets)
     }
 
     /// Accumulates all points; returns the total number of votes. Chunks
     /// of points vote into their own accumulators on rayon's threads, summed
     /// afterwards: integer counts, so the result is the same whatever the
     /// thread count.
+    #[cfg(test)]
     pub fn accumulate(&mut self, points: &[Vote]) -> u64 {
         use rayon::prelude::*;
         let chunk = points
@@ -527,32 +494,6 @@ mod tests {
                 fast.vote(p, -1);
             }
             prop_assert!(fast.acc.iter().all(|&a| a == 0));
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(256))]
-        #[test]
-        fn vector_block_equals_scalar_block(
-            x in -700.0f32..700.0,
-            y in -700.0f32..700.0,
-            beta in 0.0f64..std::f64::consts::TAU,
-            tol_deg in 0.5f64..40.0,
-            col in 0usize..720,
-        ) {
-            let mut h = HoughSpace::new(0.5f64.to_radians(), 60.0, 320.0, 1.5);
-            h.set_orientation_tol(Some(tol_deg.to_radians()));
-            let orient = h.orientation_of(Some(unit(beta)));
-            // SAFETY: SSE2 is part of every x86-64 processor.
-            let fast = unsafe { h.mark_block(x, y, orient, col) };
-            let slow = h.mark_block_scalar(x, y, orient, col);
-            prop_assert_eq!(fast.1, slow.1);
-            for l in 0..LANE_CELLS {
-                if (fast.1 >> l) & 1 == 1 {
-                    prop_assert_eq!(fast.0[l], slow.0[l]);
-                }
-            }
         }
     }
 

@@ -1,0 +1,160 @@
+//! [`MeasureOptions`]: every tunable of the measurement, with the paper's
+//! values as defaults, its validation, and the settings of the stages it
+//! makes.
+
+use crate::error::Error;
+use crate::stages::extract::ExtractOptions;
+use crate::stages::ridges::LineOptions;
+
+/// Every tunable of the measurement. `Default` gives the paper's filter
+/// (α = 0.75, ω = 0.01) and thresholds derived from the image itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasureOptions {
+    /// Ziou filter α (the paper: 0.75).
+    pub alpha: f64,
+    /// Ziou filter ω (the paper: 0.01).
+    pub omega: f64,
+    /// Absolute hysteresis thresholds on the line strength, overriding the
+    /// automatic ones (`median + k σ` of the ring's strength).
+    pub hysteresis_high: Option<f32>,
+    pub hysteresis_low: Option<f32>,
+    /// Automatic hysteresis thresholds, in robust noise levels σ = 1.4826 MAD.
+    pub hysteresis_high_k: f32,
+    pub hysteresis_low_k: f32,
+    /// Fewest line pixels of a trajectory segment.
+    pub min_segment_px: usize,
+    /// Inertia-axis refinement of the Hough lines (false: the paper's fast
+    /// variant, lines to the Hough cell).
+    pub refine: bool,
+    /// Hough θ_T cell, degrees.
+    pub theta_cell_deg: f64,
+    /// Hough ρ cell, pixels.
+    pub rho_cell_px: f64,
+    /// Peak threshold in Poisson σ above the mean non-empty cell count.
+    pub peak_k: f64,
+    /// Half-width of the band of pixels gathered about a Hough line, pixels.
+    pub band_px: f64,
+    /// Half-width of the thin window about a refined line, pixels.
+    pub refine_band_px: f64,
+    /// Smallest member-pixels / segment-length ratio of a trajectory.
+    pub min_fill: f64,
+    /// Largest RMS distance of the members from their line, pixels.
+    pub max_rms_px: f64,
+    /// Most trajectories extracted from one image.
+    pub max_trajectories: usize,
+    /// Width in degrees of the vane-angle bins of the summary's profile.
+    pub profile_bin_deg: f64,
+    /// Each line pixel votes only for θ_T within this many degrees of its
+    /// local normal (from the filter's Hessian); `None` votes over the whole
+    /// window of the outlet-angle bounds, as the paper does (slower).
+    pub orientation_tol_deg: Option<f64>,
+}
+
+impl Default for MeasureOptions {
+    fn default() -> Self {
+        let l = LineOptions::default();
+        MeasureOptions {
+            alpha: 0.75,
+            omega: 0.01,
+            hysteresis_high: None,
+            hysteresis_low: None,
+            hysteresis_high_k: l.high_k,
+            hysteresis_low_k: l.low_k,
+            min_segment_px: 40,
+            refine: true,
+            theta_cell_deg: 0.5,
+            rho_cell_px: 1.5,
+            peak_k: 5.0,
+            band_px: 2.0,
+            refine_band_px: 1.0,
+            min_fill: 0.5,
+            max_rms_px: 0.6,
+            max_trajectories: 2000,
+            profile_bin_deg: 10.0,
+            orientation_tol_deg: Some(5.0),
+        }
+    }
+}
+
+impl MeasureOptions {
+    /// Checks every option, naming the first bad one.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |field: &str, value: String, allowed: &str| {
+            Err(Error::InvalidOption {
+                field: field.into(),
+                value,
+                allowed: allowed.into(),
+            })
+        };
+        let pos = |field: &str, v: f64, hi: f64| {
+            if v.is_finite() && v > 0.0 && v <= hi {
+                Ok(())
+            } else {
+                bad(field, format!("{v}"), &format!("(0, {hi}]"))
+            }
+        };
+        pos("alpha", self.alpha, 10.0)?;
+        pos("omega", self.omega, 1.0)?;
+        pos("theta_cell_deg", self.theta_cell_deg, 10.0)?;
+        pos("rho_cell_px", self.rho_cell_px, 50.0)?;
+        pos("band_px", self.band_px, 50.0)?;
+        pos("refine_band_px", self.refine_band_px, 50.0)?;
+        pos("max_rms_px", self.max_rms_px, 50.0)?;
+        pos("profile_bin_deg", self.profile_bin_deg, 360.0)?;
+        pos("hysteresis_high_k", self.hysteresis_high_k as f64, 1e3)?;
+        pos("hysteresis_low_k", self.hysteresis_low_k as f64, 1e3)?;
+        if !(self.peak_k.is_finite() && self.peak_k >= 0.0) {
+            return bad("peak_k", format!("{}", self.peak_k), "[0, ∞)");
+        }
+        if !(self.min_fill.is_finite() && (0.0..=1.0).contains(&self.min_fill)) {
+            return bad("min_fill", format!("{}", self.min_fill), "[0, 1]");
+        }
+        if let Some(t) = self.orientation_tol_deg {
+            pos("orientation_tol_deg", t, 90.0)?;
+        }
+        if self.min_segment_px < 3 {
+            return bad("min_segment_px", format!("{}", self.min_segment_px), "≥ 3");
+        }
+        for (name, v) in [
+            ("hysteresis_high", self.hysteresis_high),
+            ("hysteresis_low", self.hysteresis_low),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0)
+            {
+                return bad(name, format!("{v}"), "a positive number");
+            }
+        }
+        Ok(())
+    }
+
+    /// The hysteresis settings of the ridge stage.
+    pub(crate) fn line_options(&self) -> LineOptions {
+        LineOptions {
+            high: self.hysteresis_high,
+            low: self.hysteresis_low,
+            high_k: self.hysteresis_high_k,
+            low_k: self.hysteresis_low_k,
+        }
+    }
+
+    /// The extraction's settings, with the ρ range `[rho_min, rho_max]`
+    /// from the rig's outlet-angle bounds.
+    pub(crate) fn extract_options(&self, rho_min: f64, rho_max: f64) -> ExtractOptions {
+        ExtractOptions {
+            theta_cell_rad: self.theta_cell_deg.to_radians(),
+            rho_cell_px: self.rho_cell_px,
+            rho_min_px: rho_min,
+            rho_max_px: rho_max,
+            min_pixels: self.min_segment_px,
+            peak_k: self.peak_k,
+            band_px: self.band_px,
+            refine_band_px: self.refine_band_px,
+            refine: self.refine,
+            min_fill: self.min_fill,
+            max_rms_px: self.max_rms_px,
+            max_lines: self.max_trajectories,
+            orientation_tol_rad: self.orientation_tol_deg.map(f64::to_radians),
+        }
+    }
+}

@@ -1,0 +1,34 @@
+//! [`Scratch`]: the large buffers of a measurement, owned by the caller.
+//!
+//! A measurement builds several image-sized arrays and lists of tens of
+//! thousands of line pixels. Freshly allocated, each page of them faults on
+//! its first touch, which on one core costs as much as a stage of the
+//! pipeline. A caller measuring many images keeps one `Scratch` and passes
+//! it to every [`crate::measure_with`]; [`crate::measure`] uses a fresh one.
+//! Every buffer is emptied, zeroed or wholly overwritten before it is read,
+//! so no result depends on what a buffer held before (a test measures one
+//! image with a scratch that measured another).
+
+use crate::stages::extract::ExtractScratch;
+use crate::stages::filter::FilterScratch;
+use crate::stages::ridges::LinePixel;
+use crate::stages::FramePoint;
+
+/// Reusable buffers of [`crate::measure_with`]; `Default` is empty.
+#[derive(Debug, Clone, Default)]
+pub struct Scratch {
+    /// The filtered window, when it is not the whole image.
+    pub(crate) window: Vec<f32>,
+    /// The filter's row passes and responses.
+    pub(crate) filter: FilterScratch<f32>,
+    /// The line strength over the window.
+    pub(crate) strength: Vec<f32>,
+    /// The line pixels of the ridge stage.
+    pub(crate) pixels: Vec<LinePixel>,
+    /// Their ideal positions.
+    pub(crate) exact: Vec<[f64; 2]>,
+    /// The line pixels inside the ring, in the frame.
+    pub(crate) points: Vec<FramePoint>,
+    /// Votes, vote lists, accumulator and flags of the extraction.
+    pub(crate) extract: ExtractScratch,
+}
