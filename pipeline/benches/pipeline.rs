@@ -3,17 +3,21 @@
 //! background) with the paper's rig and a 300 px ring: the whole
 //! measurement and each stage.
 //!
-//! `cargo bench -p pipeline --bench pipeline`; prefix with
-//! `RAYON_NUM_THREADS=1` for the one-core figures.
+//! `cargo bench -p pipeline --features bench --bench pipeline`; prefix
+//! with `RAYON_NUM_THREADS=1` for the one-core figures. Every benchmark
+//! reuses its buffers (one [`Scratch`], or the stages' own) across
+//! iterations, as a caller measuring many images does: the steady state has
+//! no page faults.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use model::frame::DiscPoint;
 use model::rig::{EXAMPLE_RIG, Rig};
-use nalgebra::{UnitVector2, Vector2};
-use pipeline::extract::{ExtractOptions, FramePoint, extract};
-use pipeline::lines::{LineOptions, detect_lines, strength};
-use pipeline::pool::recycle_buffer;
-use pipeline::ziou::{ZiouFilter, recycle_responses, responses};
-use pipeline::{MeasureOptions, StageTimings, measure};
+use nalgebra::{Point2, UnitVector2, Vector2};
+use pipeline::bench::{
+    ExtractOptions, ExtractScratch, FilterScratch, FramePoint, Hole, LineOptions, UndistortMap,
+    ZiouFilter, detect_lines, extract, strength,
+};
+use pipeline::{GrayImage, MeasureOptions, Scratch, StageTimings, measure_with};
 use std::hint::black_box;
 
 /// The paper's rig with the benchmark's 300 px ring.
@@ -21,32 +25,12 @@ fn rig_text() -> String {
     format!("{EXAMPLE_RIG}\n[measurement]\nring_inner_px = 360.0\nring_width_px = 300.0\n")
 }
 
-fn bench(c: &mut Criterion) {
-    let rig = Rig::from_toml_str(&rig_text()).expect("bench rig");
-    let lens = rig.lens();
-    let a = lens.ideal_from_raw(rig.center_raw()).0;
-    let (img, _) = pipeline::synth::spreader_exposure(
-        &lens,
-        [a.x, a.y],
-        rig.vane_radius_px(),
-        150,
-        (20f64.to_radians(), 70f64.to_radians()),
-        420.0,
-        1,
-    );
-    let opts = MeasureOptions::default();
-    let m = measure(&img, &rig, &opts).expect("bench measurement");
-    eprintln!(
-        "bench exposure: {} trajectories, {} ring line pixels, window {:?}",
-        m.trajectories.len(),
-        m.summary.detection.ring_line_pixels,
-        m.summary.detection.window_px,
-    );
-    // Each stage's median inside the measurement (its own clock), over
-    // warm runs: what the stage benchmarks below time in isolation.
+/// Prints each stage's median inside the measurement (its own clock), over
+/// warm runs: what the stage benchmarks time in isolation.
+fn stage_medians(scratch: &mut Scratch, img: &GrayImage, rig: &Rig, opts: &MeasureOptions) {
     let runs: Vec<StageTimings> = (0..60)
         .map(|_| {
-            measure(&img, &rig, &opts)
+            measure_with(scratch, img, rig, opts)
                 .expect("bench measurement")
                 .timings_ms
         })
@@ -69,17 +53,42 @@ fn bench(c: &mut Criterion) {
         median(|t| t.kinematics_ms),
         median(|t| t.total_ms),
     );
+}
+
+fn bench(c: &mut Criterion) {
+    let rig = Rig::from_toml_str(&rig_text()).expect("bench rig");
+    let lens = rig.lens();
+    let a = lens.ideal_from_raw(rig.center_raw()).0;
+    let (img, _) = pipeline::synth::spreader_exposure(
+        &lens,
+        [a.x, a.y],
+        rig.vane_radius_px(),
+        150,
+        (20f64.to_radians(), 70f64.to_radians()),
+        420.0,
+        1,
+    );
+    let opts = MeasureOptions::default();
+    let mut scratch = Scratch::default();
+    let m = measure_with(&mut scratch, &img, &rig, &opts).expect("bench measurement");
+    eprintln!(
+        "bench exposure: {} trajectories, {} ring line pixels, window {:?}",
+        m.trajectories.len(),
+        m.summary.detection.ring_line_pixels,
+        m.summary.detection.window_px,
+    );
+    stage_medians(&mut scratch, &img, &rig, &opts);
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(30);
     g.bench_function("measure_full_frame", |b| {
-        b.iter(|| measure(black_box(&img), &rig, &opts).unwrap())
+        b.iter(|| measure_with(&mut scratch, black_box(&img), &rig, &opts).unwrap())
     });
     let fast = MeasureOptions {
         refine: false,
         ..opts
     };
     g.bench_function("measure_full_frame_no_refine", |b| {
-        b.iter(|| measure(black_box(&img), &rig, &fast).unwrap())
+        b.iter(|| measure_with(&mut scratch, black_box(&img), &rig, &fast).unwrap())
     });
 
     // Stages on the same window the measurement filters.
@@ -91,25 +100,24 @@ fn bench(c: &mut Criterion) {
     let filter = ZiouFilter::new(opts.alpha, opts.omega);
     // As `measure` does: the inside of the ring less a margin is skipped
     // (slightly smaller here, for the lens's barrel distortion).
-    let hole = Some(pipeline::ziou::Hole {
+    let hole = Some(Hole {
         cx: rig.center_raw().0.x - x0 as f64,
         cy: rig.center_raw().0.y - y0 as f64,
         radius: rig.ring_px().0 - 40.0,
     });
-    // As `measure` does, the image-sized buffers go back to the pool for
-    // the next run (fresh pages would fault on first touch every time).
+    // As `measure_with` does, the image-sized buffers are reused from one
+    // run to the next (fresh pages would fault on first touch every time).
+    let mut fs = FilterScratch::default();
+    let mut lam = Vec::new();
     g.bench_function("stage_filter", |b| {
         b.iter(|| {
-            let r = responses(&filter, black_box(&window), ww, wh, hole);
-            let lam = strength(&r);
-            let probe = lam[lam.len() / 2];
-            recycle_responses(r);
-            recycle_buffer(lam);
-            probe
+            let r = fs.run(&filter, black_box(&window), ww, wh, hole);
+            strength(r, &mut lam);
+            lam[lam.len() / 2]
         })
     });
-    let resp = responses(&filter, &window, ww, wh, hole);
-    let lam = strength(&resp);
+    let resp = fs.run(&filter, &window, ww, wh, hole).clone();
+    strength(&resp, &mut lam);
     let (inner, outer) = rig.ring_px();
     let ring_mask: Vec<bool> = (0..ww * wh)
         .map(|i| {
@@ -118,6 +126,7 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     let region = |x: usize, y: usize| ring_mask[y * ww + x];
+    let mut pixels = Vec::new();
     g.bench_function("stage_nms_hysteresis", |b| {
         b.iter(|| {
             detect_lines(
@@ -127,30 +136,28 @@ fn bench(c: &mut Criterion) {
                 &region,
                 100.0,
                 &LineOptions::default(),
+                &mut pixels,
             )
         })
     });
-    let det = detect_lines(
+    detect_lines(
         &resp,
         &lam,
         (x0, y0),
         &region,
         100.0,
         &LineOptions::default(),
+        &mut pixels,
     );
-    let points: Vec<FramePoint> = det
-        .pixels
+    let points: Vec<FramePoint> = pixels
         .iter()
-        .enumerate()
-        .filter(|(_, p)| region(p.iu as usize - x0, p.iv as usize - y0))
-        .map(|(k, p)| FramePoint {
-            x: p.u - a.x,
-            y: -(p.v - a.y),
+        .filter(|p| region(p.iu as usize - x0, p.iv as usize - y0))
+        .map(|p| FramePoint {
+            pos: DiscPoint(Point2::new(p.u - a.x, -(p.v - a.y))),
             w: p.strength as f64,
             normal: p
                 .normal
                 .map(|n| UnitVector2::new_unchecked(Vector2::new(n.x, -n.y))),
-            index: k,
         })
         .collect();
     let r_vane = rig.vane_radius_px();
@@ -170,22 +177,18 @@ fn bench(c: &mut Criterion) {
         max_lines: opts.max_trajectories,
         orientation_tol_rad: opts.orientation_tol_deg.map(f64::to_radians),
     };
-    let (_, st) = extract(&points, &ex(true));
+    let mut es = ExtractScratch::default();
+    let (_, st) = extract(&points, &ex(true), &mut es);
     eprintln!("extraction: {st:?}");
     g.bench_function("stage_hough_only", |b| {
-        b.iter(|| extract(black_box(&points), &ex(false)))
+        b.iter(|| extract(black_box(&points), &ex(false), &mut es))
     });
     g.bench_function("stage_hough_and_refine", |b| {
-        b.iter(|| extract(black_box(&points), &ex(true)))
+        b.iter(|| extract(black_box(&points), &ex(true), &mut es))
     });
-    let map = pipeline::undistort::UndistortMap::new(&lens, -0.5, -0.5, 1007.5, 1017.5, 16.0);
+    let map = UndistortMap::new(&lens, -0.5, -0.5, 1007.5, 1017.5, 16.0);
     g.bench_function("stage_undistort_pixels", |b| {
-        b.iter(|| {
-            det.pixels
-                .iter()
-                .map(|p| map.exact(p.u, p.v)[0])
-                .sum::<f64>()
-        })
+        b.iter(|| pixels.iter().map(|p| map.exact(p.u, p.v)[0]).sum::<f64>())
     });
     g.finish();
 }

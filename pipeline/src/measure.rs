@@ -104,7 +104,14 @@ fn run(
 
     // 1. The ring, the window (ring ∩ image plus the filter's margin), the hole.
     let t = Instant::now();
-    let map = UndistortMap::new(&lens, -0.5, -0.5, w as f64 - 0.5, h as f64 - 0.5, MAP_STEP_PX);
+    let map = UndistortMap::new(
+        &lens,
+        -0.5,
+        -0.5,
+        w as f64 - 0.5,
+        h as f64 - 0.5,
+        MAP_STEP_PX,
+    );
     let ring = Ring::new(&lens, &map, frame.center, rig.center_raw(), ring_px, w, h)?;
     let [x0, y0, ww, wh] = ring.window;
     let window = ring.window_pixels(&image.data, &mut s.window);
@@ -122,13 +129,29 @@ fn run(
     let region = |x: usize, y: usize| ring.examined(x, y);
     let level = resp.input_max_abs;
     let line_opts = opts.line_options();
-    let det = detect_lines(resp, &s.strength, (x0, y0), &region, level, &line_opts, &mut s.pixels);
+    let det = detect_lines(
+        resp,
+        &s.strength,
+        (x0, y0),
+        &region,
+        level,
+        &line_opts,
+        &mut s.pixels,
+    );
     timings.lines_ms = ms(t);
 
     // 4. Ideal positions in the frame, the exact ring test, the binary image.
     let t = Instant::now();
     let mut binary = BinaryImage::new(image.width, image.height);
-    frame_points(&map, &frame, ring_px, &s.pixels, &mut s.exact, &mut s.points, &mut binary);
+    frame_points(
+        &map,
+        &frame,
+        ring_px,
+        &s.pixels,
+        &mut s.exact,
+        &mut s.points,
+        &mut binary,
+    );
     timings.undistort_ms = ms(t);
 
     // 5. Hough transform, peak extraction and refinement (timed inside).
@@ -164,7 +187,12 @@ fn run(
         rejected_outside_bounds: outside,
     };
     let n_lines = lines.len();
-    let diagnostics = diagnostics(&detection, trajectories.len(), n_lines, opts.max_trajectories);
+    let diagnostics = diagnostics(
+        &detection,
+        trajectories.len(),
+        n_lines,
+        opts.max_trajectories,
+    );
     let summary = summarise(&trajectories, opts.profile_bin_deg, detection);
     timings.total_ms = ms(t_all);
     Ok(Measurement {

@@ -193,7 +193,12 @@ pub fn summarise(t: &[Trajectory], bin_deg: f64, detection: Detection) -> Summar
 
 /// The diagnostics of a measurement: why there is no trajectory, lines
 /// dropped for their ρ, and the line limit reached.
-pub fn diagnostics(d: &Detection, trajectories: usize, lines: usize, max_lines: usize) -> Vec<String> {
+pub fn diagnostics(
+    d: &Detection,
+    trajectories: usize,
+    lines: usize,
+    max_lines: usize,
+) -> Vec<String> {
     let mut out = Vec::new();
     if trajectories == 0 {
         out.push(format!(

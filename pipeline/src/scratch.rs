@@ -9,10 +9,10 @@
 //! so no result depends on what a buffer held before (a test measures one
 //! image with a scratch that measured another).
 
+use crate::stages::FramePoint;
 use crate::stages::extract::ExtractScratch;
 use crate::stages::filter::FilterScratch;
 use crate::stages::ridges::LinePixel;
-use crate::stages::FramePoint;
 
 /// Reusable buffers of [`crate::measure_with`]; `Default` is empty.
 #[derive(Debug, Clone, Default)]

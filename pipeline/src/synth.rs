@@ -2,37 +2,22 @@
 //! benchmark and examples (the pipeline never depends on the simulator).
 //!
 //! Lines are drawn with a Gaussian cross-profile about an exact segment;
-//! noise and clutter come from a small deterministic generator
-//! ([`SplitMix`]), so every image is a pure function of its seed.
+//! noise and clutter come from the workspace's small deterministic
+//! generator ([`model::seed::SplitMix`], with [`normal`] for Gaussian
+//! deviates), so every image is a pure function of its seed.
 //! [`spreader_exposure`] draws streaks radiating as a spreader's do, for the
 //! benchmark and end-to-end tests.
 
+use model::seed::SplitMix;
+
 use crate::gray::GrayImage;
 
-/// SplitMix64: a tiny, well-mixed deterministic generator.
-#[derive(Debug, Clone)]
-pub struct SplitMix(pub u64);
-
-impl SplitMix {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Standard normal (Box–Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
+/// A standard normal deviate from two uniforms of `rng` (Box–Muller, the
+/// cosine branch).
+pub fn normal(rng: &mut SplitMix) -> f64 {
+    let u1 = rng.uniform().max(1e-300);
+    let u2 = rng.uniform();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 /// Adds a bright line along the segment `p0 → p1` (pixel coordinates, pixel
@@ -65,7 +50,7 @@ pub fn draw_line(img: &mut GrayImage, p0: [f64; 2], p1: [f64; 2], sigma: f64, am
 pub fn add_noise(img: &mut GrayImage, sigma: f64, seed: u64) {
     let mut rng = SplitMix(seed ^ 0x5eed_0000_0000_0001);
     for p in img.data.iter_mut() {
-        *p += (sigma * rng.normal()) as f32;
+        *p += (sigma * normal(&mut rng)) as f32;
     }
 }
 

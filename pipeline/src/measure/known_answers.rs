@@ -90,13 +90,23 @@ fn one_horizontal_line() {
     assert_eq!(m.trajectories.len(), 1, "{:?}", m.trajectories);
     let t = &m.trajectories[0];
     assert_line(t, 90.0, 20.0, 60.0);
-    assert!((t.theta_vane_deg - 150.0).abs() < 1e-3, "{}", t.theta_vane_deg);
+    assert!(
+        (t.theta_vane_deg - 150.0).abs() < 1e-3,
+        "{}",
+        t.theta_vane_deg
+    );
     let e = t.ejection_point_ideal_px;
     assert!((e[0] - (70.0 - 20.0 * 3f64.sqrt())).abs() < 1e-3 && (e[1] - 24.0).abs() < 1e-3);
     assert_eq!(t.pixels, 42);
     let [s0, s1] = t.segment_ideal_px;
-    assert!((s0[0] - 44.0).abs() < 1e-3 && (s0[1] - 24.0).abs() < 1e-3, "{s0:?}");
-    assert!((s1[0] - 3.0).abs() < 1e-3 && (s1[1] - 24.0).abs() < 1e-3, "{s1:?}");
+    assert!(
+        (s0[0] - 44.0).abs() < 1e-3 && (s0[1] - 24.0).abs() < 1e-3,
+        "{s0:?}"
+    );
+    assert!(
+        (s1[0] - 3.0).abs() < 1e-3 && (s1[1] - 24.0).abs() < 1e-3,
+        "{s1:?}"
+    );
     // Hough only: every θ column within δ of 90° with 41 px · sin δ ≤ 1.5 px
     // (the pixels' ρ spread fits one ρ cell: δ ≤ 2.1°) can hold all 42
     // votes, and ties go to the lower cell, so the cell's θ_T is within
@@ -156,10 +166,18 @@ fn two_crossing_lines() {
             "θ_T {} (want {theta_t}), ρ {} (want {rho}), θ_out {} (want {theta_out})",
             t.theta_t_deg, t.rho_px, t.theta_out_im_deg
         );
-        assert!((t.theta_t_deg - theta_t).abs() < 0.3, "θ_T {}", t.theta_t_deg);
+        assert!(
+            (t.theta_t_deg - theta_t).abs() < 0.3,
+            "θ_T {}",
+            t.theta_t_deg
+        );
         assert!((t.rho_px - rho).abs() < 0.1, "ρ {} vs {rho}", t.rho_px);
         // dθ_out = dρ / (r sin θ_out) ≤ 0.1 / (64.5 · 0.5) rad ≈ 0.18°.
-        assert!((t.theta_out_im_deg - theta_out).abs() < 0.18, "θ_out {}", t.theta_out_im_deg);
+        assert!(
+            (t.theta_out_im_deg - theta_out).abs() < 0.18,
+            "θ_out {}",
+            t.theta_out_im_deg
+        );
     }
 }
 
@@ -178,7 +196,13 @@ fn line_cut_by_the_ring_edge() {
     assert_line(t, 90.0, 20.0, 60.0);
     assert_eq!(t.pixels, 20);
     let [s0, s1] = t.segment_ideal_px;
-    assert!((s0[0] - 22.0).abs() < 1e-3 && (s0[1] - 24.0).abs() < 1e-3, "{s0:?}");
-    assert!((s1[0] - 3.0).abs() < 1e-3 && (s1[1] - 24.0).abs() < 1e-3, "{s1:?}");
+    assert!(
+        (s0[0] - 22.0).abs() < 1e-3 && (s0[1] - 24.0).abs() < 1e-3,
+        "{s0:?}"
+    );
+    assert!(
+        (s1[0] - 3.0).abs() < 1e-3 && (s1[1] - 24.0).abs() < 1e-3,
+        "{s1:?}"
+    );
     assert_eq!(m.summary.detection.ring_line_pixels, 20);
 }

@@ -9,7 +9,6 @@ use model::frame::Sense;
 use model::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection};
 use nalgebra::Point2;
 
-
 /// A small rig: `w × h` image, no distortion, vane radius `r_px` in
 /// pixels (H = 1 m), disc centre at `center` (raw px).
 pub(crate) fn small_rig(

@@ -106,7 +106,9 @@ impl Kinematics {
         let at = |lam: f64| ideal(line.line.point_at(lam));
         let seg_ideal = [at(fitted.lam_min), at(fitted.lam_max)];
         let raw = |q: [f64; 2]| {
-            let r = self.lens.raw_from_ideal(IdealPixel(Point2::new(q[0], q[1])));
+            let r = self
+                .lens
+                .raw_from_ideal(IdealPixel(Point2::new(q[0], q[1])));
             [r.0.x, r.0.y]
         };
         Some(Trajectory {

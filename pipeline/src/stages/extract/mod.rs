@@ -63,7 +63,6 @@ pub struct ExtractOptions {
     pub orientation_tol_rad: Option<f64>,
 }
 
-
 /// One identified line, members moving along its direction `d`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FittedLine {
@@ -87,7 +86,6 @@ pub struct ExtractStats {
     pub hough_ms: f64,
     pub refine_ms: f64,
 }
-
 
 /// Why a principal-axis fit gave no line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -250,15 +248,15 @@ fn examine(
         }
     }
     let fill = members.len() as f64 / (lam_max - lam_min + 1.0);
-    (members.len() >= opts.min_pixels && fill >= opts.min_fill && rms <= opts.max_rms_px).then(
-        || FittedLine {
-            line,
-            members,
-            lam_min,
-            lam_max,
-            rms_px: rms,
-        },
-    )
+    let accepted =
+        members.len() >= opts.min_pixels && fill >= opts.min_fill && rms <= opts.max_rms_px;
+    accepted.then_some(FittedLine {
+        line,
+        members,
+        lam_min,
+        lam_max,
+        rms_px: rms,
+    })
 }
 
 /// The accumulator of every point's votes, with the vote lists in

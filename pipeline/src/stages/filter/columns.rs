@@ -174,15 +174,6 @@ fn group_rows<T>(buf: &mut [T], w: usize, gw: usize) -> Vec<Vec<&mut [T]>> {
     groups
 }
 
-/// Runs the separable 2-D filter on a row-major `w × h` window: the row
-/// passes of `g` and `f` in blocks of rows (lanes across rows), then the
-/// three column passes on whole row segments (lanes across columns), each
-/// written straight into the window's layout.
-/// Pixels inside `hole` are skipped where whole blocks allow (zero there;
-/// elsewhere inside it they are meaningless); outside it, the results
-/// equal those without a hole up to the replicated-border transient, which
-/// has decayed by e^{−α·margin} at a distance `margin` from the hole.
-
 /// The three column passes over a `w × h` window: `smooth = g·gx`,
 /// `across_rows = f·gx`, `across_columns = g·fx` (`gx`, `fx`: the row
 /// passes of `g` and `f`). One group of whole blocks per thread; every

@@ -58,7 +58,6 @@ impl KernelCoefficients {
         (self.big_a * (self.omega * m).sin() + self.big_b * (self.omega * m).cos())
             * (-self.alpha * m).exp()
     }
-
 }
 
 /// Recursion coefficients of one symmetric kernel
@@ -258,5 +257,4 @@ pub(crate) mod tests {
             }
         }
     }
-
 }

@@ -103,8 +103,6 @@ impl HoughSpace {
         }
         (cells, pass)
     }
-
-
 }
 
 #[cfg(test)]

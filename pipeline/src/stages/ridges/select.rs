@@ -37,7 +37,6 @@ pub(super) fn median(v: &[f32]) -> f32 {
     f32::from_bits(((hi as u32) << 16) | lo as u32)
 }
 
-
 /// Disjoint sets over candidate numbers, with path halving; the smaller
 /// root joins the larger, so the result does not depend on visiting order.
 struct Sets(Vec<u32>);
@@ -111,12 +110,10 @@ pub(super) fn hysteresis<C>(rows: &[Vec<C>], mark: impl Fn(&C) -> (usize, bool))
         .collect()
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use model::seed::SplitMix;
-
 
     /// The plain references: a comparison sort's median, and hysteresis by
     /// flood fill on a dense grid.
@@ -196,5 +193,4 @@ mod tests {
             proptest::prop_assert_eq!(fast, hysteresis_by_flood_fill(w, h, &cells));
         }
     }
-
 }
