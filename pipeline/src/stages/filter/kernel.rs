@@ -20,7 +20,7 @@ pub struct KernelCoefficients {
 }
 
 impl KernelCoefficients {
-    /// MODEL.md §8.2's closed forms.
+    /// The closed forms of docs/model.md §8 (eqs. 8–9).
     pub fn new(alpha: f64, omega: f64) -> Self {
         let e1 = (-alpha).exp();
         let e2 = (-2.0 * alpha).exp();
