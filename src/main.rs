@@ -9,6 +9,8 @@
 //! and returns its exit code: 0 on success, 1 when `check` finds a failing
 //! check, 2 on an error (printed with its causes).
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -51,6 +51,8 @@
 //! - Range checks are `model::limits`; a quantity the scenario shares with
 //!   the rig file is held to the rig's own limit.
 
+#![forbid(unsafe_code)]
+
 pub mod error;
 pub mod physics;
 pub mod references;

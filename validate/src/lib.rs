@@ -47,6 +47,8 @@
 //!   trajectory; means "against truth" over matched ones only.
 //! - Output files are written whole or not at all.
 
+#![forbid(unsafe_code)]
+
 pub mod checks;
 pub mod error;
 pub mod matching;
