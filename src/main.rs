@@ -5,9 +5,12 @@
 //! `render` call `sim`, `measure` calls `pipeline` with an image and a rig
 //! file only, and `validate`, `check`, `sweep` and `merge` call `validate`,
 //! which joins the two (the layering is asserted by `tests/e2e/architecture.rs`).
-//! Each subcommand lives in `src/cmd/`, writes its files whole or not at all
-//! and returns its exit code: 0 on success, 1 when `check` finds a failing
-//! check, 2 on an error (printed with its causes).
+//! Each subcommand lives in `src/cmd/`, writes its `--out` directory as one
+//! whole set (`outset`) and returns its exit code: 0 when the whole job was
+//! done; 1 on an error (printed with its causes) or when `check` finds a
+//! failing check; 2 for a command line clap refuses; 3 for a partial result
+//! (a sweep with failed cases, a merge missing shards), unless
+//! `--allow-partial`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -15,7 +18,6 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
-#[allow(dead_code)] // wired into the commands with the hardening issue
 mod outset;
 
 #[derive(Parser)]
@@ -87,9 +89,14 @@ enum Command {
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
-        /// Run only part K of N of the grid (e.g. 2/8).
+        /// Run only part K of N of the grid (e.g. 2/8), or `auto`: the part
+        /// of this task of a Slurm job array (SLURM_ARRAY_TASK_ID,
+        /// SLURM_ARRAY_TASK_COUNT, SLURM_ARRAY_TASK_MIN).
         #[arg(long)]
         shard: Option<String>,
+        /// Exit 0 even when some cases fail (the summary is still printed).
+        #[arg(long)]
+        allow_partial: bool,
     },
     /// Join the sweep.csv files of several shards.
     Merge {
@@ -99,6 +106,10 @@ enum Command {
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
+        /// Exit 0 even when cases are missing or failed (the summary is
+        /// still printed).
+        #[arg(long)]
+        allow_partial: bool,
     },
 }
 
@@ -123,14 +134,24 @@ fn main() -> ExitCode {
             images,
         } => cmd::validate::run(&scenario, &out, images),
         Command::Check { out, json } => cmd::check::run(out.as_deref(), json),
-        Command::Sweep { sweep, out, shard } => cmd::sweep::run(&sweep, &out, shard.as_deref()),
-        Command::Merge { parts, out } => cmd::sweep::merge(&parts, &out),
+        Command::Sweep {
+            sweep,
+            out,
+            shard,
+            allow_partial,
+        } => cmd::sweep::run(&sweep, &out, shard.as_deref(), allow_partial),
+        Command::Merge {
+            parts,
+            out,
+            allow_partial,
+        } => cmd::sweep::merge(&parts, &out, allow_partial),
     };
     match result {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {}", error_chain(&e));
-            ExitCode::from(2)
+            // 2 is clap's, for a command line it refuses.
+            ExitCode::from(1)
         }
     }
 }

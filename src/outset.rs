@@ -13,6 +13,21 @@
 //! Because the whole directory is replaced, `--out` must be absent, empty,
 //! or a set spreadcam wrote before (it holds `outputs.json`): a directory of
 //! the user's own files is refused, never emptied.
+//!
+//! A sweep is the one command whose `--out` is also a journal: its case
+//! records are written straight into `DIR/cases` as the cases finish (each
+//! whole), so that an interrupted sweep resumes. Its summary set is then
+//! replaced whole like any other: [`OutputSet::begin_journal`] accepts a
+//! directory holding the journal's marker (`manifest.json`), the command
+//! hard-links every record into the staging directory ([`OutputSet::link`])
+//! beside the new summary files, and [`OutputSet::commit`] exchanges the
+//! two. Between a sweep's first finished case and its commit, `DIR` holds
+//! more records than its `outputs.json` lists (or no listing yet): those
+//! are the journal of the run under way.
+//!
+//! Test-only: `SPREADCAM_FAIL_AFTER_FILES=N` makes [`OutputSet::write`] and
+//! [`OutputSet::link`] fail once N files are staged, so the end-to-end tests
+//! can crash a command midway and see the old set survive.
 
 use std::path::{Path, PathBuf};
 
@@ -42,7 +57,14 @@ pub struct OutputSet {
     staging: PathBuf,
     command: String,
     committed: bool,
+    /// Files staged through [`OutputSet::write`] and [`OutputSet::link`].
+    staged: usize,
+    /// `SPREADCAM_FAIL_AFTER_FILES` (test-only failure injection).
+    fail_after: Option<usize>,
 }
+
+/// The test-only variable that makes a command fail after N staged files.
+pub const FAIL_AFTER_VAR: &str = "SPREADCAM_FAIL_AFTER_FILES";
 
 fn staging_prefix(target: &Path) -> String {
     let name = target
@@ -64,13 +86,18 @@ impl OutputSet {
     /// Fails before any work is done when `target` holds foreign files or
     /// its parent cannot be written.
     pub fn begin(target: &Path, command: &str) -> Result<OutputSet> {
-        if target.file_name().is_none() {
-            bail!(
-                "--out {}: name a directory (not `.`, `..` or `/`)",
-                target.display()
-            );
-        }
-        check_replaceable(target)?;
+        Self::begin_with(target, command, None)
+    }
+
+    /// As [`OutputSet::begin`], for a command whose `target` is also its
+    /// journal: a directory holding `marker` is accepted as ours (the
+    /// caller has checked that the journal is its own).
+    pub fn begin_journal(target: &Path, command: &str, marker: &str) -> Result<OutputSet> {
+        Self::begin_with(target, command, Some(marker))
+    }
+
+    fn begin_with(target: &Path, command: &str, marker: Option<&str>) -> Result<OutputSet> {
+        check_replaceable(target, marker)?;
         let parent = parent_of(target);
         std::fs::create_dir_all(&parent).with_context(|| {
             format!("--out {}: creating {}", target.display(), parent.display())
@@ -93,12 +120,51 @@ impl OutputSet {
             staging,
             command: command.into(),
             committed: false,
+            staged: 0,
+            fail_after: std::env::var(FAIL_AFTER_VAR)
+                .ok()
+                .and_then(|v| v.parse().ok()),
         })
     }
 
     /// Where the command writes its files.
     pub fn dir(&self) -> &Path {
         &self.staging
+    }
+
+    /// Counts one more staged file, failing when the test-only limit is hit.
+    fn stage_one(&mut self, rel: &str) -> Result<PathBuf> {
+        if let Some(n) = self.fail_after {
+            if self.staged >= n {
+                bail!("{FAIL_AFTER_VAR}={n}: failing before {rel}, as asked (test-only)");
+            }
+        }
+        self.staged += 1;
+        Ok(self.staging.join(rel))
+    }
+
+    /// Writes one file of the set (`rel` relative to the set, `/`-separated).
+    pub fn write(&mut self, rel: &str, bytes: &[u8]) -> Result<()> {
+        let path = self.stage_one(rel)?;
+        model::io::write_atomic(&path, bytes)?;
+        Ok(())
+    }
+
+    /// Puts the existing file `src` into the set as `rel`: a hard link (the
+    /// staging directory is beside `--out`, so on the same file system), or
+    /// a copy where links are not allowed.
+    pub fn link(&mut self, src: &Path, rel: &str) -> Result<()> {
+        let path = self.stage_one(rel)?;
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("creating {}", parent.display()))?;
+        }
+        if std::fs::hard_link(src, &path).is_err() {
+            std::fs::copy(src, &path).with_context(|| {
+                format!("copying {} into {}", src.display(), self.staging.display())
+            })?;
+        }
+        Ok(())
     }
 
     /// Lists the staged files in `outputs.json` and swaps the set into
@@ -134,8 +200,17 @@ impl Drop for OutputSet {
     }
 }
 
-/// `target` may be replaced when absent, empty, or a set of ours.
-fn check_replaceable(target: &Path) -> Result<()> {
+/// `target` may be replaced when absent, empty, a set of ours, or (given
+/// a journal's `marker`) a directory holding that marker. Called by
+/// [`OutputSet::begin`], and by a command that writes a journal before it
+/// begins its set.
+pub fn check_replaceable(target: &Path, marker: Option<&str>) -> Result<()> {
+    if target.file_name().is_none() {
+        bail!(
+            "--out {}: name a directory (not `.`, `..` or `/`)",
+            target.display()
+        );
+    }
     let meta = match std::fs::symlink_metadata(target) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
@@ -147,6 +222,9 @@ fn check_replaceable(target: &Path) -> Result<()> {
     let mut entries =
         std::fs::read_dir(target).with_context(|| format!("--out {}", target.display()))?;
     if entries.next().is_none() || read_listing(target).is_ok() {
+        return Ok(());
+    }
+    if marker.is_some_and(|m| target.join(m).is_file()) {
         return Ok(());
     }
     bail!(
@@ -167,6 +245,30 @@ pub fn read_listing(dir: &Path) -> Result<Listing> {
         bail!("{}: not a spreadcam listing", path.display());
     }
     Ok(listing)
+}
+
+/// When `file` lies in a directory holding a set's listing, checks that the
+/// set lists it: a reader never mixes a set's files with a stray one.
+pub fn check_listed(file: &Path) -> Result<()> {
+    let dir = parent_of(file);
+    if !dir.join(LISTING).exists() {
+        return Ok(());
+    }
+    let listing = read_listing(&dir)?;
+    let name = file
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if !listing.files.contains(&name) {
+        bail!(
+            "{} is not part of the {} set in {} ({LISTING}, run id {})",
+            file.display(),
+            listing.command,
+            dir.display(),
+            listing.run_id
+        );
+    }
+    Ok(())
 }
 
 /// Staging directories of runs that were killed.
@@ -317,6 +419,52 @@ mod tests {
             .unwrap()
             .commit()
             .unwrap();
+    }
+
+    #[test]
+    fn a_journal_is_accepted_by_its_marker_and_linked_into_the_set() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("sweep");
+        std::fs::create_dir_all(out.join("cases")).unwrap();
+        std::fs::write(out.join("manifest.json"), "{}").unwrap();
+        std::fs::write(out.join("cases/case-00000.json"), "r0").unwrap();
+        // Without the marker's say-so the directory is foreign.
+        assert!(OutputSet::begin(&out, "sweep").is_err());
+        let mut set = OutputSet::begin_journal(&out, "sweep", "manifest.json").unwrap();
+        set.link(&out.join("cases/case-00000.json"), "cases/case-00000.json")
+            .unwrap();
+        set.link(&out.join("manifest.json"), "manifest.json")
+            .unwrap();
+        set.write("sweep.csv", b"case\n0\n").unwrap();
+        let listing = set.commit().unwrap();
+        assert_eq!(
+            listing.files,
+            vec!["cases/case-00000.json", "manifest.json", "sweep.csv"]
+        );
+        assert_eq!(
+            std::fs::read_to_string(out.join("cases/case-00000.json")).unwrap(),
+            "r0"
+        );
+        assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_file_beside_a_listing_must_be_listed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("render");
+        let mut set = OutputSet::begin(&out, "render").unwrap();
+        set.write("rig.toml", b"x").unwrap();
+        let id = set.commit().unwrap().run_id;
+        check_listed(&out.join("rig.toml")).unwrap();
+        std::fs::write(out.join("other.toml"), "y").unwrap();
+        let err = check_listed(&out.join("other.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("is not part of the render set"), "{err}");
+        assert!(err.contains(&id), "{err}");
+        // A file in a directory without a listing is not checked.
+        std::fs::write(tmp.path().join("loose.toml"), "z").unwrap();
+        check_listed(&tmp.path().join("loose.toml")).unwrap();
     }
 
     #[test]

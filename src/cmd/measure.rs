@@ -1,15 +1,37 @@
 //! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine]`: measures one
 //! exposure and writes `trajectories.csv`, `summary.json`, `overlay.png`,
-//! `binary.png` and `velocity.svg` into DIR (each whole or not at all).
+//! `binary.png` and `velocity.svg` into DIR, as one whole set (`outputs.json`
+//! beside them; see `outset`).
+//!
+//! A rig (and an image beside it) read from a directory holding a set's
+//! `outputs.json` must be listed there: a rig dropped into a render set
+//! from elsewhere would silently measure with the wrong calibration.
 
 use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
 
-use crate::cmd::output::write_atomic;
+use crate::outset::{self, OutputSet};
+
+/// Whether two paths name the same directory.
+fn same_dir(a: &Path, b: &Path) -> bool {
+    let dir = |p: &Path| match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => Path::new(".").to_path_buf(),
+    };
+    match (dir(a).canonicalize(), dir(b).canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
 
 pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Result<ExitCode> {
+    outset::check_listed(rig).context("--rig")?;
+    if same_dir(image, rig) {
+        outset::check_listed(image).context("the image")?;
+    }
+    let mut set = OutputSet::begin(out, "measure")?;
     let rig = model::rig::Rig::load(rig).context("reading the rig file")?;
     let img = pipeline::load_image(image).context("reading the image")?;
     let opts = pipeline::MeasureOptions {
@@ -18,8 +40,9 @@ pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Res
     };
     let m = pipeline::measure(&img, &rig, &opts).context("measuring")?;
     for (name, bytes) in pipeline::report::output_files(&img, &m, &rig.lens())? {
-        write_atomic(&out.join(name), &bytes)?;
+        set.write(name, &bytes)?;
     }
+    set.commit()?;
     let s = &m.summary;
     match (s.speed.mean, s.speed.std) {
         (Some(mean), std) => println!(

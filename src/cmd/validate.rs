@@ -1,5 +1,6 @@
 //! `spreadcam validate SCENARIO --out DIR [--images N]`: renders, measures
-//! and matches N exposures and writes the report files into DIR.
+//! and matches N exposures and writes the report files into DIR, as one
+//! whole set (`outputs.json` beside them; see `outset`).
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -7,10 +8,11 @@ use std::process::ExitCode;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::cmd::output::write_atomic;
+use crate::outset::OutputSet;
 
 pub fn run(scenario: &Path, out: &Path, images: usize) -> anyhow::Result<ExitCode> {
     let s = sim::scenario::Scenario::load(scenario).context("reading the scenario")?;
+    let mut set = OutputSet::begin(out, "validate")?;
     let opts = validate::run::ValidateOptions {
         images,
         ..Default::default()
@@ -27,8 +29,9 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> anyhow::Result<ExitCod
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_else(|| "scenario".into());
     for (file, bytes) in validate::report::report_files(&name, &run)? {
-        write_atomic(&out.join(file), &bytes)?;
+        set.write(&file, &bytes)?;
     }
+    set.commit()?;
     let r = &run.report;
     let e = &r.errors;
     println!(

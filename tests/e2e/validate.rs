@@ -176,13 +176,20 @@ fn sweep_resumes_shards_and_merges() {
     // while the others run.
     let sweep = sweep_file(dir.path(), "[5.0, 50.0]");
     let full = dir.path().join("full");
+    // Two of four cases fail: a partial result, exit 3 with a summary.
     let o = spreadcam(&[
         "sweep".as_ref(),
         sweep.as_os_str(),
         "--out".as_ref(),
         full.as_os_str(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("2 of 4 cases done, 2 failed: case 1 ("));
     let rows = csv_without_timing(&full.join("sweep.csv"));
     assert_eq!(rows.len(), 5, "{rows:?}");
     assert!(rows[0].starts_with("case,seed,disc.speed_rpm,disc.cone_angle_deg,"));
@@ -201,6 +208,7 @@ fn sweep_resumes_shards_and_merges() {
         sweep.as_os_str(),
         "--out".as_ref(),
         full.as_os_str(),
+        "--allow-partial".as_ref(),
     ]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("4 resumed"));
@@ -218,6 +226,7 @@ fn sweep_resumes_shards_and_merges() {
         sweep.as_os_str(),
         "--out".as_ref(),
         full.as_os_str(),
+        "--allow-partial".as_ref(),
     ]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("3 resumed"));
     assert_eq!(csv_without_timing(&full.join("sweep.csv")), rows);
@@ -233,6 +242,7 @@ fn sweep_resumes_shards_and_merges() {
             part.as_os_str(),
             "--shard".as_ref(),
             k.as_ref(),
+            "--allow-partial".as_ref(),
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(csv_without_timing(&part.join("sweep.csv")).len(), 3);
@@ -245,6 +255,7 @@ fn sweep_resumes_shards_and_merges() {
         parts[1].as_os_str(),
         "--out".as_ref(),
         merged.as_os_str(),
+        "--allow-partial".as_ref(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(csv_without_timing(&merged.join("sweep.csv")), rows);

@@ -149,6 +149,7 @@ impl Sweep {
                 "the grid has {total} cases: allowed at most {MAX_CASES}"
             )));
         }
+        check_fields(&base, &spec.axes, &points)?;
         let cases = grid_cases(&spec.axes, &points, total, spec.seed);
         Ok(Sweep { spec, base, cases })
     }
@@ -172,6 +173,43 @@ impl Sweep {
             (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
         })
     }
+}
+
+/// Fails fast on an axis that names no scenario field (a typo such as
+/// `disc.speed_rmp`) or a field of another type, instead of recording the
+/// same error for every case: the base with the axis's first value set must
+/// still deserialize as a scenario. Only the structure is checked here; a
+/// value out of range is the case's own failure, recorded with the case.
+/// A base that does not deserialize by itself is left to the cases to
+/// report (every one fails with the base's error).
+fn check_fields(base: &toml::Table, axes: &[Axis], points: &[Vec<f64>]) -> Result<(), Error> {
+    let parses = |t: &toml::Table| {
+        toml::to_string(t)
+            .map_err(|e| e.to_string())
+            .and_then(|text| {
+                toml::from_str::<sim::scenario::Scenario>(&text)
+                    .map(drop)
+                    .map_err(|e| e.to_string())
+            })
+    };
+    if parses(base).is_err() {
+        return Ok(());
+    }
+    for (axis, p) in axes.iter().zip(points) {
+        let mut t = base.clone();
+        set_dotted(&mut t, &axis.field, p[0])?;
+        if let Err(e) = parses(&t) {
+            // TOML's message ends with the reason, after a quote of the
+            // offending line (which is the axis's own, not the user's file).
+            let why = e.lines().rfind(|l| !l.trim().is_empty()).unwrap_or(&e);
+            return Err(Error::Sweep(format!(
+                "axis {}: the scenario has no such numeric field: {}",
+                axis.field,
+                why.trim()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Sets `a.b.c = v` in a TOML tree, keeping the value's integer type when
@@ -266,6 +304,32 @@ linspace = [0.0, 20.0, 3]
             let want = reference_splitmix64(9 ^ reference_splitmix64(c.index as u64));
             assert_eq!(c.seed, want, "case {}", c.index);
         }
+    }
+
+    #[test]
+    fn an_axis_naming_no_scenario_field_fails_before_any_case() {
+        let base = include_str!("../../../scenarios/paper-concave-kcl.toml");
+        let with_field = |field: &str, values: &str| -> SweepSpec {
+            toml::from_str(&format!(
+                "base = \"x.toml\"\n[[axis]]\nfield = \"{field}\"\nvalues = {values}\n"
+            ))
+            .unwrap()
+        };
+        let e = Sweep::from_parts(with_field("disc.speed_rmp", "[700.0]"), base)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("axis disc.speed_rmp"), "{e}");
+        assert!(e.contains("unknown field `speed_rmp`"), "{e}");
+        // A whole section that does not exist, and a field used as a table.
+        for field in ["dsic.speed_rpm", "disc.speed_rpm.x"] {
+            let e = Sweep::from_parts(with_field(field, "[1.0]"), base).unwrap_err();
+            assert!(e.to_string().contains(field), "{e}");
+        }
+        // A real field with values out of range is the cases' business.
+        let s = Sweep::from_parts(with_field("disc.speed_rpm", "[-5.0, 800.0]"), base).unwrap();
+        assert_eq!(s.cases.len(), 2);
+        // So is a field absent from the base file but known to the scenario.
+        Sweep::from_parts(with_field("flight.max_radius_m", "[1.2]"), base).unwrap();
     }
 
     #[test]

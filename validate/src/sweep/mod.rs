@@ -31,15 +31,20 @@
 //!   [`merge`] of shard directories.
 //! - [`summary`]: the statistic columns of a case ([`case_stats`]),
 //!   `sweep.csv` and the heatmaps.
-//! - [`run`]: running the pending cases in parallel ([`run_sweep`]).
+//! - [`run`]: running the pending cases in parallel ([`run_cases`]; with the
+//!   summary in the same directory, [`run_sweep`]).
+//! - [`completion`]: whether the job was whole ([`Completion`]: cases done,
+//!   failed, missing, and the one-line summary of a partial result).
 
+pub mod completion;
 pub mod grid;
 pub mod run;
 pub mod store;
 pub mod summary;
 
+pub use completion::Completion;
 pub use grid::{Axis, Case, Sweep, SweepSpec};
-pub use run::{SweepOutcome, run_case, run_sweep};
+pub use run::{SweepOutcome, run_case, run_cases, run_sweep};
 pub use store::{
     CaseRecord, Manifest, case_path, ensure_manifest, load_manifest, load_records, merge,
     parse_shard, shard_cases,

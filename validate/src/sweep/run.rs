@@ -1,5 +1,6 @@
 //! Running a sweep: the pending cases of a shard in parallel, each recorded
-//! as soon as it finishes, then the summary over every record found.
+//! as soon as it finishes (the journal), then the summary over every record
+//! found, written wherever the caller stages its output set.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -54,9 +55,24 @@ pub fn run_case(sweep: &Sweep, case: &Case) -> CaseRecord {
 }
 
 /// Runs the sweep's cases (or one shard's) into `dir`, in parallel, skipping
-/// finished ones, then writes `sweep.csv` and the heatmaps. `progress` is
-/// called with (done, total) after each case.
+/// finished ones, then writes `sweep.csv` and the heatmaps into `dir`.
+/// `progress` is called with (done, total) after each case.
 pub fn run_sweep(
+    sweep: &Sweep,
+    dir: &Path,
+    shard: Option<(usize, usize)>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<SweepOutcome, Error> {
+    let outcome = run_cases(sweep, dir, shard, progress)?;
+    let axes: Vec<String> = sweep.spec.axes.iter().map(|a| a.field.clone()).collect();
+    write_summary(dir, &axes, &load_records(dir)?)?;
+    Ok(outcome)
+}
+
+/// Runs the sweep's pending cases (or one shard's) into the journal `dir`
+/// (its manifest and `cases/`), in parallel, skipping finished ones; writes
+/// no summary. `progress` is called with (done, total) after each case.
+pub fn run_cases(
     sweep: &Sweep,
     dir: &Path,
     shard: Option<(usize, usize)>,
@@ -80,8 +96,6 @@ pub fn run_sweep(
         })
         .collect::<Result<Vec<()>, Error>>()?;
     let records = load_records(dir)?;
-    let axes: Vec<String> = sweep.spec.axes.iter().map(|a| a.field.clone()).collect();
-    write_summary(dir, &axes, &records)?;
     let failed = records
         .iter()
         .filter(|r| r.error.is_some() && mine.iter().any(|c| c.index == r.case.index))
