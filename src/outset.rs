@@ -271,6 +271,21 @@ pub fn check_listed(file: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Refuses an `--out` that is the directory `input_dir` a command reads
+/// from: the whole directory is replaced, so its inputs would go.
+pub fn refuse_input_dir(target: &Path, input_dir: &Path, what: &str) -> Result<()> {
+    if let (Ok(a), Ok(b)) = (target.canonicalize(), input_dir.canonicalize()) {
+        if a == b {
+            bail!(
+                "--out {} is the directory of {what}: the whole directory is replaced \
+                 by the new outputs, so name another",
+                target.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Staging directories of runs that were killed.
 fn remove_stale_staging(target: &Path, parent: &Path) {
     let prefix = staging_prefix(target);
@@ -465,6 +480,19 @@ mod tests {
         // A file in a directory without a listing is not checked.
         std::fs::write(tmp.path().join("loose.toml"), "z").unwrap();
         check_listed(&tmp.path().join("loose.toml")).unwrap();
+    }
+
+    #[test]
+    fn an_input_directory_is_no_output_directory() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("render");
+        std::fs::create_dir(&dir).unwrap();
+        let err = refuse_input_dir(&dir, &dir.join("."), "the rig")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("is the directory of the rig"), "{err}");
+        refuse_input_dir(&tmp.path().join("new"), &dir, "the rig").unwrap();
+        refuse_input_dir(&tmp.path().join("other"), &dir, "the rig").unwrap();
     }
 
     #[test]

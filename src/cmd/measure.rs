@@ -7,20 +7,24 @@
 //! `outputs.json` must be listed there: a rig dropped into a render set
 //! from elsewhere would silently measure with the wrong calibration.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 
 use crate::outset::{self, OutputSet};
 
-/// Whether two paths name the same directory.
-fn same_dir(a: &Path, b: &Path) -> bool {
-    let dir = |p: &Path| match p.parent() {
+/// The directory a file lies in.
+fn dir_of(p: &Path) -> PathBuf {
+    match p.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => Path::new(".").to_path_buf(),
-    };
-    match (dir(a).canonicalize(), dir(b).canonicalize()) {
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Whether two paths lie in the same directory.
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (dir_of(a).canonicalize(), dir_of(b).canonicalize()) {
         (Ok(x), Ok(y)) => x == y,
         _ => false,
     }
@@ -31,6 +35,8 @@ pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Res
     if same_dir(image, rig) {
         outset::check_listed(image).context("the image")?;
     }
+    outset::refuse_input_dir(out, &dir_of(rig), "the rig")?;
+    outset::refuse_input_dir(out, &dir_of(image), "the image")?;
     let mut set = OutputSet::begin(out, "measure")?;
     let rig = model::rig::Rig::load(rig).context("reading the rig file")?;
     let img = pipeline::load_image(image).context("reading the image")?;

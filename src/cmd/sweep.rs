@@ -186,6 +186,9 @@ fn note_unfinished(part: &Path) -> Result<()> {
 }
 
 pub fn merge(parts: &[PathBuf], out: &Path, allow_partial: bool) -> Result<ExitCode> {
+    for p in parts {
+        outset::refuse_input_dir(out, p, "a part")?;
+    }
     let set = OutputSet::begin(out, "merge")?;
     for p in parts {
         note_unfinished(p)?;

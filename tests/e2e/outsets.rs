@@ -266,6 +266,22 @@ fn measure_refuses_a_rig_that_is_not_part_of_the_render_set() {
     let o = measure(&stray_image, &r.join("rig.toml"));
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("exposure-009.png is not part of the render set"));
+    // An --out that is the render set itself would replace it: refused.
+    let o = run(&[
+        "measure".as_ref(),
+        r.join("exposure-000.png").as_os_str(),
+        "--rig".as_ref(),
+        r.join("rig.toml").as_os_str(),
+        "--out".as_ref(),
+        r.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("is the directory of the rig"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(r.join("truth.json").is_file());
     // The set's own files are measured.
     let o = measure(&r.join("exposure-000.png"), &r.join("rig.toml"));
     assert!(o.status.success(), "{}", stderr(&o));
