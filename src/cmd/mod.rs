@@ -2,7 +2,6 @@
 
 pub mod check;
 pub mod measure;
-pub mod output;
 pub mod render;
 pub mod simulate;
 pub mod sweep;

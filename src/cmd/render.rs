@@ -1,6 +1,6 @@
 //! `spreadcam render SCENARIO --out DIR [--images N]`: renders N
-//! motion-blurred exposures of a scenario and writes, each file whole or not
-//! at all:
+//! motion-blurred exposures of a scenario and writes, as one whole set (with
+//! `DIR/outputs.json`, see `outset`):
 //! - `DIR/exposure-000.png`, …: 8-bit or 16-bit grayscale (a 12-bit sensor
 //!   is stored in 16 bits, scaled by 16);
 //! - `DIR/rig.toml`: the calibration a user would write for the camera;
@@ -12,11 +12,11 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use sim::render::{TruthFile, render_exposure, rig_for};
 use sim::scenario::{Kind, Scenario};
 
-use crate::cmd::output::write_atomic;
+use crate::outset::OutputSet;
 
 pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
     if images == 0 || images > 10_000 {
@@ -24,12 +24,13 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
     }
     let s = Scenario::load(scenario)?;
     let rig = rig_for(&s)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut set = OutputSet::begin(out, "render")?;
     let mut exposures = Vec::with_capacity(images);
     for i in 0..images {
         let r = render_exposure(&s, i)?;
-        let path = out.join(format!("exposure-{i:03}.png"));
-        write_atomic(&path, &r.png_bytes()?)?;
+        let name = format!("exposure-{i:03}.png");
+        let path = out.join(&name);
+        set.write(&name, &r.png_bytes()?)?;
         let streaks = r
             .truth
             .granules
@@ -49,12 +50,12 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
         );
         exposures.push(r.truth);
     }
-    write_atomic(&out.join("rig.toml"), rig.to_toml_string().as_bytes())?;
+    set.write("rig.toml", rig.to_toml_string().as_bytes())?;
     let truth = serde_json::to_vec_pretty(&TruthFile { exposures })?;
-    write_atomic(&out.join("truth.json"), &truth)?;
+    set.write("truth.json", &truth)?;
     if s.kind == Kind::ImpactScreen {
         let result = sim::references::impact_screen(&s)?;
-        write_atomic(&out.join("impacts.csv"), result.to_csv().as_bytes())?;
+        set.write("impacts.csv", result.to_csv().as_bytes())?;
         let summary = serde_json::json!({
             "thrown": result.thrown,
             "impacts": result.impacts.len(),
@@ -65,10 +66,7 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
             "reference_mean_omega_out_deg": result.reference_mean_omega_out_deg,
             "true_mean_omega_out_deg": result.true_mean_omega_out_deg,
         });
-        write_atomic(
-            &out.join("impact-screen.json"),
-            &serde_json::to_vec_pretty(&summary)?,
-        )?;
+        set.write("impact-screen.json", &serde_json::to_vec_pretty(&summary)?)?;
         eprintln!(
             "impact screen: {} impacts, reference mean Ω_out {:.3}°, true {:.3}°",
             result.impacts.len(),
@@ -76,5 +74,6 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
             result.true_mean_omega_out_deg
         );
     }
+    set.commit()?;
     Ok(ExitCode::SUCCESS)
 }

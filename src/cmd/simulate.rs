@@ -23,7 +23,7 @@ use serde::Serialize;
 use sim::physics::{GranuleTruth, TimeWindow, simulate};
 use sim::scenario::Scenario;
 
-use crate::cmd::output::write_atomic;
+use crate::outset::OutputSet;
 
 /// One granule in `truth.json`: the truth plus when it was picked up and how
 /// bright it is.
@@ -62,6 +62,7 @@ fn mean(xs: impl Iterator<Item = f64>) -> Option<f64> {
 
 pub fn run(scenario: &Path, out: &Path) -> Result<ExitCode> {
     let s = Scenario::load(scenario)?;
+    let mut set = OutputSet::begin(out, "simulate")?;
     let window = TimeWindow::exposure(&s);
     let sim = simulate(&s, window)?;
     let g = &sim.granules;
@@ -94,7 +95,8 @@ pub fn run(scenario: &Path, out: &Path) -> Result<ExitCode> {
     };
     let json = serde_json::to_vec_pretty(&truth).context("serialising truth.json")?;
     let path = out.join("truth.json");
-    write_atomic(&path, &json)?;
+    set.write("truth.json", &json)?;
+    set.commit()?;
     let sm = &truth.summary;
     println!(
         "{}: {} granules ({} stuck of {} drops), mean speed {:.2} ± {:.2} m/s, θ_out {:.2}°, Ω_out {:.2}°",
