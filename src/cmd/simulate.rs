@@ -24,15 +24,17 @@ use sim::physics::{TimeWindow, simulate};
 use sim::scenario::Scenario;
 use sim::truth::SimulationTruth;
 
-use crate::cmd::output::write_atomic;
+use crate::outset::OutputSet;
 
 pub fn run(scenario: &Path, out: &Path) -> Result<ExitCode> {
     let s = Scenario::load(scenario)?;
+    let mut set = OutputSet::begin(out, "simulate")?;
     let sim = simulate(&s, TimeWindow::exposure(&s))?;
     let truth = SimulationTruth::new(scenario.display().to_string(), &sim);
     let json = serde_json::to_vec_pretty(&truth).context("serialising truth.json")?;
     let path = out.join("truth.json");
-    write_atomic(&path, &json)?;
+    set.write("truth.json", &json)?;
+    set.commit()?;
     let sm = &truth.summary;
     println!(
         "{}: {} granules ({} stuck of {} drops), mean speed {:.2} ± {:.2} m/s, θ_out {:.2}°, Ω_out {:.2}°",
