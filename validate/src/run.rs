@@ -17,6 +17,7 @@ use sim::scenario::{Kind, Scenario};
 use crate::error::Error;
 use crate::matching::{MatchOptions, Matching, Segment, match_lines};
 use crate::stats::ErrorStats;
+use crate::strict::{Angles, StrictOptions, StrictScore, strict_pairs};
 
 /// Most exposures one run may render.
 const MAX_IMAGES: usize = 10_000;
@@ -146,6 +147,9 @@ pub struct Report {
     pub matched: usize,
     pub false_detections: usize,
     pub duplicates: usize,
+    /// Strict scoring: one-to-one matches within 0.15° of θ_out and 0.5° of
+    /// θ_vane ([`crate::strict`]).
+    pub strict: StrictScore,
     pub errors: ErrorSummary,
     /// Means over matched trajectories, true and measured.
     pub mean_speed_true: Option<f64>,
@@ -324,7 +328,56 @@ struct Gathered {
     /// Speed and Ω_out of every measured trajectory, matched or not.
     all_speed: Vec<f64>,
     all_omega: Vec<f64>,
+    strict: StrictGathered,
     first: Option<(GrayImage, Measurement)>,
+}
+
+/// What strict scoring gathers over the exposures.
+#[derive(Default)]
+struct StrictGathered {
+    lines: usize,
+    errors_deg: Vec<f64>,
+    matched_vane_deg: Vec<f64>,
+    detectable_vane_deg: Vec<f64>,
+}
+
+impl StrictGathered {
+    /// One exposure: every measured line against every detectable streak.
+    fn add(&mut self, m: &Measurement, items: &[TruthItem], detectable: &[usize]) {
+        let lines: Vec<Angles> = m
+            .trajectories
+            .iter()
+            .map(|t| Angles {
+                theta_out_deg: t.theta_out_deg,
+                theta_vane_deg: t.theta_vane_deg,
+            })
+            .collect();
+        let truths: Vec<Angles> = detectable
+            .iter()
+            .map(|&j| Angles {
+                theta_out_deg: items[j].theta_out_deg,
+                theta_vane_deg: items[j].theta_vane_deg,
+            })
+            .collect();
+        for (i, j) in strict_pairs(&lines, &truths, &StrictOptions::default()) {
+            self.errors_deg
+                .push(lines[i].theta_out_deg - truths[j].theta_out_deg);
+            self.matched_vane_deg.push(lines[i].theta_vane_deg);
+        }
+        self.lines += lines.len();
+        self.detectable_vane_deg
+            .extend(truths.iter().map(|t| t.theta_vane_deg));
+    }
+
+    fn score(&self) -> StrictScore {
+        StrictScore::of(
+            &self.errors_deg,
+            &self.matched_vane_deg,
+            &self.detectable_vane_deg,
+            self.lines,
+            &StrictOptions::default(),
+        )
+    }
 }
 
 impl Gathered {
@@ -342,6 +395,7 @@ impl Gathered {
                 .iter()
                 .map(|&i| false_detection(index, &m.trajectories[i])),
         );
+        self.strict.add(m, items, &mt.detectable);
         self.all_speed
             .extend(m.trajectories.iter().map(|t| t.speed));
         self.all_omega
@@ -408,6 +462,7 @@ impl Gathered {
             matched: sum(|i| i.matched),
             false_detections: sum(|i| i.false_detections),
             duplicates: sum(|i| i.duplicates),
+            strict: self.strict.score(),
             errors: error_summary(&pairs),
             mean_speed_true: mean(&column(&pairs, |p| p.speed_true)),
             mean_speed_measured: mean(&column(&pairs, |p| p.speed_true.map(|_| p.speed_measured))),
@@ -538,5 +593,20 @@ mod tests {
             },
         );
         assert_eq!((rope.speed_true, rope.speed_err_pct), (None, None));
+    }
+
+    #[test]
+    fn ropes_are_all_strictly_matched() {
+        // Taut ropes of known angles, well apart: every one is found within
+        // the strict tolerance, and no line is spare.
+        let s = Scenario::from_toml_str(crate::checks::ROPE_CONCAVE).unwrap();
+        let ropes = s.rope.as_ref().unwrap().theta_vane_deg.len();
+        let run = validate_scenario(&s, &ValidateOptions::default(), &|_| {}).unwrap();
+        let st = run.report.strict;
+        assert_eq!(st.detectable, ropes, "{st:?}");
+        assert_eq!((st.matched, st.lines), (ropes, ropes), "{st:?}");
+        assert_eq!((st.strict_recall, st.strict_precision), (1.0, 1.0));
+        // The rope check's own bound (its largest |Δθ_out| is 0.011°).
+        assert!(st.theta_out_max_deg < 0.05, "{st:?}");
     }
 }

@@ -29,6 +29,13 @@ pub const STAT_COLUMNS: &[&str] = &[
     "speed_err_max_pct",
     "mean_speed_true",
     "mean_speed_measured",
+    "strict_recall",
+    "strict_precision",
+    "strict_theta_out_bias_deg",
+    "strict_theta_out_rms_deg",
+    "strict_theta_out_p95_deg",
+    "strict_theta_out_max_deg",
+    "coverage",
 ];
 
 /// The statistic columns of one case, from its validation report.
@@ -57,10 +64,18 @@ pub fn case_stats(r: &crate::run::Report) -> BTreeMap<String, f64> {
             "mean_speed_measured",
             r.mean_speed_measured.unwrap_or(f64::NAN),
         ),
+        ("strict_recall", r.strict.strict_recall),
+        ("strict_precision", r.strict.strict_precision),
+        ("strict_theta_out_bias_deg", r.strict.theta_out_bias_deg),
+        ("strict_theta_out_rms_deg", r.strict.theta_out_rms_deg),
+        ("strict_theta_out_p95_deg", r.strict.theta_out_p95_deg),
+        ("strict_theta_out_max_deg", r.strict.theta_out_max_deg),
+        ("coverage", r.strict.coverage),
     ] {
         // Cases without a matched trajectory have no error statistics: leave
         // those cells empty rather than print a misleading zero.
-        let empty = r.matched == 0 && k.contains("_err_");
+        let empty = (r.matched == 0 && k.contains("_err_"))
+            || (r.strict.matched == 0 && k.starts_with("strict_theta_out"));
         if !empty && v.is_finite() {
             m.insert(k.to_string(), v);
         }
@@ -139,8 +154,9 @@ fn heatmap_cells(
 }
 
 /// Writes `sweep.csv` and, for a grid of two or more axes, heatmaps of the
-/// θ_out and speed errors over the first two (`heatmap_theta_out.svg`,
-/// `heatmap_speed.svg`; other axes averaged).
+/// θ_out and speed errors and of the strict recall over the first two
+/// (`heatmap_theta_out.svg`, `heatmap_speed.svg`,
+/// `heatmap_strict_recall.svg`; other axes averaged).
 pub fn write_summary(dir: &Path, axes: &[String], records: &[CaseRecord]) -> Result<(), Error> {
     write_atomic(&dir.join("sweep.csv"), csv_text(axes, records).as_bytes())?;
     if axes.len() < 2 {
@@ -158,6 +174,11 @@ pub fn write_summary(dir: &Path, axes: &[String], records: &[CaseRecord]) -> Res
             "heatmap_speed.svg",
             "speed_err_rms_pct",
             "RMS speed error (%)",
+        ),
+        (
+            "heatmap_strict_recall.svg",
+            "strict_recall",
+            "strict recall (within 0.15° θ_out)",
         ),
     ] {
         let values = heatmap_cells(records, col, &xs, &ys);
@@ -195,9 +216,9 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3);
         assert!(lines[0].starts_with("case,seed,a,b,images,"));
-        assert!(lines[0].ends_with(",mean_speed_measured,elapsed_s,status,error"));
-        // 17 statistic columns, of which only the RMS θ_out (the eighth) is set.
-        let stats = ",,,,,,,,0.25,,,,,,,,,";
+        assert!(lines[0].ends_with(",mean_speed_measured,strict_recall,strict_precision,strict_theta_out_bias_deg,strict_theta_out_rms_deg,strict_theta_out_p95_deg,strict_theta_out_max_deg,coverage,elapsed_s,status,error"));
+        // 24 statistic columns, of which only the RMS θ_out (the eighth) is set.
+        let stats = ",,,,,,,,0.25,,,,,,,,,,,,,,,,";
         assert_eq!(lines[1], format!("0,100,1,2{stats},1.235,ok,\"\""));
         let empty = ",".repeat(STAT_COLUMNS.len());
         assert_eq!(
