@@ -32,3 +32,30 @@ pub struct Scratch {
     /// Votes, vote lists, accumulator and flags of the extraction.
     pub(crate) extract: ExtractScratch,
 }
+
+/// Makes `v` hold `len` zeros (default values). When it must grow, a new
+/// allocation of zeros comes from the allocator already zeroed (fresh
+/// pages, no writing pass), as a one-off measurement's buffers do; a reused
+/// buffer is zeroed in place.
+pub(crate) fn reset_zeroed<T: Copy + Default>(v: &mut Vec<T>, len: usize) {
+    if v.capacity() < len {
+        *v = vec![T::default(); len];
+    } else {
+        v.clear();
+        v.resize(len, T::default());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::reset_zeroed;
+
+    #[test]
+    fn reset_zeroed_zeroes_old_values_and_new_ones() {
+        let mut v = vec![7u32; 10];
+        reset_zeroed(&mut v, 6);
+        assert_eq!(v, vec![0; 6]);
+        reset_zeroed(&mut v, 40);
+        assert_eq!(v, vec![0; 40]);
+    }
+}

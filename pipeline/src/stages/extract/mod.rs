@@ -324,10 +324,8 @@ pub fn extract(
         rejected,
         ..
     } = scratch;
-    assigned.clear();
-    assigned.resize(points.len(), false);
-    rejected.clear();
-    rejected.resize(hs.acc.len(), false);
+    crate::scratch::reset_zeroed(assigned, points.len());
+    crate::scratch::reset_zeroed(rejected, hs.acc.len());
     let mut lines = Vec::new();
     let mut cand = Vec::new();
     let mut refine_time = 0.0;

@@ -116,6 +116,13 @@ impl Hole {
 /// them: old values are left in place (no zeroing pass), new ones are 0.
 /// No result depends on what the buffer held.
 pub(crate) fn resize_dirty<T: Copy + Default>(v: &mut Vec<T>, len: usize) {
+    if v.capacity() < len {
+        // A new buffer of zeros comes from the allocator already zeroed
+        // (calloc: fresh pages), without a pass that writes them; growing
+        // the old one in place would write every new value.
+        *v = vec![T::default(); len];
+        return;
+    }
     v.truncate(len);
     v.resize(len, T::default());
 }

@@ -164,8 +164,7 @@ impl HoughSpace {
             rho_min_f32: rho_min as f32,
             rho_max_f32: rho_max as f32,
             acc: {
-                acc.clear();
-                acc.resize(n_theta * n_rho, 0);
+                crate::scratch::reset_zeroed(&mut acc, n_theta * n_rho);
                 acc
             },
             orientation_tol: None,
