@@ -16,6 +16,35 @@ pub enum Error {
     /// The image could not be decoded.
     #[error("image {path}: {message}")]
     ImageDecode { path: String, message: String },
+    /// An image file's header declares a size it may not have (another
+    /// than the rig's, or beyond the absolute limits): refused before any
+    /// pixel is decoded.
+    #[error(
+        "image {path} declares {width} × {height} px; allowed: {allowed} (refused before decoding)"
+    )]
+    DeclaredSize {
+        path: String,
+        width: u32,
+        height: u32,
+        allowed: String,
+    },
+    /// Pixels that are NaN or ±inf: no filter response near them means
+    /// anything, so the measurement refuses the image instead of finding
+    /// nothing.
+    #[error(
+        "the image has {count} non-finite pixel(s) (NaN or ±inf), first at (u, v) = {first}: \
+         the measurement needs finite values"
+    )]
+    NonFinitePixels { count: usize, first: String },
+    /// A pixel beyond the magnitude the filter's single-precision sums and
+    /// squares can hold.
+    #[error("pixel (u, v) = ({u}, {v}) is {value:e}: allowed |value| ≤ {limit:e}")]
+    PixelOutOfRange {
+        u: u32,
+        v: u32,
+        value: f32,
+        limit: f32,
+    },
     /// The image does not match the rig it is measured with.
     #[error("image is {got_w} × {got_h} px but the rig's [image] says {want_w} × {want_h} px")]
     ImageSizeMismatch {

@@ -2,11 +2,10 @@
 //! image in row-major order (any scale: 0..1, raw 8- or 16-bit DN), and
 //! [`BinaryImage`], the one-pixel-wide line image the line filter produces.
 //!
-//! [`load_image`] reads 8- or 16-bit grayscale PNG or TIFF files; colour
-//! images are converted to luma. Decoding failures are reported as
+//! Files are read by [`crate::load_image`] and [`crate::load_image_for`]
+//! (`load.rs`), which hand the decoded image to
+//! [`GrayImage::from_dynamic`]. Decoding failures are reported as
 //! [`Error::ImageDecode`], never as panics.
-
-use std::path::Path;
 
 use image::DynamicImage;
 
@@ -82,32 +81,6 @@ pub fn encode_png16(img: &GrayImage) -> Result<Vec<u8>, Error> {
     Ok(buf)
 }
 
-/// Reads an image file (8/16-bit gray PNG or TIFF; colour is converted to luma).
-pub fn load_image(path: &Path) -> Result<GrayImage, Error> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let img = image::ImageReader::new(std::io::Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|e| Error::ImageDecode {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?
-        .decode()
-        .map_err(|e| Error::ImageDecode {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-    GrayImage::from_dynamic(&img).map_err(|e| match e {
-        Error::ImageDecode { message, .. } => Error::ImageDecode {
-            path: path.display().to_string(),
-            message,
-        },
-        other => other,
-    })
-}
-
 /// A binary image (0 or 255 per pixel), row-major like [`GrayImage`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BinaryImage {
@@ -161,17 +134,5 @@ mod tests {
             GrayImage::from_dynamic(&image::load_from_memory(&encode_png16(&g).unwrap()).unwrap())
                 .unwrap();
         assert_eq!(back, g);
-    }
-
-    #[test]
-    fn corrupt_file_is_a_decode_error() {
-        let dir = std::env::temp_dir().join(format!("pipeline-gray-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join("bad.png");
-        std::fs::write(&p, b"\x89PNG\r\n\x1a\nnot really a png").unwrap();
-        let err = load_image(&p).unwrap_err();
-        assert!(matches!(err, Error::ImageDecode { .. }), "{err}");
-        let err = load_image(&dir.join("missing.png")).unwrap_err();
-        assert!(matches!(err, Error::Io { .. }), "{err}");
     }
 }

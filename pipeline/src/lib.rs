@@ -7,7 +7,10 @@
 //! `model` crate's.
 //!
 //! Main types and how they relate:
-//! - [`GrayImage`] / [`load_image`]: the input image.
+//! - [`GrayImage`] / [`load_image_for`] / [`load_image`]: the input image,
+//!   its declared size checked from the file's header (against the rig's,
+//!   or against [`MAX_IMAGE_SIDE_PX`] and [`MAX_IMAGE_PIXELS`]) before it
+//!   is decoded, within a decoder memory limit.
 //! - [`MeasureOptions`]: every tunable, the paper's values by default.
 //! - [`measure()`] → [`Measurement`]: the whole measurement, with fresh
 //!   buffers; [`measure_with`] reuses a caller's [`Scratch`] (no page
@@ -64,6 +67,7 @@
 
 mod error;
 mod gray;
+mod load;
 mod measure;
 mod options;
 mod output;
@@ -73,9 +77,13 @@ mod stages;
 pub mod synth;
 
 pub use error::Error;
-pub use gray::{BinaryImage, GrayImage, encode_png16, load_image};
+pub use gray::{BinaryImage, GrayImage, encode_png16};
+pub use load::{
+    MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE_PX, decode_limit_bytes, load_image, load_image_for,
+};
+pub use measure::MAX_PIXEL_ABS;
 pub use measure::{measure, measure_with};
-pub use options::MeasureOptions;
+pub use options::{MAX_HOUGH_CELLS, MAX_MIN_SEGMENT_PX, MAX_TRAJECTORIES, MeasureOptions};
 pub use output::{Detection, Measurement, ProfileBin, StageTimings, Stats, Summary, Trajectory};
 pub use scratch::Scratch;
 

@@ -19,6 +19,7 @@ use model::rig::Rig;
 
 use crate::error::Error;
 use crate::gray::{BinaryImage, GrayImage};
+use crate::load::MAX_IMAGE_PIXELS;
 use crate::options::MeasureOptions;
 use crate::output::{Detection, Measurement, StageTimings, diagnostics, summarise};
 use crate::scratch::Scratch;
@@ -74,6 +75,14 @@ fn check_input(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<()
         });
     }
     let n = image.width as usize * image.height as usize;
+    if n as u64 > MAX_IMAGE_PIXELS {
+        return Err(model::Error::invalid(
+            "image.width_px × image.height_px",
+            format!("{} × {} = {n}", image.width, image.height),
+            format!("at most {MAX_IMAGE_PIXELS} pixels"),
+        )
+        .into());
+    }
     if image.data.len() != n {
         return Err(model::Error::invalid(
             "image data",
@@ -82,7 +91,60 @@ fn check_input(image: &GrayImage, rig: &Rig, opts: &MeasureOptions) -> Result<()
         )
         .into());
     }
-    Ok(())
+    check_pixels(&image.data, image.width as usize)?;
+    let (th_min, th_max) = rig.theta_out_bounds_rad();
+    let r_vane = rig.vane_radius_px();
+    opts.check_hough_size(r_vane * th_max.cos(), r_vane * th_min.cos())
+}
+
+/// Largest pixel magnitude measured: the filter works in `f32`, and the
+/// line strength squares its responses, which for values up to 1e12 (and
+/// every allowed α, ω) stay far below `f32::MAX` ≈ 3.4e38. Real images are
+/// 8- or 16-bit digital numbers or floats of order 1.
+pub const MAX_PIXEL_ABS: f32 = 1e12;
+
+/// Positions of non-finite pixels quoted in the error.
+const QUOTED_PIXELS: usize = 5;
+
+/// Every pixel finite and within ±[`MAX_PIXEL_ABS`]: one branch-free pass
+/// (the positions are looked for only when it fails).
+fn check_pixels(data: &[f32], width: usize) -> Result<(), Error> {
+    let ok = data
+        .chunks(4096)
+        .all(|c| c.iter().fold(true, |ok, x| ok & (x.abs() <= MAX_PIXEL_ABS)));
+    if ok {
+        return Ok(());
+    }
+    let at = |k: usize| ((k % width) as u32, (k / width) as u32);
+    let (mut count, mut first) = (0usize, Vec::new());
+    for (k, x) in data.iter().enumerate() {
+        if !x.is_finite() {
+            if count < QUOTED_PIXELS {
+                first.push(format!("{:?}", at(k)));
+            }
+            count += 1;
+        }
+    }
+    if count > 0 {
+        if count > QUOTED_PIXELS {
+            first.push("…".into());
+        }
+        return Err(Error::NonFinitePixels {
+            count,
+            first: first.join(", "),
+        });
+    }
+    let k = data
+        .iter()
+        .position(|x| x.abs() > MAX_PIXEL_ABS)
+        .unwrap_or(0);
+    let (u, v) = at(k);
+    Err(Error::PixelOutOfRange {
+        u,
+        v,
+        value: data[k],
+        limit: MAX_PIXEL_ABS,
+    })
 }
 
 fn run(

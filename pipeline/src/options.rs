@@ -4,6 +4,7 @@
 
 use crate::error::Error;
 use crate::stages::extract::ExtractOptions;
+use crate::stages::hough::HoughSpace;
 use crate::stages::ridges::LineOptions;
 
 /// Every tunable of the measurement. `Default` gives the paper's filter
@@ -76,8 +77,25 @@ impl Default for MeasureOptions {
     }
 }
 
+/// Most cells of the Hough accumulator, `n_theta × n_rho`: 2^26, 256 MiB
+/// of `u32` votes (and 64 MiB of rejection flags). The paper's 0.5° × 1.5 px
+/// cells over its rig's ρ range make about 10^5.
+pub const MAX_HOUGH_CELLS: u64 = 1 << 26;
+
+/// Most trajectories one image may be asked for.
+pub const MAX_TRAJECTORIES: usize = 100_000;
+
+/// Longest trajectory segment one may demand, line pixels.
+pub const MAX_MIN_SEGMENT_PX: usize = 1_000_000;
+
 impl MeasureOptions {
-    /// Checks every option, naming the first bad one.
+    /// Checks every option, naming the first bad one. Each range keeps the
+    /// stage it feeds within bounded memory and finite arithmetic: the
+    /// filter's constants stay finite in `f32` for α ∈ [0.05, 10] and
+    /// ω ∈ [1e-4, 1]; θ cells of at least 0.01° (36000 columns) and ρ cells
+    /// of at least 0.05 px, with the accumulator's size bound by
+    /// [`MeasureOptions::check_hough_size`]; profile bins of at least 0.1°
+    /// (3600 bins).
     pub fn validate(&self) -> Result<(), Error> {
         let bad = |field: &str, value: String, allowed: &str| {
             Err(Error::InvalidOption {
@@ -93,27 +111,41 @@ impl MeasureOptions {
                 bad(field, format!("{v}"), &format!("(0, {hi}]"))
             }
         };
-        pos("alpha", self.alpha, 10.0)?;
-        pos("omega", self.omega, 1.0)?;
-        pos("theta_cell_deg", self.theta_cell_deg, 10.0)?;
-        pos("rho_cell_px", self.rho_cell_px, 50.0)?;
+        let within = |field: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                bad(field, format!("{v}"), &format!("[{lo}, {hi}]"))
+            }
+        };
+        within("alpha", self.alpha, 0.05, 10.0)?;
+        within("omega", self.omega, 1e-4, 1.0)?;
+        within("theta_cell_deg", self.theta_cell_deg, 0.01, 10.0)?;
+        within("rho_cell_px", self.rho_cell_px, 0.05, 50.0)?;
         pos("band_px", self.band_px, 50.0)?;
         pos("refine_band_px", self.refine_band_px, 50.0)?;
         pos("max_rms_px", self.max_rms_px, 50.0)?;
-        pos("profile_bin_deg", self.profile_bin_deg, 360.0)?;
+        within("profile_bin_deg", self.profile_bin_deg, 0.1, 360.0)?;
         pos("hysteresis_high_k", self.hysteresis_high_k as f64, 1e3)?;
         pos("hysteresis_low_k", self.hysteresis_low_k as f64, 1e3)?;
-        if !(self.peak_k.is_finite() && self.peak_k >= 0.0) {
-            return bad("peak_k", format!("{}", self.peak_k), "[0, ∞)");
-        }
-        if !(self.min_fill.is_finite() && (0.0..=1.0).contains(&self.min_fill)) {
-            return bad("min_fill", format!("{}", self.min_fill), "[0, 1]");
-        }
+        within("peak_k", self.peak_k, 0.0, 1e6)?;
+        within("min_fill", self.min_fill, 0.0, 1.0)?;
         if let Some(t) = self.orientation_tol_deg {
             pos("orientation_tol_deg", t, 90.0)?;
         }
-        if self.min_segment_px < 3 {
-            return bad("min_segment_px", format!("{}", self.min_segment_px), "≥ 3");
+        if !(3..=MAX_MIN_SEGMENT_PX).contains(&self.min_segment_px) {
+            return bad(
+                "min_segment_px",
+                format!("{}", self.min_segment_px),
+                &format!("[3, {MAX_MIN_SEGMENT_PX}]"),
+            );
+        }
+        if self.max_trajectories > MAX_TRAJECTORIES {
+            return bad(
+                "max_trajectories",
+                format!("{}", self.max_trajectories),
+                &format!("[0, {MAX_TRAJECTORIES}]"),
+            );
         }
         for (name, v) in [
             ("hysteresis_high", self.hysteresis_high),
@@ -126,6 +158,35 @@ impl MeasureOptions {
             }
         }
         Ok(())
+    }
+
+    /// The Hough accumulator these options make over the ρ range
+    /// `[rho_min, rho_max]` (pixels, from the rig), checked against
+    /// [`MAX_HOUGH_CELLS`] before it is allocated.
+    pub fn check_hough_size(&self, rho_min: f64, rho_max: f64) -> Result<(), Error> {
+        let (n_theta, n_rho) = HoughSpace::size(
+            self.theta_cell_deg.to_radians(),
+            rho_min,
+            rho_max,
+            self.rho_cell_px,
+        );
+        let cells = n_theta as u64 * n_rho as u64;
+        if cells <= MAX_HOUGH_CELLS {
+            return Ok(());
+        }
+        Err(Error::InvalidOption {
+            field: "theta_cell_deg, rho_cell_px".into(),
+            value: format!(
+                "{}°, {} px: {n_theta} × {n_rho} = {cells} Hough cells over the ρ range \
+                 {rho_min:.1}–{rho_max:.1} px (the vane radius in pixels, from \
+                 disc.vane_radius_m, camera.fx_px/fy_px and \
+                 camera.height_above_ejection_plane_m, times the cosines of the \
+                 outlet-angle bounds, measurement.theta_out_min_deg/theta_out_max_deg \
+                 or their defaults)",
+                self.theta_cell_deg, self.rho_cell_px
+            ),
+            allowed: format!("at most {MAX_HOUGH_CELLS} cells: coarser cells"),
+        })
     }
 
     /// The hysteresis settings of the ridge stage.

@@ -11,7 +11,9 @@ use crate::cmd::output::write_atomic;
 
 pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Result<ExitCode> {
     let rig = model::rig::Rig::load(rig).context("reading the rig file")?;
-    let img = pipeline::load_image(image).context("reading the image")?;
+    // The rig's size bounds the image before it is decoded.
+    let img = pipeline::load_image_for(image, rig.image.width_px, rig.image.height_px)
+        .context("reading the image")?;
     let opts = pipeline::MeasureOptions {
         refine: !no_refine,
         ..pipeline::MeasureOptions::default()

@@ -361,3 +361,169 @@ fn a_reused_scratch_gives_the_same_measurement() {
         assert_eq!(again.binary, fresh.binary);
     }
 }
+
+#[test]
+fn non_finite_pixels_are_an_error_naming_how_many_and_where() {
+    let rig = small_rig(200, 200, [-60.0, 100.0], 150.0, 0.0, Sense::Ccw);
+    let mut img = GrayImage::filled(200, 200, 50.0);
+    synth::add_noise(&mut img, 2.0, 1);
+    // (u, v) = (3, 0), (7, 2), (199, 199): index v · 200 + u.
+    img.data[3] = f32::NAN;
+    img.data[2 * 200 + 7] = f32::INFINITY;
+    img.data[199 * 200 + 199] = f32::NEG_INFINITY;
+    let e = measure(&img, &rig, &MeasureOptions::default()).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        matches!(e, Error::NonFinitePixels { count: 3, .. }),
+        "{text}"
+    );
+    assert!(
+        text.contains("3 non-finite") && text.contains("(3, 0), (7, 2), (199, 199)"),
+        "{text}"
+    );
+    // More than five: the first five and an ellipsis.
+    for k in 0..40 {
+        img.data[1000 + k] = f32::NAN;
+    }
+    let text = measure(&img, &rig, &MeasureOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        text.contains("43 non-finite")
+            && text.contains("(3, 0), (7, 2), (0, 5), (1, 5), (2, 5), …"),
+        "{text}"
+    );
+}
+
+#[test]
+fn extreme_finite_pixels_are_refused_and_the_limit_is_measured() {
+    let rig = small_rig(200, 200, [-60.0, 100.0], 150.0, 0.0, Sense::Ccw);
+    for (value, at) in [(f32::MAX, 5usize), (-1e30, 200 * 10 + 4), (1.01e12, 0)] {
+        let mut img = GrayImage::filled(200, 200, 50.0);
+        img.data[at] = value;
+        let e = measure(&img, &rig, &MeasureOptions::default()).unwrap_err();
+        let (u, v) = ((at % 200) as u32, (at / 200) as u32);
+        assert!(
+            matches!(e, Error::PixelOutOfRange { u: uu, v: vv, .. } if (uu, vv) == (u, v)),
+            "{value}: {e}"
+        );
+    }
+    // At the limit, with the widest filter constants allowed, the
+    // measurement runs and its numbers stay finite: spikes of ±1e12 and
+    // lines of 1e12 on a background of −1e12.
+    for (alpha, omega) in [
+        (0.05, 1e-4),
+        (0.05, 1.0),
+        (10.0, 1e-4),
+        (10.0, 1.0),
+        (0.75, 0.01),
+    ] {
+        let opts = MeasureOptions {
+            alpha,
+            omega,
+            ..MeasureOptions::default()
+        };
+        let mut img = GrayImage::filled(200, 200, -1e12);
+        synth::draw_line(&mut img, [0.0, 20.0], [199.0, 180.0], 1.0, 2e12);
+        for (k, v) in img.data.iter_mut().enumerate() {
+            *v = if k % 7 == 0 {
+                1e12
+            } else {
+                v.clamp(-1e12, 1e12)
+            };
+        }
+        let m = measure(&img, &rig, &opts).unwrap();
+        let d = &m.summary.detection;
+        for x in [d.strength_median, d.strength_sigma, d.hysteresis_high] {
+            assert!(x.is_finite(), "α {alpha}, ω {omega}: {d:?}");
+        }
+        for t in &m.trajectories {
+            assert!(t.speed.is_finite() && t.rho_px.is_finite(), "{t:?}");
+        }
+    }
+}
+
+#[test]
+fn options_that_would_allocate_absurdly_are_refused() {
+    let rig = small_rig(200, 200, [-60.0, 100.0], 150.0, 0.0, Sense::Ccw);
+    let img = GrayImage::filled(200, 200, 0.0);
+    let cases: [(&str, MeasureOptions); 6] = [
+        // 360 / 1e-9 = 3.6e11 profile bins (the 31.7 TB).
+        (
+            "profile_bin_deg",
+            MeasureOptions {
+                profile_bin_deg: 1e-9,
+                ..MeasureOptions::default()
+            },
+        ),
+        (
+            "theta_cell_deg",
+            MeasureOptions {
+                theta_cell_deg: 1e-6,
+                ..MeasureOptions::default()
+            },
+        ),
+        (
+            "rho_cell_px",
+            MeasureOptions {
+                rho_cell_px: 1e-6,
+                ..MeasureOptions::default()
+            },
+        ),
+        (
+            "max_trajectories",
+            MeasureOptions {
+                max_trajectories: usize::MAX,
+                ..MeasureOptions::default()
+            },
+        ),
+        (
+            "min_segment_px",
+            MeasureOptions {
+                min_segment_px: usize::MAX,
+                ..MeasureOptions::default()
+            },
+        ),
+        (
+            "alpha",
+            MeasureOptions {
+                alpha: 1e-300,
+                ..MeasureOptions::default()
+            },
+        ),
+    ];
+    for (field, opts) in cases {
+        let e = opts.validate().unwrap_err();
+        assert!(
+            matches!(&e, Error::InvalidOption { field: f, .. } if f == field),
+            "{field}: {e}"
+        );
+        assert!(measure(&img, &rig, &opts).is_err());
+    }
+    // The finest cells each allowed alone, together over this rig's ρ
+    // range: r = 150 px, θ_out in [15°, 75°], so ρ spans
+    // 150 (cos 15° − cos 75°) = 106.1 px, 2122 cells of 0.05 px, times
+    // 36000 θ columns of 0.01°: 7.6e7 cells, over the 2^26 limit.
+    let fine = MeasureOptions {
+        theta_cell_deg: 0.01,
+        rho_cell_px: 0.05,
+        ..MeasureOptions::default()
+    };
+    fine.validate().unwrap();
+    let e = measure(&img, &rig, &fine).unwrap_err();
+    let text = e.to_string();
+    for part in [
+        "theta_cell_deg, rho_cell_px",
+        "36000 × 2122",
+        "disc.vane_radius_m",
+        "67108864",
+    ] {
+        assert!(text.contains(part), "{part:?} missing from {text:?}");
+    }
+    // Half as fine in ρ fits: 36000 × 1061 = 3.8e7 cells.
+    let half = MeasureOptions {
+        rho_cell_px: 0.1,
+        ..fine
+    };
+    assert!(measure(&img, &rig, &half).is_ok());
+}

@@ -129,6 +129,16 @@ impl HoughSpace {
         Self::with_buffer(theta_cell, rho_min, rho_max, rho_cell, Vec::new())
     }
 
+    /// The accumulator's `(n_theta, n_rho)` for cells of about
+    /// `theta_cell` radians and `rho_cell` pixels over `[rho_min,
+    /// rho_max]`: what [`HoughSpace::with_buffer`] allocates, for checking
+    /// before it does.
+    pub fn size(theta_cell: f64, rho_min: f64, rho_max: f64, rho_cell: f64) -> (usize, usize) {
+        let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
+        let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
+        (n_theta, n_rho)
+    }
+
     /// Cells of about `theta_cell` radians and `rho_cell` pixels, with the
     /// accumulator in `acc` (emptied and zeroed first), a buffer from a
     /// previous measurement ([`HoughSpace::into_buffer`]).
@@ -139,9 +149,8 @@ impl HoughSpace {
         rho_cell: f64,
         mut acc: Vec<u32>,
     ) -> Self {
-        let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
+        let (n_theta, n_rho) = Self::size(theta_cell, rho_min, rho_max, rho_cell);
         let theta_cell = TAU / n_theta as f64;
-        let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
         let (sin, cos): (Vec<f32>, Vec<f32>) = (0..2 * n_theta + LANE_CELLS)
             .map(|i| {
                 let (s, c) = Self::theta_of(theta_cell, i % n_theta).sin_cos();
