@@ -176,9 +176,10 @@ fn bench(c: &mut Criterion) {
         max_rms_px: opts.max_rms_px,
         max_lines: opts.max_trajectories,
         orientation_tol_rad: opts.orientation_tol_deg.map(f64::to_radians),
+        max_votes: pipeline::MAX_HOUGH_VOTES,
     };
     let mut es = ExtractScratch::default();
-    let (_, st) = extract(&points, &ex(true), &mut es);
+    let (_, st) = extract(&points, &ex(true), &mut es).unwrap();
     eprintln!("extraction: {st:?}");
     g.bench_function("stage_hough_only", |b| {
         b.iter(|| extract(black_box(&points), &ex(false), &mut es))

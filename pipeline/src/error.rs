@@ -45,6 +45,19 @@ pub enum Error {
         value: f32,
         limit: f32,
     },
+    /// The line pixels found would cast more Hough votes than the vote
+    /// lists may hold (found while they are built, before they pass it).
+    #[error(
+        "the Hough transform of {points} line pixels would hold more than {limit} votes \
+         (theta_cell_deg = {theta_cell_deg}, orientation_tol_deg = {orientation_tol_deg:?}): \
+         coarser θ cells or an orientation tolerance (or a smaller one) cast fewer"
+    )]
+    TooManyVotes {
+        points: usize,
+        limit: usize,
+        theta_cell_deg: f64,
+        orientation_tol_deg: Option<f64>,
+    },
     /// The image does not match the rig it is measured with.
     #[error("image is {got_w} × {got_h} px but the rig's [image] says {want_w} × {want_h} px")]
     ImageSizeMismatch {

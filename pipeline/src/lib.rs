@@ -83,7 +83,9 @@ pub use load::{
 };
 pub use measure::MAX_PIXEL_ABS;
 pub use measure::{measure, measure_with};
-pub use options::{MAX_HOUGH_CELLS, MAX_MIN_SEGMENT_PX, MAX_TRAJECTORIES, MeasureOptions};
+pub use options::{
+    MAX_HOUGH_CELLS, MAX_HOUGH_VOTES, MAX_MIN_SEGMENT_PX, MAX_TRAJECTORIES, MeasureOptions,
+};
 pub use output::{Detection, Measurement, ProfileBin, StageTimings, Stats, Summary, Trajectory};
 pub use scratch::Scratch;
 

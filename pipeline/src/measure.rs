@@ -218,7 +218,13 @@ fn run(
 
     // 5. Hough transform, peak extraction and refinement (timed inside).
     let ex_opts = opts.extract_options(rho_min, rho_max);
-    let (lines, ex) = extract(&s.points, &ex_opts, &mut s.extract);
+    let (lines, ex) =
+        extract(&s.points, &ex_opts, &mut s.extract).map_err(|e| Error::TooManyVotes {
+            points: e.points,
+            limit: e.limit,
+            theta_cell_deg: opts.theta_cell_deg,
+            orientation_tol_deg: opts.orientation_tol_deg,
+        })?;
     timings.hough_ms = ex.hough_ms;
     timings.refine_ms = ex.refine_ms;
 

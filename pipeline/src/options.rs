@@ -82,6 +82,12 @@ impl Default for MeasureOptions {
 /// cells over its rig's ρ range make about 10^5.
 pub const MAX_HOUGH_CELLS: u64 = 1 << 26;
 
+/// Most votes of the Hough transform's lists, 2^26 (256 MiB of `u32`,
+/// twice that while the threads' lists are joined): the paper's image casts
+/// about 6 × 10^5 with the default options. The number depends on the line
+/// pixels found, so it is checked while the lists are built.
+pub const MAX_HOUGH_VOTES: usize = 1 << 26;
+
 /// Most trajectories one image may be asked for.
 pub const MAX_TRAJECTORIES: usize = 100_000;
 
@@ -216,6 +222,7 @@ impl MeasureOptions {
             max_rms_px: self.max_rms_px,
             max_lines: self.max_trajectories,
             orientation_tol_rad: self.orientation_tol_deg.map(f64::to_radians),
+            max_votes: MAX_HOUGH_VOTES,
         }
     }
 }

@@ -61,6 +61,16 @@ pub struct ExtractOptions {
     /// Each pixel votes only for θ_T within this of its local normal
     /// (radians; `None`: over the whole ρ window).
     pub orientation_tol_rad: Option<f64>,
+    /// Most votes the lists may hold (4 bytes each).
+    pub max_votes: usize,
+}
+
+/// The points would cast more than `limit` votes: the extraction stopped
+/// before its lists grew past it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TooManyVotes {
+    pub points: usize,
+    pub limit: usize,
 }
 
 /// One identified line, members moving along its direction `d`.
@@ -267,7 +277,7 @@ fn accumulate(
     opts: &ExtractOptions,
     scratch: &mut ExtractScratch,
     stats: &mut ExtractStats,
-) -> HoughSpace {
+) -> Result<HoughSpace, TooManyVotes> {
     let mut hs = HoughSpace::with_buffer(
         opts.theta_cell_rad,
         opts.rho_min_px,
@@ -283,7 +293,13 @@ fn accumulate(
         y: p.pos.0.y,
         normal: p.normal,
     }));
-    hs.cell_lists(votes, &mut scratch.lists);
+    if !hs.cell_lists(votes, &mut scratch.lists, opts.max_votes) {
+        scratch.acc = hs.into_buffer();
+        return Err(TooManyVotes {
+            points: points.len(),
+            limit: opts.max_votes,
+        });
+    }
     for &c in &scratch.lists.cells {
         hs.acc[c as usize] += 1;
     }
@@ -297,18 +313,19 @@ fn accumulate(
     }
     let mu = if nz > 0 { sum as f64 / nz as f64 } else { 0.0 };
     stats.cell_threshold = (0.5 * opts.min_pixels as f64).max(mu + opts.peak_k * mu.sqrt());
-    hs
+    Ok(hs)
 }
 
-/// Runs the extraction on the points, with the buffers of `scratch`.
+/// Runs the extraction on the points, with the buffers of `scratch`; an
+/// error when the vote lists would pass `opts.max_votes`.
 pub fn extract(
     points: &[FramePoint],
     opts: &ExtractOptions,
     scratch: &mut ExtractScratch,
-) -> (Vec<FittedLine>, ExtractStats) {
+) -> Result<(Vec<FittedLine>, ExtractStats), TooManyVotes> {
     let mut stats = ExtractStats::default();
     let t0 = Instant::now();
-    let mut hs = accumulate(points, opts, scratch, &mut stats);
+    let mut hs = accumulate(points, opts, scratch, &mut stats)?;
     let thr = stats.cell_threshold;
     let mut heap: BinaryHeap<(u32, Reverse<usize>)> = hs
         .acc
@@ -374,5 +391,5 @@ pub fn extract(
     let total = t0.elapsed().as_secs_f64();
     stats.refine_ms = refine_time * 1e3;
     stats.hough_ms = (total - refine_time) * 1e3;
-    (lines, stats)
+    Ok((lines, stats))
 }

@@ -23,6 +23,10 @@ use std::f64::consts::TAU;
 
 use nalgebra::UnitVector2;
 
+/// Votes a chunk of points lists before adding them to the shared count
+/// [`HoughSpace::cell_lists`] checks against its limit.
+const VOTE_FLUSH: usize = 1 << 14;
+
 /// The accumulator: `n_theta` cells over `[0, 2π)`, `n_rho` cells over
 /// `[rho_min, rho_max)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -363,8 +367,16 @@ impl HoughSpace {
     /// replaced): point `k` votes for `lists.cells[lists.offsets[k]..
     /// lists.offsets[k + 1]]`. Kept by the caller, the lists make removing
     /// a point's votes a matter of decrements.
-    pub fn cell_lists(&self, points: &[Vote], lists: &mut VoteLists) {
+    ///
+    /// The lists stop once they would pass `max_votes` in all, and the
+    /// result is then `false`: each chunk adds its count to a shared total
+    /// every [`VOTE_FLUSH`] votes, a total that never exceeds the true one,
+    /// so the lists stop exactly when the whole would pass the limit,
+    /// whatever the chunking, and hold at most `max_votes` plus a flush
+    /// and a point's votes per chunk.
+    pub fn cell_lists(&self, points: &[Vote], lists: &mut VoteLists, max_votes: usize) -> bool {
         use rayon::prelude::*;
+        use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
         // One chunk per thread: with one thread the lists are built in
         // place, with no copy. The concatenation is the same whatever the
         // chunking.
@@ -377,19 +389,29 @@ impl HoughSpace {
             offsets,
             parts,
         } = lists;
+        let total = AtomicUsize::new(0);
         let fill = |pts: &[Vote], cells: &mut Vec<u32>, offsets: &mut Vec<usize>| {
             cells.clear();
             offsets.clear();
             offsets.push(0);
+            let mut flushed = 0;
             for p in pts {
                 self.append_cells(p, cells);
                 offsets.push(cells.len());
+                if cells.len() - flushed >= VOTE_FLUSH {
+                    let new = cells.len() - flushed;
+                    flushed = cells.len();
+                    if total.fetch_add(new, Relaxed) + new > max_votes {
+                        return;
+                    }
+                }
             }
+            total.fetch_add(cells.len() - flushed, Relaxed);
         };
         let n_parts = points.len().div_ceil(chunk);
         if n_parts <= 1 {
             fill(points, cells, offsets);
-            return;
+            return total.into_inner() <= max_votes;
         }
         if parts.len() < n_parts {
             parts.resize_with(n_parts, Default::default);
@@ -398,6 +420,9 @@ impl HoughSpace {
             .par_iter_mut()
             .zip(points.par_chunks(chunk))
             .for_each(|((c, o), pts)| fill(pts, c, o));
+        if total.into_inner() > max_votes {
+            return false;
+        }
         cells.clear();
         offsets.clear();
         offsets.push(0);
@@ -406,6 +431,7 @@ impl HoughSpace {
             offsets.extend(part_offsets[1..].iter().map(|o| base + o));
             cells.extend_from_slice(part_cells);
         }
+        true
     }
 
     /// Accumulates all points; returns the total number of votes. Chunks
@@ -540,5 +566,43 @@ mod tests {
             "{} vs {rho}",
             h.rho(j)
         );
+    }
+
+    #[test]
+    fn vote_lists_stop_exactly_past_their_limit_whatever_the_threads() {
+        // 5000 points in five chunks or more, without orientation: each
+        // votes over its whole ρ window.
+        let points: Vec<Vote> = (0..5000)
+            .map(|k| {
+                let a = k as f64 * 0.0123;
+                let r = 150.0 + (k % 97) as f64;
+                Vote {
+                    x: r * a.cos(),
+                    y: r * a.sin(),
+                    normal: None,
+                }
+            })
+            .collect();
+        let h = HoughSpace::new(0.2_f64.to_radians(), 60.0, 200.0, 1.0);
+        // The total by the plain reference: every θ column of every point.
+        let mut reference = h.clone();
+        for p in &points {
+            reference.vote_reference(p);
+        }
+        let total: usize = reference.acc.iter().map(|&a| a as usize).sum();
+        assert!(total > 4 * VOTE_FLUSH, "{total} votes: too few to flush");
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut lists = VoteLists::default();
+            pool.install(|| {
+                assert!(h.cell_lists(&points, &mut lists, total));
+                assert_eq!(lists.cells.len(), total, "{threads} threads");
+                assert!(!h.cell_lists(&points, &mut lists, total - 1));
+                assert!(!h.cell_lists(&points, &mut lists, total / 3));
+            });
+        }
     }
 }
