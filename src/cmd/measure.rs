@@ -39,7 +39,9 @@ pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Res
     outset::refuse_input_dir(out, &dir_of(image), "the image")?;
     let mut set = OutputSet::begin(out, "measure")?;
     let rig = model::rig::Rig::load(rig).context("reading the rig file")?;
-    let img = pipeline::load_image(image).context("reading the image")?;
+    // The rig's size bounds the image before it is decoded.
+    let img = pipeline::load_image_for(image, rig.image.width_px, rig.image.height_px)
+        .context("reading the image")?;
     let opts = pipeline::MeasureOptions {
         refine: !no_refine,
         ..pipeline::MeasureOptions::default()

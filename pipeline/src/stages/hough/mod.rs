@@ -23,6 +23,10 @@ use std::f64::consts::TAU;
 
 use nalgebra::UnitVector2;
 
+/// Votes a chunk of points lists before adding them to the shared count
+/// [`HoughSpace::cell_lists`] checks against its limit.
+const VOTE_FLUSH: usize = 1 << 14;
+
 /// The accumulator: `n_theta` cells over `[0, 2π)`, `n_rho` cells over
 /// `[rho_min, rho_max)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,6 +133,16 @@ impl HoughSpace {
         Self::with_buffer(theta_cell, rho_min, rho_max, rho_cell, Vec::new())
     }
 
+    /// The accumulator's `(n_theta, n_rho)` for cells of about
+    /// `theta_cell` radians and `rho_cell` pixels over `[rho_min,
+    /// rho_max]`: what [`HoughSpace::with_buffer`] allocates, for checking
+    /// before it does.
+    pub fn size(theta_cell: f64, rho_min: f64, rho_max: f64, rho_cell: f64) -> (usize, usize) {
+        let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
+        let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
+        (n_theta, n_rho)
+    }
+
     /// Cells of about `theta_cell` radians and `rho_cell` pixels, with the
     /// accumulator in `acc` (emptied and zeroed first), a buffer from a
     /// previous measurement ([`HoughSpace::into_buffer`]).
@@ -139,9 +153,8 @@ impl HoughSpace {
         rho_cell: f64,
         mut acc: Vec<u32>,
     ) -> Self {
-        let n_theta = (TAU / theta_cell).round().max(8.0) as usize;
+        let (n_theta, n_rho) = Self::size(theta_cell, rho_min, rho_max, rho_cell);
         let theta_cell = TAU / n_theta as f64;
-        let n_rho = ((rho_max - rho_min) / rho_cell).ceil().max(1.0) as usize;
         let (sin, cos): (Vec<f32>, Vec<f32>) = (0..2 * n_theta + LANE_CELLS)
             .map(|i| {
                 let (s, c) = Self::theta_of(theta_cell, i % n_theta).sin_cos();
@@ -353,8 +366,16 @@ impl HoughSpace {
     /// replaced): point `k` votes for `lists.cells[lists.offsets[k]..
     /// lists.offsets[k + 1]]`. Kept by the caller, the lists make removing
     /// a point's votes a matter of decrements.
-    pub fn cell_lists(&self, points: &[Vote], lists: &mut VoteLists) {
+    ///
+    /// The lists stop once they would pass `max_votes` in all, and the
+    /// result is then `false`: each chunk adds its count to a shared total
+    /// every [`VOTE_FLUSH`] votes, a total that never exceeds the true one,
+    /// so the lists stop exactly when the whole would pass the limit,
+    /// whatever the chunking, and hold at most `max_votes` plus a flush
+    /// and a point's votes per chunk.
+    pub fn cell_lists(&self, points: &[Vote], lists: &mut VoteLists, max_votes: usize) -> bool {
         use rayon::prelude::*;
+        use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
         // One chunk per thread: with one thread the lists are built in
         // place, with no copy. The concatenation is the same whatever the
         // chunking.
@@ -367,19 +388,29 @@ impl HoughSpace {
             offsets,
             parts,
         } = lists;
+        let total = AtomicUsize::new(0);
         let fill = |pts: &[Vote], cells: &mut Vec<u32>, offsets: &mut Vec<usize>| {
             cells.clear();
             offsets.clear();
             offsets.push(0);
+            let mut flushed = 0;
             for p in pts {
                 self.append_cells(p, cells);
                 offsets.push(cells.len());
+                if cells.len() - flushed >= VOTE_FLUSH {
+                    let new = cells.len() - flushed;
+                    flushed = cells.len();
+                    if total.fetch_add(new, Relaxed) + new > max_votes {
+                        return;
+                    }
+                }
             }
+            total.fetch_add(cells.len() - flushed, Relaxed);
         };
         let n_parts = points.len().div_ceil(chunk);
         if n_parts <= 1 {
             fill(points, cells, offsets);
-            return;
+            return total.into_inner() <= max_votes;
         }
         if parts.len() < n_parts {
             parts.resize_with(n_parts, Default::default);
@@ -388,6 +419,9 @@ impl HoughSpace {
             .par_iter_mut()
             .zip(points.par_chunks(chunk))
             .for_each(|((c, o), pts)| fill(pts, c, o));
+        if total.into_inner() > max_votes {
+            return false;
+        }
         cells.clear();
         offsets.clear();
         offsets.push(0);
@@ -396,6 +430,7 @@ impl HoughSpace {
             offsets.extend(part_offsets[1..].iter().map(|o| base + o));
             cells.extend_from_slice(part_cells);
         }
+        true
     }
 
     /// Accumulates all points; returns the total number of votes. Chunks
@@ -437,6 +472,9 @@ impl HoughSpace {
         total
     }
 }
+
+#[cfg(test)]
+mod vote_limit;
 
 #[cfg(test)]
 mod tests {
