@@ -13,7 +13,7 @@ use rand_distr::StandardNormal;
 
 use super::granule::Granule;
 use super::pose::DiscPose;
-use super::vane::{VaneParams, slide};
+use super::vane::{VaneParams, slide_counting};
 use super::{GranuleTruth, wrap};
 use crate::scenario::{Material, Scenario};
 
@@ -81,10 +81,7 @@ impl Setup {
 
     /// Mean granule mass, kg (E[d³] of the normal, truncation neglected).
     pub(super) fn mean_mass(&self) -> f64 {
-        let m = &self.material;
-        let d = m.diameter_mean_mm * 1e-3;
-        let sd = m.diameter_sd_mm * 1e-3;
-        m.density_kg_per_m3 * std::f64::consts::PI / 6.0 * (d * d * d + 3.0 * d * sd * sd)
+        self.material.mean_mass_kg()
     }
 
     fn rng(&self, k: i64) -> ChaCha8Rng {
@@ -110,14 +107,15 @@ pub(super) enum Drop {
     Thrown(Box<Granule>),
 }
 
-/// Simulates drop `k`, falling at `slot_start + U · slot` (U from its stream).
+/// Simulates drop `k`, falling at `slot_start + U · slot` (U from its
+/// stream), with the number of integration steps it took (for the budget).
 pub(super) fn simulate_drop(
     setup: &Setup,
     k: i64,
     index: usize,
     slot_start: f64,
     slot: f64,
-) -> Drop {
+) -> (Drop, usize) {
     let mut rng = setup.rng(k);
     // Fixed draw order, so a granule's properties never depend on others.
     let u_time: f64 = rng.random();
@@ -165,8 +163,9 @@ pub(super) fn simulate_drop(
         step_s: setup.step_vane_s,
     };
     let s0 = ell_f / setup.cone.cos();
-    let Ok(vane_path) = slide(&params, s0) else {
-        return Drop::Stuck;
+    let (slid, vane_steps) = slide_counting(&params, s0);
+    let Ok(vane_path) = slid else {
+        return (Drop::Stuck, vane_steps);
     };
     // The vane's phase at t = 0 such that β(t) = phase + ω t.
     let pose = DiscPose {
@@ -223,7 +222,8 @@ pub(super) fn simulate_drop(
         ejection_point_m: [e_world.x, e_world.y, e_world.z],
         diameter_m: diameter,
     };
-    Drop::Thrown(Box::new(Granule {
+    let steps = vane_steps + flight.node_count();
+    let granule = Box::new(Granule {
         index,
         vane,
         diameter_m: diameter,
@@ -237,5 +237,6 @@ pub(super) fn simulate_drop(
         pose,
         vane_path,
         flight,
-    }))
+    });
+    (Drop::Thrown(granule), steps)
 }

@@ -73,6 +73,15 @@ impl Granule {
         &self.vane_path
     }
 
+    /// Bytes the granule holds, its paths' nodes included (for the
+    /// simulation's memory cap).
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of::<Granule>()
+            + self.vane_path.node_count() * super::vane::NODE_BYTES
+            // A flight node holds t, p, v and a: ten f64.
+            + self.flight.node_count() * 80
+    }
+
     /// Whether the granule is on a vane or in flight at some time in `w`.
     pub fn overlaps(&self, w: &TimeWindow) -> bool {
         self.t_pickup_s <= w.end_s && self.t_end_s() >= w.start_s

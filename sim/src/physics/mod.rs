@@ -37,6 +37,7 @@
 //! (a vane's disc-frame state in the world), `granule` ([`Granule`] and its
 //! path) and [`vane`] (the slide itself).
 
+mod budget;
 mod feed;
 mod granule;
 mod pose;
@@ -48,8 +49,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::scenario::Scenario;
-use feed::{Drop, Setup, simulate_drop};
+use crate::scenario::{Scenario, budget::MAX_DROPS};
+use budget::{Budget, Outcome};
+use feed::Setup;
 pub use granule::Granule;
 use vane::{VaneParams, slide};
 
@@ -143,19 +145,6 @@ fn wrap(x: f64, period: f64) -> f64 {
     if r >= period { 0.0 } else { r }
 }
 
-/// Caps on the work of one simulation, so an absurd mass flow is a clear
-/// error rather than an exhausted memory: drops simulated, and granules
-/// kept (each holds its whole path, a few kilobytes).
-const MAX_DROPS: usize = 4_000_000;
-const MAX_KEPT: usize = 1_000_000;
-
-/// What one drop contributes to [`simulate`].
-enum Outcome {
-    Stuck,
-    Irrelevant,
-    Kept(Box<Granule>),
-}
-
 /// Simulates the scenario's feed and returns every granule on a vane or in
 /// flight at some time in `window`, in drop order.
 ///
@@ -182,10 +171,11 @@ pub fn simulate(s: &Scenario, window: TimeWindow) -> Result<Simulation, Error> {
             MAX_DROPS / 4
         )));
     }
+    let budget = Budget::new();
     let block = (per_rev as i64).max(256);
     let k_hi = (window.end_s / slot).floor() as i64;
     let mut kept: Vec<Vec<Granule>> = Vec::new();
-    let (mut stuck, mut drops, mut kept_count) = (0, 0usize, 0usize);
+    let (mut stuck, mut drops) = (0, 0usize);
     let mut empty_blocks = 0;
     let mut top = k_hi;
     while empty_blocks < 3 {
@@ -197,13 +187,12 @@ pub fn simulate(s: &Scenario, window: TimeWindow) -> Result<Simulation, Error> {
         // block never holds more paths than the window needs.
         let results: Vec<Outcome> = ((top - block + 1)..=top)
             .into_par_iter()
-            .map(
-                |k| match simulate_drop(&setup, k, (k_hi - k) as usize, k as f64 * slot, slot) {
-                    Drop::Stuck => Outcome::Stuck,
-                    Drop::Thrown(g) if g.overlaps(&window) => Outcome::Kept(g),
-                    Drop::Thrown(_) => Outcome::Irrelevant,
-                },
-            )
+            .map(|k| {
+                let slot_k = (k as f64 * slot, slot);
+                budget.drop(&setup, k, (k_hi - k) as usize, slot_k, |g| {
+                    g.overlaps(&window)
+                })
+            })
             .collect();
         let mut this = Vec::new();
         for r in results {
@@ -211,11 +200,8 @@ pub fn simulate(s: &Scenario, window: TimeWindow) -> Result<Simulation, Error> {
                 Outcome::Stuck => stuck += 1,
                 Outcome::Kept(g) => this.push(*g),
                 Outcome::Irrelevant => {}
+                Outcome::OverBudget => return Err(budget.error(s)),
             }
-        }
-        kept_count += this.len();
-        if kept_count > MAX_KEPT {
-            return Err(too_much(&format!("{MAX_KEPT} granules in the window")));
         }
         empty_blocks = if this.is_empty() { empty_blocks + 1 } else { 0 };
         kept.push(this);
@@ -271,16 +257,19 @@ pub fn simulate_count(s: &Scenario, window: TimeWindow, count: usize) -> Result<
     let span = (window.end_s - window.start_s) + on_vane + in_flight + 0.5 * wait;
     let slot = span / count.max(1) as f64;
     let t0 = window.end_s - span;
-    let results: Vec<Drop> = (0..count)
+    let budget = Budget::new();
+    let results: Vec<Outcome> = (0..count)
         .into_par_iter()
-        .map(|i| simulate_drop(&setup, i as i64, i, t0 + i as f64 * slot, slot))
+        .map(|i| budget.drop(&setup, i as i64, i, (t0 + i as f64 * slot, slot), |_| true))
         .collect();
     let mut granules = Vec::with_capacity(count);
     let mut stuck = 0;
     for r in results {
         match r {
-            Drop::Stuck => stuck += 1,
-            Drop::Thrown(g) => granules.push(*g),
+            Outcome::Stuck => stuck += 1,
+            Outcome::Kept(g) => granules.push(*g),
+            Outcome::Irrelevant => {}
+            Outcome::OverBudget => return Err(budget.error(s)),
         }
     }
     Ok(Simulation {

@@ -197,6 +197,9 @@ impl VanePath {
     }
 }
 
+/// Bytes of one stored node of a [`VanePath`].
+pub const NODE_BYTES: usize = std::mem::size_of::<Node>();
+
 /// Why a granule never reached the tip.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stuck {
@@ -213,6 +216,18 @@ pub enum Stuck {
 /// Slides from rest at `s0` to the tip. Returns the path, or why the
 /// granule stays on the disc.
 pub fn slide(params: &VaneParams, s0: f64) -> Result<VanePath, Stuck> {
+    slide_counting(params, s0).0
+}
+
+/// [`slide`], with the number of RK4 steps it took (a stuck granule's
+/// work counts toward the simulation's budget too).
+pub fn slide_counting(params: &VaneParams, s0: f64) -> (Result<VanePath, Stuck>, usize) {
+    let mut steps = 0;
+    let result = slide_steps(params, s0, &mut steps);
+    (result, steps)
+}
+
+fn slide_steps(params: &VaneParams, s0: f64, steps: &mut usize) -> Result<VanePath, Stuck> {
     let eq = Sliding::new(params);
     let p = params;
     let node = |t: f64, s: f64, v: f64| Node {
@@ -236,6 +251,7 @@ pub fn slide(params: &VaneParams, s0: f64) -> Result<VanePath, Stuck> {
     let kink_speed = p.omega * p.offset / (2.0 * p.cone.cos());
     let mut kink_done = false;
     for _ in 0..max_steps {
+        *steps += 1;
         let last = nodes[nodes.len() - 1];
         let (s1, v1) = eq.rk4(last.s, last.v, h);
         if s1 >= p.s_tip {

@@ -26,6 +26,7 @@ impl Scenario {
         self.validate_feed()?;
         self.validate_exposure_and_flight()?;
         validate_sections(self)?;
+        self.validate_budget()?;
         self.validate_rig()
     }
 
@@ -34,12 +35,18 @@ impl Scenario {
         check_closed("exposure.start_s", e.start_s, -1e6, 1e6)?;
         check_left_open("exposure.duration_ms", e.duration_ms, 0.0, 10_000.0)?;
         let f = &self.flight;
-        check_left_open(
-            "flight.max_radius_m",
-            f.max_radius_m,
-            self.disc.vane_radius_m,
-            1000.0,
-        )?;
+        // Named with the vane radius it must exceed: the default radius
+        // fails only because disc.vane_radius_m, the field written, is large.
+        if !(f.max_radius_m.is_finite()
+            && f.max_radius_m > self.disc.vane_radius_m
+            && f.max_radius_m <= 1000.0)
+        {
+            return Err(Error::invalid(
+                "flight.max_radius_m",
+                f.max_radius_m,
+                format!("(disc.vane_radius_m = {}, 1000]", self.disc.vane_radius_m),
+            ));
+        }
         check_left_open("flight.max_time_s", f.max_time_s, 0.0, 100.0)?;
         check_left_open("flight.step_ms", f.step_ms, 0.0, 10.0)?;
         check_closed(
@@ -120,7 +127,9 @@ impl Scenario {
             ));
         }
         self.validate_derived_pitch()?;
-        check_closed("disc.step_deg", d.step_deg, 1e-3, 5.0)?;
+        // The slide is followed for up to 100 revolutions: 36000 / step_deg
+        // nodes, 3.6 million (115 MB) at the finest step.
+        check_closed("disc.step_deg", d.step_deg, 0.01, 5.0)?;
         Ok(())
     }
 
@@ -307,6 +316,12 @@ fn validate_light_and_sensor(
     check_left_open(
         "lighting.spot_beam_half_angle_deg",
         l.spot_beam_half_angle_deg,
+        0.0,
+        90.0,
+    )?;
+    check_left_open(
+        "lighting.spot_beam_vertical_half_angle_deg",
+        l.spot_beam_vertical_half_angle_deg,
         0.0,
         90.0,
     )?;

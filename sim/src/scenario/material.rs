@@ -97,6 +97,16 @@ impl MaterialPreset {
     }
 }
 
+impl Material {
+    /// Mean granule mass, kg (E[d³] of the normal, truncation neglected):
+    /// the mass that sets the simulation's drop slots.
+    pub fn mean_mass_kg(&self) -> f64 {
+        let d = self.diameter_mean_mm * 1e-3;
+        let sd = self.diameter_sd_mm * 1e-3;
+        self.density_kg_per_m3 * std::f64::consts::PI / 6.0 * (d * d * d + 3.0 * d * sd * sd)
+    }
+}
+
 /// `[granules]`: a preset plus optional overrides of any of its fields.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

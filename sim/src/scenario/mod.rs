@@ -57,6 +57,7 @@
 //! sector and the vane offsets are world polar angles at `t = 0`, measured
 //! counter-clockwise seen from above whatever the disc's sense.
 
+pub mod budget;
 mod checks;
 pub mod material;
 pub mod optics;

@@ -438,3 +438,95 @@ proptest::proptest! {
         }
     }
 }
+
+/// The error of BASE with `from` replaced by `to` (panics if accepted).
+fn refusal(from: &str, to: &str) -> String {
+    assert!(BASE.contains(from), "case {from:?} does not apply");
+    match Scenario::from_toml_str(&BASE.replace(from, to)) {
+        Ok(_) => panic!("{to:?} was accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn issue_11_item_3_window_drops_are_bounded_up_front() {
+    // 300 kg/s over 10 s of KCl (mean mass 3.15e-5 kg): 9.5e7 drops, far
+    // beyond the 50,000 the window may hold; 4 GB on the old code.
+    let err = refusal(
+        "mass_flow_kg_per_s = 0.15\n\n[exposure]\nstart_s = 0.0\nduration_ms = 35.0",
+        "mass_flow_kg_per_s = 300.0\n\n[exposure]\nstart_s = 0.0\nduration_ms = 10000.0",
+    );
+    for name in ["feed.mass_flow_kg_per_s", "exposure.duration_ms", "50000"] {
+        assert!(err.contains(name), "{name} missing from {err}");
+    }
+    // Just inside: 0.15 kg/s over 10 s is 0.15 · 10 / 3.153e-5 ≈ 47,600 drops.
+    let s = Scenario::from_toml_str(&BASE.replace("duration_ms = 35.0", "duration_ms = 10000.0"))
+        .unwrap();
+    let kcl_mean_mass = 1990.0 * std::f64::consts::PI / 6.0 * (27e-9 + 3.0 * 3e-3 * 0.36e-6);
+    assert!((s.window_drops() - 1.5 / kcl_mean_mass).abs() < 1e-6 * s.window_drops());
+}
+
+#[test]
+fn issue_11_item_3_flight_steps_per_granule_are_bounded() {
+    // 100 s at 0.1 ms: a million nodes (80 MB) per granule.
+    let err = refusal(
+        "[exposure]",
+        "[flight]\nmax_time_s = 100.0\nstep_ms = 0.1\n[exposure]",
+    );
+    for name in ["flight.max_time_s", "flight.step_ms", "200000"] {
+        assert!(err.contains(name), "{name} missing from {err}");
+    }
+    // 100 s at 0.5 ms is 200,000 steps: the limit itself is allowed.
+    Scenario::from_toml_str(&BASE.replace(
+        "[exposure]",
+        "[flight]\nmax_time_s = 100.0\nstep_ms = 0.5\n[exposure]",
+    ))
+    .unwrap();
+}
+
+#[test]
+fn issue_11_item_3_camera_pixels_are_bounded() {
+    // 65536 × 65536 is 4.3e9 pixels: each f32 layer alone would be 17 GB.
+    let err = refusal(
+        "[exposure]",
+        "[camera]\nwidth_px = 65536\nheight_px = 65536\n[exposure]",
+    );
+    for name in ["camera.width_px", "camera.height_px", "4194304"] {
+        assert!(err.contains(name), "{name} missing from {err}");
+    }
+    let err = refusal(
+        "[exposure]",
+        "[camera]\nwidth_px = 2049\nheight_px = 2048\n[exposure]",
+    );
+    assert!(err.contains("camera.width_px"), "{err}");
+}
+
+#[test]
+fn issue_11_item_5_vertical_beam_angle_is_validated() {
+    for bad in ["nan", "-40.0", "0.0", "90.5"] {
+        let err = refusal(
+            "[exposure]",
+            &format!("[lighting]\nspot_beam_vertical_half_angle_deg = {bad}\n[exposure]"),
+        );
+        assert!(
+            err.contains("lighting.spot_beam_vertical_half_angle_deg"),
+            "{bad}: {err}"
+        );
+    }
+}
+
+#[test]
+fn issue_11_fuzz_580_a_default_field_is_named_with_the_field_written() {
+    // A vane radius beyond the default flight.max_radius_m (1.5 m): the
+    // error must name disc.vane_radius_m, the field the user wrote.
+    let err = refusal("vane_radius_m = 0.391", "vane_radius_m = 3.91");
+    assert!(err.contains("flight.max_radius_m"), "{err}");
+    assert!(err.contains("disc.vane_radius_m = 3.91"), "{err}");
+}
+
+#[test]
+fn issue_11_vane_step_is_bounded() {
+    // 36000 / 0.001 = 3.6e7 slide nodes (1.15 GB) for one slow granule.
+    let err = refusal("vane_offset_m = -0.024", "vane_offset_m = -0.024\nstep_deg = 0.001");
+    assert!(err.contains("disc.step_deg"), "{err}");
+}
