@@ -14,6 +14,8 @@
 //! The figures behind the values (release build, 2 cores) are in README's
 //! limits table.
 
+use model::limits::Limit;
+
 use super::Scenario;
 use crate::error::Error;
 
@@ -25,15 +27,16 @@ pub const MAX_WINDOW_DROPS: f64 = 50_000.0;
 /// `flight.step_ms`): a path holds 80 bytes per step.
 pub const MAX_FLIGHT_STEPS: f64 = 200_000.0;
 /// Most camera pixels (width × height). A render holds up to 85 f32 layers
-/// of the padded frame (the footprint layers of `render::accumulate`, up to
+/// of the padded frame (1.05 GB at this size) (the footprint layers of `render::accumulate`, up to
 /// σ = 6.5 px, and the static scene) besides its f64 buffers.
-pub const MAX_CAMERA_PIXELS: f64 = 4_194_304.0;
+pub const MAX_CAMERA_PIXELS: f64 = 3_000_000.0;
 /// Most drops one simulation follows (each costs tens of microseconds).
 pub const MAX_DROPS: usize = 1_000_000;
-/// Most granules one simulation keeps (the render's cost is per granule).
+/// Most granules one simulation keeps (the render's cost is per granule);
+/// also the most `impact_screen.granules`.
 pub const MAX_KEPT: usize = 60_000;
 /// Most bytes of granule paths one simulation keeps.
-pub const MAX_KEPT_BYTES: usize = 1 << 30;
+pub const MAX_KEPT_BYTES: usize = 512 << 20;
 /// Most RK4 steps (on the vanes and in flight) one simulation does.
 pub const MAX_STEPS: u64 = 500_000_000;
 
@@ -48,7 +51,7 @@ impl Scenario {
     /// is within its own range).
     pub(super) fn validate_budget(&self) -> Result<(), Error> {
         let drops = self.window_drops();
-        if !(drops <= MAX_WINDOW_DROPS) {
+        if !Limit::closed(0.0, MAX_WINDOW_DROPS).contains(drops) {
             return Err(Error::invalid(
                 "feed.mass_flow_kg_per_s",
                 self.feed.mass_flow_kg_per_s,
@@ -62,7 +65,7 @@ impl Scenario {
         }
         let f = &self.flight;
         let steps = f.max_time_s / (f.step_ms * 1e-3);
-        if !(steps <= MAX_FLIGHT_STEPS) {
+        if !Limit::closed(0.0, MAX_FLIGHT_STEPS).contains(steps) {
             return Err(Error::invalid(
                 "flight.max_time_s",
                 f.max_time_s,

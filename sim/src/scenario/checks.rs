@@ -402,7 +402,13 @@ fn validate_references(
             i.azimuth_min_deg,
             i.azimuth_min_deg + 360.0,
         )?;
-        check_closed("impact_screen.granules", i.granules as f64, 1.0, 100000.0)?;
+        // The thrown granules are all kept (`simulate_count`).
+        check_closed(
+            "impact_screen.granules",
+            i.granules as f64,
+            1.0,
+            super::budget::MAX_KEPT as f64,
+        )?;
     }
     Ok(())
 }

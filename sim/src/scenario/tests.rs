@@ -491,12 +491,12 @@ fn issue_11_item_3_camera_pixels_are_bounded() {
         "[exposure]",
         "[camera]\nwidth_px = 65536\nheight_px = 65536\n[exposure]",
     );
-    for name in ["camera.width_px", "camera.height_px", "4194304"] {
+    for name in ["camera.width_px", "camera.height_px", "3000000"] {
         assert!(err.contains(name), "{name} missing from {err}");
     }
     let err = refusal(
         "[exposure]",
-        "[camera]\nwidth_px = 2049\nheight_px = 2048\n[exposure]",
+        "[camera]\nwidth_px = 2048\nheight_px = 1465\n[exposure]",
     );
     assert!(err.contains("camera.width_px"), "{err}");
 }
@@ -527,6 +527,20 @@ fn issue_11_fuzz_580_a_default_field_is_named_with_the_field_written() {
 #[test]
 fn issue_11_vane_step_is_bounded() {
     // 36000 / 0.001 = 3.6e7 slide nodes (1.15 GB) for one slow granule.
-    let err = refusal("vane_offset_m = -0.024", "vane_offset_m = -0.024\nstep_deg = 0.001");
+    let err = refusal(
+        "vane_offset_m = -0.024",
+        "vane_offset_m = -0.024\nstep_deg = 0.001",
+    );
     assert!(err.contains("disc.step_deg"), "{err}");
+}
+
+#[test]
+fn issue_11_impact_screen_granules_are_all_kept_within_the_cap() {
+    // 100,000 was accepted and then refused by the simulation's 60,000 cap.
+    let err = refusal(
+        "[exposure]",
+        "[impact_screen]\ngranules = 60001\n[exposure]",
+    );
+    assert!(err.contains("impact_screen.granules"), "{err}");
+    assert!(err.contains("60000"), "{err}");
 }
