@@ -69,10 +69,10 @@ fn main() -> ExitCode {
         }
         let t0 = Instant::now();
         match run_child(target, seed, 0, cases, false) {
-            Ok(()) => {
+            Ok(stats) => {
                 passed += 1;
                 println!(
-                    "fuzz {target}: {cases} inputs, seed {seed}, ok in {:.1} s",
+                    "fuzz {target}: {cases} inputs ({stats}), seed {seed}, ok in {:.1} s",
                     t0.elapsed().as_secs_f64()
                 );
             }
@@ -92,7 +92,8 @@ fn main() -> ExitCode {
 
 /// Runs inputs `start..end` of `target` in a capped child; on a crash, runs
 /// them again with tracing to name the input.
-fn run_child(target: &str, seed: u64, start: u64, end: u64, trace: bool) -> Result<(), String> {
+/// Returns the worker's counts, "A accepted, R refused".
+fn run_child(target: &str, seed: u64, start: u64, end: u64, trace: bool) -> Result<String, String> {
     let exe = std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?;
     let out = Command::new("sh")
         .arg("-c")
@@ -105,10 +106,17 @@ fn run_child(target: &str, seed: u64, start: u64, end: u64, trace: bool) -> Resu
         .env("FUZZ_TRACE", if trace { "1" } else { "0" })
         .output()
         .map_err(|e| format!("spawning the worker: {e}"))?;
-    if out.status.success() {
-        return Ok(());
-    }
     let stderr = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        let counts = stderr
+            .lines()
+            .filter_map(|l| l.strip_prefix("fuzz-stats "))
+            .next_back()
+            .and_then(|l| l.split_once(' '))
+            .map(|(a, r)| format!("{a} accepted, {r} refused"))
+            .unwrap_or_else(|| "no counts".into());
+        return Ok(counts);
+    }
     if !trace {
         // Name the input: the traced run prints each index before it runs.
         run_child(target, seed, start, end, true)?;
@@ -133,6 +141,7 @@ fn worker(target: &str) -> ExitCode {
     let end = env_u64("FUZZ_END", 0);
     let trace = env_u64("FUZZ_TRACE", 0) == 1;
     let mut ctx = targets::Context::new(target);
+    let mut accepted = 0u64;
     for k in start..end {
         if trace {
             eprintln!("fuzz-input {k}");
@@ -142,7 +151,8 @@ fn worker(target: &str) -> ExitCode {
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| ctx.run_one(seed, k)));
         let took = t0.elapsed().as_secs_f64();
         match outcome {
-            Ok(Ok(())) => {}
+            Ok(Ok(true)) => accepted += 1,
+            Ok(Ok(false)) => {}
             Ok(Err(why)) => {
                 eprintln!("fuzz-input {k}\n{target} input {k}: {why}");
                 return ExitCode::FAILURE;
@@ -160,5 +170,6 @@ fn worker(target: &str) -> ExitCode {
             return ExitCode::FAILURE;
         }
     }
+    eprintln!("fuzz-stats {accepted} {}", end - start - accepted);
     ExitCode::SUCCESS
 }

@@ -49,7 +49,9 @@ impl Context {
         60.0
     }
 
-    pub fn run_one(&mut self, seed: u64, k: u64) -> Result<(), String> {
+    /// Runs input `k`: `Ok(true)` when the input was accepted (and its
+    /// result checked), `Ok(false)` when it was refused with a good error.
+    pub fn run_one(&mut self, seed: u64, k: u64) -> Result<bool, String> {
         let mut rng = Rng::for_input(seed, k);
         match self.target.as_str() {
             "scenario" => self.scenario(&mut rng),
@@ -60,12 +62,12 @@ impl Context {
         }
     }
 
-    fn scenario(&mut self, rng: &mut Rng) -> Result<(), String> {
+    fn scenario(&mut self, rng: &mut Rng) -> Result<bool, String> {
         let base = rng.pick(&self.scenarios).clone();
         let (text, names) = mutate_toml(&base, rng);
         let s = match Scenario::from_toml_str(&text) {
             Ok(s) => s,
-            Err(e) => return names_a_field(&e.to_string(), &names, &text),
+            Err(e) => return names_a_field(&e.to_string(), &names, &text).map(|()| false),
         };
         // A scenario that validates always renders: its rig validates, and
         // the granules of its window can be simulated (and, for some, the
@@ -85,17 +87,20 @@ impl Context {
                 }
             }
         }
-        if rng.chance(0.02) {
-            let _ = sim::render::render_exposure(&s, 0);
+        if rng.chance(0.02)
+            && let Err(e) = sim::render::render_exposure(&s, 0)
+            && e.to_string().trim().is_empty()
+        {
+            return Err(format!("render failed with an empty message\n{text}"));
         }
-        Ok(())
+        Ok(true)
     }
 
-    fn rig(&mut self, rng: &mut Rng) -> Result<(), String> {
+    fn rig(&mut self, rng: &mut Rng) -> Result<bool, String> {
         let (text, names) = mutate_toml(&self.rig, rng);
         let rig = match Rig::from_toml_str(&text) {
             Ok(r) => r,
-            Err(e) => return names_a_field(&e.to_string(), &names, &text),
+            Err(e) => return names_a_field(&e.to_string(), &names, &text).map(|()| false),
         };
         // An accepted rig measures an image of its size without trouble
         // (images up to 4 Mpx; larger ones are the image target's business).
@@ -108,18 +113,33 @@ impl Context {
                 &text,
             )?;
         }
-        Ok(())
+        Ok(true)
     }
 
-    fn image(&mut self, rng: &mut Rng) -> Result<(), String> {
+    fn image(&mut self, rng: &mut Rng) -> Result<bool, String> {
         let (w, h) = (1 + rng.below(48) as u32, 1 + rng.below(48) as u32);
         let mut bytes = encode_random(w, h, rng);
-        if rng.chance(0.9) {
+        let mutated = rng.chance(0.9);
+        if mutated {
             mutate_image(&mut bytes, rng);
         }
         let path = self.dir.join("input.img");
         std::fs::write(&path, &bytes).map_err(|e| format!("writing the input: {e}"))?;
-        match pipeline::load_image(&path) {
+        // Half the time as `measure` loads it: against the rig's size.
+        let with_rig = rng.chance(0.5);
+        let loaded = if with_rig {
+            pipeline::load_image_for(&path, w, h)
+        } else {
+            pipeline::load_image(&path)
+        };
+        if !mutated && let Err(e) = &loaded {
+            return Err(format!("a valid {w} × {h} image was refused: {e}"));
+        }
+        match loaded {
+            Ok(img) if with_rig && (img.width, img.height) != (w, h) => Err(format!(
+                "loaded {} × {} for a rig of {w} × {h}",
+                img.width, img.height
+            )),
             Ok(img) => {
                 if img.data.len() != img.width as usize * img.height as usize {
                     return Err(format!(
@@ -129,10 +149,10 @@ impl Context {
                         img.height
                     ));
                 }
-                Ok(())
+                Ok(true)
             }
             Err(e) if e.to_string().trim().is_empty() => Err("an empty error message".into()),
-            Err(_) => Ok(()),
+            Err(_) => Ok(false),
         }
     }
 }
@@ -196,7 +216,7 @@ fn encode_random(w: u32, h: u32, rng: &mut Rng) -> Vec<u8> {
 
 /// A random small rig (every field within its documented range) and a
 /// random image: noise, lines, extreme values, non-finite pixels.
-fn measure_random(rng: &mut Rng) -> Result<(), String> {
+fn measure_random(rng: &mut Rng) -> Result<bool, String> {
     let (w, h) = (16 + rng.below(145) as u32, 16 + rng.below(145) as u32);
     let f = rng.uniform(20.0, 400.0);
     let pitch = 9e-6;
@@ -226,7 +246,10 @@ fn measure_random(rng: &mut Rng) -> Result<(), String> {
         Ok(r) => r,
         // Ranges that depend on each other (the vane circle within the
         // image) are refused with a field name.
-        Err(e) => return names_a_field(&e.to_string(), &key_names(&text.parse().unwrap()), &text),
+        Err(e) => {
+            return names_a_field(&e.to_string(), &key_names(&text.parse().unwrap()), &text)
+                .map(|()| false);
+        }
     };
     let mut img = GrayImage::filled(w, h, rng.uniform(0.0, 1000.0) as f32);
     for _ in 0..rng.below(6) {
@@ -272,11 +295,11 @@ fn measure_random(rng: &mut Rng) -> Result<(), String> {
 fn check_measurement(
     result: Result<Measurement, pipeline::Error>,
     text: &str,
-) -> Result<(), String> {
+) -> Result<bool, String> {
     let m = match result {
         Ok(m) => m,
         Err(e) if e.to_string().trim().is_empty() => return Err("an empty error message".into()),
-        Err(_) => return Ok(()),
+        Err(_) => return Ok(false),
     };
     for t in &m.trajectories {
         let xs = [
@@ -295,5 +318,5 @@ fn check_measurement(
             return Err(format!("a trajectory with non-finite values {t:?}\n{text}"));
         }
     }
-    Ok(())
+    Ok(true)
 }
