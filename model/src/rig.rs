@@ -161,6 +161,14 @@ impl Rig {
         let i = &self.image;
         limits::IMAGE_SIDE_PX.check("image.width_px", i.width_px as f64)?;
         limits::IMAGE_SIDE_PX.check("image.height_px", i.height_px as f64)?;
+        let pixels = i.width_px as u64 * i.height_px as u64;
+        if pixels > limits::IMAGE_PIXELS {
+            return Err(Error::invalid(
+                "image.width_px × image.height_px",
+                pixels,
+                format!("at most {} pixels", limits::IMAGE_PIXELS),
+            ));
+        }
         let c = &self.camera;
         limits::FOCAL_PX.check("camera.fx_px", c.fx_px)?;
         limits::FOCAL_PX.check("camera.fy_px", c.fy_px)?;
@@ -419,6 +427,11 @@ mod tests {
             ),
             ("fx_px = 944.44", "fx_px = 2000.0", "camera.fx_px"),
             ("width_px = 1008", "width_px = 4", "image.width_px"),
+            (
+                "width_px = 1008\nheight_px = 1018",
+                "width_px = 65536\nheight_px = 65536",
+                "image.width_px × image.height_px",
+            ),
         ];
         for (from, to, field) in cases {
             let err = Rig::from_toml_str(&EXAMPLE.replace(from, to)).unwrap_err();

@@ -25,13 +25,13 @@ use crate::gray::GrayImage;
 
 /// Widest and tallest image a file may declare, pixels (the rig's own
 /// bound on `[image]`).
-pub const MAX_IMAGE_SIDE_PX: u32 = 65_536;
+pub const MAX_IMAGE_SIDE_PX: u32 = model::limits::IMAGE_SIDE_PX.hi as u32;
 
 /// Most pixels an image may have, declared by a file or measured: 2^25
 /// (33.5 Mpx, e.g. 6000 × 5000). The measurement holds about 45 bytes per
 /// pixel (the image in `f32`, the filter's responses, the line images), so
 /// this keeps it within about 1.5 GB.
-pub const MAX_IMAGE_PIXELS: u64 = 1 << 25;
+pub const MAX_IMAGE_PIXELS: u64 = model::limits::IMAGE_PIXELS;
 
 /// The decoder's own buffers beyond the decoded pixels (PNG rows and
 /// inflate window, TIFF strips, metadata chunks), bytes.
