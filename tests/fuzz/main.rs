@@ -25,9 +25,9 @@ mod targets;
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
-/// Address-space cap of a child, KiB: the bound on any accepted
-/// input (2 GB), plus what the test binary itself maps.
-const MEMORY_CAP_KIB: u64 = 2_500_000;
+/// Address-space cap of a child, KiB: the bound on what any accepted input
+/// may use (2 GB), counting what the test binary itself maps.
+const MEMORY_CAP_KIB: u64 = 2_000_000;
 
 fn env_u64(name: &str, default: u64) -> u64 {
     match std::env::var(name) {
