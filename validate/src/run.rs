@@ -9,7 +9,7 @@ use model::limits::check_closed;
 use model::rig::Rig;
 use model::stats::mean;
 use nalgebra::Point2;
-use pipeline::{GrayImage, MeasureOptions, Measurement, Trajectory};
+use pipeline::{GrayImage, MeasureOptions, Measurement, Scratch, Trajectory};
 use serde::{Deserialize, Serialize};
 use sim::render::{self, RenderedExposure};
 use sim::scenario::{Kind, Scenario};
@@ -241,13 +241,14 @@ fn render_and_measure(
     rig: &Rig,
     index: usize,
     opts: &MeasureOptions,
+    scratch: &mut Scratch,
 ) -> Result<Measured, Error> {
     let t_render = Instant::now();
     let exposure = render::render_exposure(s, index)?;
     let render_ms = t_render.elapsed().as_secs_f64() * 1e3;
     let image = GrayImage::from_dynamic(&exposure.image)?;
     let t_measure = Instant::now();
-    let m = pipeline::measure(&image, rig, opts)?;
+    let m = pipeline::measure_with(scratch, &image, rig, opts)?;
     let pipeline_ms = t_measure.elapsed().as_secs_f64() * 1e3;
     Ok(Measured {
         exposure,
@@ -496,9 +497,11 @@ pub fn validate_scenario(
     let center = lens.ideal_from_raw(rig.center_raw()).0;
     let (r_in, r_out) = rig.ring_px();
     let mut gathered = Gathered::default();
+    // One set of buffers for every exposure: no fresh pages per image.
+    let mut scratch = Scratch::default();
     for k in 0..opts.images {
         let index = opts.first_image + k;
-        let x = render_and_measure(s, &rig, index, &opts.measure)?;
+        let x = render_and_measure(s, &rig, index, &opts.measure, &mut scratch)?;
         let items = truth_items(&x.exposure, &lens);
         let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
         let mt = match_lines(
