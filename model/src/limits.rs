@@ -121,9 +121,10 @@ pub const VANE_PITCH_DEG: Limit = Limit::closed(-60.0, 60.0);
 pub const CONE_ANGLE_DEG: Limit = Limit::right_open(0.0, 45.0);
 /// Image width and height, pixels.
 pub const IMAGE_SIDE_PX: Limit = Limit::closed(16.0, 65_536.0);
-/// Pixels of one image (width × height): what a measurement may hold, at
-/// about 45 bytes a pixel (1.5 GB at the limit).
-pub const IMAGE_PIXELS: u64 = 1 << 25;
+/// Pixels of one image (width × height), 2^24 (16.8 Mpx, e.g. 4096 ×
+/// 4096): a measurement whose ring covers the whole frame holds about
+/// 80 bytes a pixel (2.67 GB measured at 2^25), so 1.3 GB at the limit.
+pub const IMAGE_PIXELS: u64 = 1 << 24;
 /// Focal length over pixel pitch, pixels.
 pub const FOCAL_PX: Limit = Limit::closed(1.0, 1e6);
 /// Each OpenCV distortion coefficient.

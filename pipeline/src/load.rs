@@ -27,10 +27,11 @@ use crate::gray::GrayImage;
 /// bound on `[image]`).
 pub const MAX_IMAGE_SIDE_PX: u32 = model::limits::IMAGE_SIDE_PX.hi as u32;
 
-/// Most pixels an image may have, declared by a file or measured: 2^25
-/// (33.5 Mpx, e.g. 6000 × 5000). The measurement holds about 45 bytes per
+/// Most pixels an image may have, declared by a file or measured: 2^24
+/// (16.8 Mpx, e.g. 4096 × 4096; `model::limits::IMAGE_PIXELS`). The
+/// measurement holds up to about 80 bytes per
 /// pixel (the image in `f32`, the filter's responses, the line images), so
-/// this keeps it within about 1.5 GB.
+/// this keeps it within about 1.3 GB.
 pub const MAX_IMAGE_PIXELS: u64 = model::limits::IMAGE_PIXELS;
 
 /// The decoder's own buffers beyond the decoded pixels (PNG rows and
@@ -306,7 +307,7 @@ mod tests {
             matches!(e, Error::DeclaredSize { width: 20_000, .. }),
             "{e}"
         );
-        assert!(e.to_string().contains("33554432 pixels"), "{e}");
+        assert!(e.to_string().contains("16777216 pixels"), "{e}");
     }
 
     #[test]
