@@ -9,7 +9,7 @@
 //! - [`overlap`]: the overlapped pattern of adjacent passes at a working
 //!   width W, racetrack or to-and-fro; its coefficient of variation;
 //!   CV against W; the working width and every admissible interval.
-//! - [`error::Error`]: what a bad tray row or working width reports.
+//! - Errors are `model::Error` (a field, its value and the allowed range).
 //!
 //! # Conventions
 //! - Tractor frame: `x` along the driving direction (forward), `y` across
@@ -25,8 +25,7 @@
 
 #![forbid(unsafe_code)]
 
-pub mod error;
 pub mod overlap;
 pub mod trays;
 
-pub use error::Error;
+pub use model::Error;

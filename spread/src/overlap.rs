@@ -8,8 +8,8 @@
 
 use serde::Serialize;
 
-use crate::error::Error;
 use crate::trays::Pattern;
+use model::Error;
 
 /// How adjacent passes are driven.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,6 +1,6 @@
 //! The transverse row of collecting trays and the single-pass pattern.
 
-use crate::error::Error;
+use model::Error;
 
 /// Most trays in one row: a ±100 m row of 1 cm trays; far past any test.
 pub const MAX_TRAYS: usize = 20_000;

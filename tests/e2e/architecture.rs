@@ -30,6 +30,8 @@ const LAYERS: &[(&str, &[&str], &[&str])] = &[
     ("model", &[], &["sim", "pipeline", "validate"]),
     ("sim", &["model"], &["pipeline", "validate"]),
     ("pipeline", &["model"], &["sim", "validate"]),
+    // The spread pattern is predicted on the measurement side.
+    ("spread", &["model"], &["sim", "pipeline", "validate"]),
     ("validate", &["model", "sim", "pipeline"], &[]),
 ];
 
@@ -197,7 +199,7 @@ fn the_workspace_keeps_its_layers() {
         .filter_map(|p| p["name"].as_str())
         .collect();
     // The metadata is the workspace's, not an empty or foreign document.
-    for n in ["model", "sim", "pipeline", "validate", ROOT] {
+    for n in ["model", "sim", "pipeline", "spread", "validate", ROOT] {
         assert!(names.contains(n), "no package {n} in {names:?}");
     }
     let v = violations(&metadata);
@@ -263,10 +265,11 @@ const N: &str = "normal";
 
 /// The intended workspace, with `extra` dependencies added to one package.
 fn workspace_doc(extra: (&str, &[Dep])) -> Value {
-    let mut pkgs: [Pkg; 5] = [
+    let mut pkgs: [Pkg; 6] = [
         ("model", true, vec![("serde", N)]),
         ("sim", true, vec![("model", N), ("rand", N)]),
         ("pipeline", true, vec![("model", N), ("approx", "dev")]),
+        ("spread", true, vec![("model", N)]),
         (
             "validate",
             true,
@@ -366,6 +369,7 @@ fn a_path_through_another_crate_is_found() {
         ("helper", true, vec![("model", N), ("sim", "dev")]),
         ("sim", true, vec![("model", N)]),
         ("pipeline", true, vec![("model", N), ("helper", N)]),
+        ("spread", true, vec![("model", N)]),
         (
             "validate",
             true,

@@ -167,6 +167,19 @@ pub fn scenario_error(problem: RigProblem, s: &Scenario) -> Error {
     }
 }
 
+/// A 200 × 200 camera with the default one's field of view, over the axle:
+/// the small camera of the render tests.
+#[cfg(test)]
+pub(crate) fn small_test_camera() -> Camera {
+    camera_from_config(&crate::scenario::optics::CameraConfig {
+        width_px: 200,
+        height_px: 200,
+        pixel_pitch_m: 9e-6 * 1008.0 / 200.0,
+        offset_y_m: 0.0,
+        ..crate::scenario::optics::CameraConfig::default()
+    })
+}
+
 /// Where a raw pixel's line of sight meets the horizontal plane `z = z_w`
 /// (world), or `None` if it never does in front of the camera.
 pub fn ray_to_plane(cam: &Camera, p: RawPixel, z_w: f64) -> Option<Point3<f64>> {

@@ -174,17 +174,9 @@ impl RayGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::camera::camera_from_config;
-    use crate::scenario::optics::CameraConfig;
 
     fn small_cam() -> Camera {
-        camera_from_config(&CameraConfig {
-            width_px: 200,
-            height_px: 200,
-            pixel_pitch_m: 9e-6 * 1008.0 / 200.0,
-            offset_y_m: 0.0,
-            ..CameraConfig::default()
-        })
+        crate::render::camera::small_test_camera()
     }
 
     #[test]
