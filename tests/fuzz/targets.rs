@@ -65,6 +65,7 @@ impl Context {
     fn scenario(&mut self, rng: &mut Rng) -> Result<bool, String> {
         let base = rng.pick(&self.scenarios).clone();
         let (text, names) = mutate_toml(&base, rng);
+        dump(&text);
         let s = match Scenario::from_toml_str(&text) {
             Ok(s) => s,
             Err(e) => return names_a_field(&e.to_string(), &names, &text).map(|()| false),
@@ -125,6 +126,11 @@ impl Context {
         }
         let path = self.dir.join("input.img");
         std::fs::write(&path, &bytes).map_err(|e| format!("writing the input: {e}"))?;
+        if std::env::var_os("FUZZ_DUMP").is_some_and(|v| v == "1") {
+            let copy = std::env::temp_dir().join("spreadcam-fuzz-image.img");
+            eprintln!("--- input written to {} ---", copy.display());
+            let _ = std::fs::write(copy, &bytes);
+        }
         // Half the time as `measure` loads it: against the rig's size.
         let with_rig = rng.chance(0.5);
         let loaded = if with_rig {
@@ -160,6 +166,13 @@ impl Context {
 impl Drop for Context {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// With `FUZZ_DUMP=1`, the input's text on stderr (to reproduce one input).
+fn dump(text: &str) {
+    if std::env::var_os("FUZZ_DUMP").is_some_and(|v| v == "1") {
+        eprintln!("--- input ---\n{text}\n---");
     }
 }
 

@@ -383,7 +383,10 @@ fn validate_references(
             check_closed("rope.theta_vane_deg", *a, -360.0, 360.0)?;
         }
         check_left_open("rope.diameter_m", r.diameter_m, 0.0, 0.05)?;
-        check_left_open("rope.length_m", r.length_m, 0.0, 10.0)?;
+        // The camera sees about a metre of the ejection plane; a longer rope
+        // adds nothing, and one that rises to the camera's height projects
+        // without bound (an 8 m rope took 444 s to render).
+        check_left_open("rope.length_m", r.length_m, 0.0, 2.0)?;
         check_left_open("rope.brightness", r.brightness, 0.0, 1.0)?;
     }
     if let Some(i) = impact_screen {

@@ -544,3 +544,18 @@ fn issue_11_impact_screen_granules_are_all_kept_within_the_cap() {
     assert!(err.contains("impact_screen.granules"), "{err}");
     assert!(err.contains("60000"), "{err}");
 }
+
+#[test]
+fn issue_11_a_rope_reaching_the_camera_is_refused() {
+    // The fuzzer's input 110699 (seed 1): the steep rope 8 m long rises to
+    // the camera's height and took 444 s to render; 2 m renders in 0.2 s.
+    let rope = include_str!("../../../scenarios/rope-steep.toml");
+    let long = rope.replace("length_m = 0.8", "length_m = 8.0");
+    assert_ne!(long, rope);
+    let err = Scenario::from_toml_str(&long).unwrap_err().to_string();
+    assert!(
+        err.starts_with("rope.length_m = 8 is out of range"),
+        "{err}"
+    );
+    Scenario::from_toml_str(&rope.replace("length_m = 0.8", "length_m = 2.0")).unwrap();
+}
