@@ -13,19 +13,13 @@ use std::process::Command;
 
 /// The paper's KCl scenario on a 336 × 340 sensor of the same field.
 fn small_kcl(dir: &Path) -> std::path::PathBuf {
-    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-concave-kcl.toml");
-    let mut table: toml::Table = std::fs::read_to_string(base).unwrap().parse().unwrap();
-    let cam = table
-        .entry("camera")
-        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-        .as_table_mut()
-        .unwrap();
-    cam.insert("width_px".into(), 336.into());
-    cam.insert("height_px".into(), 340.into());
-    cam.insert("pixel_pitch_m".into(), 27e-6.into());
-    let path = dir.join("small-kcl.toml");
-    std::fs::write(&path, toml::to_string(&table).unwrap()).unwrap();
-    path
+    // 9 µm · 1008 / 336 = 27 µm: the field of view of the full sensor.
+    crate::small_scenario(
+        dir,
+        "paper-concave-kcl.toml",
+        336,
+        &[("height_px", toml::Value::Integer(340))],
+    )
 }
 
 fn run(threads: usize, args: &[&std::ffi::OsStr]) {

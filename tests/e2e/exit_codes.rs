@@ -28,22 +28,13 @@ fn stderr(o: &Output) -> String {
 /// A sweep over `disc.speed_rpm` of the paper's KCl scenario on a 160 × 160
 /// sensor, one exposure per case.
 fn sweep_file(dir: &Path, field: &str, values: &str) -> PathBuf {
-    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-concave-kcl.toml");
-    let mut table: toml::Table = std::fs::read_to_string(base).unwrap().parse().unwrap();
-    let cam = table
-        .entry("camera")
-        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-        .as_table_mut()
-        .unwrap();
-    cam.insert("width_px".into(), 160.into());
-    cam.insert("height_px".into(), 160.into());
-    cam.insert("pixel_pitch_m".into(), (9e-6 * 1008.0 / 160.0).into());
-    std::fs::write(dir.join("small.toml"), toml::to_string(&table).unwrap()).unwrap();
+    let base = crate::small_scenario(dir, "paper-concave-kcl.toml", 160, &[]);
+    let base = base.file_name().unwrap().to_string_lossy().into_owned();
     let path = dir.join("sweep.toml");
     std::fs::write(
         &path,
         format!(
-            "base = \"small.toml\"\nimages = 1\nseed = 5\n\n[[axis]]\nfield = \"{field}\"\nvalues = {values}\n"
+            "base = \"{base}\"\nimages = 1\nseed = 5\n\n[[axis]]\nfield = \"{field}\"\nvalues = {values}\n"
         ),
     )
     .unwrap();

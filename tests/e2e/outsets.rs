@@ -20,19 +20,7 @@ fn stderr(o: &Output) -> String {
 
 /// The paper's KCl scenario on a 160 × 160 sensor of the same field of view.
 fn small_scenario(dir: &Path) -> PathBuf {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-concave-kcl.toml");
-    let mut table: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
-    let cam = table
-        .entry("camera")
-        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-        .as_table_mut()
-        .unwrap();
-    cam.insert("width_px".into(), 160.into());
-    cam.insert("height_px".into(), 160.into());
-    cam.insert("pixel_pitch_m".into(), (9e-6 * 1008.0 / 160.0).into());
-    let out = dir.join("small.toml");
-    std::fs::write(&out, toml::to_string(&table).unwrap()).unwrap();
-    out
+    crate::small_scenario(dir, "paper-concave-kcl.toml", 160, &[])
 }
 
 fn render(scenario: &Path, out: &Path, images: usize) -> Output {
@@ -98,7 +86,10 @@ fn rerendering_with_fewer_images_leaves_no_stale_exposure() {
     assert_eq!(names(&out), want);
     assert_eq!(listed(&out), ["exposure-000.png", "rig.toml", "truth.json"]);
     // Nothing is left beside the set either.
-    assert_eq!(names(tmp.path()), ["render", "small.toml"]);
+    assert_eq!(
+        names(tmp.path()),
+        ["render", "small-paper-concave-kcl.toml"]
+    );
 }
 
 #[test]
@@ -135,7 +126,10 @@ fn a_measure_that_fails_midway_leaves_the_previous_set() {
         stderr(&o)
     );
     assert_eq!(contents(&out), before);
-    assert_eq!(names(tmp.path()), ["measure", "render", "small.toml"]);
+    assert_eq!(
+        names(tmp.path()),
+        ["measure", "render", "small-paper-concave-kcl.toml"]
+    );
 }
 
 /// A tiny deterministic generator for the kill times.

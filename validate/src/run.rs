@@ -16,7 +16,7 @@ use sim::scenario::{Kind, Scenario};
 
 use crate::error::Error;
 use crate::matching::{MatchOptions, Matching, Segment, match_lines};
-use crate::stats::ErrorStats;
+use crate::stats::{ErrorStats, wrap_deg};
 use crate::strict::{Angles, StrictOptions, StrictScore, strict_pairs};
 
 /// Most exposures one run may render.
@@ -212,10 +212,6 @@ fn truth_items(exposure: &RenderedExposure, lens: &Lens) -> Vec<TruthItem> {
         }
     }
     items
-}
-
-fn wrap_deg(d: f64) -> f64 {
-    (d + 180.0).rem_euclid(360.0) - 180.0
 }
 
 /// Scenario `kind` names, as `report.json` writes them.

@@ -38,6 +38,12 @@ impl ErrorStats {
     }
 }
 
+/// An angle difference in degrees wrapped to [−180°, 180°): how θ_vane
+/// errors are reported and compared.
+pub fn wrap_deg(d: f64) -> f64 {
+    (d + 180.0).rem_euclid(360.0) - 180.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

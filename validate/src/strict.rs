@@ -18,6 +18,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::stats::wrap_deg;
+
 /// What strict matching compares of a line or a streak.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Angles {
@@ -45,11 +47,6 @@ impl Default for StrictOptions {
             coverage_min_lines: 3,
         }
     }
-}
-
-/// `a − b` wrapped to [−180°, 180°).
-fn wrap_deg(d: f64) -> f64 {
-    (d + 180.0).rem_euclid(360.0) - 180.0
 }
 
 /// The cost of pairing line `l` with streak `t`, `None` beyond tolerance.
