@@ -17,6 +17,10 @@
 //!   kinematics of eqs. 2–6, forward and inverse, and eq. 18.
 //! - [`flight`]: ballistic flight with gravity, quadratic drag and wind,
 //!   with dense output.
+//! - [`field`]: the field a spreader works in ([`field::Field`]: disc
+//!   height, forward speed and heading, a mirrored twin disc) and the
+//!   flight of an outlet state to the ground in the tractor's frame.
+//! - [`pose`]: a camera pose in OpenCV's `rvec`/`tvec` convention.
 //! - [`rig`]: the rig (calibration) file and its validation.
 //! - [`limits`]: the one range check, and the limits scenario and rig share.
 //! - [`units`], [`seed`], [`stats`], [`roots`], [`io`]: unit conversions,
@@ -37,11 +41,13 @@
 
 pub mod camera;
 pub mod error;
+pub mod field;
 pub mod flight;
 pub mod frame;
 pub mod io;
 pub mod kinematics;
 pub mod limits;
+pub mod pose;
 pub mod rig;
 pub mod roots;
 pub mod seed;

@@ -67,6 +67,12 @@ pub struct CameraSection {
     pub focal_length_m: f64,
     /// Height of the optical centre above the ejection plane Π.
     pub height_above_ejection_plane_m: f64,
+    /// Optional pose, OpenCV's convention (`x_camera = R(rvec) X_disc +
+    /// tvec`, radians and metres; [`crate::pose::Pose`]). Both or neither.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rvec: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tvec: Option<[f64; 3]>,
 }
 
 /// `[disc]`: the spinner as measured on the setup.

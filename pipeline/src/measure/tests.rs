@@ -34,6 +34,8 @@ pub(crate) fn small_rig(
             pixel_pitch_m: 9e-6,
             focal_length_m: f * 9e-6,
             height_above_ejection_plane_m: 1.0,
+            rvec: None,
+            tvec: None,
         },
         disc: DiscSection {
             center_px: center,

@@ -86,6 +86,8 @@ pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, RigProb
             pixel_pitch_m: c.pixel_pitch_m,
             focal_length_m: c.focal_length_m,
             height_above_ejection_plane_m: c.height_m,
+            rvec: None,
+            tvec: None,
         },
         disc: DiscSection {
             center_px: [centre.0.x, centre.0.y],
