@@ -74,6 +74,10 @@ enum Command {
         /// Number of independent exposures.
         #[arg(long, default_value_t = 1)]
         images: usize,
+        /// Measure with this rig file instead of the one the scenario
+        /// implies (the truth stays the scenario's).
+        #[arg(long)]
+        rig: Option<PathBuf>,
     },
     /// Run the built-in suite of the paper's checks.
     Check {
@@ -97,6 +101,26 @@ enum Command {
         #[arg(long)]
         shard: Option<String>,
         /// Exit 0 even when some cases fail (the summary is still printed).
+        #[arg(long)]
+        allow_partial: bool,
+    },
+    /// The error budget of a rig: the sensitivity of the errors to each rig
+    /// quantity, the tolerances, and the combined error of your
+    /// uncertainties.
+    Budget {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Output directory (also the journal: an interrupted budget resumes).
+        #[arg(long)]
+        out: PathBuf,
+        /// Budget file: [budget] one sd per quantity, [steps], [targets],
+        /// [monte_carlo] (see README).
+        #[arg(long)]
+        uncertainties: Option<PathBuf>,
+        /// Exposures rendered once and measured with every rig.
+        #[arg(long, default_value_t = 4)]
+        images: usize,
+        /// Exit 0 even when some cases fail.
         #[arg(long)]
         allow_partial: bool,
     },
@@ -134,7 +158,8 @@ fn main() -> ExitCode {
             scenario,
             out,
             images,
-        } => cmd::validate::run(&scenario, &out, images),
+            rig,
+        } => cmd::validate::run(&scenario, &out, images, rig.as_deref()),
         Command::Check { out, json } => cmd::check::run(out.as_deref(), json),
         Command::Sweep {
             sweep,
@@ -142,6 +167,19 @@ fn main() -> ExitCode {
             shard,
             allow_partial,
         } => cmd::sweep::run(&sweep, &out, shard.as_deref(), allow_partial),
+        Command::Budget {
+            scenario,
+            out,
+            uncertainties,
+            images,
+            allow_partial,
+        } => cmd::budget::run(
+            &scenario,
+            &out,
+            uncertainties.as_deref(),
+            images,
+            allow_partial,
+        ),
         Command::Merge {
             parts,
             out,

@@ -1,5 +1,7 @@
-//! `spreadcam validate SCENARIO --out DIR [--images N]`: renders, measures
-//! and matches N exposures and writes the report files into DIR, as one
+//! `spreadcam validate SCENARIO --out DIR [--images N] [--rig RIG]`: renders,
+//! measures and matches N exposures (measured with RIG when given, as a
+//! user's own or a perturbed calibration would be; the truth stays the
+//! scenario's) and writes the report files into DIR, as one
 //! whole set (`outputs.json` beside them; see `outset`).
 
 use std::path::Path;
@@ -10,8 +12,16 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::outset::OutputSet;
 
-pub fn run(scenario: &Path, out: &Path, images: usize) -> anyhow::Result<ExitCode> {
+pub fn run(
+    scenario: &Path,
+    out: &Path,
+    images: usize,
+    rig: Option<&Path>,
+) -> anyhow::Result<ExitCode> {
     let s = sim::scenario::Scenario::load(scenario).context("reading the scenario")?;
+    let rig = rig
+        .map(|p| model::rig::Rig::load(p).context("reading the rig"))
+        .transpose()?;
     let mut set = OutputSet::begin(out, "validate")?;
     let opts = validate::run::ValidateOptions {
         images,
@@ -22,7 +32,9 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> anyhow::Result<ExitCod
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_message("validating");
-    let run = validate::run::validate_scenario(&s, &opts, &|done| bar.set_position(done as u64))?;
+    let run = validate::run::validate_scenario_with_rig(&s, &opts, rig.as_ref(), &|done| {
+        bar.set_position(done as u64)
+    })?;
     bar.finish_and_clear();
     let name = scenario
         .file_stem()

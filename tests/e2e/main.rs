@@ -2,6 +2,7 @@
 //! per subcommand, and one for the workspace's architecture.
 
 mod architecture;
+mod budget;
 mod determinism;
 mod exit_codes;
 mod measure;

@@ -44,6 +44,13 @@ pub enum Error {
     /// A report value that could not be serialised.
     #[error("{0}")]
     Report(#[source] Cause),
+    /// A budget file that does not parse.
+    #[error("budget file: {0}")]
+    BudgetParse(#[source] Cause),
+    /// A budget whose content is refused (an unknown quantity, a rig the
+    /// perturbation makes invalid, a journal of another budget).
+    #[error("budget: {0}")]
+    Budget(String),
     /// A plot that could not be drawn.
     #[error("plot: {0}")]
     Plot(String),

@@ -23,6 +23,9 @@
 //!   [`sweep::run_sweep`] runs it in parallel ([`sweep::run`]), resumably
 //!   and by shard, [`sweep::merge`] joins shards ([`sweep::store`]), and
 //!   [`sweep::summary`] writes `sweep.csv` and heatmaps.
+//! - [`budget`]: the error budget of a rig: the sensitivity of the errors
+//!   to each rig quantity a user can get wrong, the tolerances, and the
+//!   combined error of the user's uncertainties (RSS and Monte Carlo).
 //! - [`report`] and [`plots`] turn results into files (Markdown, SVG).
 //! - [`error::Error`] is the crate's one error type; it wraps `sim`'s,
 //!   `pipeline`'s and `model`'s errors unchanged.
@@ -49,6 +52,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod budget;
 pub mod checks;
 pub mod error;
 pub mod matching;

@@ -223,36 +223,64 @@ pub fn kind_name(k: Kind) -> &'static str {
     }
 }
 
-/// One exposure, rendered and measured from its image and the rig alone.
-struct Measured {
-    exposure: RenderedExposure,
-    image: GrayImage,
-    m: Measurement,
-    render_ms: f64,
-    pipeline_ms: f64,
+/// One exposure rendered, with its image: what the measurement sees.
+pub struct RenderedImage {
+    pub index: usize,
+    pub exposure: RenderedExposure,
+    pub image: GrayImage,
+    pub render_ms: f64,
 }
 
-fn render_and_measure(
-    s: &Scenario,
-    rig: &Rig,
-    index: usize,
-    opts: &MeasureOptions,
-    scratch: &mut Scratch,
-) -> Result<Measured, Error> {
+/// Renders exposure `index` of `s` and converts it to the pipeline's image.
+pub fn render_image(s: &Scenario, index: usize) -> Result<RenderedImage, Error> {
     let t_render = Instant::now();
     let exposure = render::render_exposure(s, index)?;
     let render_ms = t_render.elapsed().as_secs_f64() * 1e3;
     let image = GrayImage::from_dynamic(&exposure.image)?;
-    let t_measure = Instant::now();
-    let m = pipeline::measure_with(scratch, &image, rig, opts)?;
-    let pipeline_ms = t_measure.elapsed().as_secs_f64() * 1e3;
-    Ok(Measured {
+    Ok(RenderedImage {
+        index,
         exposure,
         image,
-        m,
         render_ms,
-        pipeline_ms,
     })
+}
+
+/// One exposure measured from its image and a rig alone.
+struct Measured {
+    m: Measurement,
+    pipeline_ms: f64,
+}
+
+fn measure_image(
+    x: &RenderedImage,
+    rig: &Rig,
+    opts: &MeasureOptions,
+    scratch: &mut Scratch,
+) -> Result<Measured, Error> {
+    let t_measure = Instant::now();
+    let m = pipeline::measure_with(scratch, &x.image, rig, opts)?;
+    let pipeline_ms = t_measure.elapsed().as_secs_f64() * 1e3;
+    Ok(Measured { m, pipeline_ms })
+}
+
+/// The scene's true geometry the matcher works in: truth streaks are
+/// corrected with the TRUE lens and matched inside the TRUE ring, whatever
+/// rig the measurement was given (a perturbed rig must not move the truth).
+struct TruthFrame {
+    lens: Lens,
+    center: Point2<f64>,
+    ring: (f64, f64),
+}
+
+impl TruthFrame {
+    fn of(rig: &Rig) -> TruthFrame {
+        let lens = rig.lens();
+        TruthFrame {
+            lens,
+            center: lens.ideal_from_raw(rig.center_raw()).0,
+            ring: rig.ring_px(),
+        }
+    }
 }
 
 /// The measured trajectories as segments in ideal pixels, for the matcher.
@@ -380,8 +408,8 @@ impl StrictGathered {
 impl Gathered {
     /// Adds exposure `index`: its measurement `x`, its truth `items` and
     /// how the two matched.
-    fn add(&mut self, index: usize, x: Measured, items: &[TruthItem], mt: &Matching) {
-        let m = &x.m;
+    fn add(&mut self, x: &RenderedImage, measured: Measured, items: &[TruthItem], mt: &Matching) {
+        let (index, m) = (x.index, &measured.m);
         self.pairs.extend(
             mt.pairs
                 .iter()
@@ -406,11 +434,11 @@ impl Gathered {
             matched: mt.pairs.len(),
             false_detections: mt.false_detections.len(),
             duplicates: mt.duplicates.len(),
-            pipeline_ms: x.pipeline_ms,
+            pipeline_ms: measured.pipeline_ms,
             render_ms: x.render_ms,
         });
         if self.first.is_none() {
-            self.first = Some((x.image, x.m));
+            self.first = Some((x.image.clone(), measured.m));
         }
     }
 }
@@ -475,8 +503,9 @@ impl Gathered {
     }
 }
 
-/// Renders, measures and matches `opts.images` exposures of `s`.
-/// `progress` is called after each exposure with the number done.
+/// Renders, measures and matches `opts.images` exposures of `s`, with
+/// the rig the scenario implies. `progress` is called after each exposure
+/// with the number done.
 ///
 /// The stages, per exposure: render it (with its truth), measure the image
 /// with the rig alone, turn the truth into streaks in ideal pixels, match;
@@ -486,32 +515,92 @@ pub fn validate_scenario(
     opts: &ValidateOptions,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<ValidationRun, Error> {
-    s.validate()?;
-    check_closed("images", opts.images as f64, 1.0, MAX_IMAGES as f64)?;
-    let rig = render::rig_for(s)?;
-    let lens = rig.lens();
-    let center = lens.ideal_from_raw(rig.center_raw()).0;
-    let (r_in, r_out) = rig.ring_px();
+    validate_scenario_with_rig(s, opts, None, progress)
+}
+
+/// [`validate_scenario`], measuring with `measure_rig` instead of the rig
+/// the scenario implies (a user's own, or a perturbed one); the truth is
+/// still placed with the scenario's true camera.
+pub fn validate_scenario_with_rig(
+    s: &Scenario,
+    opts: &ValidateOptions,
+    measure_rig: Option<&Rig>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<ValidationRun, Error> {
+    check_run(s, opts)?;
+    let true_rig = render::rig_for(s)?;
+    let rig = measure_rig.copied().unwrap_or(true_rig);
+    let frame = TruthFrame::of(&true_rig);
     let mut gathered = Gathered::default();
     // One set of buffers for every exposure: no fresh pages per image.
     let mut scratch = Scratch::default();
     for k in 0..opts.images {
-        let index = opts.first_image + k;
-        let x = render_and_measure(s, &rig, index, &opts.measure, &mut scratch)?;
-        let items = truth_items(&x.exposure, &lens);
-        let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
-        let mt = match_lines(
-            &measured_segments(&x.m),
-            &streaks,
-            (center, r_in, r_out),
-            &opts.matching,
-        );
-        gathered.add(index, x, &items, &mt);
+        let x = render_image(s, opts.first_image + k)?;
+        let measured = measure_image(&x, &rig, &opts.measure, &mut scratch)?;
+        gathered.score(&x, measured, &frame, &opts.matching);
         progress(k + 1);
     }
     let first = gathered.first.take();
     let report = gathered.into_report(kind_name(s.kind), opts.images);
     Ok(ValidationRun { report, rig, first })
+}
+
+/// The scenario and the exposure count, checked before anything renders.
+fn check_run(s: &Scenario, opts: &ValidateOptions) -> Result<(), Error> {
+    s.validate()?;
+    check_closed("images", opts.images as f64, 1.0, MAX_IMAGES as f64)?;
+    Ok(())
+}
+
+/// Renders `opts.images` exposures of `s` once, to be measured with several
+/// rigs ([`score_rendered`]); in parallel, in index order.
+pub fn render_images(s: &Scenario, opts: &ValidateOptions) -> Result<Vec<RenderedImage>, Error> {
+    use rayon::prelude::*;
+    check_run(s, opts)?;
+    (0..opts.images)
+        .into_par_iter()
+        .map(|k| render_image(s, opts.first_image + k))
+        .collect()
+}
+
+/// Measures already rendered exposures of `s` with `rig` and scores them
+/// against their truth, as [`validate_scenario_with_rig`] would; `scratch`
+/// is reused across the exposures.
+pub fn score_rendered(
+    s: &Scenario,
+    images: &[RenderedImage],
+    rig: &Rig,
+    opts: &ValidateOptions,
+    scratch: &mut Scratch,
+) -> Result<Report, Error> {
+    let frame = TruthFrame::of(&render::rig_for(s)?);
+    let mut gathered = Gathered::default();
+    for x in images {
+        let measured = measure_image(x, rig, &opts.measure, scratch)?;
+        gathered.score(x, measured, &frame, &opts.matching);
+    }
+    Ok(gathered.into_report(kind_name(s.kind), images.len()))
+}
+
+impl Gathered {
+    /// Matches one measured exposure to its truth and adds it.
+    fn score(
+        &mut self,
+        x: &RenderedImage,
+        measured: Measured,
+        frame: &TruthFrame,
+        matching: &MatchOptions,
+    ) {
+        let items = truth_items(&x.exposure, &frame.lens);
+        let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
+        let mt = match_lines(
+            &measured_segments(&measured.m),
+            &streaks,
+            (frame.center, frame.ring.0, frame.ring.1),
+            matching,
+        );
+        self.add(x, measured, &items, &mt);
+    }
 }
 
 #[cfg(test)]

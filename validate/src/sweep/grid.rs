@@ -169,10 +169,16 @@ impl Sweep {
     /// sweeps are never mixed.
     pub fn digest(&self) -> u64 {
         let text = serde_json::to_string(&(&self.spec, &self.cases)).unwrap_or_default();
-        text.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-            (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-        })
+        fnv1a(&text)
     }
+}
+
+/// FNV-1a of a text: the digest a journal's manifest keeps, so a resumed
+/// run can tell its own records from another run's.
+pub(crate) fn fnv1a(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// Fails fast on an axis that names no scenario field (a typo such as
