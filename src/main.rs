@@ -49,6 +49,11 @@ enum Command {
         /// Number of independent exposures.
         #[arg(long, default_value_t = 1)]
         images: usize,
+        /// The pose the rig file states: `nominal` (straight down, as a user
+        /// would write it without measuring the pose) or `exact` (the
+        /// simulated camera's rvec/tvec).
+        #[arg(long, value_enum, default_value_t = cmd::render::RigPoseArg::Nominal)]
+        rig_pose: cmd::render::RigPoseArg,
     },
     /// Measure outlet velocities from one image and a rig file.
     Measure {
@@ -74,6 +79,10 @@ enum Command {
         /// Number of independent exposures.
         #[arg(long, default_value_t = 1)]
         images: usize,
+        /// The pose the measurement's rig states: `nominal` or `exact` (see
+        /// `render --rig-pose`).
+        #[arg(long, value_enum, default_value_t = cmd::render::RigPoseArg::Nominal)]
+        rig_pose: cmd::render::RigPoseArg,
     },
     /// Run the built-in suite of the paper's checks.
     Check {
@@ -123,7 +132,8 @@ fn main() -> ExitCode {
             scenario,
             out,
             images,
-        } => cmd::render::run(&scenario, &out, images),
+            rig_pose,
+        } => cmd::render::run(&scenario, &out, images, rig_pose.into()),
         Command::Measure {
             image,
             rig,
@@ -134,7 +144,8 @@ fn main() -> ExitCode {
             scenario,
             out,
             images,
-        } => cmd::validate::run(&scenario, &out, images),
+            rig_pose,
+        } => cmd::validate::run(&scenario, &out, images, rig_pose.into()),
         Command::Check { out, json } => cmd::check::run(out.as_deref(), json),
         Command::Sweep {
             sweep,

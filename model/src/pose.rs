@@ -5,6 +5,13 @@
 //! what `spreadcam pose` solves for; [`Pose::camera_from_disc`] is the same
 //! rigid transform as [`crate::camera::Camera::camera_from_world`].
 //!
+//! [`Rectification`] (docs/model.md §15) is what makes a camera in any pose
+//! measurable exactly: a rotation about the optical centre maps rays to
+//! rays, so the homography `H = K_v · R_v · K⁻¹` turns the real camera's
+//! ideal pixels into those of a *virtual* camera at the same optical centre
+//! looking straight down (the nominal attitude), in which the vertical
+//! camera's geometry (eq. 10, 11, 18) holds exactly.
+//!
 //! # Conventions
 //! - The disc frame is the world frame of docs/model.md §1 (origin at the
 //!   axle in the ejection plane, `z` up the axle).
@@ -12,8 +19,12 @@
 //!   and image `v` along disc `−y` ([`crate::camera::Camera::new`]); its
 //!   `rvec` is `(π, 0, 0)`.
 
-use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
 use serde::{Deserialize, Serialize};
+
+use crate::camera::{IdealPixel, Lens, Normalized, RawPixel};
 
 /// A rigid camera pose: camera coordinates from disc coordinates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -61,6 +72,168 @@ impl Pose {
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
         self.rvec.iter().chain(&self.tvec).all(|x| x.is_finite())
+    }
+
+    /// The nominal (straight-down) pose with optical centre `c` (disc
+    /// frame): `R = R_nom` (rows `x_c = +x_d`, `y_c = −y_d`, `z_c = −z_d`,
+    /// the half turn `rvec = (π, 0, 0)`) and `t = −R_nom c = (−c.x, c.y, c.z)`.
+    pub fn nominal(c: Point3<f64>) -> Pose {
+        Pose {
+            rvec: [std::f64::consts::PI, 0.0, 0.0],
+            tvec: [-c.x, c.y, c.z],
+        }
+    }
+
+    /// Where the axle's point in the ejection plane (the disc frame's
+    /// origin) is recorded, through the lens's distortion; `None` when it
+    /// is not in front of the camera.
+    pub fn disc_centre_raw(&self, lens: &Lens) -> Option<RawPixel> {
+        let t = self.tvec;
+        (t[2] > 0.0).then(|| lens.raw_from_normalized(Normalized(Point2::new(t[0] / t[2], t[1] / t[2]))))
+    }
+
+    /// The rectification of a lens in this pose (docs/model.md §15).
+    pub fn rectification(&self, lens: &Lens) -> Rectification {
+        Rectification::new(self, lens)
+    }
+}
+
+/// The rotation of the nominal, straight-down camera: camera axes written
+/// in the disc frame, `x_c = +x_d`, `y_c = −y_d`, `z_c = −z_d`.
+fn nominal_rotation() -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+}
+
+/// The map from a real camera's ideal pixels to those of the virtual camera
+/// at the same optical centre in the nominal attitude, with square pixels
+/// `f̄ = (f_x + f_y) / 2` and the real principal point (docs/model.md §15).
+///
+/// A ray `d_c = R (X − C)` of the real camera is `d_v = R_nom Rᵀ d_c` in the
+/// virtual one, so `q_v ≃ K_v R_nom Rᵀ K⁻¹ q` (homogeneous). The map is a
+/// homography: straight lines stay straight. A real pixel whose ray points
+/// at or above the virtual camera's horizon has no virtual image
+/// ([`Rectification::to_virtual`] gives NaN).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rectification {
+    /// Real ideal pixels → virtual ideal pixels (homogeneous).
+    h: Matrix3<f64>,
+    /// Its inverse.
+    h_inv: Matrix3<f64>,
+    /// The optical centre in the disc frame.
+    centre: Point3<f64>,
+    /// `f̄`, the virtual camera's focal length in pixels.
+    f_px: f64,
+    /// The principal point, shared by both cameras.
+    principal: Point2<f64>,
+}
+
+impl Rectification {
+    pub fn new(pose: &Pose, lens: &Lens) -> Rectification {
+        let k = lens.matrix();
+        let i = &lens.intrinsics;
+        let f_px = 0.5 * (i.fx_px + i.fy_px);
+        let k_v = Matrix3::new(f_px, 0.0, i.cx_px, 0.0, f_px, i.cy_px, 0.0, 0.0, 1.0);
+        let k_inv = Matrix3::new(
+            1.0 / i.fx_px,
+            0.0,
+            -i.cx_px / i.fx_px,
+            0.0,
+            1.0 / i.fy_px,
+            -i.cy_px / i.fy_px,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let k_v_inv = Matrix3::new(
+            1.0 / f_px,
+            0.0,
+            -i.cx_px / f_px,
+            0.0,
+            1.0 / f_px,
+            -i.cy_px / f_px,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let r = *pose.rotation().matrix();
+        let r_v = nominal_rotation() * r.transpose();
+        Rectification {
+            h: k_v * r_v * k_inv,
+            h_inv: k * r_v.transpose() * k_v_inv,
+            centre: pose.centre_disc(),
+            f_px,
+            principal: Point2::new(i.cx_px, i.cy_px),
+        }
+    }
+
+    /// A real ideal pixel in the virtual camera; NaN when its ray does not
+    /// point below the virtual camera's horizon.
+    #[inline]
+    pub fn to_virtual(&self, q: IdealPixel) -> IdealPixel {
+        IdealPixel(apply(&self.h, q.0))
+    }
+
+    /// A virtual ideal pixel in the real camera; NaN when its ray is behind
+    /// the real camera.
+    #[inline]
+    pub fn from_virtual(&self, q: IdealPixel) -> IdealPixel {
+        IdealPixel(apply(&self.h_inv, q.0))
+    }
+
+    /// The image under [`Rectification::to_virtual`] of a direction `t`
+    /// at the real ideal pixel `q`: `J(q) t`, with `J` the homography's
+    /// Jacobian (so a line's tangent stays its tangent). Not normalised.
+    pub fn direction_to_virtual(&self, q: IdealPixel, t: Vector2<f64>) -> Vector2<f64> {
+        let h = &self.h;
+        let p = q.0;
+        let w = h[(2, 0)] * p.x + h[(2, 1)] * p.y + h[(2, 2)];
+        let v = apply(h, p);
+        // ∂(x/w)/∂p = (h_row0 − (x/w) h_row2) / w, alike for y.
+        let dw = h[(2, 0)] * t.x + h[(2, 1)] * t.y;
+        Vector2::new(
+            (h[(0, 0)] * t.x + h[(0, 1)] * t.y - v.x * dw) / w,
+            (h[(1, 0)] * t.x + h[(1, 1)] * t.y - v.y * dw) / w,
+        )
+    }
+
+    /// The virtual image of the axle's point in the ejection plane: `P +
+    /// f̄ (−C.x, C.y) / C.z` (the nominal camera's projection of the origin).
+    pub fn disc_centre(&self) -> IdealPixel {
+        let c = self.centre;
+        IdealPixel(Point2::new(
+            self.principal.x - self.f_px * c.x / c.z,
+            self.principal.y + self.f_px * c.y / c.z,
+        ))
+    }
+
+    /// The optical centre's height above the ejection plane, `C.z`, metres.
+    pub fn height_m(&self) -> f64 {
+        self.centre.z
+    }
+
+    /// `f̄ = (f_x + f_y) / 2`, the virtual camera's focal length, pixels.
+    pub fn f_px(&self) -> f64 {
+        self.f_px
+    }
+
+    /// The homography (real ideal → virtual ideal pixels), for tests and
+    /// diagnostics.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        self.h
+    }
+}
+
+/// `h · (p, 1)`, dehomogenised; NaN unless the third coordinate is positive
+/// (the point is in front of the target camera).
+#[inline]
+fn apply(h: &Matrix3<f64>, p: Point2<f64>) -> Point2<f64> {
+    let x = h[(0, 0)] * p.x + h[(0, 1)] * p.y + h[(0, 2)];
+    let y = h[(1, 0)] * p.x + h[(1, 1)] * p.y + h[(1, 2)];
+    let w = h[(2, 0)] * p.x + h[(2, 1)] * p.y + h[(2, 2)];
+    if w > 0.0 {
+        Point2::new(x / w, y / w)
+    } else {
+        Point2::new(f64::NAN, f64::NAN)
     }
 }
 

@@ -35,7 +35,7 @@
 
 use std::path::Path;
 
-use nalgebra::Point2;
+use nalgebra::{Point2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{Distortion, Intrinsics, Lens, RawPixel};
@@ -43,6 +43,7 @@ use crate::error::Error;
 use crate::frame::Sense;
 use crate::kinematics::VaneGeometry;
 use crate::limits::{self, check_closed, check_open};
+use crate::pose::{Pose, Rectification};
 
 /// `[image]`: the sensor size the calibration belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -65,10 +66,15 @@ pub struct CameraSection {
     pub dist: [f64; 5],
     pub pixel_pitch_m: f64,
     pub focal_length_m: f64,
-    /// Height of the optical centre above the ejection plane Π.
+    /// Height of the optical centre above the ejection plane Π. Optional in
+    /// the file when the pose is given (then `C.z` of the pose; if given too,
+    /// the two must agree within [`POSE_HEIGHT_TOLERANCE_M`]); after parsing
+    /// it always holds the value the measurement uses.
+    #[serde(default = "unset")]
     pub height_above_ejection_plane_m: f64,
     /// Optional pose, OpenCV's convention (`x_camera = R(rvec) X_disc +
-    /// tvec`, radians and metres; [`crate::pose::Pose`]). Both or neither.
+    /// tvec`, radians and metres; [`crate::pose::Pose`]). Both or neither;
+    /// [`Rig::pose`] gives it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rvec: Option<[f64; 3]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -79,7 +85,12 @@ pub struct CameraSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DiscSection {
-    /// Image of the axle's point in the ejection plane, raw (distorted) pixels.
+    /// Image of the axle's point in the ejection plane, raw (distorted)
+    /// pixels. Optional in the file when the camera's pose is given (then
+    /// the pose's projection of the axle point through the lens; if given
+    /// too, the two must agree within [`POSE_CENTER_TOLERANCE_PX`]); after
+    /// parsing it always holds the value the measurement uses.
+    #[serde(default = "unset2")]
     pub center_px: [f64; 2],
     pub speed_rpm: f64,
     pub sense: Sense,
@@ -125,6 +136,29 @@ pub struct Rig {
     pub measurement: MeasurementSection,
 }
 
+/// A field left out of the file (resolved from the pose, or an error).
+fn unset() -> f64 {
+    f64::NAN
+}
+
+fn unset2() -> [f64; 2] {
+    [f64::NAN; 2]
+}
+
+/// How far a stated `disc.center_px` may lie from the pose's projection of
+/// the axle point, raw pixels.
+pub const POSE_CENTER_TOLERANCE_PX: f64 = 0.5;
+/// How far a stated `camera.height_above_ejection_plane_m` may lie from the
+/// pose's `C.z`, metres.
+pub const POSE_HEIGHT_TOLERANCE_M: f64 = 1e-3;
+/// Largest `|rvec|`: a rotation vector needs no more than a half turn; the
+/// slack admits a half turn written with rounding.
+pub const MAX_RVEC_NORM: f64 = std::f64::consts::PI + 1e-6;
+/// Largest `|tvec|`, metres.
+pub const MAX_TVEC_NORM_M: f64 = 100.0;
+/// The optical axis must point down the axle within this angle, degrees.
+pub const MAX_AXIS_FROM_VERTICAL_DEG: f64 = 45.0;
+
 /// Default bounds of the horizontal outlet angle, degrees.
 pub const DEFAULT_THETA_OUT_MIN_DEG: f64 = 5.0;
 /// Margin added to the frictionless bound for the default largest θ_out: it
@@ -140,9 +174,179 @@ pub const DEFAULT_RING_INNER_FACTOR: f64 = 1.05;
 impl Rig {
     /// Parses and validates a rig file's text.
     pub fn from_toml_str(text: &str) -> Result<Rig, Error> {
-        let rig: Rig = toml::from_str(text).map_err(|e| Error::RigParse(e.to_string()))?;
+        let mut rig: Rig = toml::from_str(text).map_err(|e| Error::RigParse(e.to_string()))?;
+        rig.resolve_pose()?;
         rig.validate()?;
         Ok(rig)
+    }
+
+    /// The camera's pose, when the rig gives one (`[camera] rvec` and `tvec`).
+    pub fn pose(&self) -> Option<Pose> {
+        match (self.camera.rvec, self.camera.tvec) {
+            (Some(rvec), Some(tvec)) => Some(Pose { rvec, tvec }),
+            _ => None,
+        }
+    }
+
+    /// The rectification to the virtual straight-down camera when the rig
+    /// gives a pose (docs/model.md §15); `None` for today's vertical camera.
+    pub fn rectification(&self) -> Option<Rectification> {
+        self.pose().map(|p| p.rectification(&self.lens()))
+    }
+
+    /// This rig with the camera's pose, the disc centre and the height
+    /// derived from it, validated.
+    pub fn with_pose(&self, pose: Pose) -> Result<Rig, Error> {
+        let mut rig = *self;
+        rig.camera.rvec = Some(pose.rvec);
+        rig.camera.tvec = Some(pose.tvec);
+        rig.camera.height_above_ejection_plane_m = f64::NAN;
+        rig.disc.center_px = [f64::NAN; 2];
+        rig.resolve_pose()?;
+        rig.validate()?;
+        Ok(rig)
+    }
+
+    /// Fills the disc centre and the height from the pose where the file
+    /// left them out, and checks them against it where it did not.
+    fn resolve_pose(&mut self) -> Result<(), Error> {
+        self.check_pose()?;
+        let Some(pose) = self.pose() else {
+            if self.camera.height_above_ejection_plane_m.is_nan() {
+                return Err(Error::invalid(
+                    "camera.height_above_ejection_plane_m",
+                    "missing",
+                    "required unless [camera] rvec and tvec give the camera's pose",
+                ));
+            }
+            if self.disc.center_px.iter().any(|x| x.is_nan()) {
+                return Err(Error::invalid(
+                    "disc.center_px",
+                    "missing",
+                    "required unless [camera] rvec and tvec give the camera's pose",
+                ));
+            }
+            return Ok(());
+        };
+        let (centre, height) = self.pose_derived(&pose)?;
+        if self.camera.height_above_ejection_plane_m.is_nan() {
+            self.camera.height_above_ejection_plane_m = height;
+        }
+        if self.disc.center_px.iter().any(|x| x.is_nan()) {
+            self.disc.center_px = centre;
+        }
+        self.check_pose_agreement(&pose)
+    }
+
+    /// The disc centre (raw pixels) and the height the pose implies.
+    fn pose_derived(&self, pose: &Pose) -> Result<([f64; 2], f64), Error> {
+        let c = pose.disc_centre_raw(&self.lens()).ok_or_else(|| {
+            Error::invalid(
+                "camera.tvec",
+                format!("{:?}", pose.tvec),
+                "a pose with the axle point in front of the camera (tvec z > 0)",
+            )
+        })?;
+        Ok(([c.0.x, c.0.y], pose.centre_disc().z))
+    }
+
+    /// The pose fields on their own: both or neither, finite, bounded, and a
+    /// camera that looks down at the disc.
+    fn check_pose(&self) -> Result<(), Error> {
+        let c = &self.camera;
+        let pose = match (c.rvec, c.tvec) {
+            (None, None) => return Ok(()),
+            (Some(rvec), Some(tvec)) => Pose { rvec, tvec },
+            (r, _) => {
+                let (given, missing) = if r.is_some() {
+                    ("camera.rvec", "camera.tvec")
+                } else {
+                    ("camera.tvec", "camera.rvec")
+                };
+                return Err(Error::invalid(
+                    missing,
+                    "missing",
+                    format!("given together with {given} (both or neither)"),
+                ));
+            }
+        };
+        for (name, v) in [("camera.rvec", pose.rvec), ("camera.tvec", pose.tvec)] {
+            if !v.iter().all(|x| x.is_finite()) {
+                return Err(Error::invalid(name, format!("{v:?}"), "finite components"));
+            }
+        }
+        let norm = |v: [f64; 3]| Vector3::from(v).norm();
+        if norm(pose.rvec) > MAX_RVEC_NORM {
+            return Err(Error::invalid(
+                "camera.rvec",
+                format!("{:?} (|rvec| = {:.6})", pose.rvec, norm(pose.rvec)),
+                format!("|rvec| ≤ π = {MAX_RVEC_NORM:.6} rad (a rotation vector)"),
+            ));
+        }
+        if norm(pose.tvec) > MAX_TVEC_NORM_M {
+            return Err(Error::invalid(
+                "camera.tvec",
+                format!("{:?} (|tvec| = {:.3} m)", pose.tvec, norm(pose.tvec)),
+                format!("|tvec| ≤ {MAX_TVEC_NORM_M} m"),
+            ));
+        }
+        if pose.tvec[2] <= 0.0 {
+            return Err(Error::invalid(
+                "camera.tvec",
+                format!("{:?}", pose.tvec),
+                "the axle point in front of the camera (tvec z > 0)",
+            ));
+        }
+        let down = -pose.optical_axis_disc().z;
+        let max = MAX_AXIS_FROM_VERTICAL_DEG.to_radians().cos();
+        if down < max {
+            return Err(Error::invalid(
+                "camera.rvec",
+                format!(
+                    "{:?} (optical axis {:.2}° from straight down)",
+                    pose.rvec,
+                    down.clamp(-1.0, 1.0).acos().to_degrees()
+                ),
+                format!(
+                    "a camera looking down the axle within {MAX_AXIS_FROM_VERTICAL_DEG}° \
+                     (rvec = [π, 0, 0] looks straight down)"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A stated disc centre and height must be the pose's, within tolerance.
+    fn check_pose_agreement(&self, pose: &Pose) -> Result<(), Error> {
+        let (centre, height) = self.pose_derived(pose)?;
+        let d = &self.disc.center_px;
+        let off = (d[0] - centre[0]).hypot(d[1] - centre[1]);
+        if !(off <= POSE_CENTER_TOLERANCE_PX) {
+            return Err(Error::invalid(
+                "disc.center_px",
+                format!("[{}, {}]", d[0], d[1]),
+                format!(
+                    "the pose's image of the axle point, [{:.3}, {:.3}], within \
+                     {POSE_CENTER_TOLERANCE_PX} px (it is {off:.3} px away; leave \
+                     disc.center_px out to use the pose's)",
+                    centre[0], centre[1]
+                ),
+            ));
+        }
+        let h = self.camera.height_above_ejection_plane_m;
+        if !((h - height).abs() <= POSE_HEIGHT_TOLERANCE_M) {
+            return Err(Error::invalid(
+                "camera.height_above_ejection_plane_m",
+                h,
+                format!(
+                    "the pose's height of the optical centre, {height:.6} m, within \
+                     {POSE_HEIGHT_TOLERANCE_M} m (it is {:.6} m away; leave it out to use \
+                     the pose's)",
+                    (h - height).abs()
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Reads, parses and validates a rig file.
@@ -209,6 +413,10 @@ impl Rig {
         limits::VANE_RADIUS_M.check("disc.vane_radius_m", d.vane_radius_m)?;
         limits::VANE_PITCH_DEG.check("disc.vane_pitch_deg", d.vane_pitch_deg)?;
         limits::CONE_ANGLE_DEG.check("disc.cone_angle_deg", d.cone_angle_deg)?;
+        self.check_pose()?;
+        if let Some(pose) = self.pose() {
+            self.check_pose_agreement(&pose)?;
+        }
         let m = &self.measurement;
         let lo = m.theta_out_min_deg.unwrap_or(DEFAULT_THETA_OUT_MIN_DEG);
         let hi = m
@@ -258,21 +466,35 @@ impl Rig {
     }
 
     /// The distance from the disc centre's ideal image A_i to the farthest
-    /// corner of the image, ideal pixels.
+    /// corner of the image, ideal pixels (of the virtual camera when the rig
+    /// gives a pose, docs/model.md §15).
     pub fn farthest_corner_px(&self) -> f64 {
         let lens = self.lens();
-        let a = lens.ideal_from_raw(self.center_raw()).0;
+        let rect = self.rectification();
+        let a = match &rect {
+            Some(r) => r.disc_centre().0,
+            None => lens.ideal_from_raw(self.center_raw()).0,
+        };
+        self.corners()
+            .iter()
+            .map(|&(u, v)| {
+                let q = lens.ideal_from_raw(RawPixel(Point2::new(u, v)));
+                let q = rect.map_or(q, |r| r.to_virtual(q)).0;
+                // A corner beyond the virtual camera's horizon reaches
+                // arbitrarily far.
+                let d = (q - a).norm();
+                if d.is_nan() { f64::INFINITY } else { d }
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The image corners, raw pixels.
+    fn corners(&self) -> [(f64, f64); 4] {
         let (w, h) = (
             self.image.width_px as f64 - 0.5,
             self.image.height_px as f64 - 0.5,
         );
         [(-0.5, -0.5), (w, -0.5), (-0.5, h), (w, h)]
-            .iter()
-            .map(|&(u, v)| {
-                let q = lens.ideal_from_raw(RawPixel(Point2::new(u, v))).0;
-                (q - a).norm()
-            })
-            .fold(0.0, f64::max)
     }
 
     /// The lens (sensor size, camera matrix, distortion).

@@ -5,7 +5,8 @@
 //! 2. Ziou's filter on the window and the line strength;
 //! 3. non-maximum suppression, hysteresis and sub-pixel ridges;
 //! 4. distortion correction of the ridge positions into the frame seen from
-//!    above ([`DiscFrame`]), keeping the ring;
+//!    above ([`DiscFrame`]) — rectified to a straight-down camera when the
+//!    rig gives the camera's pose ([`Plane`]) — keeping the ring;
 //! 5. the polar Hough transform about A_i, peak extraction and refinement;
 //! 6. eq. 10, 11 and 18 and the outlet kinematics of each line.
 //!
@@ -27,6 +28,7 @@ use crate::stages::extract::extract;
 use crate::stages::filter::ZiouFilter;
 use crate::stages::geometry::Kinematics;
 use crate::stages::ridges::{detect_lines, strength};
+use crate::stages::rectify::Plane;
 use crate::stages::ring::Ring;
 use crate::stages::undistort::{UndistortMap, frame_points};
 
@@ -158,7 +160,10 @@ fn run(
     let mut timings = StageTimings::default();
     let (w, h) = (image.width as usize, image.height as usize);
     let lens = rig.lens();
-    let frame = DiscFrame::new(lens.ideal_from_raw(rig.center_raw()), rig.disc.sense);
+    // The measurement plane: rectified to a straight-down camera when the
+    // rig gives a pose (docs/model.md §15).
+    let plane = Plane::of(rig);
+    let frame = DiscFrame::new(plane.disc_centre(rig), rig.disc.sense);
     let ring_px = rig.ring_px();
     let r_vane = rig.vane_radius_px();
     let (th_min, th_max) = rig.theta_out_bounds_rad();
@@ -174,7 +179,15 @@ fn run(
         h as f64 - 0.5,
         MAP_STEP_PX,
     );
-    let ring = Ring::new(&lens, &map, frame.center, rig.center_raw(), ring_px, w, h)?;
+    let ring = Ring::new(
+        &lens,
+        &map,
+        &plane,
+        frame.center,
+        rig.center_raw(),
+        ring_px,
+        (w, h),
+    )?;
     let [x0, y0, ww, wh] = ring.window;
     let window = ring.window_pixels(&image.data, &mut s.window);
     timings.setup_ms = ms(t);
@@ -207,6 +220,7 @@ fn run(
     let mut binary = BinaryImage::new(image.width, image.height);
     frame_points(
         &map,
+        &plane,
         &frame,
         ring_px,
         &s.pixels,
@@ -230,7 +244,7 @@ fn run(
 
     // 6. Geometry and kinematics of each line.
     let t = Instant::now();
-    let (trajectories, outside) = Kinematics::new(rig, frame).trajectories(&lines);
+    let (trajectories, outside) = Kinematics::new(rig, frame, plane).trajectories(&lines);
     timings.kinematics_ms = ms(t);
 
     let a = frame.center.0;

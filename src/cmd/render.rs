@@ -1,9 +1,11 @@
-//! `spreadcam render SCENARIO --out DIR [--images N]`: renders N
+//! `spreadcam render SCENARIO --out DIR [--images N] [--rig-pose nominal|exact]`: renders N
 //! motion-blurred exposures of a scenario and writes, as one whole set (with
 //! `DIR/outputs.json`, see `outset`):
 //! - `DIR/exposure-000.png`, …: 8-bit or 16-bit grayscale (a 12-bit sensor
 //!   is stored in 16 bits, scaled by 16);
-//! - `DIR/rig.toml`: the calibration a user would write for the camera;
+//! - `DIR/rig.toml`: the calibration a user would write for the camera
+//!   (`--rig-pose nominal`, the default: the straight-down belief), or with
+//!   the camera's exact pose (`--rig-pose exact`: `[camera] rvec`, `tvec`);
 //! - `DIR/truth.json`: `{ "exposures": [{ "index", "t0_s", "duration_s",
 //!   "granules": [the granule records of `simulate`'s truth + optional
 //!   "streak"], "ropes"? }] }` (the schema is `sim::truth::RenderTruth`);
@@ -14,17 +16,36 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
-use sim::render::{TruthFile, render_exposure, rig_for};
+use sim::render::camera::{RigPose, rig_for_pose};
+use sim::render::{TruthFile, render_exposure};
 use sim::scenario::{Kind, Scenario};
 
 use crate::outset::OutputSet;
 
-pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
+/// `--rig-pose`: what the written rig states about the camera's pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RigPoseArg {
+    /// The nominal straight-down camera (no rvec/tvec).
+    Nominal,
+    /// The simulated camera's exact pose.
+    Exact,
+}
+
+impl From<RigPoseArg> for RigPose {
+    fn from(a: RigPoseArg) -> RigPose {
+        match a {
+            RigPoseArg::Nominal => RigPose::Nominal,
+            RigPoseArg::Exact => RigPose::Exact,
+        }
+    }
+}
+
+pub fn run(scenario: &Path, out: &Path, images: usize, rig_pose: RigPose) -> Result<ExitCode> {
     if images == 0 || images > 10_000 {
         bail!("--images = {images} is out of range: allowed 1 to 10000");
     }
     let s = Scenario::load(scenario)?;
-    let rig = rig_for(&s)?;
+    let rig = rig_for_pose(&s, rig_pose)?;
     let mut set = OutputSet::begin(out, "render")?;
     let mut exposures = Vec::with_capacity(images);
     for i in 0..images {

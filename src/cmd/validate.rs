@@ -1,4 +1,4 @@
-//! `spreadcam validate SCENARIO --out DIR [--images N]`: renders, measures
+//! `spreadcam validate SCENARIO --out DIR [--images N] [--rig-pose nominal|exact]`: renders, measures
 //! and matches N exposures and writes the report files into DIR, as one
 //! whole set (`outputs.json` beside them; see `outset`).
 
@@ -10,11 +10,17 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::outset::OutputSet;
 
-pub fn run(scenario: &Path, out: &Path, images: usize) -> anyhow::Result<ExitCode> {
+pub fn run(
+    scenario: &Path,
+    out: &Path,
+    images: usize,
+    rig_pose: sim::render::camera::RigPose,
+) -> anyhow::Result<ExitCode> {
     let s = sim::scenario::Scenario::load(scenario).context("reading the scenario")?;
     let mut set = OutputSet::begin(out, "validate")?;
     let opts = validate::run::ValidateOptions {
         images,
+        rig_pose,
         ..Default::default()
     };
     let bar = ProgressBar::new(images as u64).with_style(

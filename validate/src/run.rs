@@ -4,13 +4,15 @@
 
 use std::time::Instant;
 
-use model::camera::{Lens, RawPixel};
+use model::camera::{IdealPixel, Lens, RawPixel};
 use model::limits::check_closed;
+use model::pose::Rectification;
 use model::rig::Rig;
 use model::stats::mean;
 use nalgebra::Point2;
 use pipeline::{GrayImage, MeasureOptions, Measurement, Scratch, Trajectory};
 use serde::{Deserialize, Serialize};
+use sim::render::camera::RigPose;
 use sim::render::{self, RenderedExposure};
 use sim::scenario::{Kind, Scenario};
 
@@ -33,6 +35,9 @@ pub struct ValidateOptions {
     pub measure: MeasureOptions,
     /// The matcher's tolerances.
     pub matching: MatchOptions,
+    /// What the rig states about the camera's pose: the nominal
+    /// straight-down belief (default) or the exact simulated pose.
+    pub rig_pose: RigPose,
 }
 
 impl Default for ValidateOptions {
@@ -42,6 +47,7 @@ impl Default for ValidateOptions {
             first_image: 0,
             measure: MeasureOptions::default(),
             matching: MatchOptions::default(),
+            rig_pose: RigPose::Nominal,
         }
     }
 }
@@ -174,11 +180,45 @@ pub struct ValidationRun {
     pub first: Option<(GrayImage, Measurement)>,
 }
 
-fn to_ideal(lens: &Lens, p: [f64; 2]) -> Point2<f64> {
-    lens.ideal_from_raw(RawPixel(Point2::new(p[0], p[1]))).0
+/// Where the matching is done: the pipeline's measurement plane (ideal
+/// pixels, of the virtual straight-down camera when the rig gives a pose,
+/// docs/model.md §15), so that the examined ring is the pipeline's.
+#[derive(Debug, Clone, Copy)]
+struct MatchPlane {
+    lens: Lens,
+    rect: Option<Rectification>,
 }
 
-fn truth_items(exposure: &RenderedExposure, lens: &Lens) -> Vec<TruthItem> {
+impl MatchPlane {
+    fn of(rig: &Rig) -> Self {
+        MatchPlane {
+            lens: rig.lens(),
+            rect: rig.rectification(),
+        }
+    }
+
+    /// A real camera's ideal pixel in the plane.
+    fn from_ideal(&self, p: [f64; 2]) -> Point2<f64> {
+        let q = IdealPixel(Point2::new(p[0], p[1]));
+        self.rect.map_or(q, |r| r.to_virtual(q)).0
+    }
+
+    /// A raw pixel in the plane.
+    fn from_raw(&self, p: [f64; 2]) -> Point2<f64> {
+        let q = self.lens.ideal_from_raw(RawPixel(Point2::new(p[0], p[1]))).0;
+        self.from_ideal([q.x, q.y])
+    }
+
+    /// The disc centre in the plane.
+    fn centre(&self, rig: &Rig) -> Point2<f64> {
+        match &self.rect {
+            Some(r) => r.disc_centre().0,
+            None => self.lens.ideal_from_raw(rig.center_raw()).0,
+        }
+    }
+}
+
+fn truth_items(exposure: &RenderedExposure, plane: &MatchPlane) -> Vec<TruthItem> {
     let t = &exposure.truth;
     let mut items = Vec::new();
     for (id, g) in t.granules.iter().enumerate() {
@@ -186,8 +226,8 @@ fn truth_items(exposure: &RenderedExposure, lens: &Lens) -> Vec<TruthItem> {
             items.push(TruthItem {
                 id,
                 segment: Segment {
-                    a: to_ideal(lens, s.start_px),
-                    b: to_ideal(lens, s.end_px),
+                    a: plane.from_raw(s.start_px),
+                    b: plane.from_raw(s.end_px),
                 },
                 theta_vane_deg: g.truth.theta_vane_deg,
                 theta_out_deg: g.truth.theta_out_deg,
@@ -201,8 +241,8 @@ fn truth_items(exposure: &RenderedExposure, lens: &Lens) -> Vec<TruthItem> {
             items.push(TruthItem {
                 id,
                 segment: Segment {
-                    a: to_ideal(lens, a),
-                    b: to_ideal(lens, b),
+                    a: plane.from_raw(a),
+                    b: plane.from_raw(b),
                 },
                 theta_vane_deg: r.theta_vane_deg,
                 theta_out_deg: r.theta_out_deg,
@@ -255,13 +295,13 @@ fn render_and_measure(
     })
 }
 
-/// The measured trajectories as segments in ideal pixels, for the matcher.
-fn measured_segments(m: &Measurement) -> Vec<Segment> {
+/// The measured trajectories as segments in the matching plane.
+fn measured_segments(m: &Measurement, plane: &MatchPlane) -> Vec<Segment> {
     m.trajectories
         .iter()
         .map(|t| Segment {
-            a: Point2::new(t.segment_ideal_px[0][0], t.segment_ideal_px[0][1]),
-            b: Point2::new(t.segment_ideal_px[1][0], t.segment_ideal_px[1][1]),
+            a: plane.from_ideal(t.segment_ideal_px[0]),
+            b: plane.from_ideal(t.segment_ideal_px[1]),
         })
         .collect()
 }
@@ -488,9 +528,9 @@ pub fn validate_scenario(
 ) -> Result<ValidationRun, Error> {
     s.validate()?;
     check_closed("images", opts.images as f64, 1.0, MAX_IMAGES as f64)?;
-    let rig = render::rig_for(s)?;
-    let lens = rig.lens();
-    let center = lens.ideal_from_raw(rig.center_raw()).0;
+    let rig = render::camera::rig_for_pose(s, opts.rig_pose)?;
+    let plane = MatchPlane::of(&rig);
+    let center = plane.centre(&rig);
     let (r_in, r_out) = rig.ring_px();
     let mut gathered = Gathered::default();
     // One set of buffers for every exposure: no fresh pages per image.
@@ -498,10 +538,10 @@ pub fn validate_scenario(
     for k in 0..opts.images {
         let index = opts.first_image + k;
         let x = render_and_measure(s, &rig, index, &opts.measure, &mut scratch)?;
-        let items = truth_items(&x.exposure, &lens);
+        let items = truth_items(&x.exposure, &plane);
         let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
         let mt = match_lines(
-            &measured_segments(&x.m),
+            &measured_segments(&x.m, &plane),
             &streaks,
             (center, r_in, r_out),
             &opts.matching,

@@ -18,6 +18,7 @@ use model::kinematics::{
 use model::rig::Rig;
 
 use super::PolarLine;
+use super::rectify::Plane;
 use super::extract::FittedLine;
 use crate::output::Trajectory;
 
@@ -65,13 +66,18 @@ pub struct Kinematics {
     pub f_over_dp: f64,
     /// The principal point in the frame.
     pub principal: DiscPoint,
+    /// The measurement plane the frame lies in.
+    pub plane: Plane,
 }
 
 impl Kinematics {
-    pub fn new(rig: &Rig, frame: DiscFrame) -> Self {
+    /// The kinematics of lines in `frame`, a frame of `plane`. The
+    /// principal point is the same in the real and the virtual camera.
+    pub fn new(rig: &Rig, frame: DiscFrame, plane: Plane) -> Self {
         let lens = rig.lens();
         Kinematics {
             frame,
+            plane,
             lens,
             r_vane_px: rig.vane_radius_px(),
             vane: rig.vane_geometry(),
@@ -99,8 +105,9 @@ impl Kinematics {
             .world_angle(g.theta_vane)
             .to_degrees()
             .rem_euclid(360.0);
+        // Positions are reported in the real camera's ideal pixels.
         let ideal = |p: DiscPoint| {
-            let q = self.frame.to_ideal(p).0;
+            let q = self.plane.to_ideal(self.frame.to_ideal(p)).0;
             [q.x, q.y]
         };
         let at = |lam: f64| ideal(line.line.point_at(lam));

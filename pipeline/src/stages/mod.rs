@@ -6,8 +6,10 @@
 //! 2. [`filter`]: Ziou's recursive line filter on that window;
 //! 3. [`ridges`]: line strength, non-maximum suppression, hysteresis and
 //!    sub-pixel ridge positions ([`ridges::LinePixel`], raw pixels);
-//! 4. [`undistort`]: distortion correction of the ridge positions and the
-//!    exact ring test, giving [`FramePoint`]s in the frame seen from above;
+//! 4. [`undistort`]: distortion correction of the ridge positions (and, for
+//!    a rig with a pose, the [`rectify`] homography to a straight-down
+//!    virtual camera) and the exact ring test, giving [`FramePoint`]s in the
+//!    frame seen from above;
 //! 5. [`hough`] and [`extract`]: the polar Hough transform about A_i,
 //!    iterative peak extraction and the inertia-axis refinement, giving
 //!    [`extract::FittedLine`]s on a [`PolarLine`];
@@ -18,6 +20,7 @@ pub mod extract;
 pub mod filter;
 pub mod geometry;
 pub mod hough;
+pub mod rectify;
 pub mod ridges;
 pub mod ring;
 pub mod undistort;

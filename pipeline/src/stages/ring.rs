@@ -14,6 +14,7 @@ use nalgebra::Point2;
 use model::camera::{IdealPixel, Lens, RawPixel};
 
 use super::filter::Hole;
+use super::rectify::Plane;
 use super::undistort::UndistortMap;
 use crate::error::Error;
 
@@ -47,31 +48,38 @@ pub struct Ring {
 }
 
 impl Ring {
-    /// The region of the ring `[inner, outer]` (ideal pixels about `a`, the
-    /// ideal image of the disc centre `c_raw`) in a `w × h` image. Errors
-    /// when no pixel of the image lies in the ring.
-    #[allow(clippy::too_many_arguments)]
+    /// The region of the ring `[inner, outer]` (pixels of the measurement
+    /// `plane` about `a`, the disc centre there, whose raw image is
+    /// `c_raw`) in a `w × h` image. Errors when no pixel of the image lies
+    /// in the ring. Through a rectifying plane the ring's raw image is
+    /// whatever curve the camera's pose makes of it (an ellipse for a
+    /// tilted pinhole), and each block is tested where it lands.
     pub fn new(
         lens: &Lens,
         map: &UndistortMap,
+        plane: &Plane,
         a: IdealPixel,
         c_raw: RawPixel,
         (inner, outer): (f64, f64),
-        w: usize,
-        h: usize,
+        (w, h): (usize, usize),
     ) -> Result<Ring, Error> {
         let a = a.0;
         let (mw, mh) = (w.div_ceil(BLOCK), h.div_ceil(BLOCK));
         let mut mask = vec![false; mw * mh];
         let (mut bx0, mut by0, mut bx1, mut by1) = (usize::MAX, usize::MAX, 0usize, 0usize);
         let mut hits = 0usize;
-        let (lo2, hi2) = ((inner - SLACK).max(0.0).powi(2), (outer + SLACK).powi(2));
+        // A rectifying plane magnifies blocks by the homography's scale,
+        // within a few tens of per cent for a camera within 45° of straight
+        // down, so its blocks get twice the slack.
+        let slack = if plane.is_rectified() { 2.0 * SLACK } else { SLACK };
+        let (lo2, hi2) = ((inner - slack).max(0.0).powi(2), (outer + slack).powi(2));
         let mut centres = vec![[0.0; 2]; mw];
         for bj in 0..mh {
             let v = (bj * BLOCK) as f64 + 1.5;
             map.approx_row(v, 1.5, BLOCK as f64, &mut centres);
             for (bi, q) in centres.iter().enumerate() {
-                let r2 = (q[0] - a.x).powi(2) + (q[1] - a.y).powi(2);
+                let q = plane.from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
+                let r2 = (q.x - a.x).powi(2) + (q.y - a.y).powi(2);
                 if r2 >= lo2 && r2 <= hi2 {
                     mask[bj * mw + bi] = true;
                     hits += 1;
@@ -101,7 +109,7 @@ impl Ring {
             mask,
             mw,
             window: [x0, y0, ww, wh],
-            hole: hole(lens, a, c_raw, inner, (x0, y0)),
+            hole: hole(lens, plane, a, c_raw, inner, (x0, y0)),
         })
     }
 
@@ -134,10 +142,12 @@ impl Ring {
 }
 
 /// The largest raw-pixel disc about the recorded centre inside the ring's
-/// inner circle (mapped through the lens), less the margin, in the
-/// coordinates of the window at `origin`; `None` when nothing is left.
+/// inner circle (mapped from the plane through the lens), less the margin,
+/// in the coordinates of the window at `origin`; `None` when nothing is
+/// left.
 fn hole(
     lens: &Lens,
+    plane: &Plane,
     a: Point2<f64>,
     c_raw: RawPixel,
     inner: f64,
@@ -148,10 +158,11 @@ fn hole(
         .map(|k| {
             let t = (k as f64).to_radians();
             let q = IdealPixel(Point2::new(a.x + inner * t.cos(), a.y + inner * t.sin()));
-            let r = lens.raw_from_ideal(q).0;
+            let r = lens.raw_from_ideal(plane.to_ideal(q)).0;
             (r.x - c_raw.x).hypot(r.y - c_raw.y)
         })
-        .fold(f64::INFINITY, f64::min)
+        // (A point behind the camera, NaN, leaves no hole.)
+        .fold(f64::INFINITY, |m, d| if d.is_nan() { f64::NEG_INFINITY } else { m.min(d) })
         - MARGIN as f64;
     (hole_r > 0.0).then(|| Hole {
         cx: c_raw.x - x0 as f64,

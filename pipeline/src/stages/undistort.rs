@@ -17,6 +17,7 @@ use model::frame::DiscFrame;
 
 use super::FramePoint;
 use super::filter::resize_dirty;
+use super::rectify::Plane;
 use super::ridges::LinePixel;
 use crate::gray::BinaryImage;
 
@@ -227,14 +228,15 @@ impl UndistortMap {
     }
 }
 
-/// The line pixels inside the ring `[inner, outer]` (ideal radius about
-/// A_i) as points of `frame`, in pixel order, replacing the contents of
+/// The line pixels inside the ring `[inner, outer]` (radius about A_i in
+/// the measurement `plane`) as points of `frame`, in pixel order, replacing the contents of
 /// `points`; each is also set in `binary`. `exact` is a buffer for the
 /// ideal positions. The Newton polish is the costly part: it runs on
 /// rayon's threads, in fixed chunks of pixels.
 #[allow(clippy::too_many_arguments)]
 pub fn frame_points(
     map: &UndistortMap,
+    plane: &Plane,
     frame: &DiscFrame,
     (inner, outer): (f64, f64),
     pixels: &[LinePixel],
@@ -256,9 +258,11 @@ pub fn frame_points(
     points.reserve(pixels.len());
     let w = binary.width as usize;
     for (p, q) in pixels.iter().zip(exact.iter()) {
-        let f = frame.from_ideal(IdealPixel(Point2::new(q[0], q[1])));
+        let ideal = IdealPixel(Point2::new(q[0], q[1]));
+        let f = frame.from_ideal(plane.from_ideal(ideal));
         let r = f.0.x.hypot(f.0.y);
-        if r < inner || r > outer {
+        // (NaN, beyond a rectified camera's horizon, fails the test.)
+        if !(r >= inner && r <= outer) {
             continue;
         }
         binary.data[p.iv as usize * w + p.iu as usize] = 255;
@@ -266,9 +270,10 @@ pub fn frame_points(
         points.push(FramePoint {
             pos: f,
             w: p.strength as f64,
-            normal: p
-                .normal
-                .map(|n| UnitVector2::new_unchecked(frame.vector_from_ideal(n.into_inner()))),
+            normal: p.normal.map(|n| {
+                let n = plane.normal_from_ideal(ideal, n);
+                UnitVector2::new_unchecked(frame.vector_from_ideal(n.into_inner()))
+            }),
         });
     }
 }

@@ -5,6 +5,7 @@
 use model::camera::{Attitude, Camera, Distortion, Intrinsics, Lens, RawPixel};
 use model::frame::Sense;
 use model::kinematics::VaneGeometry;
+use model::pose::Pose;
 use model::rig::{CameraSection, DiscSection, ImageSection, MeasurementSection, Rig};
 use nalgebra::{Point2, Point3};
 
@@ -61,12 +62,36 @@ pub enum RigProblem {
     Invalid(model::Error),
 }
 
+/// What the rig written for a rendered scenario says about the camera's
+/// pose (`spreadcam render --rig-pose`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RigPose {
+    /// The calibration a user would write without measuring the pose: the
+    /// nominal straight-down camera (no `rvec`/`tvec`), whatever the tilts.
+    #[default]
+    Nominal,
+    /// The exact simulated pose (`[camera] rvec`, `tvec`), with the disc
+    /// centre and height derived from it.
+    Exact,
+}
+
 /// The rig (calibration) file for a camera and disc, as a user would write
 /// it: the calibrated intrinsics and distortion, the camera's height above
 /// the ejection plane, and the disc centre as seen in the raw image. For a
 /// tilted camera it still states the nominal (untilted) belief, because
 /// that is what the measurement model assumes. The rig is validated.
 pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, RigProblem> {
+    rig_from_parts_with(c, disc, RigPose::Nominal)
+}
+
+/// [`rig_from_parts`], with the pose the rig states: with
+/// [`RigPose::Exact`], the camera's exact pose, from which the measurement
+/// derives the disc centre and the height (docs/model.md §15).
+pub fn rig_from_parts_with(
+    c: &CameraConfig,
+    disc: &DiscFacts,
+    pose: RigPose,
+) -> Result<Rig, RigProblem> {
     let cam = camera_from_config(c);
     let centre = cam
         .project(&Point3::origin())
@@ -100,7 +125,27 @@ pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, RigProb
         measurement: MeasurementSection::default(),
     };
     rig.validate().map_err(RigProblem::Invalid)?;
-    Ok(rig)
+    match pose {
+        RigPose::Nominal => Ok(rig),
+        RigPose::Exact => rig
+            .with_pose(Pose::from_camera_from_disc(&cam.camera_from_world))
+            .map_err(RigProblem::Invalid),
+    }
+}
+
+/// The rig file for the scenario's camera and disc, stating the pose as
+/// `pose` asks; [`super::rig_for`] is its nominal case.
+pub fn rig_for_pose(s: &Scenario, pose: RigPose) -> Result<Rig, Error> {
+    rig_from_parts_with(
+        &s.camera,
+        &DiscFacts {
+            geometry: s.vane_geometry(),
+            speed_rpm: s.disc.speed_rpm,
+            sense: s.disc.sense,
+        },
+        pose,
+    )
+    .map_err(|p| scenario_error(p, s))
 }
 
 /// The pose fields that place the disc centre's image.
@@ -149,6 +194,10 @@ pub fn scenario_error(problem: RigProblem, s: &Scenario) -> Error {
         ),
         "disc.vane_pitch_deg" => (pitch_field, ""),
         "disc.cone_angle_deg" => ("disc.cone_angle_deg", ""),
+        "camera.rvec" | "camera.tvec" => (
+            "camera.tilt_x_deg, camera.tilt_y_deg, camera.roll_deg, camera.height_m",
+            "; the exact pose (--rig-pose exact) must look down at the disc",
+        ),
         // Named alike in both files: "camera.dist (k1)", ….
         f if f.starts_with("camera.dist") => (f, ""),
         f if f.starts_with("disc.center_px") => (
