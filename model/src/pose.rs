@@ -89,7 +89,8 @@ impl Pose {
     /// is not in front of the camera.
     pub fn disc_centre_raw(&self, lens: &Lens) -> Option<RawPixel> {
         let t = self.tvec;
-        (t[2] > 0.0).then(|| lens.raw_from_normalized(Normalized(Point2::new(t[0] / t[2], t[1] / t[2]))))
+        (t[2] > 0.0)
+            .then(|| lens.raw_from_normalized(Normalized(Point2::new(t[0] / t[2], t[1] / t[2]))))
     }
 
     /// The rectification of a lens in this pose (docs/model.md §15).
@@ -280,5 +281,99 @@ mod tests {
             assert_relative_eq!(back.rvec[i], pose.rvec[i], epsilon = 1e-14);
             assert_relative_eq!(back.tvec[i], pose.tvec[i], epsilon = 1e-15);
         }
+    }
+
+    fn lens(fx: f64, fy: f64) -> Lens {
+        Lens {
+            width_px: 1008,
+            height_px: 1018,
+            intrinsics: crate::camera::Intrinsics {
+                fx_px: fx,
+                fy_px: fy,
+                cx_px: 503.5,
+                cy_px: 508.5,
+            },
+            distortion: crate::camera::Distortion::NONE,
+        }
+    }
+
+    #[test]
+    fn rectification_is_the_straight_down_camera_at_the_same_centre() {
+        use crate::camera::{Attitude, Camera};
+        // A tilted, rolled camera with non-square pixels; the virtual camera
+        // is the nominal one at the same centre with f̄ = (fx + fy) / 2.
+        let centre = Point3::new(0.07, -0.12, 1.1);
+        let att = Attitude {
+            tilt_x_deg: 6.0,
+            tilt_y_deg: -4.0,
+            roll_deg: 9.0,
+        };
+        let real = Camera::new(lens(940.0, 950.0), centre, att);
+        let virt = Camera::new(lens(945.0, 945.0), centre, Attitude::default());
+        let pose = Pose::from_camera_from_disc(&real.camera_from_world);
+        let rect = pose.rectification(&real.lens);
+        assert_relative_eq!(rect.height_m(), 1.1, epsilon = 1e-12);
+        assert_relative_eq!(rect.f_px(), 945.0);
+        for k in 0..40 {
+            let t = k as f64 * 0.7;
+            let x = Point3::new(0.5 * t.cos(), 0.45 * t.sin(), 0.05 * (t * 1.3).sin());
+            let q = real.project_ideal(&x).unwrap();
+            let v = rect.to_virtual(q).0;
+            assert_relative_eq!(v, virt.project_ideal(&x).unwrap().0, epsilon = 1e-8);
+            assert_relative_eq!(rect.from_virtual(IdealPixel(v)).0, q.0, epsilon = 1e-8);
+        }
+        // The disc centre: P + f̄ (−C.x, C.y) / C.z, the nominal projection.
+        let a = virt.project_ideal(&Point3::origin()).unwrap().0;
+        assert_relative_eq!(rect.disc_centre().0, a, epsilon = 1e-9);
+        assert_relative_eq!(
+            a,
+            Point2::new(503.5 - 945.0 * 0.07 / 1.1, 508.5 - 945.0 * 0.12 / 1.1),
+            epsilon = 1e-9
+        );
+        // The raw disc centre is the real projection of the axle point.
+        let c = pose.disc_centre_raw(&real.lens).unwrap().0;
+        assert_relative_eq!(
+            c,
+            real.project(&Point3::origin()).unwrap().0,
+            epsilon = 1e-9
+        );
+    }
+
+    #[test]
+    fn directions_follow_the_homography() {
+        // J t against a central difference of the map itself.
+        let pose = Pose {
+            rvec: [3.0, 0.2, -0.1],
+            tvec: [0.05, 0.1, 1.0],
+        };
+        let rect = pose.rectification(&lens(944.0, 944.0));
+        let q = Point2::new(700.0, 300.0);
+        let t = Vector2::new(0.6, -0.8);
+        let h = 1e-4;
+        let f = |s: f64| rect.to_virtual(IdealPixel(q + t * s)).0;
+        let d = (f(h) - f(-h)) / (2.0 * h);
+        let j = rect.direction_to_virtual(IdealPixel(q), t);
+        assert_relative_eq!(j, d, epsilon = 1e-6);
+    }
+
+    #[test]
+    fn nominal_pose_is_the_identity_rectification() {
+        let c = Point3::new(0.03, -0.2, 0.9);
+        let pose = Pose::nominal(c);
+        assert_relative_eq!(pose.centre_disc(), c, epsilon = 1e-15);
+        let rect = pose.rectification(&lens(944.44, 944.44));
+        assert_relative_eq!(rect.matrix(), Matrix3::identity(), epsilon = 1e-12);
+        // Beyond the virtual horizon there is no image.
+        let side = Pose {
+            rvec: [std::f64::consts::FRAC_PI_2, 0.0, 0.0],
+            tvec: [0.0, 0.0, 1.0],
+        };
+        let r = side.rectification(&lens(944.44, 944.44));
+        assert!(
+            r.to_virtual(IdealPixel(Point2::new(503.5, 0.0)))
+                .0
+                .x
+                .is_nan()
+        );
     }
 }

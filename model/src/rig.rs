@@ -718,4 +718,123 @@ mod tests {
         let err = Rig::from_toml_str(&ring).unwrap_err().to_string();
         assert!(err.contains("measurement.ring_inner_px"), "{err}");
     }
+
+    /// The example with a pose: the nominal camera 1 m over the axle, with
+    /// the given extra lines in `[camera]` and the two optional fields
+    /// removed.
+    fn posed(extra: &str) -> String {
+        EXAMPLE
+            .replace("height_above_ejection_plane_m = 1.0\n", "")
+            .replace("center_px = [503.5, 508.5]\n", "")
+            .replace("[camera]\n", &format!("[camera]\n{extra}\n"))
+    }
+
+    const NOMINAL_POSE: &str = "rvec = [3.141592653589793, 0.0, 0.0]\ntvec = [0.0, 0.0, 1.0]";
+
+    #[test]
+    fn a_pose_gives_the_centre_and_the_height() {
+        let rig = Rig::from_toml_str(&posed(NOMINAL_POSE)).unwrap();
+        assert!((rig.camera.height_above_ejection_plane_m - 1.0).abs() < 1e-15);
+        assert!((rig.disc.center_px[0] - 503.5).abs() < 1e-9);
+        assert!((rig.disc.center_px[1] - 508.5).abs() < 1e-9);
+        // The pose's accessors and the round trip.
+        assert_eq!(rig.pose().unwrap().tvec, [0.0, 0.0, 1.0]);
+        let again = Rig::from_toml_str(&rig.to_toml_string()).unwrap();
+        assert_eq!(rig, again);
+        // An offset camera: the axle point images at P − f (t.x, t.y) / t.z
+        // through the lens (k1 = −0.08, k2 = 0.01 at r² = 0.1² + 0.05²).
+        let rig = Rig::from_toml_str(&posed(
+            "rvec = [3.141592653589793, 0.0, 0.0]\ntvec = [0.12, -0.06, 1.2]",
+        ))
+        .unwrap();
+        let (x, y) = (0.1, -0.05);
+        let r2: f64 = x * x + y * y;
+        let radial = 1.0 - 0.08 * r2 + 0.01 * r2 * r2;
+        let expected = [503.5 + 944.44 * x * radial, 508.5 + 944.44 * y * radial];
+        for k in 0..2 {
+            assert!(
+                (rig.disc.center_px[k] - expected[k]).abs() < 1e-6,
+                "{:?}",
+                rig.disc.center_px
+            );
+        }
+        assert!((rig.camera.height_above_ejection_plane_m - 1.2).abs() < 1e-12);
+        // No pose and no height: the height is missing.
+        let err = Rig::from_toml_str(&EXAMPLE.replace("height_above_ejection_plane_m = 1.0\n", ""))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("camera.height_above_ejection_plane_m") && err.contains("missing"),
+            "{err}"
+        );
+        let err = Rig::from_toml_str(&EXAMPLE.replace("center_px = [503.5, 508.5]\n", ""))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("disc.center_px") && err.contains("missing"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn stated_centre_and_height_must_agree_with_the_pose() {
+        let with = |lines: &str| {
+            let text = posed(NOMINAL_POSE).replace("[disc]\n", &format!("[disc]\n{lines}\n"));
+            Rig::from_toml_str(&text)
+        };
+        assert!(with("center_px = [503.9, 508.5]").is_ok());
+        let err = with("center_px = [504.5, 508.5]").unwrap_err().to_string();
+        assert!(
+            err.contains("disc.center_px") && err.contains("1.000 px away"),
+            "{err}"
+        );
+        let height = |h: &str| {
+            Rig::from_toml_str(&posed(NOMINAL_POSE).replace(
+                "[disc]\n",
+                &format!("height_above_ejection_plane_m = {h}\n[disc]\n"),
+            ))
+        };
+        // (A key after [camera]'s other keys still belongs to [camera].)
+        assert!(height("1.0005").is_ok());
+        let err = height("1.01").unwrap_err().to_string();
+        assert!(
+            err.contains("camera.height_above_ejection_plane_m") && err.contains("0.010000 m away"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn bad_poses_name_the_field() {
+        let cases = [
+            ("rvec = [3.141592653589793, 0.0, 0.0]", "camera.tvec"),
+            ("tvec = [0.0, 0.0, 1.0]", "camera.rvec"),
+            ("rvec = [3.2, 0.0, 0.0]\ntvec = [0.0, 0.0, 1.0]", "|rvec|"),
+            (
+                "rvec = [3.14159, 0.0, 0.0]\ntvec = [0.0, 0.0, 150.0]",
+                "|tvec|",
+            ),
+            (
+                "rvec = [3.14159, 0.0, 0.0]\ntvec = [0.0, 0.0, -1.0]",
+                "in front of the camera",
+            ),
+            // A half turn about x then 50° more: looking 50° off vertical.
+            (
+                "rvec = [2.2689, 0.0, 0.0]\ntvec = [0.0, 0.0, 1.0]",
+                "from straight down",
+            ),
+            ("rvec = [nan, 0.0, 0.0]\ntvec = [0.0, 0.0, 1.0]", "finite"),
+        ];
+        for (lines, what) in cases {
+            let err = Rig::from_toml_str(&posed(lines)).unwrap_err().to_string();
+            assert!(
+                err.contains(what) && err.contains("camera."),
+                "{lines}: {err}"
+            );
+        }
+        // A pose built by hand is checked by validate too.
+        let mut rig = Rig::from_toml_str(EXAMPLE).unwrap();
+        rig.camera.rvec = Some([std::f64::consts::PI, 0.0, 0.0]);
+        let err = rig.validate().unwrap_err().to_string();
+        assert!(err.contains("camera.tvec"), "{err}");
+    }
 }

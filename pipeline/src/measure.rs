@@ -27,8 +27,8 @@ use crate::scratch::Scratch;
 use crate::stages::extract::extract;
 use crate::stages::filter::ZiouFilter;
 use crate::stages::geometry::Kinematics;
-use crate::stages::ridges::{detect_lines, strength};
 use crate::stages::rectify::Plane;
+use crate::stages::ridges::{detect_lines, strength};
 use crate::stages::ring::Ring;
 use crate::stages::undistort::{UndistortMap, frame_points};
 

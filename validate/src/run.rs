@@ -205,7 +205,10 @@ impl MatchPlane {
 
     /// A raw pixel in the plane.
     fn from_raw(&self, p: [f64; 2]) -> Point2<f64> {
-        let q = self.lens.ideal_from_raw(RawPixel(Point2::new(p[0], p[1]))).0;
+        let q = self
+            .lens
+            .ideal_from_raw(RawPixel(Point2::new(p[0], p[1])))
+            .0;
         self.from_ideal([q.x, q.y])
     }
 

@@ -18,8 +18,8 @@ use model::kinematics::{
 use model::rig::Rig;
 
 use super::PolarLine;
-use super::rectify::Plane;
 use super::extract::FittedLine;
+use super::rectify::Plane;
 use crate::output::Trajectory;
 
 /// The eq. 10–11 and eq. 18 geometry of a line in the ccw frame seen from
@@ -156,9 +156,12 @@ impl Kinematics {
 mod tests {
     use super::*;
     use crate::stages::FramePoint;
+    use crate::stages::extract::FittedLine;
     use crate::stages::extract::{Refinement, principal_axis};
     use model::camera::{Attitude, Camera, Distortion};
+    use model::frame::Sense;
     use model::kinematics::outlet_from_relative_speed;
+    use model::pose::Pose;
     use model::units::rad_per_s_from_rpm;
     use nalgebra::Point3;
     use proptest::prelude::*;
@@ -229,6 +232,165 @@ mod tests {
             prop_assert!((g.ejection.0 - e_frame).norm() < 1e-6);
             let got_vane = (s * g.theta_vane).to_degrees().rem_euclid(360.0);
             prop_assert!(angle_diff_deg(got_vane, vane_deg) < 1e-6, "θ_vane {got_vane} vs {vane_deg}");
+        }
+    }
+
+    /// A rig for the posed tests: the example's lens and vane radius, the
+    /// given disc, the camera's exact pose (centre and height derived).
+    fn posed_rig(cam: &Camera, cone_deg: f64, pitch_deg: f64, rpm: f64, cw: bool) -> Rig {
+        let mut rig = Rig::from_toml_str(model::rig::EXAMPLE_RIG).unwrap();
+        rig.disc.cone_angle_deg = cone_deg;
+        rig.disc.vane_pitch_deg = pitch_deg;
+        rig.disc.speed_rpm = rpm;
+        rig.disc.sense = if cw { Sense::Cw } else { Sense::Ccw };
+        rig.with_pose(Pose::from_camera_from_disc(&cam.camera_from_world))
+            .unwrap()
+    }
+
+    /// The fitted line of the exact ideal images of a straight 3-D outlet
+    /// trajectory, mapped into `plane` and `frame`.
+    fn fitted_line(
+        cam: &Camera,
+        plane: &Plane,
+        frame: &DiscFrame,
+        tip: Point3<f64>,
+        v: nalgebra::Vector3<f64>,
+    ) -> Option<FittedLine> {
+        let pts: Vec<FramePoint> = (0..50)
+            .map(|k| {
+                let q = cam.project_ideal(&(tip + v * (0.0005 * k as f64))).unwrap();
+                let pos = frame.from_ideal(plane.from_ideal(q));
+                FramePoint {
+                    pos,
+                    w: 1.0,
+                    normal: None,
+                }
+            })
+            .collect();
+        let members: Vec<usize> = (0..pts.len()).collect();
+        let Refinement::Refined(line) = principal_axis(&pts, &members) else {
+            return None;
+        };
+        let lam: Vec<f64> = pts.iter().map(|p| line.line.along(p.pos)).collect();
+        Some(FittedLine {
+            line,
+            members,
+            lam_min: lam.iter().cloned().fold(f64::INFINITY, f64::min),
+            lam_max: lam.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            rms_px: 0.0,
+        })
+    }
+
+    /// The outlet velocity at vane angle `vane_deg` (world) and its tip, for
+    /// a disc of sense `cw` (the mirror image of the ccw disc).
+    fn outlet(
+        geom: &VaneGeometry,
+        rpm: f64,
+        u: f64,
+        vane_deg: f64,
+        cw: bool,
+    ) -> (Point3<f64>, nalgebra::Vector3<f64>, f64) {
+        let vel = outlet_from_relative_speed(geom, rad_per_s_from_rpm(rpm), u);
+        let s = if cw { -1.0 } else { 1.0 };
+        let th = vane_deg.to_radians();
+        let e_r = nalgebra::Vector3::new(th.cos(), th.sin(), 0.0);
+        let e_t = nalgebra::Vector3::new(-th.sin(), th.cos(), 0.0) * s;
+        let v = e_r * vel.v_r + e_t * vel.v_t + nalgebra::Vector3::z() * vel.v_k;
+        let r = geom.vane_radius_m;
+        (
+            Point3::new(r * th.cos(), r * th.sin(), 0.0),
+            v,
+            vel.theta_out(),
+        )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(96))]
+        /// A camera in any pose (tilts and roll up to 10°, offsets up to
+        /// 15 cm), with its exact pose in the rig: the exact images of 3-D
+        /// trajectories leaving the vane tip, through the rectification,
+        /// give the true θ_out and θ_vane (docs/model.md §15), cw and ccw,
+        /// flat and concave. Against the nominal rig the same lines are
+        /// off by about the tilt.
+        #[test]
+        fn any_pose_recovers_true_outlet_and_vane_angles(
+            cone_deg in prop_oneof![Just(0.0f64), 0.0f64..25.0],
+            pitch_deg in -20.0f64..20.0,
+            vane_deg in 0.0f64..360.0,
+            u in 5.0f64..60.0,
+            rpm in 300.0f64..1200.0,
+            cam_x in -0.15f64..0.15,
+            cam_y in -0.15f64..0.15,
+            height in 0.9f64..1.5,
+            tilt_x in -10.0f64..10.0,
+            tilt_y in -10.0f64..10.0,
+            roll in -10.0f64..10.0,
+            cw in proptest::bool::ANY,
+        ) {
+            let lens = Rig::from_toml_str(model::rig::EXAMPLE_RIG).unwrap().lens();
+            let attitude = Attitude { tilt_x_deg: tilt_x, tilt_y_deg: tilt_y, roll_deg: roll };
+            let cam = Camera::new(lens, Point3::new(cam_x, cam_y, height), attitude);
+            let rig = posed_rig(&cam, cone_deg, pitch_deg, rpm, cw);
+            // The derived height and centre are the camera's own.
+            prop_assert!((rig.camera.height_above_ejection_plane_m - height).abs() < 1e-12);
+            let c = cam.project(&Point3::origin()).unwrap().0;
+            prop_assert!((Point2::from(rig.disc.center_px) - c).norm() < 1e-9);
+            let plane = Plane::of(&rig);
+            let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+            let geom = rig.vane_geometry();
+            let (tip, v, theta_out) = outlet(&geom, rpm, u, vane_deg, cw);
+            let fitted = fitted_line(&cam, &plane, &frame, tip, v);
+            prop_assume!(fitted.is_some());
+            let t = Kinematics::new(&rig, frame, plane).trajectory(&fitted.unwrap());
+            prop_assume!(t.is_some());
+            let t = t.unwrap();
+            let err = (t.theta_out_deg - theta_out.to_degrees()).abs();
+            prop_assert!(err < 1e-9, "θ_out {} vs {} ({err:e}°)", t.theta_out_deg, theta_out.to_degrees());
+            let dv = angle_diff_deg(t.theta_vane_deg, vane_deg);
+            prop_assert!(dv < 1e-9, "θ_vane {} vs {vane_deg} ({dv:e}°)", t.theta_vane_deg);
+            // The ejection point is reported where the real camera sees the tip.
+            let e = cam.project_ideal(&tip).unwrap().0;
+            prop_assert!((Point2::from(t.ejection_point_ideal_px) - e).norm() < 1e-6);
+        }
+
+        /// The nominal pose (`rvec = (π, 0, 0)`, `t = (−C.x, C.y, C.z)`)
+        /// reproduces the rig without a pose to 1e-9°.
+        #[test]
+        fn nominal_pose_reproduces_the_vertical_camera(
+            cone_deg in 0.0f64..25.0,
+            pitch_deg in -20.0f64..20.0,
+            vane_deg in 0.0f64..360.0,
+            u in 5.0f64..60.0,
+            cam_x in -0.15f64..0.15,
+            cam_y in -0.15f64..0.15,
+            height in 0.9f64..1.5,
+            cw in proptest::bool::ANY,
+        ) {
+            let rpm = 800.0;
+            let lens = Rig::from_toml_str(model::rig::EXAMPLE_RIG).unwrap().lens();
+            let centre = Point3::new(cam_x, cam_y, height);
+            let cam = Camera::new(lens, centre, Attitude::default());
+            let posed = posed_rig(&cam, cone_deg, pitch_deg, rpm, cw);
+            let nominal = posed.with_pose(Pose::nominal(centre)).unwrap();
+            let mut plain = posed;
+            (plain.camera.rvec, plain.camera.tvec) = (None, None);
+            let geom = posed.vane_geometry();
+            let (tip, v, _) = outlet(&geom, rpm, u, vane_deg, cw);
+            let run = |rig: &Rig| {
+                let plane = Plane::of(rig);
+                let frame = DiscFrame::new(plane.disc_centre(rig), rig.disc.sense);
+                let f = fitted_line(&cam, &plane, &frame, tip, v)?;
+                Kinematics::new(rig, frame, plane).trajectory(&f)
+            };
+            let (Some(a), Some(b), Some(c)) = (run(&plain), run(&nominal), run(&posed)) else {
+                prop_assume!(false);
+                unreachable!();
+            };
+            for t in [&b, &c] {
+                prop_assert!((t.theta_out_deg - a.theta_out_deg).abs() < 1e-9);
+                prop_assert!(angle_diff_deg(t.theta_vane_deg, a.theta_vane_deg) < 1e-9);
+                prop_assert!((t.speed - a.speed).abs() < 1e-9 * a.speed);
+            }
         }
     }
 }

@@ -71,7 +71,11 @@ impl Ring {
         // A rectifying plane magnifies blocks by the homography's scale,
         // within a few tens of per cent for a camera within 45° of straight
         // down, so its blocks get twice the slack.
-        let slack = if plane.is_rectified() { 2.0 * SLACK } else { SLACK };
+        let slack = if plane.is_rectified() {
+            2.0 * SLACK
+        } else {
+            SLACK
+        };
         let (lo2, hi2) = ((inner - slack).max(0.0).powi(2), (outer + slack).powi(2));
         let mut centres = vec![[0.0; 2]; mw];
         for bj in 0..mh {
@@ -162,7 +166,13 @@ fn hole(
             (r.x - c_raw.x).hypot(r.y - c_raw.y)
         })
         // (A point behind the camera, NaN, leaves no hole.)
-        .fold(f64::INFINITY, |m, d| if d.is_nan() { f64::NEG_INFINITY } else { m.min(d) })
+        .fold(f64::INFINITY, |m, d| {
+            if d.is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                m.min(d)
+            }
+        })
         - MARGIN as f64;
     (hole_r > 0.0).then(|| Hole {
         cx: c_raw.x - x0 as f64,
