@@ -204,3 +204,49 @@ fn a_camera_that_cannot_see_the_disc_centre_names_camera_fields() {
     );
     assert!(!out_dir.join("exposure-000.png").exists());
 }
+
+#[test]
+fn rig_pose_exact_writes_the_camera_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    let tilt = [
+        ("tilt_x_deg", toml::Value::Float(2.0)),
+        ("roll_deg", toml::Value::Float(3.0)),
+    ];
+    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 160, &tilt);
+    let rig_of = |pose: &str| {
+        let out_dir = dir.path().join(pose);
+        let out = Command::new(env!("CARGO_BIN_EXE_spreadcam"))
+            .args(["render", "--rig-pose", pose, "--out"])
+            .arg(&out_dir)
+            .arg(&scenario)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        model::rig::Rig::load(&out_dir.join("rig.toml")).unwrap()
+    };
+    let (nominal, exact) = (rig_of("nominal"), rig_of("exact"));
+    assert!(nominal.pose().is_none());
+    let pose = exact.pose().expect("an exact rig states the pose");
+    // The optical axis is 2° about camera x off straight down (roll about
+    // the axis itself does not move it): cos⁻¹(−axis.z) = 2°.
+    let off = (-pose.optical_axis_disc().z).acos().to_degrees();
+    assert!((off - 2.0).abs() < 1e-9, "{off}");
+    // Same centre and height as the nominal rig, which states them as seen.
+    assert!((exact.disc.center_px[0] - nominal.disc.center_px[0]).abs() < 1e-9);
+    assert!(
+        (exact.camera.height_above_ejection_plane_m - nominal.camera.height_above_ejection_plane_m)
+            .abs()
+            < 1e-12
+    );
+    let bad = Command::new(env!("CARGO_BIN_EXE_spreadcam"))
+        .args(["render", "--rig-pose", "tilted", "--out"])
+        .arg(dir.path().join("bad"))
+        .arg(&scenario)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}

@@ -357,4 +357,42 @@ mod tests {
             prop_assert!((back.0 - raw.0).norm() < 1e-6);
         }
     }
+
+    #[test]
+    fn exact_rig_pose_is_the_rendered_camera() {
+        let c = CameraConfig {
+            tilt_x_deg: 2.0,
+            tilt_y_deg: -1.5,
+            roll_deg: 3.0,
+            ..CameraConfig::default()
+        };
+        let disc = DiscFacts {
+            geometry: VaneGeometry {
+                vane_radius_m: 0.391,
+                pitch_rad: 0.0,
+                cone_rad: 0.0,
+            },
+            speed_rpm: 800.0,
+            sense: Sense::Ccw,
+        };
+        let nominal = rig_from_parts(&c, &disc).unwrap();
+        assert!(nominal.pose().is_none());
+        let exact = rig_from_parts_with(&c, &disc, RigPose::Exact).unwrap();
+        let pose = exact.pose().unwrap();
+        // The pose maps world points as the rendering camera does.
+        let cam = camera_from_config(&c);
+        for p in [Point3::new(0.3, -0.2, 0.0), Point3::new(-0.1, 0.4, 0.05)] {
+            let a = pose.camera_from_disc() * p;
+            assert!((a - cam.to_camera(&p)).norm() < 1e-12);
+        }
+        // Derived centre and height: the same as the nominal rig states.
+        assert!(
+            (Point2::from(exact.disc.center_px) - Point2::from(nominal.disc.center_px)).norm()
+                < 1e-9
+        );
+        assert!((exact.camera.height_above_ejection_plane_m - c.height_m).abs() < 1e-12);
+        let text = exact.to_toml_string();
+        assert!(text.contains("rvec") && text.contains("tvec"), "{text}");
+        assert_eq!(Rig::from_toml_str(&text).unwrap(), exact);
+    }
 }
