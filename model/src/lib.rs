@@ -20,7 +20,9 @@
 //! - [`field`]: the field a spreader works in ([`field::Field`]: disc
 //!   height, forward speed and heading, a mirrored twin disc) and the
 //!   flight of an outlet state to the ground in the tractor's frame.
-//! - [`pose`]: a camera pose in OpenCV's `rvec`/`tvec` convention.
+//! - [`pose`]: a camera pose in OpenCV's `rvec`/`tvec` convention, and
+//!   [`pose::Rectification`], the homography to a virtual straight-down
+//!   camera at the same optical centre (docs/model.md §15).
 //! - [`rig`]: the rig (calibration) file and its validation.
 //! - [`limits`]: the one range check, and the limits scenario and rig share.
 //! - [`units`], [`seed`], [`stats`], [`roots`], [`io`]: unit conversions,

@@ -16,10 +16,12 @@
 //! dist = [-0.08, 0.01, 0.0, 0.0, 0.0]   # OpenCV order k1, k2, p1, p2, k3
 //! pixel_pitch_m = 9e-6
 //! focal_length_m = 8.5e-3
-//! height_above_ejection_plane_m = 1.0
+//! height_above_ejection_plane_m = 1.0  # optional with a pose
+//! # rvec = [3.141592653589793, 0.0, 0.0] # optional pose (both or neither):
+//! # tvec = [0.0, 0.0, 1.0]               # x_cam = R(rvec) X_disc + tvec
 //!
 //! [disc]
-//! center_px = [503.5, 508.5]            # image of the axle in the ejection plane, raw pixels
+//! center_px = [503.5, 508.5]            # image of the axle in the ejection plane, raw pixels (optional with a pose)
 //! speed_rpm = 800.0
 //! sense = "ccw"                         # seen from above (from the camera)
 //! vane_radius_m = 0.391
@@ -321,7 +323,7 @@ impl Rig {
         let (centre, height) = self.pose_derived(pose)?;
         let d = &self.disc.center_px;
         let off = (d[0] - centre[0]).hypot(d[1] - centre[1]);
-        if !(off <= POSE_CENTER_TOLERANCE_PX) {
+        if off.is_nan() || off > POSE_CENTER_TOLERANCE_PX {
             return Err(Error::invalid(
                 "disc.center_px",
                 format!("[{}, {}]", d[0], d[1]),
@@ -334,7 +336,8 @@ impl Rig {
             ));
         }
         let h = self.camera.height_above_ejection_plane_m;
-        if !((h - height).abs() <= POSE_HEIGHT_TOLERANCE_M) {
+        let dh = (h - height).abs();
+        if dh.is_nan() || dh > POSE_HEIGHT_TOLERANCE_M {
             return Err(Error::invalid(
                 "camera.height_above_ejection_plane_m",
                 h,
@@ -751,12 +754,8 @@ mod tests {
         let r2: f64 = x * x + y * y;
         let radial = 1.0 - 0.08 * r2 + 0.01 * r2 * r2;
         let expected = [503.5 + 944.44 * x * radial, 508.5 + 944.44 * y * radial];
-        for k in 0..2 {
-            assert!(
-                (rig.disc.center_px[k] - expected[k]).abs() < 1e-6,
-                "{:?}",
-                rig.disc.center_px
-            );
+        for (got, want) in rig.disc.center_px.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-6, "{:?}", rig.disc.center_px);
         }
         assert!((rig.camera.height_above_ejection_plane_m - 1.2).abs() < 1e-12);
         // No pose and no height: the height is missing.

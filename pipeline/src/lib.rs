@@ -42,7 +42,10 @@
 //!   [`model::camera::RawPixel`]s are as recorded (distorted),
 //!   [`model::camera::IdealPixel`]s are after distortion correction. The
 //!   filter and the ridges work in raw pixels; from the undistortion on,
-//!   everything is in ideal pixels.
+//!   everything is in ideal pixels — of the virtual straight-down camera
+//!   when the rig gives the camera's pose (docs/model.md §15,
+//!   `stages/rectify.rs`), while reported positions (`segment_*_px`,
+//!   `ejection_point_ideal_px`) stay the real camera's.
 //! - Measurement frame "seen from above" ([`model::frame::DiscFrame`],
 //!   docs/model.md §1): origin at A_i (the ideal image of the disc centre),
 //!   `x = u − A_i.u`, `y = −s (v − A_i.v)` with `s = +1` for a ccw disc and

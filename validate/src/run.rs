@@ -198,18 +198,18 @@ impl MatchPlane {
     }
 
     /// A real camera's ideal pixel in the plane.
-    fn from_ideal(&self, p: [f64; 2]) -> Point2<f64> {
+    fn of_ideal(&self, p: [f64; 2]) -> Point2<f64> {
         let q = IdealPixel(Point2::new(p[0], p[1]));
         self.rect.map_or(q, |r| r.to_virtual(q)).0
     }
 
     /// A raw pixel in the plane.
-    fn from_raw(&self, p: [f64; 2]) -> Point2<f64> {
+    fn of_raw(&self, p: [f64; 2]) -> Point2<f64> {
         let q = self
             .lens
             .ideal_from_raw(RawPixel(Point2::new(p[0], p[1])))
             .0;
-        self.from_ideal([q.x, q.y])
+        self.of_ideal([q.x, q.y])
     }
 
     /// The disc centre in the plane.
@@ -229,8 +229,8 @@ fn truth_items(exposure: &RenderedExposure, plane: &MatchPlane) -> Vec<TruthItem
             items.push(TruthItem {
                 id,
                 segment: Segment {
-                    a: plane.from_raw(s.start_px),
-                    b: plane.from_raw(s.end_px),
+                    a: plane.of_raw(s.start_px),
+                    b: plane.of_raw(s.end_px),
                 },
                 theta_vane_deg: g.truth.theta_vane_deg,
                 theta_out_deg: g.truth.theta_out_deg,
@@ -244,8 +244,8 @@ fn truth_items(exposure: &RenderedExposure, plane: &MatchPlane) -> Vec<TruthItem
             items.push(TruthItem {
                 id,
                 segment: Segment {
-                    a: plane.from_raw(a),
-                    b: plane.from_raw(b),
+                    a: plane.of_raw(a),
+                    b: plane.of_raw(b),
                 },
                 theta_vane_deg: r.theta_vane_deg,
                 theta_out_deg: r.theta_out_deg,
@@ -303,8 +303,8 @@ fn measured_segments(m: &Measurement, plane: &MatchPlane) -> Vec<Segment> {
     m.trajectories
         .iter()
         .map(|t| Segment {
-            a: plane.from_ideal(t.segment_ideal_px[0]),
-            b: plane.from_ideal(t.segment_ideal_px[1]),
+            a: plane.of_ideal(t.segment_ideal_px[0]),
+            b: plane.of_ideal(t.segment_ideal_px[1]),
         })
         .collect()
 }

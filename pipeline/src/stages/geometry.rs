@@ -107,7 +107,7 @@ impl Kinematics {
             .rem_euclid(360.0);
         // Positions are reported in the real camera's ideal pixels.
         let ideal = |p: DiscPoint| {
-            let q = self.plane.to_ideal(self.frame.to_ideal(p)).0;
+            let q = self.plane.ideal_point(self.frame.to_ideal(p)).0;
             [q.x, q.y]
         };
         let at = |lam: f64| ideal(line.line.point_at(lam));
@@ -259,7 +259,7 @@ mod tests {
         let pts: Vec<FramePoint> = (0..50)
             .map(|k| {
                 let q = cam.project_ideal(&(tip + v * (0.0005 * k as f64))).unwrap();
-                let pos = frame.from_ideal(plane.from_ideal(q));
+                let pos = frame.from_ideal(plane.plane_point(q));
                 FramePoint {
                     pos,
                     w: 1.0,

@@ -33,7 +33,7 @@ impl Plane {
     /// A real ideal pixel in the plane; NaN beyond the virtual camera's
     /// horizon (which no ring test passes).
     #[inline]
-    pub fn from_ideal(&self, q: IdealPixel) -> IdealPixel {
+    pub fn plane_point(&self, q: IdealPixel) -> IdealPixel {
         match &self.rect {
             None => q,
             Some(r) => r.to_virtual(q),
@@ -42,7 +42,7 @@ impl Plane {
 
     /// A point of the plane as a real ideal pixel.
     #[inline]
-    pub fn to_ideal(&self, q: IdealPixel) -> IdealPixel {
+    pub fn ideal_point(&self, q: IdealPixel) -> IdealPixel {
         match &self.rect {
             None => q,
             Some(r) => r.from_virtual(q),
@@ -52,7 +52,7 @@ impl Plane {
     /// A line's normal `n` at the real ideal pixel `q`, in the plane: the
     /// tangent is carried by the homography's Jacobian, then turned back.
     #[inline]
-    pub fn normal_from_ideal(&self, q: IdealPixel, n: UnitVector2<f64>) -> UnitVector2<f64> {
+    pub fn plane_normal(&self, q: IdealPixel, n: UnitVector2<f64>) -> UnitVector2<f64> {
         match &self.rect {
             None => n,
             Some(r) => {

@@ -82,7 +82,7 @@ impl Ring {
             let v = (bj * BLOCK) as f64 + 1.5;
             map.approx_row(v, 1.5, BLOCK as f64, &mut centres);
             for (bi, q) in centres.iter().enumerate() {
-                let q = plane.from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
+                let q = plane.plane_point(IdealPixel(Point2::new(q[0], q[1]))).0;
                 let r2 = (q.x - a.x).powi(2) + (q.y - a.y).powi(2);
                 if r2 >= lo2 && r2 <= hi2 {
                     mask[bj * mw + bi] = true;
@@ -162,7 +162,7 @@ fn hole(
         .map(|k| {
             let t = (k as f64).to_radians();
             let q = IdealPixel(Point2::new(a.x + inner * t.cos(), a.y + inner * t.sin()));
-            let r = lens.raw_from_ideal(plane.to_ideal(q)).0;
+            let r = lens.raw_from_ideal(plane.ideal_point(q)).0;
             (r.x - c_raw.x).hypot(r.y - c_raw.y)
         })
         // (A point behind the camera, NaN, leaves no hole.)

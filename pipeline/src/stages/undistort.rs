@@ -259,7 +259,7 @@ pub fn frame_points(
     let w = binary.width as usize;
     for (p, q) in pixels.iter().zip(exact.iter()) {
         let ideal = IdealPixel(Point2::new(q[0], q[1]));
-        let f = frame.from_ideal(plane.from_ideal(ideal));
+        let f = frame.from_ideal(plane.plane_point(ideal));
         let r = f.0.x.hypot(f.0.y);
         // (NaN, beyond a rectified camera's horizon, fails the test.)
         if !(r >= inner && r <= outer) {
@@ -271,7 +271,7 @@ pub fn frame_points(
             pos: f,
             w: p.strength as f64,
             normal: p.normal.map(|n| {
-                let n = plane.normal_from_ideal(ideal, n);
+                let n = plane.plane_normal(ideal, n);
                 UnitVector2::new_unchecked(frame.vector_from_ideal(n.into_inner()))
             }),
         });
