@@ -160,8 +160,7 @@ fn run(
     let mut timings = StageTimings::default();
     let (w, h) = (image.width as usize, image.height as usize);
     let lens = rig.lens();
-    // The measurement plane: rectified to a straight-down camera when the
-    // rig gives a pose (docs/model.md §15).
+    // Rectified to a straight-down camera when the rig gives a pose (§15).
     let plane = Plane::of(rig);
     let frame = DiscFrame::new(plane.disc_centre(rig), rig.disc.sense);
     let ring_px = rig.ring_px();
@@ -179,15 +178,8 @@ fn run(
         h as f64 - 0.5,
         MAP_STEP_PX,
     );
-    let ring = Ring::new(
-        &lens,
-        &map,
-        &plane,
-        frame.center,
-        rig.center_raw(),
-        ring_px,
-        (w, h),
-    )?;
+    let centre = (frame.center, rig.center_raw());
+    let ring = Ring::new(&lens, &map, &plane, centre, ring_px, (w, h))?;
     let [x0, y0, ww, wh] = ring.window;
     let window = ring.window_pixels(&image.data, &mut s.window);
     timings.setup_ms = ms(t);

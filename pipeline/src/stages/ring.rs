@@ -49,7 +49,7 @@ pub struct Ring {
 
 impl Ring {
     /// The region of the ring `[inner, outer]` (pixels of the measurement
-    /// `plane` about `a`, the disc centre there, whose raw image is
+    /// `plane` about `a`, the disc centre there, whose recorded image is
     /// `c_raw`) in a `w × h` image. Errors when no pixel of the image lies
     /// in the ring. Through a rectifying plane the ring's raw image is
     /// whatever curve the camera's pose makes of it (an ellipse for a
@@ -58,8 +58,7 @@ impl Ring {
         lens: &Lens,
         map: &UndistortMap,
         plane: &Plane,
-        a: IdealPixel,
-        c_raw: RawPixel,
+        (a, c_raw): (IdealPixel, RawPixel),
         (inner, outer): (f64, f64),
         (w, h): (usize, usize),
     ) -> Result<Ring, Error> {
