@@ -49,6 +49,11 @@ enum Command {
         /// Number of independent exposures.
         #[arg(long, default_value_t = 1)]
         images: usize,
+        /// The pose the rig file states: `nominal` (straight down, as a user
+        /// would write it without measuring the pose) or `exact` (the
+        /// simulated camera's rvec/tvec).
+        #[arg(long, value_enum, default_value_t = cmd::render::RigPoseArg::Nominal)]
+        rig_pose: cmd::render::RigPoseArg,
     },
     /// Measure outlet velocities from one image and a rig file.
     Measure {
@@ -78,6 +83,10 @@ enum Command {
         /// implies (the truth stays the scenario's).
         #[arg(long)]
         rig: Option<PathBuf>,
+        /// The pose the measurement's rig states: `nominal` or `exact` (see
+        /// `render --rig-pose`).
+        #[arg(long, value_enum, default_value_t = cmd::render::RigPoseArg::Nominal)]
+        rig_pose: cmd::render::RigPoseArg,
     },
     /// Run the built-in suite of the paper's checks.
     Check {
@@ -147,7 +156,8 @@ fn main() -> ExitCode {
             scenario,
             out,
             images,
-        } => cmd::render::run(&scenario, &out, images),
+            rig_pose,
+        } => cmd::render::run(&scenario, &out, images, rig_pose.into()),
         Command::Measure {
             image,
             rig,
@@ -159,7 +169,8 @@ fn main() -> ExitCode {
             out,
             images,
             rig,
-        } => cmd::validate::run(&scenario, &out, images, rig.as_deref()),
+            rig_pose,
+        } => cmd::validate::run(&scenario, &out, images, rig.as_deref(), rig_pose.into()),
         Command::Check { out, json } => cmd::check::run(out.as_deref(), json),
         Command::Sweep {
             sweep,

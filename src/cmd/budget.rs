@@ -44,7 +44,10 @@ pub fn run(
         }
         None => BudgetSpec::default(),
     };
-    let rig = sim::render::rig_for(&s).context("the scenario's rig")?;
+    // The truth is the exact rig (the simulated pose): every perturbation
+    // is then an error against what the camera really is.
+    let rig = sim::render::camera::rig_for_pose(&s, sim::render::camera::RigPose::Exact)
+        .context("the scenario's rig")?;
     outset::check_replaceable(out, Some(MANIFEST))?;
     let inputs = BudgetInputs {
         scenario: &s,

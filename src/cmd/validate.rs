@@ -1,7 +1,8 @@
-//! `spreadcam validate SCENARIO --out DIR [--images N] [--rig RIG]`: renders,
-//! measures and matches N exposures (measured with RIG when given, as a
-//! user's own or a perturbed calibration would be; the truth stays the
-//! scenario's) and writes the report files into DIR, as one
+//! `spreadcam validate SCENARIO --out DIR [--images N] [--rig RIG]
+//! [--rig-pose nominal|exact]`: renders, measures and matches N exposures
+//! (measured with RIG when given, as a user's own or a perturbed
+//! calibration would be; the truth stays the scenario's) and writes the
+//! report files into DIR, as one
 //! whole set (`outputs.json` beside them; see `outset`).
 
 use std::path::Path;
@@ -17,6 +18,7 @@ pub fn run(
     out: &Path,
     images: usize,
     rig: Option<&Path>,
+    rig_pose: sim::render::camera::RigPose,
 ) -> anyhow::Result<ExitCode> {
     let s = sim::scenario::Scenario::load(scenario).context("reading the scenario")?;
     let rig = rig
@@ -25,6 +27,7 @@ pub fn run(
     let mut set = OutputSet::begin(out, "validate")?;
     let opts = validate::run::ValidateOptions {
         images,
+        rig_pose,
         ..Default::default()
     };
     let bar = ProgressBar::new(images as u64).with_style(

@@ -4,13 +4,15 @@
 
 use std::time::Instant;
 
-use model::camera::{Lens, RawPixel};
+use model::camera::{IdealPixel, Lens, RawPixel};
 use model::limits::check_closed;
+use model::pose::Rectification;
 use model::rig::Rig;
 use model::stats::mean;
 use nalgebra::Point2;
 use pipeline::{GrayImage, MeasureOptions, Measurement, Scratch, Trajectory};
 use serde::{Deserialize, Serialize};
+use sim::render::camera::RigPose;
 use sim::render::{self, RenderedExposure};
 use sim::scenario::{Kind, Scenario};
 
@@ -33,6 +35,9 @@ pub struct ValidateOptions {
     pub measure: MeasureOptions,
     /// The matcher's tolerances.
     pub matching: MatchOptions,
+    /// What the rig states about the camera's pose: the nominal
+    /// straight-down belief (default) or the exact simulated pose.
+    pub rig_pose: RigPose,
 }
 
 impl Default for ValidateOptions {
@@ -42,6 +47,7 @@ impl Default for ValidateOptions {
             first_image: 0,
             measure: MeasureOptions::default(),
             matching: MatchOptions::default(),
+            rig_pose: RigPose::Nominal,
         }
     }
 }
@@ -174,11 +180,48 @@ pub struct ValidationRun {
     pub first: Option<(GrayImage, Measurement)>,
 }
 
-fn to_ideal(lens: &Lens, p: [f64; 2]) -> Point2<f64> {
-    lens.ideal_from_raw(RawPixel(Point2::new(p[0], p[1]))).0
+/// Where the matching is done: the pipeline's measurement plane (ideal
+/// pixels, of the virtual straight-down camera when the rig gives a pose,
+/// docs/model.md §15), so that the examined ring is the pipeline's.
+#[derive(Debug, Clone, Copy)]
+struct MatchPlane {
+    lens: Lens,
+    rect: Option<Rectification>,
 }
 
-fn truth_items(exposure: &RenderedExposure, lens: &Lens) -> Vec<TruthItem> {
+impl MatchPlane {
+    fn of(rig: &Rig) -> Self {
+        MatchPlane {
+            lens: rig.lens(),
+            rect: rig.rectification(),
+        }
+    }
+
+    /// A real camera's ideal pixel in the plane.
+    fn of_ideal(&self, p: [f64; 2]) -> Point2<f64> {
+        let q = IdealPixel(Point2::new(p[0], p[1]));
+        self.rect.map_or(q, |r| r.to_virtual(q)).0
+    }
+
+    /// A raw pixel in the plane.
+    fn of_raw(&self, p: [f64; 2]) -> Point2<f64> {
+        let q = self
+            .lens
+            .ideal_from_raw(RawPixel(Point2::new(p[0], p[1])))
+            .0;
+        self.of_ideal([q.x, q.y])
+    }
+
+    /// The disc centre in the plane.
+    fn centre(&self, rig: &Rig) -> Point2<f64> {
+        match &self.rect {
+            Some(r) => r.disc_centre().0,
+            None => self.lens.ideal_from_raw(rig.center_raw()).0,
+        }
+    }
+}
+
+fn truth_items(exposure: &RenderedExposure, plane: &MatchPlane) -> Vec<TruthItem> {
     let t = &exposure.truth;
     let mut items = Vec::new();
     for (id, g) in t.granules.iter().enumerate() {
@@ -186,8 +229,8 @@ fn truth_items(exposure: &RenderedExposure, lens: &Lens) -> Vec<TruthItem> {
             items.push(TruthItem {
                 id,
                 segment: Segment {
-                    a: to_ideal(lens, s.start_px),
-                    b: to_ideal(lens, s.end_px),
+                    a: plane.of_raw(s.start_px),
+                    b: plane.of_raw(s.end_px),
                 },
                 theta_vane_deg: g.truth.theta_vane_deg,
                 theta_out_deg: g.truth.theta_out_deg,
@@ -201,8 +244,8 @@ fn truth_items(exposure: &RenderedExposure, lens: &Lens) -> Vec<TruthItem> {
             items.push(TruthItem {
                 id,
                 segment: Segment {
-                    a: to_ideal(lens, a),
-                    b: to_ideal(lens, b),
+                    a: plane.of_raw(a),
+                    b: plane.of_raw(b),
                 },
                 theta_vane_deg: r.theta_vane_deg,
                 theta_out_deg: r.theta_out_deg,
@@ -263,35 +306,47 @@ fn measure_image(
     Ok(Measured { m, pipeline_ms })
 }
 
-/// The scene's true geometry the matcher works in: truth streaks are
-/// corrected with the TRUE lens and matched inside the TRUE ring, whatever
-/// rig the measurement was given (a perturbed rig must not move the truth).
+/// Where the truth is placed and the matching done: the plane of the rig
+/// the scenario implies (with the run's pose choice), whatever rig the
+/// measurement was given, so a perturbed rig never moves the truth.
 struct TruthFrame {
-    lens: Lens,
+    plane: MatchPlane,
     center: Point2<f64>,
     ring: (f64, f64),
+    /// The measurement's rig has this frame's lens and pose, so its
+    /// reported ideal pixels are in this plane's terms; otherwise its raw
+    /// pixels (the only pixels both rigs agree on) are used.
+    same_rig: bool,
 }
 
 impl TruthFrame {
-    fn of(rig: &Rig) -> TruthFrame {
-        let lens = rig.lens();
+    fn of(true_rig: &Rig, measure_rig: &Rig) -> TruthFrame {
+        let plane = MatchPlane::of(true_rig);
         TruthFrame {
-            lens,
-            center: lens.ideal_from_raw(rig.center_raw()).0,
-            ring: rig.ring_px(),
+            plane,
+            center: plane.centre(true_rig),
+            ring: true_rig.ring_px(),
+            same_rig: true_rig == measure_rig,
         }
     }
-}
 
-/// The measured trajectories as segments in ideal pixels, for the matcher.
-fn measured_segments(m: &Measurement) -> Vec<Segment> {
-    m.trajectories
-        .iter()
-        .map(|t| Segment {
-            a: Point2::new(t.segment_ideal_px[0][0], t.segment_ideal_px[0][1]),
-            b: Point2::new(t.segment_ideal_px[1][0], t.segment_ideal_px[1][1]),
-        })
-        .collect()
+    /// The measured trajectories as segments in the matching plane.
+    fn measured_segments(&self, m: &Measurement) -> Vec<Segment> {
+        let seg = |p: &[[f64; 2]; 2], f: &dyn Fn([f64; 2]) -> Point2<f64>| Segment {
+            a: f(p[0]),
+            b: f(p[1]),
+        };
+        m.trajectories
+            .iter()
+            .map(|t| {
+                if self.same_rig {
+                    seg(&t.segment_ideal_px, &|p| self.plane.of_ideal(p))
+                } else {
+                    seg(&t.segment_raw_px, &|p| self.plane.of_raw(p))
+                }
+            })
+            .collect()
+    }
 }
 
 /// The errors of trajectory `t` against the truth item it explains.
@@ -528,9 +583,9 @@ pub fn validate_scenario_with_rig(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<ValidationRun, Error> {
     check_run(s, opts)?;
-    let true_rig = render::rig_for(s)?;
+    let true_rig = render::camera::rig_for_pose(s, opts.rig_pose)?;
     let rig = measure_rig.copied().unwrap_or(true_rig);
-    let frame = TruthFrame::of(&true_rig);
+    let frame = TruthFrame::of(&true_rig, &rig);
     let mut gathered = Gathered::default();
     // One set of buffers for every exposure: no fresh pages per image.
     let mut scratch = Scratch::default();
@@ -573,7 +628,7 @@ pub fn score_rendered(
     opts: &ValidateOptions,
     scratch: &mut Scratch,
 ) -> Result<Report, Error> {
-    let frame = TruthFrame::of(&render::rig_for(s)?);
+    let frame = TruthFrame::of(&render::camera::rig_for_pose(s, opts.rig_pose)?, rig);
     let mut gathered = Gathered::default();
     for x in images {
         let measured = measure_image(x, rig, &opts.measure, scratch)?;
@@ -591,10 +646,10 @@ impl Gathered {
         frame: &TruthFrame,
         matching: &MatchOptions,
     ) {
-        let items = truth_items(&x.exposure, &frame.lens);
+        let items = truth_items(&x.exposure, &frame.plane);
         let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
         let mt = match_lines(
-            &measured_segments(&measured.m),
+            &frame.measured_segments(&measured.m),
             &streaks,
             (frame.center, frame.ring.0, frame.ring.1),
             matching,

@@ -155,6 +155,7 @@ pub fn run_budget(
     if !pending.is_empty() {
         let opts = ValidateOptions {
             images: inputs.images,
+            rig_pose: sim::render::camera::RigPose::Exact,
             ..Default::default()
         };
         let images = render_images(inputs.scenario, &opts)?;

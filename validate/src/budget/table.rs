@@ -113,8 +113,14 @@ fn slope(base: Option<f64>, minus: Option<f64>, plus: Option<f64>, step: f64) ->
     }
 }
 
-fn tolerance(target: f64, per_unit: Option<f64>) -> Option<f64> {
-    per_unit.filter(|s| *s != 0.0).map(|s| target / s.abs())
+/// The error of a quantity that alone moves the mean by `target`; none
+/// when a whole step moves it by less than a millionth of the target (the
+/// quantity does not enter that error: roll about a centred optical axis
+/// leaves θ_out alone, the disc speed leaves every angle alone).
+fn tolerance(target: f64, per_unit: Option<f64>, step: f64) -> Option<f64> {
+    per_unit
+        .filter(|s| s.abs() * step > 1e-6 * target)
+        .map(|s| target / s.abs())
 }
 
 /// The results of a budget from its records.
@@ -186,8 +192,8 @@ fn quantity_row(
     let theta = per_unit(MEAN_THETA);
     let speed = per_unit(MEAN_SPEED);
     let (tt, ts) = (
-        tolerance(spec.targets.theta_out_deg, theta),
-        tolerance(spec.targets.speed_pct, speed),
+        tolerance(spec.targets.theta_out_deg, theta, step),
+        tolerance(spec.targets.speed_pct, speed, step),
     );
     let sd = spec.sd(q);
     let t_mean = sides(MEAN_THETA);
@@ -309,14 +315,15 @@ pub fn markdown(r: &BudgetResult) -> String {
     for q in &r.quantities {
         let one_sided = if q.sides == 1 { " (one-sided)" } else { "" };
         s.push_str(&format!(
-            "| {}{} | {} | {} | {} | {} | ± {} | {} | {} | {} |\n",
+            "| {}{} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             q.label,
             one_sided,
             q.step,
             md(q.theta_out_deg_per_unit, 4),
             md(q.omega_out_deg_per_unit, 4),
             md(q.speed_pct_per_unit, 4),
-            md(q.tolerance, 4),
+            q.tolerance
+                .map_or_else(|| "none needed".to_string(), |t| format!("± {t:.4}")),
             if q.sd > 0.0 {
                 q.sd.to_string()
             } else {
