@@ -49,6 +49,45 @@ pub const DISC_SPACING_M: Limit = Limit::closed(0.0, 5.0);
 /// long (thrown up at 60 m/s it is down in under 13 s) is a wrong input.
 pub const MAX_FLIGHT_TIME_S: f64 = 30.0;
 
+/// Most trays in one row: a ±100 m row of 1 cm trays; far past any test.
+pub const MAX_TRAYS: usize = 20_000;
+
+/// The number of trays in a transverse row from `−span_m` to `+span_m` in
+/// trays of side `size_m` (EN 13739-2: 0.5 m), checked: the span must be a
+/// whole number of trays on each side. One check for the scenario's
+/// `[trays]` and the measurement side's row; `section` prefixes the field
+/// names in the error (`trays.size_m`, `trays.span_m`).
+pub fn tray_count(section: &str, size_m: f64, span_m: f64) -> Result<usize, Error> {
+    let name = |f: &str| format!("{section}.{f}");
+    if !(size_m.is_finite() && size_m > 0.0 && size_m <= 10.0) {
+        return Err(Error::invalid(&name("size_m"), size_m, "(0, 10]"));
+    }
+    if !(span_m.is_finite() && span_m >= size_m && span_m <= 100.0) {
+        return Err(Error::invalid(
+            &name("span_m"),
+            span_m,
+            format!("[{size_m}, 100]"),
+        ));
+    }
+    let half = span_m / size_m;
+    if (half - half.round()).abs() > 1e-9 {
+        return Err(Error::invalid(
+            &name("span_m"),
+            span_m,
+            format!("a whole number of {size_m} m trays on each side"),
+        ));
+    }
+    let count = 2 * half.round() as usize;
+    if count > MAX_TRAYS {
+        return Err(Error::invalid(
+            &name("span_m"),
+            span_m,
+            format!("at most {MAX_TRAYS} trays in all"),
+        ));
+    }
+    Ok(count)
+}
+
 /// Which disc of the pair a granule leaves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -24,6 +24,12 @@
 //! - [`truth`]: the two `truth.json` schemas, `simulate`'s
 //!   ([`truth::SimulationTruth`]) and `render`'s ([`truth::RenderTruth`]),
 //!   sharing one granule record ([`truth::GranuleRecord`]).
+//! - [`field`]: the flight to the ground (docs/model.md §14):
+//!   [`field::Ground`] lands a granule in the tractor frame of the
+//!   scenario's `[field]` (`truth.json`'s `landing_m`, `t_land_s`);
+//!   [`field::outlet_states`] gives the true outlet states of N granules
+//!   of a steady feed and [`field::throw`] flies them from each disc of the
+//!   field, in parallel and in drop order, for `spreadcam trays`.
 //! - [`references`]: the tightened-rope model and the carbon-paper impact
 //!   screen of the paper's validation.
 //! - [`error`]: the crate's one error type, [`Error`]; range errors are
@@ -54,6 +60,7 @@
 #![forbid(unsafe_code)]
 
 pub mod error;
+pub mod field;
 pub mod physics;
 pub mod references;
 pub mod render;

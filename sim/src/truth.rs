@@ -51,6 +51,13 @@ pub struct GranuleRecord {
     pub t_pickup_s: f64,
     /// Its diffuse reflectance.
     pub reflectance: f64,
+    /// Where it lands, `[x_along, y_across]` in the tractor frame, m (only
+    /// with a `[field]`; docs/model.md §14).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub landing_m: Option<[f64; 2]>,
+    /// When it lands, s (the clock of `t_out_s`; only with a `[field]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_land_s: Option<f64>,
     /// Absent from `simulate`'s file, and from `render`'s when the granule's
     /// flight is not in frame during the exposure (or it is still on its
     /// vane when the shutter closes).
@@ -66,6 +73,8 @@ impl GranuleRecord {
             truth: g.truth.clone(),
             t_pickup_s: g.t_pickup_s,
             reflectance: g.reflectance,
+            landing_m: g.landing.map(|l| [l.point.x, l.point.y]),
+            t_land_s: g.landing.map(|l| g.t_out_s + l.t_s),
             streak,
         }
     }
@@ -167,12 +176,15 @@ mod tests {
     fn record_fields_are_in_the_documented_order() {
         // README: index, vane, t_out_s, theta_vane_deg, theta_out_deg,
         // omega_out_deg, v_r, v_t, v_k, speed, ejection_point_m, diameter_m,
-        // t_pickup_s, reflectance (and, rendered, streak).
+        // t_pickup_s, reflectance (with a [field], landing_m and t_land_s;
+        // rendered, streak).
         let r = GranuleRecord {
             index: 7,
             truth: truth(2.25),
             t_pickup_s: -0.02,
             reflectance: 0.75,
+            landing_m: Some([-12.5, 3.25]),
+            t_land_s: Some(0.91),
             streak: Some(StreakTruth {
                 start_px: [1.0, 2.0],
                 end_px: [3.0, 4.0],
@@ -195,6 +207,8 @@ mod tests {
             "diameter_m",
             "t_pickup_s",
             "reflectance",
+            "landing_m",
+            "t_land_s",
             "streak",
         ];
         let at: Vec<usize> = keys
@@ -204,7 +218,17 @@ mod tests {
         assert!(at.windows(2).all(|w| w[0] < w[1]), "{json}");
         let back: GranuleRecord = serde_json::from_str(&json).unwrap();
         assert_eq!(back, r);
-        let plain = GranuleRecord { streak: None, ..r };
-        assert!(!serde_json::to_string(&plain).unwrap().contains("streak"));
+        let plain = GranuleRecord {
+            streak: None,
+            landing_m: None,
+            t_land_s: None,
+            ..r
+        };
+        let json = serde_json::to_string(&plain).unwrap();
+        // Without a streak or a [field], the record is the one written
+        // before landings existed.
+        for absent in ["streak", "landing_m", "t_land_s"] {
+            assert!(!json.contains(absent), "{json}");
+        }
     }
 }

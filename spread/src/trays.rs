@@ -2,8 +2,8 @@
 
 use model::Error;
 
-/// Most trays in one row: a ±100 m row of 1 cm trays; far past any test.
-pub const MAX_TRAYS: usize = 20_000;
+/// Most trays in one row (the check is `model::field::tray_count`).
+pub use model::field::MAX_TRAYS;
 
 /// A transverse row of `count` trays of side `size_m`, symmetric about the
 /// centre line (tray `k` covers `[−count·size/2 + k·size, … + size)`).
@@ -17,32 +17,7 @@ impl TrayRow {
     /// The row from `−span_m` to `+span_m` in trays of `size_m` (EN 13739-2:
     /// 0.5 m); the span must be a whole number of trays on each side.
     pub fn new(size_m: f64, span_m: f64) -> Result<TrayRow, Error> {
-        if !(size_m.is_finite() && size_m > 0.0 && size_m <= 10.0) {
-            return Err(Error::invalid("trays.size_m", size_m, "(0, 10]"));
-        }
-        if !(span_m.is_finite() && span_m >= size_m && span_m <= 100.0) {
-            return Err(Error::invalid(
-                "trays.span_m",
-                span_m,
-                format!("[{size_m}, 100]"),
-            ));
-        }
-        let half = span_m / size_m;
-        if (half - half.round()).abs() > 1e-9 {
-            return Err(Error::invalid(
-                "trays.span_m",
-                span_m,
-                format!("a whole number of {size_m} m trays on each side"),
-            ));
-        }
-        let count = 2 * half.round() as usize;
-        if count > MAX_TRAYS {
-            return Err(Error::invalid(
-                "trays.span_m",
-                span_m,
-                format!("at most {MAX_TRAYS} trays in all"),
-            ));
-        }
+        let count = model::field::tray_count("trays", size_m, span_m)?;
         Ok(TrayRow { size_m, count })
     }
 

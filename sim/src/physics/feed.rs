@@ -1,20 +1,23 @@
 //! Feed and pickup: one drop's random draws, the vane that picks it up, its
-//! slide to the tip and its flight (docs/model.md §2–5).
+//! slide to the tip ([`to_tip`]) and its flight ([`simulate_drop`];
+//! docs/model.md §2–5).
 
 use std::f64::consts::TAU;
 
+use model::field::Disc;
 use model::flight::{FlightParams, fly_until_crossing};
 use model::frame::Sense;
-use model::kinematics::outlet_from_relative_speed;
-use nalgebra::Vector3;
+use model::kinematics::{OutletVelocity, outlet_from_relative_speed};
+use nalgebra::{Point3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use super::granule::Granule;
 use super::pose::DiscPose;
-use super::vane::{VaneParams, slide_counting};
+use super::vane::{VaneParams, VanePath, slide_counting};
 use super::{GranuleTruth, wrap};
+use crate::field::Ground;
 use crate::scenario::{Material, Scenario};
 
 /// Everything per-scenario the per-granule work shares.
@@ -39,6 +42,8 @@ pub(super) struct Setup {
     pub(super) max_time: f64,
     pub(super) seed: u64,
     pub(super) geom: model::kinematics::VaneGeometry,
+    /// The ground flight of `[field]`, when the scenario has one.
+    pub(super) ground: Option<Ground>,
 }
 
 impl Setup {
@@ -76,6 +81,7 @@ impl Setup {
             max_time: s.flight.max_time_s,
             seed: s.seed,
             geom: s.vane_geometry(),
+            ground: s.field.map(|f| Ground::new(s, f)),
         }
     }
 
@@ -107,15 +113,32 @@ pub(super) enum Drop {
     Thrown(Box<Granule>),
 }
 
-/// Simulates drop `k`, falling at `slot_start + U · slot` (U from its
-/// stream), with the number of integration steps it took (for the budget).
-pub(super) fn simulate_drop(
-    setup: &Setup,
-    k: i64,
-    index: usize,
-    slot_start: f64,
-    slot: f64,
-) -> (Drop, usize) {
+/// A drop as it leaves its vane tip: its draws, its slide and its outlet
+/// state in the model (ccw) frame, before any flight.
+pub(super) struct AtTip {
+    pub(super) vane: usize,
+    pub(super) diameter: f64,
+    reflectance: f64,
+    t_drop: f64,
+    t_pickup: f64,
+    pub(super) t_out: f64,
+    mu_v: f64,
+    mu_d: f64,
+    pub(super) pose: DiscPose,
+    vane_path: VanePath,
+    /// Ejection point and outlet velocity, model frame.
+    pub(super) e_model: Point3<f64>,
+    pub(super) v0: Vector3<f64>,
+    outlet: OutletVelocity,
+    r_hat: Vector3<f64>,
+    t_hat: Vector3<f64>,
+}
+
+/// Drop `k`'s draws, pickup and slide to the tip, falling at
+/// `slot_start + U · slot` (U from its stream), with the number of
+/// integration steps it took (for the budget); `None` if it stays on the
+/// disc.
+pub(super) fn to_tip(setup: &Setup, k: i64, slot_start: f64, slot: f64) -> (Option<AtTip>, usize) {
     let mut rng = setup.rng(k);
     // Fixed draw order, so a granule's properties never depend on others.
     let u_time: f64 = rng.random();
@@ -165,7 +188,7 @@ pub(super) fn simulate_drop(
     let s0 = ell_f / setup.cone.cos();
     let (slid, vane_steps) = slide_counting(&params, s0);
     let Ok(vane_path) = slid else {
-        return (Drop::Stuck, vane_steps);
+        return (None, vane_steps);
     };
     // The vane's phase at t = 0 such that β(t) = phase + ω t.
     let pose = DiscPose {
@@ -183,20 +206,56 @@ pub(super) fn simulate_drop(
     let r_hat = Vector3::new(e_model.x, e_model.y, 0.0).normalize();
     let t_hat = Vector3::new(-r_hat.y, r_hat.x, 0.0);
     let v0 = outlet.v_r * r_hat + outlet.v_t * t_hat + Vector3::new(0.0, 0.0, outlet.v_k);
+    let tip = AtTip {
+        vane,
+        diameter,
+        reflectance,
+        t_drop,
+        t_pickup,
+        t_out,
+        mu_v,
+        mu_d,
+        pose,
+        vane_path,
+        e_model,
+        v0,
+        outlet,
+        r_hat,
+        t_hat,
+    };
+    (Some(tip), vane_steps)
+}
 
+/// Simulates drop `k`, falling at `slot_start + U · slot` (U from its
+/// stream): to the tip, then its flight to the followed radius (and, with
+/// a `[field]`, to the ground), with the number of integration steps it
+/// took (for the budget).
+pub(super) fn simulate_drop(
+    setup: &Setup,
+    k: i64,
+    index: usize,
+    slot_start: f64,
+    slot: f64,
+) -> (Drop, usize) {
+    let (tip, vane_steps) = to_tip(setup, k, slot_start, slot);
+    let Some(tip) = tip else {
+        return (Drop::Stuck, vane_steps);
+    };
+    let m = &setup.material;
     let fp = FlightParams {
         drag_k_per_m: FlightParams::drag_k(
             setup.air_density,
             m.drag_coefficient,
             m.density_kg_per_m3,
-            diameter,
+            tip.diameter,
         ),
         g_m_s2: setup.g,
         wind_m_s: setup.wind_model,
         step_s: setup.flight_step_s,
     };
     let r_max = setup.max_radius;
-    let mut flight = fly_until_crossing(e_model, v0, t_out, &fp, setup.max_time, |p| {
+    let (e_model, v0) = (tip.e_model, tip.v0);
+    let mut flight = fly_until_crossing(e_model, v0, tip.t_out, &fp, setup.max_time, |p| {
         p.x * p.x + p.y * p.y - r_max * r_max
     });
     flight.mirror(setup.sense);
@@ -204,38 +263,46 @@ pub(super) fn simulate_drop(
     // The truth's angles come from the world-frame velocity projected on the
     // local radial / tangential basis (not from the kinematics' own
     // accessors), so tests can hold the two against each other.
-    let v_r = v0.dot(&r_hat);
-    let v_t = v0.dot(&t_hat);
+    let v_r = v0.dot(&tip.r_hat);
+    let v_t = v0.dot(&tip.t_hat);
     let v_k = v0.z;
     let v_h = v_r.hypot(v_t);
+    let pose = tip.pose;
     let e_world = pose.world_point(e_model);
+    let v_world = pose.world_vector(v0);
     let truth = GranuleTruth {
-        vane,
-        t_out_s: t_out,
+        vane: tip.vane,
+        t_out_s: tip.t_out,
         theta_vane_deg: wrap(e_world.y.atan2(e_world.x).to_degrees(), 360.0),
         theta_out_deg: v_r.atan2(v_t).to_degrees(),
         omega_out_deg: v_k.atan2(v_h).to_degrees(),
-        v_r: outlet.v_r,
-        v_t: outlet.v_t,
-        v_k: outlet.v_k,
+        v_r: tip.outlet.v_r,
+        v_t: tip.outlet.v_t,
+        v_k: tip.outlet.v_k,
         speed: v0.norm(),
         ejection_point_m: [e_world.x, e_world.y, e_world.z],
-        diameter_m: diameter,
+        diameter_m: tip.diameter,
     };
+    // The measured disc's granule on the ground (truth.json's landing).
+    let landing = setup
+        .ground
+        .as_ref()
+        .and_then(|g| g.land(Disc::Measured, &e_world, &v_world, tip.diameter));
     let steps = vane_steps + flight.node_count();
     let granule = Box::new(Granule {
         index,
-        vane,
-        diameter_m: diameter,
-        reflectance,
-        t_drop_s: t_drop,
-        t_pickup_s: t_pickup,
-        t_out_s: t_out,
-        friction_vane: mu_v,
-        friction_disc: mu_d,
+        vane: tip.vane,
+        diameter_m: tip.diameter,
+        reflectance: tip.reflectance,
+        t_drop_s: tip.t_drop,
+        t_pickup_s: tip.t_pickup,
+        t_out_s: tip.t_out,
+        friction_vane: tip.mu_v,
+        friction_disc: tip.mu_d,
         truth,
+        landing,
         pose,
-        vane_path,
+        vane_path: tip.vane_path,
         flight,
     });
     (Drop::Thrown(granule), steps)

@@ -1,7 +1,7 @@
 //! One simulated granule: its truth and its whole path, on the vane and in
 //! flight, evaluated at any time for the renderer.
 
-use model::flight::FlightPath;
+use model::flight::{FlightPath, Landing};
 use nalgebra::{Point3, Vector3};
 
 use super::pose::DiscPose;
@@ -29,6 +29,9 @@ pub struct Granule {
     pub friction_vane: f64,
     pub friction_disc: f64,
     pub truth: GranuleTruth,
+    /// Where the granule lands, tractor frame (only with a `[field]`;
+    /// docs/model.md §14); its `t_s` is the flight time from `t_out_s`.
+    pub landing: Option<Landing>,
     pub(super) pose: DiscPose,
     pub(super) vane_path: VanePath,
     /// World frame (already mirrored for a cw disc).

@@ -9,6 +9,9 @@
 //! components, ejection point, diameter) and its whole path, with
 //! [`Granule::position_at`] / [`Granule::velocity_at`] for the renderer.
 //! [`vane_angle_rad`] gives the disc's pose for drawing the turning vanes.
+//! [`outlet_states`] stops at the tip: the [`OutletState`]s of a steady
+//! feed (world-frame ejection point and velocity, diameter, mass), which
+//! `crate::field` flies to the ground.
 //!
 //! The sequence per granule (docs/model.md §2–5):
 //! 1. drop k falls at a time uniform in its slot `[kΔ, (k+1)Δ)` (Δ = mean
@@ -44,7 +47,9 @@ mod pose;
 pub mod vane;
 
 use std::f64::consts::TAU;
+use std::sync::atomic::{AtomicU64, Ordering};
 
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -278,6 +283,97 @@ pub fn simulate_count(s: &Scenario, window: TimeWindow, count: usize) -> Result<
         drops: count,
         window,
     })
+}
+
+/// A granule as it leaves its vane tip, in the world frame of
+/// docs/model.md §1 (for a cw disc already mirrored out): what a flight to
+/// the ground starts from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutletState {
+    /// Drop number (its random stream).
+    pub index: usize,
+    /// Index of the vane that threw it.
+    pub vane: usize,
+    /// Time it left the tip, s.
+    pub t_out_s: f64,
+    /// Ejection point E, world frame, m (in the ejection plane: z = 0).
+    pub point_m: Point3<f64>,
+    /// Outlet velocity, world frame, m/s.
+    pub velocity_m_s: Vector3<f64>,
+    /// Diameter, m.
+    pub diameter_m: f64,
+    /// Mass (a sphere of the material's density), kg.
+    pub mass_kg: f64,
+}
+
+/// The outlet states of some drops of a steady feed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outlets {
+    /// The drops that left the disc, in drop order.
+    pub states: Vec<OutletState>,
+    /// Drops that never left it.
+    pub stuck: usize,
+}
+
+/// The outlet states of drops `drops` of the scenario's steady feed (drop k
+/// falls in its slot `[kΔ, (k+1)Δ)`, Δ = mean granule mass / mass flow),
+/// each from its own ChaCha8 stream k under `seed` (in place of the
+/// scenario's): the draws, pickup and slide of [`simulate`], without the
+/// flight. `steps` counts the vane integration steps across calls; once it
+/// passes `max_steps` the remaining drops are not simulated and the call is
+/// an error naming the fields that size the work.
+pub fn outlet_states(
+    s: &Scenario,
+    seed: u64,
+    drops: std::ops::Range<usize>,
+    steps: &AtomicU64,
+    max_steps: u64,
+) -> Result<Outlets, Error> {
+    let mut setup = Setup::new(s);
+    setup.seed = seed;
+    let slot = setup.mean_mass() / s.feed.mass_flow_kg_per_s;
+    let material = setup.material;
+    let results: Vec<Result<Option<OutletState>, ()>> = drops
+        .into_par_iter()
+        .map(|k| {
+            if steps.load(Ordering::Relaxed) > max_steps {
+                return Err(());
+            }
+            let (tip, n) = feed::to_tip(&setup, k as i64, k as f64 * slot, slot);
+            steps.fetch_add(n as u64, Ordering::Relaxed);
+            Ok(tip.map(|t| OutletState {
+                index: k,
+                vane: t.vane,
+                t_out_s: t.t_out,
+                point_m: t.pose.world_point(t.e_model),
+                velocity_m_s: t.pose.world_vector(t.v0),
+                diameter_m: t.diameter,
+                mass_kg: material.granule_mass_kg(t.diameter),
+            }))
+        })
+        .collect();
+    let mut out = Outlets {
+        states: Vec::with_capacity(results.len()),
+        stuck: 0,
+    };
+    for r in results {
+        match r {
+            Ok(Some(state)) => out.states.push(state),
+            Ok(None) => out.stuck += 1,
+            Err(()) => {
+                return Err(Error::invalid(
+                    "disc.step_deg",
+                    s.disc.step_deg,
+                    format!(
+                        "a throw within {max_steps} vane integration steps (sized by \
+                         trays.granules and disc.step_deg; granules that take long to leave \
+                         the vane cost the most)"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -26,6 +26,7 @@ impl Scenario {
         self.validate_feed()?;
         self.validate_exposure_and_flight()?;
         validate_sections(self)?;
+        self.validate_field()?;
         self.validate_budget()?;
         self.validate_rig()
     }

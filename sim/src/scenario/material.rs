@@ -98,6 +98,11 @@ impl MaterialPreset {
 }
 
 impl Material {
+    /// The mass of one granule of diameter `diameter_m` (a sphere), kg.
+    pub fn granule_mass_kg(&self, diameter_m: f64) -> f64 {
+        self.density_kg_per_m3 * std::f64::consts::PI / 6.0 * diameter_m.powi(3)
+    }
+
     /// Mean granule mass, kg (E[d³] of the normal, truncation neglected):
     /// the mass that sets the simulation's drop slots.
     pub fn mean_mass_kg(&self) -> f64 {

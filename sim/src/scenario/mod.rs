@@ -49,6 +49,9 @@
 //! air_density_kg_per_m3 = 1.2
 //! gravity_m_s2 = 9.81
 //! wind_m_s = [0.0, 0.0, 0.0]
+//!
+//! [field]                    # optional: landings in truth.json (see [`field`])
+//! [trays]                    # optional: `spreadcam trays` (see [`field`])
 //! ```
 //!
 //! # Conventions
@@ -59,6 +62,7 @@
 
 pub mod budget;
 mod checks;
+pub mod field;
 pub mod material;
 pub mod optics;
 
@@ -120,6 +124,12 @@ pub struct Scenario {
     pub rope: Option<optics::RopeConfig>,
     #[serde(default)]
     pub impact_screen: Option<optics::ImpactScreenConfig>,
+    /// The field (docs/model.md §14); absent, no landing is computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<field::Field>,
+    /// The simulated tray test of `spreadcam trays`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trays: Option<field::TraysConfig>,
 }
 
 /// `[disc]`: the spinner and its straight vanes (docs/model.md §2).
