@@ -100,6 +100,23 @@ enum Command {
         #[arg(long)]
         allow_partial: bool,
     },
+    /// The simulated tray test: DIR/trays.csv and DIR/trays.json.
+    Trays {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Granules thrown per disc (default: [trays] granules).
+        #[arg(long, conflicts_with = "mass_kg")]
+        granules: Option<usize>,
+        /// Mass thrown per disc, kg (instead of a count).
+        #[arg(long)]
+        mass_kg: Option<f64>,
+        /// Seed of the granules (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
     /// Join the sweep.csv files of several shards.
     Merge {
         /// Shard output directories.
@@ -142,6 +159,19 @@ fn main() -> ExitCode {
             shard,
             allow_partial,
         } => cmd::sweep::run(&sweep, &out, shard.as_deref(), allow_partial),
+        Command::Trays {
+            scenario,
+            out,
+            granules,
+            mass_kg,
+            seed,
+        } => cmd::trays::run(&cmd::trays::Args {
+            scenario: &scenario,
+            out: &out,
+            granules,
+            mass_kg,
+            seed,
+        }),
         Command::Merge {
             parts,
             out,

@@ -9,6 +9,8 @@
 //! - [`overlap`]: the overlapped pattern of adjacent passes at a working
 //!   width W, racetrack or to-and-fro; its coefficient of variation;
 //!   CV against W; the working width and every admissible interval.
+//! - [`fan::Fan`]: a disc's fan, the mass-weighted centroid and width
+//!   (standard deviation) of its landings across the driving direction.
 //! - Errors are `model::Error` (a field, its value and the allowed range).
 //!
 //! # Conventions
@@ -25,6 +27,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod fan;
 pub mod overlap;
 pub mod trays;
 

@@ -5,4 +5,5 @@ pub mod measure;
 pub mod render;
 pub mod simulate;
 pub mod sweep;
+pub mod trays;
 pub mod validate;

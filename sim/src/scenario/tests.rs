@@ -581,7 +581,10 @@ fn field_and_trays_errors_name_the_field() {
     for (section, value) in [
         ("[field]\ndiscs = 3", "field.discs"),
         ("[field]\ndisc_height_m = 0.0", "field.disc_height_m"),
-        ("[field]\nforward_speed_m_s = -1.0", "field.forward_speed_m_s"),
+        (
+            "[field]\nforward_speed_m_s = -1.0",
+            "field.forward_speed_m_s",
+        ),
         ("[field]\nforward_deg = 400.0", "field.forward_deg"),
         ("[field]\ndisc_spacing_m = 6.0", "field.disc_spacing_m"),
         ("[trays]\nsize_m = 0.0", "trays.size_m"),
