@@ -4,7 +4,6 @@
 
 use std::f64::consts::TAU;
 
-use model::field::Disc;
 use model::flight::{FlightParams, fly_until_crossing};
 use model::frame::Sense;
 use model::kinematics::{OutletVelocity, outlet_from_relative_speed};
@@ -227,9 +226,8 @@ pub(super) fn to_tip(setup: &Setup, k: i64, slot_start: f64, slot: f64) -> (Opti
 }
 
 /// Simulates drop `k`, falling at `slot_start + U · slot` (U from its
-/// stream): to the tip, then its flight to the followed radius (and, with
-/// a `[field]`, to the ground), with the number of integration steps it
-/// took (for the budget).
+/// stream): to the tip, then its flight to the followed radius, with the
+/// number of integration steps it took (for the budget).
 pub(super) fn simulate_drop(
     setup: &Setup,
     k: i64,
@@ -283,11 +281,6 @@ pub(super) fn simulate_drop(
         ejection_point_m: [e_world.x, e_world.y, e_world.z],
         diameter_m: tip.diameter,
     };
-    // The measured disc's granule on the ground (truth.json's landing).
-    let landing = setup
-        .ground
-        .as_ref()
-        .and_then(|g| g.land(Disc::Measured, &e_world, &v_world, tip.diameter));
     let steps = vane_steps + flight.node_count();
     let granule = Box::new(Granule {
         index,
@@ -300,7 +293,9 @@ pub(super) fn simulate_drop(
         friction_vane: tip.mu_v,
         friction_disc: tip.mu_d,
         truth,
-        landing,
+        // Flown to the ground only once kept (`super::land_kept`).
+        landing: None,
+        velocity_out: v_world,
         pose,
         vane_path: tip.vane_path,
         flight,

@@ -32,6 +32,8 @@ pub struct Granule {
     /// Where the granule lands, tractor frame (only with a `[field]`;
     /// docs/model.md §14); its `t_s` is the flight time from `t_out_s`.
     pub landing: Option<Landing>,
+    /// Outlet velocity, world frame.
+    pub(super) velocity_out: Vector3<f64>,
     pub(super) pose: DiscPose,
     pub(super) vane_path: VanePath,
     /// World frame (already mirrored for a cw disc).
@@ -64,6 +66,11 @@ impl Granule {
     /// End of the followed flight, s.
     pub fn t_end_s(&self) -> f64 {
         self.flight.t_end_s()
+    }
+
+    /// The outlet velocity, world frame (the flight's initial velocity).
+    pub fn outlet_velocity(&self) -> Vector3<f64> {
+        self.velocity_out
     }
 
     /// The flight part of the path (world frame).

@@ -214,6 +214,7 @@ pub fn simulate(s: &Scenario, window: TimeWindow) -> Result<Simulation, Error> {
     }
     // Blocks were produced newest first; drop order is oldest first.
     let mut granules: Vec<Granule> = kept.into_iter().rev().flatten().collect();
+    land_kept(&setup, &mut granules);
     let first = granules.first().map(|g| g.index).unwrap_or(0);
     for g in &mut granules {
         // Renumber so indices run from 0 in drop order: the stream stays
@@ -277,12 +278,31 @@ pub fn simulate_count(s: &Scenario, window: TimeWindow, count: usize) -> Result<
             Outcome::OverBudget => return Err(budget.error(s)),
         }
     }
+    land_kept(&setup, &mut granules);
     Ok(Simulation {
         granules,
         stuck,
         drops: count,
         window,
     })
+}
+
+/// With a `[field]`, flies the kept granules (the measured disc's) to the
+/// ground for the truth: only those kept, so a window's irrelevant drops
+/// cost no ground flight.
+fn land_kept(setup: &Setup, granules: &mut [Granule]) {
+    let Some(ground) = &setup.ground else {
+        return;
+    };
+    granules.par_iter_mut().for_each(|g| {
+        let e = Point3::from(Vector3::from(g.truth.ejection_point_m));
+        g.landing = ground.land(
+            model::field::Disc::Measured,
+            &e,
+            &g.velocity_out,
+            g.diameter_m,
+        );
+    });
 }
 
 /// A granule as it leaves its vane tip, in the world frame of
