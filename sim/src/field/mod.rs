@@ -30,12 +30,13 @@ use crate::error::Error;
 pub use crate::physics::{OutletState, Outlets};
 use crate::scenario::{Material, Scenario};
 
-/// RK4 step of the flight to the ground, s. Ten times the in-frame step:
-/// a ground flight lasts about a second, and a million of them are the
-/// cost of a tray test; against a step ten times finer the landing moves by
-/// well under a millimetre (`ground_step_is_converged` holds it to 1 mm on
-/// the fastest, smallest granules).
-pub const GROUND_STEP_S: f64 = 0.01;
+/// RK4 step of the flight to the ground, s: twenty times the in-frame
+/// step. A ground flight lasts about a second, and a million of them are
+/// the cost of a tray test; against a step ten times finer the landing
+/// moves by 0.24 mm at most (`ground_step_is_converged` holds it under
+/// 1 mm, on the paper's granules in a cross wind and on fast, small
+/// granules thrown upward), a two-thousandth of a tray.
+pub const GROUND_STEP_S: f64 = 0.02;
 
 /// Salt of the tray test's seed: its granules are not the exposure's.
 pub const TRAYS_SALT: u64 = 0x7EA5;

@@ -29,8 +29,8 @@ pub use model::field::Field;
 use super::Scenario;
 use crate::error::Error;
 
-/// Most granules one tray test throws per disc: about 20 s and 0.5 GB
-/// (README's limits table).
+/// Most granules one tray test throws per disc: on a pair of discs, 15 s of
+/// CPU and 360 MB (README's limits table).
 pub const MAX_TRAY_GRANULES: usize = 2_000_000;
 
 /// `[trays]`: the transverse row of collecting trays of `spreadcam trays`.
