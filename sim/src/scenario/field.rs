@@ -102,3 +102,61 @@ impl Scenario {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped paper case, which has neither section.
+    fn base() -> String {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/paper-concave-kcl.toml");
+        std::fs::read_to_string(path).unwrap()
+    }
+
+    #[test]
+    fn field_and_trays_parse_with_defaults_and_stay_optional() {
+        let s = Scenario::from_toml_str(&base()).unwrap();
+        assert!(s.field.is_none() && s.trays.is_none());
+        // Absent sections are not written back (the file round-trips as it was).
+        assert!(!s.to_toml_string().unwrap().contains("field"));
+        let s =
+            Scenario::from_toml_str(&format!("{}\n[field]\ndiscs = 2\n[trays]\n", base())).unwrap();
+        let f = s.field.unwrap();
+        assert_eq!((f.disc_height_m, f.forward_speed_m_s), (0.8, 3.33));
+        assert_eq!((f.forward_deg, f.discs, f.disc_spacing_m), (90.0, 2, 0.8));
+        let t = s.trays.unwrap();
+        assert_eq!((t.size_m, t.span_m, t.granules), (0.5, 30.0, 200_000));
+        let back = Scenario::from_toml_str(&s.to_toml_string().unwrap()).unwrap();
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn field_and_trays_errors_name_the_field() {
+        for (section, value) in [
+            ("[field]\ndiscs = 3", "field.discs"),
+            ("[field]\ndisc_height_m = 0.0", "field.disc_height_m"),
+            (
+                "[field]\nforward_speed_m_s = -1.0",
+                "field.forward_speed_m_s",
+            ),
+            ("[field]\nforward_deg = 400.0", "field.forward_deg"),
+            ("[field]\ndisc_spacing_m = 6.0", "field.disc_spacing_m"),
+            ("[trays]\nsize_m = 0.0", "trays.size_m"),
+            ("[trays]\nspan_m = 30.2", "trays.span_m"),
+            ("[trays]\nspan_m = 0.25", "trays.span_m"),
+            ("[trays]\ngranules = 0", "trays.granules"),
+            ("[trays]\ngranules = 2000001", "trays.granules"),
+        ] {
+            let err = Scenario::from_toml_str(&format!("{}\n{section}\n", base()))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(value), "{section}: {err}");
+        }
+        // Unknown keys are refused, named by the parser.
+        let err = Scenario::from_toml_str(&format!("{}\n[field]\nheight_m = 1.0\n", base()))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("height_m"), "{err}");
+    }
+}
