@@ -259,3 +259,25 @@ fn sixteen_pixel_camera_with_the_field_of_view_renders() {
     assert_eq!((r.image.width(), r.image.height()), (16, 16));
     assert_eq!(rig_for(&s).unwrap().image.width_px, 16);
 }
+
+#[test]
+fn a_field_gives_rendered_granules_their_landing() {
+    // The render's records are simulate's: with a [field] each carries the
+    // landing of the same granule simulated alone, without one none does.
+    let mut s = small_scenario();
+    s.camera.width_px = 16;
+    s.camera.height_px = 16;
+    s.camera.pixel_pitch_m = 9e-6 * 1008.0 / 16.0;
+    let plain = render_exposure(&s, 0).unwrap();
+    assert!(plain.truth.granules.iter().all(|g| g.landing_m.is_none()));
+    s.field = Some(model::field::Field::default());
+    let r = render_exposure(&s, 0).unwrap();
+    let sim = crate::physics::simulate(&s, crate::physics::TimeWindow::exposure(&s)).unwrap();
+    assert_eq!(r.truth.granules.len(), sim.granules.len());
+    assert!(!sim.granules.is_empty());
+    for (rec, g) in r.truth.granules.iter().zip(&sim.granules) {
+        let l = g.landing.unwrap();
+        assert_eq!(rec.landing_m, Some([l.point.x, l.point.y]));
+        assert_eq!(rec.t_land_s, Some(g.t_out_s + l.t_s));
+    }
+}
