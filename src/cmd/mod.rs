@@ -6,4 +6,5 @@ pub mod measure;
 pub mod render;
 pub mod simulate;
 pub mod sweep;
+pub mod trays;
 pub mod validate;

@@ -9,6 +9,7 @@ mod measure;
 mod outsets;
 mod render;
 mod simulate;
+mod trays;
 mod validate;
 
 use std::path::{Path, PathBuf};
