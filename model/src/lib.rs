@@ -20,6 +20,8 @@
 //! - [`field`]: the field a spreader works in ([`field::Field`]: disc
 //!   height, forward speed and heading, a mirrored twin disc) and the
 //!   flight of an outlet state to the ground in the tractor's frame.
+//! - [`material`]: the granule material presets ([`material::MaterialPreset`],
+//!   [`material::Material`]) the scenario and SPREAD.toml share.
 //! - [`pose`]: a camera pose in OpenCV's `rvec`/`tvec` convention.
 //! - [`rig`]: the rig (calibration) file and its validation.
 //! - [`limits`]: the one range check, and the limits scenario and rig share.
@@ -47,6 +49,7 @@ pub mod frame;
 pub mod io;
 pub mod kinematics;
 pub mod limits;
+pub mod material;
 pub mod pose;
 pub mod rig;
 pub mod roots;
