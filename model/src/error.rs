@@ -17,6 +17,10 @@ pub enum Error {
     /// The rig file is not valid TOML or does not have the expected fields.
     #[error("rig file: {0}")]
     RigParse(String),
+    /// A settings file other than the rig (SPREAD.toml, say) is not valid
+    /// TOML or does not have the expected fields; `what` names it.
+    #[error("{what}: {message}")]
+    Parse { what: String, message: String },
     /// An error in a named file (the rig file a user wrote, say).
     #[error("{path}: {source}")]
     InFile {

@@ -7,7 +7,10 @@
 //! seen from above; a clockwise disc is handled by mirroring before calling
 //! these functions, so `omega_rad_s` is always the positive magnitude.
 
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+
+use crate::frame::Sense;
 
 /// The vane quantities the kinematics need.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -66,6 +69,20 @@ impl OutletVelocity {
     pub fn omega_out(&self) -> f64 {
         self.v_k.atan2(self.v_h())
     }
+
+    /// The velocity vector in the world frame of a disc turning `sense`,
+    /// at the ejection point of world polar angle `theta_world` (radians):
+    /// `v_R e_R + v_T e_T + v_K z` in the model's ccw frame (docs/model.md
+    /// §1), where `e_T` points along the rotation, mirrored into the world.
+    pub fn world_vector(&self, theta_world: f64, sense: Sense) -> Vector3<f64> {
+        let (s, c) = sense.mirror_angle(theta_world).sin_cos();
+        let model = Vector3::new(
+            self.v_r * c - self.v_t * s,
+            self.v_r * s + self.v_t * c,
+            self.v_k,
+        );
+        sense.mirror_vector(model)
+    }
 }
 
 /// Forward kinematics: the outlet velocity of a granule leaving the tip with
@@ -122,6 +139,22 @@ pub fn concave_correction(
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    #[test]
+    fn world_vector_of_both_senses() {
+        // At θ = 90° the radial direction is +y; along a ccw rotation the
+        // tangent is −x, along a cw one +x; a cw disc's radial stays +y.
+        let v = OutletVelocity {
+            v_r: 3.0,
+            v_t: 4.0,
+            v_k: 1.0,
+        };
+        let th = std::f64::consts::FRAC_PI_2;
+        let ccw = v.world_vector(th, Sense::Ccw);
+        let cw = v.world_vector(th, Sense::Cw);
+        assert!((ccw - Vector3::new(-4.0, 3.0, 1.0)).norm() < 1e-12);
+        assert!((cw - Vector3::new(4.0, 3.0, 1.0)).norm() < 1e-12);
+    }
 
     #[test]
     fn inverse_undoes_forward() {

@@ -9,6 +9,16 @@
 //! - [`overlap`]: the overlapped pattern of adjacent passes at a working
 //!   width W, racetrack or to-and-fro; its coefficient of variation;
 //!   CV against W; the working width and every admissible interval.
+//! - [`config`]: SPREAD.toml ([`config::SpreadConfig`]) and what it
+//!   resolves into ([`config::Resolved`], [`config::Granules`]: diameters
+//!   with mass shares, density, drag).
+//! - [`predict`]: the prediction from outlet states:
+//!   [`predict::OutletState`] (disc-frame ejection point, velocity,
+//!   weight) → [`predict::predict`] → [`predict::Prediction`] (the single
+//!   pass of each disc and their sum); [`predict::measured_outlets`] makes
+//!   the states of measured lines weighted by the angular flow.
+//! - [`summary`]: the report's figures (working widths, intervals, mean
+//!   rate against target, asymmetry, each disc's fan).
 //! - Errors are `model::Error` (a field, its value and the allowed range).
 //!
 //! # Conventions
@@ -25,7 +35,10 @@
 
 #![forbid(unsafe_code)]
 
+pub mod config;
 pub mod overlap;
+pub mod predict;
+pub mod summary;
 pub mod trays;
 
 pub use model::Error;

@@ -1,0 +1,382 @@
+//! The prediction of a tray test from outlet states (docs/model.md §16).
+//!
+//! The input is generic: [`OutletState`]s in the measured disc's frame
+//! (ejection point, velocity, the share of the mass flow each stands for),
+//! whoever made them — the measurement (through [`measured_outlets`], which
+//! weights measured lines by the angular flow of their vane-angle bin) or
+//! the simulator's true outlet states (for validation). [`predict`] flies
+//! each state over the size distribution to the ground with
+//! [`model::field::Field::land`], for every disc of the field (the twin
+//! mirrored by the field), and bins the landings into the single-pass
+//! pattern of each disc and their sum.
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+use model::frame::Sense;
+use model::kinematics::OutletVelocity;
+
+use crate::config::Resolved;
+use crate::trays::Pattern;
+
+/// One outlet state of the measured disc, in its (world) frame: origin at
+/// the axle in the ejection plane, `z` up (docs/model.md §1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutletState {
+    /// Ejection point, m.
+    pub point_m: Point3<f64>,
+    /// Outlet velocity, m/s.
+    pub velocity_m_s: Vector3<f64>,
+    /// The share of the disc's mass flow this state stands for (any
+    /// positive unit: the weights are normalised).
+    pub weight: f64,
+}
+
+/// The predicted single pass.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// One pattern per disc of the field, in [`model::field::Field::disc_list`] order.
+    pub per_disc: Vec<Pattern>,
+    /// Their sum.
+    pub total: Pattern,
+    /// Share of the mass that landed off the row or did not land within
+    /// [`model::field::MAX_FLIGHT_TIME_S`] (per disc, same order).
+    pub lost_share: Vec<f64>,
+}
+
+/// Flies every state over the size distribution to the ground, for each
+/// disc, and bins the landings: disc `i`'s pattern holds its mass flow
+/// `cfg.mass_flow_per_disc_kg_per_s`. Deterministic: the flights run in
+/// parallel and are collected in order.
+pub fn predict(states: &[OutletState], cfg: &Resolved) -> Prediction {
+    let g = &cfg.granules;
+    let params: Vec<_> = g
+        .sizes
+        .iter()
+        .map(|&(d, share)| {
+            let p = g.flight_params(d, cfg.g_m_s2, cfg.wind_tractor_m_s, cfg.step_s);
+            (p, share)
+        })
+        .collect();
+    let mut per_disc = Vec::new();
+    let mut lost_share = Vec::new();
+    for &disc in cfg.field.disc_list() {
+        let landings: Vec<(f64, f64)> = states
+            .par_iter()
+            .flat_map_iter(|s| {
+                params.iter().map(move |(p, share)| {
+                    let y = cfg
+                        .field
+                        .land(disc, &s.point_m, &s.velocity_m_s, p)
+                        .map_or(f64::INFINITY, |l| l.point.y);
+                    (y, s.weight * share)
+                })
+            })
+            .collect();
+        let total: f64 = landings.iter().map(|l| l.1).sum();
+        let on_row: f64 = landings
+            .iter()
+            .filter(|l| cfg.row.tray_of(l.0).is_some())
+            .map(|l| l.1)
+            .sum();
+        lost_share.push(if total > 0.0 {
+            1.0 - on_row / total
+        } else {
+            1.0
+        });
+        per_disc.push(Pattern::from_landings(
+            cfg.row,
+            landings,
+            cfg.mass_flow_per_disc_kg_per_s,
+            cfg.field.forward_speed_m_s,
+        ));
+    }
+    let total = per_disc[1..]
+        .iter()
+        .fold(per_disc[0].clone(), |acc, p| acc.plus(p));
+    Prediction {
+        per_disc,
+        total,
+        lost_share,
+    }
+}
+
+/// A measured line's outlet state, as the measurement reports it: world
+/// vane angle and the radial / tangential (along the rotation) / vertical
+/// components.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasuredOutlet {
+    pub theta_vane_deg: f64,
+    pub velocity: OutletVelocity,
+}
+
+/// The mass share of one vane-angle bin `[lo, hi)` (degrees, world).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowShare {
+    pub theta_vane_lo_deg: f64,
+    pub theta_vane_hi_deg: f64,
+    pub mass_share: f64,
+}
+
+/// The ejection point and velocity of a measured outlet on the vane circle
+/// of radius `vane_radius_m` (z = 0) of a disc turning `sense`.
+pub fn outlet_state(
+    m: &MeasuredOutlet,
+    vane_radius_m: f64,
+    sense: Sense,
+    weight: f64,
+) -> OutletState {
+    let th = m.theta_vane_deg.to_radians();
+    OutletState {
+        point_m: Point3::new(vane_radius_m * th.cos(), vane_radius_m * th.sin(), 0.0),
+        velocity_m_s: m.velocity.world_vector(th, sense),
+        weight,
+    }
+}
+
+/// The weighted outlet states of measured lines: each bin's mass share is
+/// split evenly over its lines; a bin with flow but no line gets one state
+/// at its centre, its velocity interpolated linearly (in vane angle, around
+/// the circle) between the nearest bins with lines on either side. Returns
+/// the states and the mass share that found no line at all (no line
+/// anywhere).
+pub fn measured_outlets(
+    lines: &[MeasuredOutlet],
+    bins: &[FlowShare],
+    vane_radius_m: f64,
+    sense: Sense,
+) -> (Vec<OutletState>, f64) {
+    let in_bin = |b: &FlowShare, t: f64| t >= b.theta_vane_lo_deg && t < b.theta_vane_hi_deg;
+    let members: Vec<Vec<&MeasuredOutlet>> = bins
+        .iter()
+        .map(|b| {
+            lines
+                .iter()
+                .filter(|l| in_bin(b, l.theta_vane_deg))
+                .collect()
+        })
+        .collect();
+    let means: Vec<Option<(f64, OutletVelocity)>> = bins
+        .iter()
+        .zip(&members)
+        .map(|(b, m)| {
+            (!m.is_empty()).then(|| {
+                let n = m.len() as f64;
+                let avg = |f: fn(&OutletVelocity) -> f64| {
+                    m.iter().map(|l| f(&l.velocity)).sum::<f64>() / n
+                };
+                let centre = 0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg);
+                (
+                    centre,
+                    OutletVelocity {
+                        v_r: avg(|v| v.v_r),
+                        v_t: avg(|v| v.v_t),
+                        v_k: avg(|v| v.v_k),
+                    },
+                )
+            })
+        })
+        .collect();
+    let mut states = Vec::new();
+    let mut unplaced = 0.0;
+    for (i, (b, m)) in bins.iter().zip(&members).enumerate() {
+        if b.mass_share <= 0.0 {
+            continue;
+        }
+        if !m.is_empty() {
+            let w = b.mass_share / m.len() as f64;
+            states.extend(m.iter().map(|l| outlet_state(l, vane_radius_m, sense, w)));
+            continue;
+        }
+        let centre = 0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg);
+        match interpolate(&means, i, centre) {
+            Some(velocity) => states.push(outlet_state(
+                &MeasuredOutlet {
+                    theta_vane_deg: centre,
+                    velocity,
+                },
+                vane_radius_m,
+                sense,
+                b.mass_share,
+            )),
+            None => unplaced += b.mass_share,
+        }
+    }
+    (states, unplaced)
+}
+
+/// Linear interpolation at `centre` between the nearest bins with lines
+/// before and after bin `i` (around the circle).
+fn interpolate(
+    means: &[Option<(f64, OutletVelocity)>],
+    i: usize,
+    centre: f64,
+) -> Option<OutletVelocity> {
+    let n = means.len();
+    let find = |step: isize| {
+        (1..n).find_map(|k| {
+            let j = (i as isize + step * k as isize).rem_euclid(n as isize) as usize;
+            means[j]
+        })
+    };
+    let (t0, v0) = find(-1)?;
+    let (t1, v1) = find(1)?;
+    // Angular distances around the circle from the gap's centre.
+    let d0 = (centre - t0).rem_euclid(360.0);
+    let d1 = (t1 - centre).rem_euclid(360.0);
+    let a = if d0 + d1 > 0.0 { d0 / (d0 + d1) } else { 0.5 };
+    let mix = |x: f64, y: f64| x + a * (y - x);
+    Some(OutletVelocity {
+        v_r: mix(v0.v_r, v1.v_r),
+        v_t: mix(v0.v_t, v1.v_t),
+        v_k: mix(v0.v_k, v1.v_k),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Granules, Resolved};
+    use crate::overlap::{Mode, overlapped};
+    use crate::trays::TrayRow;
+    use model::field::Field;
+
+    fn resolved(field: Field, row: TrayRow, cd: f64, sizes: Vec<(f64, f64)>) -> Resolved {
+        Resolved {
+            granules: Granules {
+                sizes,
+                density_kg_per_m3: 1990.0,
+                drag_coefficient: cd,
+                air_density_kg_per_m3: 1.2,
+            },
+            field,
+            mass_flow_per_disc_kg_per_s: 0.7,
+            row,
+            widths_m: vec![],
+            g_m_s2: 9.81,
+            wind_tractor_m_s: Vector3::zeros(),
+            step_s: 1e-3,
+        }
+    }
+
+    #[test]
+    fn drag_free_landing_is_the_closed_form() {
+        // θ_vane = 270° on a ccw disc: the point (0, −R), e_R = −y, e_T = +x,
+        // so v = (v_T, −v_R, v_K) in the disc frame. The default heading
+        // (forward along disc +y) puts disc −x on the tractor's +y: the
+        // granule lands at y = −v_T · t with t = (v_K + √(v_K² + 2 g h)) / g
+        // (x, the along-track position, does not matter to the row).
+        let (v_t, v_k, h, g) = (20.0, 3.0, 0.8, 9.81);
+        let row = TrayRow::new(0.01, 30.0).unwrap();
+        let cfg = resolved(Field::default(), row, 0.0, vec![(3e-3, 1.0)]);
+        let m = MeasuredOutlet {
+            theta_vane_deg: 270.0,
+            velocity: OutletVelocity { v_r: 5.0, v_t, v_k },
+        };
+        let bins = [FlowShare {
+            theta_vane_lo_deg: 265.0,
+            theta_vane_hi_deg: 275.0,
+            mass_share: 1.0,
+        }];
+        let (states, unplaced) = measured_outlets(&[m], &bins, 0.391, Sense::Ccw);
+        assert_eq!((states.len(), unplaced), (1, 0.0));
+        let p = predict(&states, &cfg);
+        let t = (v_k + (v_k * v_k + 2.0 * g * h).sqrt()) / g;
+        let y = -v_t * t;
+        let hit: Vec<usize> = (0..row.count)
+            .filter(|&k| p.total.rate_kg_per_m2[k] > 0.0)
+            .collect();
+        assert_eq!(hit.len(), 1);
+        assert!(
+            (row.center_m(hit[0]) - y).abs() <= 0.005 + 1e-9,
+            "{} vs {y}",
+            row.center_m(hit[0])
+        );
+        // The whole flow in one 1 cm tray: ṁ / (v · 0.01 m).
+        let rate = p.total.rate_kg_per_m2[hit[0]];
+        assert!((rate - 0.7 / (3.33 * 0.01)).abs() < 1e-9);
+        assert_eq!(p.lost_share, vec![0.0]);
+    }
+
+    #[test]
+    fn overlapped_mean_conserves_the_mass_flow() {
+        // Twin discs, drag, three sizes, states over half the circle: every
+        // granule lands on the ±30 m row, so the overlapped mean over one
+        // period is ṁ_total / (v W) exactly, in both modes.
+        let field = Field {
+            discs: 2,
+            disc_spacing_m: 1.0,
+            ..Field::default()
+        };
+        let row = TrayRow::new(0.5, 30.0).unwrap();
+        let cfg = resolved(field, row, 0.5, vec![(2e-3, 0.3), (3e-3, 0.5), (4e-3, 0.2)]);
+        let states: Vec<OutletState> = (0..24)
+            .map(|k| {
+                let m = MeasuredOutlet {
+                    theta_vane_deg: 180.0 + 7.5 * k as f64,
+                    velocity: OutletVelocity {
+                        v_r: 8.0,
+                        v_t: 25.0 + k as f64,
+                        v_k: 2.0,
+                    },
+                };
+                outlet_state(&m, 0.391, Sense::Ccw, 1.0 + (k % 3) as f64)
+            })
+            .collect();
+        let p = predict(&states, &cfg);
+        assert_eq!(p.lost_share, vec![0.0, 0.0]);
+        for w in [12.0, 18.5, 24.0, 36.0] {
+            for mode in [Mode::Racetrack, Mode::ToAndFro] {
+                let a = overlapped(&p.total, w, mode).unwrap();
+                let mean = a.iter().sum::<f64>() / a.len() as f64;
+                let target = 2.0 * 0.7 / (3.33 * w);
+                assert!(
+                    (mean - target).abs() < 1e-9 * target,
+                    "{w} {mode:?}: {mean} vs {target}"
+                );
+            }
+        }
+        // Without wind the twin is the mirror image of the measured disc.
+        let m = p.per_disc[0].mirrored();
+        for (a, b) in m.rate_kg_per_m2.iter().zip(&p.per_disc[1].rate_kg_per_m2) {
+            assert!((a - b).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn empty_bins_with_flow_are_interpolated() {
+        // Lines at 10° (v_T = 20) and 30° (v_T = 40); the empty bin [15, 25)
+        // centred on 20° is halfway: v_T = 30, and carries its share.
+        let line = |t: f64, v_t: f64| MeasuredOutlet {
+            theta_vane_deg: t,
+            velocity: OutletVelocity {
+                v_r: 1.0,
+                v_t,
+                v_k: 0.0,
+            },
+        };
+        let bins: Vec<FlowShare> = (0..3)
+            .map(|k| FlowShare {
+                theta_vane_lo_deg: 5.0 + 10.0 * k as f64,
+                theta_vane_hi_deg: 15.0 + 10.0 * k as f64,
+                mass_share: 0.2 + 0.1 * k as f64,
+            })
+            .collect();
+        let (states, unplaced) = measured_outlets(
+            &[line(10.0, 20.0), line(30.0, 40.0)],
+            &bins,
+            1.0,
+            Sense::Ccw,
+        );
+        assert_eq!((states.len(), unplaced), (3, 0.0));
+        let mid = states[1];
+        assert!((mid.weight - 0.3).abs() < 1e-15);
+        let th = 20f64.to_radians();
+        assert!((mid.point_m - Point3::new(th.cos(), th.sin(), 0.0)).norm() < 1e-12);
+        let speed_h = mid.velocity_m_s.xy().norm();
+        assert!((speed_h - (1.0f64 + 900.0).sqrt()).abs() < 1e-12);
+        // No line anywhere: the share is reported, not invented.
+        let (none, lost) = measured_outlets(&[], &bins, 1.0, Sense::Ccw);
+        assert!(none.is_empty() && (lost - 0.9).abs() < 1e-12);
+    }
+}
