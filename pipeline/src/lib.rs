@@ -66,6 +66,7 @@
 #![deny(unsafe_code)]
 
 mod error;
+pub mod flow;
 mod gray;
 mod load;
 mod measure;

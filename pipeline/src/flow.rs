@@ -1,0 +1,513 @@
+//! The angular flow distribution from the light the streaks deposit
+//! (docs/model.md §16): the share of the mass flow leaving each vane-angle
+//! bin, estimated from the background-subtracted brightness in the
+//! examined ring rather than from the count of resolved lines, so it stays
+//! unbiased where streaks overlap.
+//!
+//! Each ring pixel is mapped back to the vane angle of the straight streak
+//! through it (with the apparent outlet angle of the lines measured in that
+//! bin), and its excess brightness is weighted by `v · cos α` (light per
+//! unit length ∝ 1 / speed; path length in the ring ∝ 1 / cos α, α the
+//! angle of the streak to the radial). A bin only partly inside the image
+//! is scaled by its coverage. [`angular_flow`] gives a [`FlowTable`] for
+//! one image; [`FlowTable::combine`] adds several exposures;
+//! [`count_shares`] is the count-based estimator it is compared with.
+
+use model::camera::IdealPixel;
+use model::frame::DiscFrame;
+use model::rig::Rig;
+use nalgebra::Point2;
+
+use crate::error::Error;
+use crate::gray::GrayImage;
+use crate::output::Trajectory;
+use crate::stages::undistort::UndistortMap;
+
+/// Default width of a vane-angle bin, degrees.
+pub const DEFAULT_FLOW_BIN_DEG: f64 = 5.0;
+/// Bins less covered by the image than this hold no estimate.
+pub const MIN_COVERAGE: f64 = 0.5;
+/// A bin's light counts when above this many standard deviations of the
+/// background noise summed over its pixels.
+pub const SIGNIFICANCE: f64 = 4.0;
+/// Width of the background sectors (image polar angle), degrees.
+const BACKGROUND_SECTOR_DEG: f64 = 10.0;
+
+/// One vane-angle bin of the flow table.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FlowBin {
+    pub theta_vane_lo_deg: f64,
+    pub theta_vane_hi_deg: f64,
+    /// Σ excess brightness · v · cos α over the bin's pixels, divided by
+    /// the coverage (0 where the coverage is below [`MIN_COVERAGE`]).
+    pub light: f64,
+    /// Share of the bin's part of the ring inside the image.
+    pub coverage: f64,
+    /// `light` over the table's total (0 for negative light).
+    pub mass_share: f64,
+    /// Measured lines in the bin, and their means (`None` without lines).
+    pub lines: usize,
+    pub mean_speed: Option<f64>,
+    pub mean_theta_out_deg: Option<f64>,
+    pub mean_omega_out_deg: Option<f64>,
+}
+
+/// The flow of one or more exposures, bins over [0, 360) world degrees.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FlowTable {
+    pub bin_deg: f64,
+    pub bins: Vec<FlowBin>,
+}
+
+/// The per-bin geometry the mapping needs: apparent outlet angle (from the
+/// tangent, radians) and horizontal speed, measured or interpolated.
+#[derive(Debug, Clone, Copy)]
+struct BinShape {
+    theta_out_im: f64,
+    v_h: f64,
+}
+
+fn bin_count(bin_deg: f64) -> usize {
+    (360.0 / bin_deg).round() as usize
+}
+
+/// The measured means per bin, the gaps filled from the nearest bins with
+/// lines on either side (around the circle; all bins equal to the overall
+/// mean with fewer than two such bins).
+fn shapes(trajectories: &[Trajectory], bin_deg: f64) -> Option<Vec<BinShape>> {
+    let n = bin_count(bin_deg);
+    let mut sums = vec![(0.0, 0.0, 0usize); n];
+    for t in trajectories {
+        let b = ((t.theta_vane_deg / bin_deg) as usize).min(n - 1);
+        sums[b].0 += t.theta_out_im_deg.to_radians();
+        sums[b].1 += t.v_r.hypot(t.v_t);
+        sums[b].2 += 1;
+    }
+    let known: Vec<(usize, BinShape)> = sums
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.2 > 0)
+        .map(|(b, s)| {
+            let k = s.2 as f64;
+            (
+                b,
+                BinShape {
+                    theta_out_im: s.0 / k,
+                    v_h: s.1 / k,
+                },
+            )
+        })
+        .collect();
+    if known.is_empty() {
+        return None;
+    }
+    Some(
+        (0..n)
+            .map(|b| {
+                if let Some((_, s)) = known.iter().find(|(k, _)| *k == b) {
+                    return *s;
+                }
+                // The nearest known bins before and after, around the circle.
+                let dist_after = |k: usize| (k + n - b) % n;
+                let before = known.iter().max_by_key(|(k, _)| dist_after(*k)).unwrap();
+                let after = known.iter().min_by_key(|(k, _)| dist_after(*k)).unwrap();
+                let (d0, d1) = (
+                    (n - dist_after(before.0)) as f64,
+                    dist_after(after.0) as f64,
+                );
+                let a = d0 / (d0 + d1);
+                BinShape {
+                    theta_out_im: before.1.theta_out_im
+                        + a * (after.1.theta_out_im - before.1.theta_out_im),
+                    v_h: before.1.v_h + a * (after.1.v_h - before.1.v_h),
+                }
+            })
+            .collect(),
+    )
+}
+
+/// Where a streak from the vane circle (radius `r_v`) at outlet angle `th_o`
+/// (from the tangent) is at radius `r`: the angle `δ` it has turned past its
+/// ejection point (ccw frame) and `cos α`, α its angle to the radial.
+/// With `s` the distance along the streak, `r² = R² + s² + 2 R s sin θ_o`
+/// and `δ = atan2(s cos θ_o, R + s sin θ_o)`.
+fn along(r_v: f64, th_o: f64, r: f64) -> (f64, f64) {
+    let (so, co) = th_o.sin_cos();
+    let s = -r_v * so + (r * r - r_v * r_v * co * co).max(0.0).sqrt();
+    let delta = (s * co).atan2(r_v + s * so);
+    (delta, (s + r_v * so) / r)
+}
+
+/// A sigma-clipped mean and standard deviation: the background level of a
+/// sector and its pixel noise, robust to the streaks crossing it (values
+/// beyond 3 σ of the centre left out, three rounds, from the median and
+/// 1.4826 MAD), unbiased for symmetric noise.
+fn clipped_mean(values: &mut [f32]) -> (f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    values.sort_by(f32::total_cmp);
+    let median = values[values.len() / 2] as f64;
+    let mut dev: Vec<f32> = values
+        .iter()
+        .map(|v| (*v as f64 - median).abs() as f32)
+        .collect();
+    dev.sort_by(f32::total_cmp);
+    let mut sigma = 1.4826 * dev[dev.len() / 2] as f64;
+    let mut centre = median;
+    for _ in 0..3 {
+        let keep: Vec<f64> = values
+            .iter()
+            .map(|v| *v as f64)
+            .filter(|v| (v - centre).abs() <= 3.0 * sigma.max(1e-12))
+            .collect();
+        if keep.is_empty() {
+            break;
+        }
+        centre = keep.iter().sum::<f64>() / keep.len() as f64;
+        sigma = model::stats::sd(&keep).unwrap_or(sigma);
+    }
+    (centre, sigma)
+}
+
+/// A ring pixel: frame radius and polar angle, and its value.
+struct RingPixel {
+    r: f64,
+    phi: f64,
+    value: f32,
+}
+
+/// The ring's pixels (ideal positions inside the rig's examined ring).
+fn ring_pixels(image: &GrayImage, rig: &Rig, frame: &DiscFrame) -> Vec<RingPixel> {
+    let lens = rig.lens();
+    let (w, h) = (image.width as usize, image.height as usize);
+    let map = UndistortMap::new(&lens, -0.5, -0.5, w as f64 - 0.5, h as f64 - 0.5, 32.0);
+    let (r0, r1) = rig.ring_px();
+    let mut row = vec![[0.0; 2]; w];
+    let mut out = Vec::new();
+    for v in 0..h {
+        map.approx_row(v as f64, 0.0, 1.0, &mut row);
+        for (u, q) in row.iter().enumerate() {
+            let p = frame.from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
+            let r = p.coords.norm();
+            if r >= r0 && r < r1 {
+                out.push(RingPixel {
+                    r,
+                    phi: p.y.atan2(p.x),
+                    value: image.data[v * w + u],
+                });
+            }
+        }
+    }
+    out
+}
+
+/// The share of each bin's part of the ring that the image sees: a grid of
+/// (radius, vane angle) samples mapped to raw pixels.
+fn coverage(rig: &Rig, frame: &DiscFrame, shapes: &[BinShape], bin_deg: f64) -> Vec<f64> {
+    const NR: usize = 12;
+    const NA: usize = 8;
+    let lens = rig.lens();
+    let (r0, r1) = rig.ring_px();
+    let r_v = rig.vane_radius_px();
+    let (w, h) = (rig.image.width_px as f64, rig.image.height_px as f64);
+    shapes
+        .iter()
+        .enumerate()
+        .map(|(b, s)| {
+            let mut inside = 0;
+            for i in 0..NR {
+                let r = r0 + (r1 - r0) * (i as f64 + 0.5) / NR as f64;
+                let (delta, _) = along(r_v, s.theta_out_im, r);
+                for j in 0..NA {
+                    let world = (b as f64 + (j as f64 + 0.5) / NA as f64) * bin_deg;
+                    let phi = frame.sense.mirror_angle(world.to_radians()) + delta;
+                    let p = model::frame::DiscPoint(Point2::new(r * phi.cos(), r * phi.sin()));
+                    let q = lens.raw_from_ideal(frame.to_ideal(p)).0;
+                    if q.x >= -0.5 && q.x < w - 0.5 && q.y >= -0.5 && q.y < h - 0.5 {
+                        inside += 1;
+                    }
+                }
+            }
+            inside as f64 / (NR * NA) as f64
+        })
+        .collect()
+}
+
+/// The angular flow of one exposure, from its image, its rig and the
+/// trajectories measured in it (their bins' outlet angles and speeds
+/// shape the mapping). An image without trajectories gives an all-zero
+/// table (nothing to map the light with).
+pub fn angular_flow(
+    image: &GrayImage,
+    rig: &Rig,
+    trajectories: &[Trajectory],
+    bin_deg: f64,
+) -> Result<FlowTable, Error> {
+    if !(bin_deg.is_finite()
+        && bin_deg >= 0.5
+        && bin_deg <= 90.0
+        && (360.0 / bin_deg - bin_count(bin_deg) as f64).abs() < 1e-9)
+    {
+        return Err(
+            model::Error::invalid("flow_bin_deg", bin_deg, "[0.5, 90] dividing 360").into(),
+        );
+    }
+    let frame = DiscFrame::new(rig.lens().ideal_from_raw(rig.center_raw()), rig.disc.sense);
+    let n = bin_count(bin_deg);
+    let Some(shapes) = shapes(trajectories, bin_deg) else {
+        return Ok(FlowTable::from_light(
+            bin_deg,
+            vec![0.0; n],
+            vec![0.0; n],
+            trajectories,
+        ));
+    };
+    let pixels = ring_pixels(image, rig, &frame);
+
+    // Background per sector of image polar angle.
+    let sectors = (360.0 / BACKGROUND_SECTOR_DEG) as usize;
+    let sector_of = |phi: f64| {
+        ((phi.rem_euclid(std::f64::consts::TAU).to_degrees() / BACKGROUND_SECTOR_DEG) as usize)
+            .min(sectors - 1)
+    };
+    let mut by_sector: Vec<Vec<f32>> = vec![Vec::new(); sectors];
+    for p in &pixels {
+        by_sector[sector_of(p.phi)].push(p.value);
+    }
+    let background: Vec<(f64, f64)> = by_sector.iter_mut().map(|v| clipped_mean(v)).collect();
+
+    // Each pixel's excess light, mapped to its streak's vane angle.
+    let r_v = rig.vane_radius_px();
+    let sense = frame.sense;
+    let bin_of_frame = |theta_frame: f64| {
+        let world = sense
+            .mirror_angle(theta_frame)
+            .to_degrees()
+            .rem_euclid(360.0);
+        ((world / bin_deg) as usize).min(n - 1)
+    };
+    let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
+    let mut light = vec![0.0; n];
+    let mut variance = vec![0.0; n];
+    for p in &pixels {
+        let (level, sigma) = background[sector_of(p.phi)];
+        let excess = p.value as f64 - level;
+        let (delta, _) = along(r_v, mean_th_o, p.r);
+        let mut b = bin_of_frame(p.phi - delta);
+        // Two rounds: the bin's own outlet angle moves the pixel's vane angle.
+        for _ in 0..2 {
+            let (delta, _) = along(r_v, shapes[b].theta_out_im, p.r);
+            b = bin_of_frame(p.phi - delta);
+        }
+        let (_, cos_a) = along(r_v, shapes[b].theta_out_im, p.r);
+        let weight = shapes[b].v_h * cos_a;
+        light[b] += excess * weight;
+        variance[b] += (sigma * weight).powi(2);
+    }
+    // A bin counts only with light well above its noise: clamping every
+    // noisy bin at zero would add the positive half of the noise of all
+    // the empty bins to the flow.
+    let cover = coverage(rig, &frame, &shapes, bin_deg);
+    for ((l, c), var) in light.iter_mut().zip(&cover).zip(&variance) {
+        let significant = *l > SIGNIFICANCE * var.sqrt();
+        *l = if *c >= MIN_COVERAGE && significant {
+            *l / c
+        } else {
+            0.0
+        };
+    }
+    Ok(FlowTable::from_light(bin_deg, light, cover, trajectories))
+}
+
+impl FlowTable {
+    /// A table from per-bin light and coverage, with the lines' statistics.
+    fn from_light(
+        bin_deg: f64,
+        light: Vec<f64>,
+        coverage: Vec<f64>,
+        trajectories: &[Trajectory],
+    ) -> FlowTable {
+        let n = light.len();
+        let bins = (0..n)
+            .map(|b| {
+                let lo = b as f64 * bin_deg;
+                let hi = if b + 1 == n { 360.0 } else { lo + bin_deg };
+                let sel: Vec<&Trajectory> = trajectories
+                    .iter()
+                    .filter(|t| ((t.theta_vane_deg / bin_deg) as usize).min(n - 1) == b)
+                    .collect();
+                let mean = |f: fn(&Trajectory) -> f64| {
+                    model::stats::mean(&sel.iter().map(|t| f(t)).collect::<Vec<_>>())
+                };
+                FlowBin {
+                    theta_vane_lo_deg: lo,
+                    theta_vane_hi_deg: hi,
+                    light: light[b],
+                    coverage: coverage[b],
+                    mass_share: 0.0,
+                    lines: sel.len(),
+                    mean_speed: mean(|t| t.speed),
+                    mean_theta_out_deg: mean(|t| t.theta_out_deg),
+                    mean_omega_out_deg: mean(|t| t.omega_out_deg),
+                }
+            })
+            .collect();
+        let mut t = FlowTable { bin_deg, bins };
+        t.normalise();
+        t
+    }
+
+    fn normalise(&mut self) {
+        let total: f64 = self.bins.iter().map(|b| b.light.max(0.0)).sum();
+        for b in &mut self.bins {
+            b.mass_share = if total > 0.0 {
+                b.light.max(0.0) / total
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Several exposures together: light and lines add (so an exposure
+    /// weighs by the light it caught), means weighted by line count, the
+    /// coverage is the largest. `None` for no table or different bins.
+    pub fn combine(tables: &[FlowTable]) -> Option<FlowTable> {
+        let first = tables.first()?;
+        if tables
+            .iter()
+            .any(|t| t.bins.len() != first.bins.len() || t.bin_deg != first.bin_deg)
+        {
+            return None;
+        }
+        let mut out = first.clone();
+        for (b, bin) in out.bins.iter_mut().enumerate() {
+            let all = tables.iter().map(|t| &t.bins[b]);
+            bin.light = all.clone().map(|x| x.light).sum();
+            bin.coverage = all.clone().map(|x| x.coverage).fold(0.0, f64::max);
+            bin.lines = all.clone().map(|x| x.lines).sum();
+            let wmean = |f: fn(&FlowBin) -> Option<f64>| {
+                let (s, k) = all.clone().fold((0.0, 0usize), |(s, k), x| match f(x) {
+                    Some(v) => (s + v * x.lines as f64, k + x.lines),
+                    None => (s, k),
+                });
+                (k > 0).then(|| s / k as f64)
+            };
+            bin.mean_speed = wmean(|x| x.mean_speed);
+            bin.mean_theta_out_deg = wmean(|x| x.mean_theta_out_deg);
+            bin.mean_omega_out_deg = wmean(|x| x.mean_omega_out_deg);
+        }
+        out.normalise();
+        Some(out)
+    }
+
+    /// flow.csv: one row per bin; with `mass_flow_kg_per_s` (the spread
+    /// command) a `mass_flow_kg_per_s` column after `mass_share`. Empty
+    /// cells where a bin has no line.
+    pub fn to_csv(&self, mass_flow_kg_per_s: Option<f64>) -> String {
+        let mut s = String::from("theta_vane_lo_deg,theta_vane_hi_deg,mass_share,");
+        if mass_flow_kg_per_s.is_some() {
+            s.push_str("mass_flow_kg_per_s,");
+        }
+        s.push_str("light,coverage,lines,mean_speed_m_s,mean_theta_out_deg,mean_omega_out_deg\n");
+        let opt = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
+        for b in &self.bins {
+            s.push_str(&format!(
+                "{},{},{:.9},",
+                b.theta_vane_lo_deg, b.theta_vane_hi_deg, b.mass_share
+            ));
+            if let Some(m) = mass_flow_kg_per_s {
+                s.push_str(&format!("{:.9},", b.mass_share * m));
+            }
+            s.push_str(&format!(
+                "{:.6e},{:.4},{},{},{},{}\n",
+                b.light,
+                b.coverage,
+                b.lines,
+                opt(b.mean_speed),
+                opt(b.mean_theta_out_deg),
+                opt(b.mean_omega_out_deg)
+            ));
+        }
+        s
+    }
+
+    /// Reads [`FlowTable::to_csv`]'s output back (either form).
+    pub fn from_csv(text: &str) -> Result<FlowTable, Error> {
+        let bad = |line: usize, what: &str| {
+            model::Error::invalid(
+                &format!("flow.csv line {line}"),
+                what,
+                "the documented columns",
+            )
+            .into()
+        };
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines
+            .next()
+            .ok_or_else(|| bad(1, "empty file"))?
+            .split(',')
+            .collect();
+        let col = |name: &str| header.iter().position(|h| *h == name);
+        let need = |name: &str| col(name).ok_or_else(|| bad(1, &format!("no column {name}")));
+        let (lo, hi, light, cover, count) = (
+            need("theta_vane_lo_deg")?,
+            need("theta_vane_hi_deg")?,
+            need("light")?,
+            need("coverage")?,
+            need("lines")?,
+        );
+        let (sp, th, om) = (
+            need("mean_speed_m_s")?,
+            need("mean_theta_out_deg")?,
+            need("mean_omega_out_deg")?,
+        );
+        let mut bins = Vec::new();
+        for (k, line) in lines.enumerate() {
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != header.len() {
+                return Err(bad(k + 2, "wrong number of fields"));
+            }
+            let num = |i: usize| f[i].parse::<f64>().map_err(|_| bad(k + 2, f[i]));
+            let opt = |i: usize| {
+                if f[i].is_empty() {
+                    Ok(None)
+                } else {
+                    num(i).map(Some)
+                }
+            };
+            bins.push(FlowBin {
+                theta_vane_lo_deg: num(lo)?,
+                theta_vane_hi_deg: num(hi)?,
+                light: num(light)?,
+                coverage: num(cover)?,
+                mass_share: 0.0,
+                lines: f[count].parse().map_err(|_| bad(k + 2, f[count]))?,
+                mean_speed: opt(sp)?,
+                mean_theta_out_deg: opt(th)?,
+                mean_omega_out_deg: opt(om)?,
+            });
+        }
+        let first = bins.first().ok_or_else(|| bad(2, "no bin"))?;
+        let bin_deg = first.theta_vane_hi_deg - first.theta_vane_lo_deg;
+        let mut t = FlowTable { bin_deg, bins };
+        t.normalise();
+        Ok(t)
+    }
+}
+
+/// The count-based estimator: each bin's share of the resolved lines.
+pub fn count_shares(trajectories: &[Trajectory], bin_deg: f64) -> Vec<f64> {
+    let n = bin_count(bin_deg);
+    let mut c = vec![0.0; n];
+    for t in trajectories {
+        c[((t.theta_vane_deg / bin_deg) as usize).min(n - 1)] += 1.0;
+    }
+    let total: f64 = c.iter().sum();
+    c.iter()
+        .map(|x| if total > 0.0 { x / total } else { 0.0 })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests;

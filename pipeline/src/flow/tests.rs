@@ -1,0 +1,145 @@
+use super::*;
+use crate::synth::{add_noise, draw_line};
+use model::frame::Sense;
+
+/// A trajectory row with only what the flow estimator reads filled in.
+fn trajectory(theta_vane_deg: f64, theta_out_deg: f64, v_h: f64) -> Trajectory {
+    let th = theta_out_deg.to_radians();
+    Trajectory {
+        theta_vane_deg,
+        theta_out_im_deg: theta_out_deg,
+        theta_out_deg,
+        omega_out_deg: 0.0,
+        v_r: v_h * th.sin(),
+        v_t: v_h * th.cos(),
+        v_k: 0.0,
+        speed: v_h,
+        rho_px: 0.0,
+        theta_t_deg: 0.0,
+        pixels: 0,
+        rms_px: 0.0,
+        segment_raw_px: [[0.0; 2]; 2],
+        segment_ideal_px: [[0.0; 2]; 2],
+        ejection_point_ideal_px: [0.0; 2],
+    }
+}
+
+fn rig(sense: Sense) -> Rig {
+    let text = model::rig::EXAMPLE_RIG
+        .replace(
+            "dist = [-0.08, 0.01, 0.0, 0.0, 0.0]",
+            "dist = [0.0, 0.0, 0.0, 0.0, 0.0]",
+        )
+        .replace(
+            "sense = \"ccw\"",
+            &format!(
+                "sense = \"{}\"",
+                if sense == Sense::Cw { "cw" } else { "ccw" }
+            ),
+        );
+    Rig::from_toml_str(&format!(
+        "{text}\n[measurement]\nring_inner_px = 380.0\nring_width_px = 80.0\n"
+    ))
+    .unwrap()
+}
+
+/// Draws `granules` coincident streaks leaving the vane circle at world
+/// angle `theta_vane_deg` with apparent outlet angle `theta_out_deg` (from
+/// the tangent, along the rotation), each depositing light ∝ 1 / v_h per
+/// unit length (a granule of the same brightness moving at v_h). The
+/// geometry is written here from the frame's definition (x = u − c_u,
+/// y = −s (v − c_v)), not from the estimator's mapping.
+fn streak(
+    img: &mut GrayImage,
+    rig: &Rig,
+    theta_vane_deg: f64,
+    theta_out_deg: f64,
+    v_h: f64,
+    granules: f64,
+) {
+    let s = rig.disc.sense.sign();
+    let r = rig.vane_radius_px();
+    let th = s * theta_vane_deg.to_radians();
+    let o = theta_out_deg.to_radians();
+    let (er, et) = ([th.cos(), th.sin()], [-th.sin(), th.cos()]);
+    let at = |len: f64| {
+        let x = r * er[0] + len * (o.sin() * er[0] + o.cos() * et[0]);
+        let y = r * er[1] + len * (o.sin() * er[1] + o.cos() * et[1]);
+        [rig.disc.center_px[0] + x, rig.disc.center_px[1] - s * y]
+    };
+    draw_line(img, at(0.0), at(400.0), 1.0, granules * 400.0 / v_h);
+}
+
+fn check_two_overlapping_streaks(sense: Sense) {
+    // One granule at 102.5° (θ_out 30°, 20 m/s); three coincident granules
+    // at 222.5° (θ_out 50°, 40 m/s), which the line detector resolves as one
+    // line. True mass shares: 1/4 and 3/4.
+    let rig = rig(sense);
+    let mut img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
+    streak(&mut img, &rig, 102.5, 30.0, 20.0, 1.0);
+    streak(&mut img, &rig, 222.5, 50.0, 40.0, 3.0);
+    add_noise(&mut img, 0.5, 7);
+    let lines = [trajectory(102.5, 30.0, 20.0), trajectory(222.5, 50.0, 40.0)];
+    let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+    let share = |deg: f64| flow.bins[(deg / 5.0) as usize].mass_share;
+    assert!(
+        (share(102.5) - 0.25).abs() < 0.01,
+        "{sense:?}: {}",
+        share(102.5)
+    );
+    assert!(
+        (share(222.5) - 0.75).abs() < 0.01,
+        "{sense:?}: {}",
+        share(222.5)
+    );
+    let elsewhere: f64 =
+        flow.bins.iter().map(|b| b.mass_share).sum::<f64>() - share(102.5) - share(222.5);
+    assert!(elsewhere < 0.005, "{elsewhere}");
+    assert!(flow.bins.iter().all(|b| (b.coverage - 1.0).abs() < 1e-12));
+    // The count estimator sees one line each: 1/2, 1/2.
+    let counts = count_shares(&lines, 5.0);
+    assert_eq!((counts[20], counts[44]), (0.5, 0.5));
+}
+
+#[test]
+fn light_is_unbiased_where_streaks_overlap_and_counts_are_not() {
+    check_two_overlapping_streaks(Sense::Ccw);
+}
+
+#[test]
+fn a_clockwise_disc_is_the_mirror_image() {
+    check_two_overlapping_streaks(Sense::Cw);
+}
+
+#[test]
+fn streak_position_along_the_ring() {
+    // A tangential streak (θ_out = 0) from R: at distance s, r = √(R² + s²)
+    // and it has turned atan(s / R), with cos α = s / r.
+    let (r_v, s) = (300.0f64, 400.0f64);
+    let r = (r_v * r_v + s * s).sqrt();
+    let (delta, cos_a) = along(r_v, 0.0, r);
+    assert!((delta - (s / r_v).atan()).abs() < 1e-12);
+    assert!((cos_a - s / r).abs() < 1e-12);
+    // A radial streak does not turn and crosses the ring head-on.
+    let (delta, cos_a) = along(r_v, std::f64::consts::FRAC_PI_2, 450.0);
+    assert!(delta.abs() < 1e-12 && (cos_a - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn csv_round_trip_and_combination() {
+    let lines = [trajectory(12.0, 30.0, 20.0)];
+    let a = FlowTable::from_light(90.0, vec![1.0, 3.0, 0.0, 0.0], vec![1.0; 4], &lines);
+    let b = FlowTable::from_light(90.0, vec![0.0, 1.0, 0.0, -1.0], vec![1.0; 4], &[]);
+    assert_eq!(a.bins[1].mass_share, 0.75);
+    let back = FlowTable::from_csv(&a.to_csv(Some(2.0))).unwrap();
+    assert_eq!(back.bins.len(), 4);
+    assert_eq!(back.bins[1].mass_share, 0.75);
+    assert_eq!(back.bins[0].lines, 1);
+    assert_eq!(back.bins[2].mean_speed, None);
+    // Light adds: 1, 4, 0, −1 → shares 1/5, 4/5 (negative light is no flow).
+    let c = FlowTable::combine(&[a, b]).unwrap();
+    assert_eq!(c.bins[0].mass_share, 0.2);
+    assert_eq!(c.bins[1].mass_share, 0.8);
+    assert_eq!(c.bins[3].mass_share, 0.0);
+    assert!(FlowTable::from_csv("theta_vane_lo_deg\n1\n").is_err());
+}
