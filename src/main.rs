@@ -64,6 +64,22 @@ enum Command {
         #[arg(long)]
         no_refine: bool,
     },
+    /// Predict the spread pattern (tray test, CV, working width) from
+    /// images or `measure` output directories.
+    Spread {
+        /// Image files or `measure` output directories.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Rig (calibration) file (TOML).
+        #[arg(long)]
+        rig: PathBuf,
+        /// The spreading run: material, mass flow, field, trays (TOML).
+        #[arg(long)]
+        spread: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Render, measure and compare with ground truth.
     Validate {
         /// Scenario file (TOML).
@@ -130,6 +146,12 @@ fn main() -> ExitCode {
             out,
             no_refine,
         } => cmd::measure::run(&image, &rig, &out, no_refine),
+        Command::Spread {
+            inputs,
+            rig,
+            spread,
+            out,
+        } => cmd::spread::run(&inputs, &rig, &spread, &out),
         Command::Validate {
             scenario,
             out,

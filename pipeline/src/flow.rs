@@ -401,6 +401,21 @@ impl FlowTable {
         Some(out)
     }
 
+    /// Each bin's share of the table's lines (the count estimator).
+    pub fn line_shares(&self) -> Vec<f64> {
+        let total: usize = self.bins.iter().map(|b| b.lines).sum();
+        self.bins
+            .iter()
+            .map(|b| {
+                if total > 0 {
+                    b.lines as f64 / total as f64
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
     /// flow.csv: one row per bin; with `mass_flow_kg_per_s` (the spread
     /// command) a `mass_flow_kg_per_s` column after `mass_share`. Empty
     /// cells where a bin has no line.

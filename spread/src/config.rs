@@ -17,6 +17,7 @@
 //! [field]                            # the scenario's [field] keys
 //! [trays]                            # size_m = 0.5, span_m = 30
 //! [flight]                           # step_ms = 2, gravity_m_s2, wind_m_s, size_nodes = 12
+//! [flow]                             # estimator = "light" | "lines"
 //! ```
 
 use nalgebra::Vector3;
@@ -66,6 +67,28 @@ pub struct SpreadConfig {
     pub working_widths_m: Widths,
     #[serde(default)]
     pub flight: FlightConfig,
+    #[serde(default)]
+    pub flow: FlowConfig,
+}
+
+/// `[flow]`: which angular flow weights the outlet states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FlowConfig {
+    #[serde(default)]
+    pub estimator: FlowEstimator,
+}
+
+/// The angular flow estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FlowEstimator {
+    /// The light the streaks deposit (unbiased where streaks overlap;
+    /// assumes even lighting across the ring).
+    #[default]
+    Light,
+    /// The share of resolved lines (biased low where streaks overlap).
+    Lines,
 }
 
 /// `[material]`: a preset, overridden field by field, or no preset and
@@ -237,6 +260,7 @@ pub struct Resolved {
     /// Wind in the tractor frame, m/s.
     pub wind_tractor_m_s: Vector3<f64>,
     pub step_s: f64,
+    pub flow_estimator: FlowEstimator,
 }
 
 impl Resolved {
@@ -287,6 +311,7 @@ impl SpreadConfig {
                 .field
                 .vector_to_tractor(&Vector3::new(w[0], w[1], w[2])),
             step_s: f.step_ms * 1e-3,
+            flow_estimator: self.flow.estimator,
         })
     }
 

@@ -19,6 +19,8 @@
 //!   the states of measured lines weighted by the angular flow.
 //! - [`summary`]: the report's figures (working widths, intervals, mean
 //!   rate against target, asymmetry, each disc's fan).
+//! - [`report`] and [`plots`]: pattern.csv, cv.csv, spread.json
+//!   ([`report::SpreadReport`]) and the SVG figures.
 //! - Errors are `model::Error` (a field, its value and the allowed range).
 //!
 //! # Conventions
@@ -37,7 +39,9 @@
 
 pub mod config;
 pub mod overlap;
+pub mod plots;
 pub mod predict;
+pub mod report;
 pub mod summary;
 pub mod trays;
 

@@ -256,6 +256,7 @@ mod tests {
             g_m_s2: 9.81,
             wind_tractor_m_s: Vector3::zeros(),
             step_s: 1e-3,
+            flow_estimator: Default::default(),
         }
     }
 

@@ -1,6 +1,6 @@
 //! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine]`: measures one
 //! exposure and writes `trajectories.csv`, `summary.json`, `overlay.png`,
-//! `binary.png` and `velocity.svg` into DIR, as one whole set (`outputs.json`
+//! `binary.png`, `velocity.svg` and `flow.csv` (the angular flow) into DIR, as one whole set (`outputs.json`
 //! beside them; see `outset`).
 //!
 //! A rig (and an image beside it) read from a directory holding a set's
@@ -50,6 +50,14 @@ pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Res
     for (name, bytes) in pipeline::report::output_files(&img, &m, &rig.lens())? {
         set.write(name, &bytes)?;
     }
+    // The angular flow from the streak light, for `spreadcam spread`.
+    let flow = pipeline::flow::angular_flow(
+        &img,
+        &rig,
+        &m.trajectories,
+        pipeline::flow::DEFAULT_FLOW_BIN_DEG,
+    )?;
+    set.write("flow.csv", flow.to_csv(None).as_bytes())?;
     set.commit()?;
     let s = &m.summary;
     match (s.speed.mean, s.speed.std) {

@@ -4,5 +4,6 @@ pub mod check;
 pub mod measure;
 pub mod render;
 pub mod simulate;
+pub mod spread;
 pub mod sweep;
 pub mod validate;

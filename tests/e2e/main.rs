@@ -8,6 +8,7 @@ mod measure;
 mod outsets;
 mod render;
 mod simulate;
+mod spread;
 mod validate;
 
 use std::path::{Path, PathBuf};

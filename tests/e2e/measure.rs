@@ -81,6 +81,7 @@ fn measure_writes_every_output() {
             "overlay.png",
             "binary.png",
             "velocity.svg",
+            "flow.csv",
         ] {
             assert!(out.join(f).is_file(), "{f} missing");
         }

@@ -1,0 +1,140 @@
+//! End-to-end tests of `spreadcam spread`: from a rendered image, and from
+//! a `measure` output directory, to the tray-test files.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use crate::small_scenario;
+
+fn spreadcam(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_spreadcam"));
+    for a in args {
+        c.arg(a);
+    }
+    c.output().unwrap()
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+const SPREAD: &str = "mass_flow_kg_per_s = 0.15\nworking_widths_m = [12, 18, 24]\n[material]\npreset = \"kcl\"\n[field]\ndiscs = 2\ndisc_spacing_m = 1.0\n[flight]\nsize_nodes = 4\n";
+
+/// The single pass holds ṁ_total / v per metre of travel, less what the
+/// report says landed off the row.
+fn check_outputs(out: &Path) {
+    for f in [
+        "pattern.csv",
+        "cv.csv",
+        "flow.csv",
+        "spread.json",
+        "pattern.svg",
+        "cv.svg",
+        "flow.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let pattern = std::fs::read_to_string(out.join("pattern.csv")).unwrap();
+    let mut rows = pattern.lines();
+    assert_eq!(
+        rows.next().unwrap(),
+        "y_center_m,rate_disc1_kg_per_ha,rate_disc2_kg_per_ha,rate_total_kg_per_ha"
+    );
+    let total_kg_per_m: f64 = rows
+        .map(|r| r.split(',').nth(3).unwrap().parse::<f64>().unwrap() * 1e-4 * 0.5)
+        .sum();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("spread.json")).unwrap()).unwrap();
+    let lost: Vec<f64> = report["discs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d["lost_share"].as_f64().unwrap())
+        .collect();
+    assert_eq!(lost.len(), 2);
+    let expected = 0.15 / 3.33 * (2.0 - lost[0] - lost[1]);
+    assert!(
+        (total_kg_per_m - expected).abs() < 1e-5 * expected,
+        "{total_kg_per_m} vs {expected}"
+    );
+    let cv = std::fs::read_to_string(out.join("cv.csv")).unwrap();
+    assert_eq!(cv.lines().count(), 4);
+    assert!(cv.starts_with("working_width_m,cv_racetrack_pct,cv_to_and_fro_pct\n"));
+}
+
+#[test]
+fn spread_from_an_image_and_from_a_measure_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 320, &[]);
+    let render = dir.path().join("render");
+    ok(&spreadcam(&[&"render", &scenario, &"--out", &render]));
+    let spread = dir.path().join("spread.toml");
+    std::fs::write(&spread, SPREAD).unwrap();
+    let image = render.join("exposure-000.png");
+    let rig = render.join("rig.toml");
+
+    let out = dir.path().join("from-image");
+    ok(&spreadcam(&[
+        &"spread",
+        &image,
+        &"--rig",
+        &rig,
+        &"--spread",
+        &spread,
+        &"--out",
+        &out,
+    ]));
+    check_outputs(&out);
+
+    let measured = dir.path().join("measured");
+    ok(&spreadcam(&[
+        &"measure", &image, &"--rig", &rig, &"--out", &measured,
+    ]));
+    let out2 = dir.path().join("from-dir");
+    ok(&spreadcam(&[
+        &"spread",
+        &measured,
+        &"--rig",
+        &rig,
+        &"--spread",
+        &spread,
+        &"--out",
+        &out2,
+    ]));
+    check_outputs(&out2);
+    // The same lines and the same light give the same pattern, to the
+    // rounding of the files in between (6 decimals, 7 digits of light).
+    let rates = |d: &Path| -> Vec<f64> {
+        let text = std::fs::read_to_string(d.join("pattern.csv")).unwrap();
+        text.lines()
+            .skip(1)
+            .map(|r| r.split(',').nth(3).unwrap().parse().unwrap())
+            .collect()
+    };
+    let (a, b) = (rates(&out), rates(&out2));
+    assert_eq!(a.len(), b.len());
+    let peak = a.iter().fold(0.0f64, |m, x| m.max(*x));
+    assert!(peak > 0.0);
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() <= 1e-5 * peak, "{x} vs {y}");
+    }
+
+    // A bad value names its field and fails.
+    std::fs::write(&spread, SPREAD.replace("discs = 2", "discs = 3")).unwrap();
+    let bad = spreadcam(&[
+        &"spread",
+        &image,
+        &"--rig",
+        &rig,
+        &"--spread",
+        &spread,
+        &"--out",
+        &dir.path().join("bad"),
+    ]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("field.discs"));
+}
