@@ -244,9 +244,7 @@ pub fn angular_flow(
     trajectories: &[Trajectory],
     bin_deg: f64,
 ) -> Result<FlowTable, Error> {
-    if !(bin_deg.is_finite()
-        && bin_deg >= 0.5
-        && bin_deg <= 90.0
+    if !((0.5..=90.0).contains(&bin_deg)
         && (360.0 / bin_deg - bin_count(bin_deg) as f64).abs() < 1e-9)
     {
         return Err(

@@ -95,69 +95,75 @@ pub fn pattern_svg(
             .map_err(plot_err)?;
 
         if let Some(w) = width_m {
-            let race = overlapped(total, w, Mode::Racetrack)?;
-            let fro = overlapped(total, w, Mode::ToAndFro)?;
-            let s = total.row.size_m;
-            let top_rate = race
-                .iter()
-                .chain(&fro)
-                .fold(1e-12_f64, |m, r| m.max(ha(*r)))
-                * 1.15;
-            let mut chart = ChartBuilder::on(&bottom)
-                .caption(
-                    format!(
-                        "overlapped at W = {w} m (two periods of racetrack, one of to and fro)"
-                    ),
-                    ("sans-serif", 18),
-                )
-                .margin(10)
-                .x_label_area_size(35)
-                .y_label_area_size(60)
-                .build_cartesian_2d(0.0..2.0 * w, 0.0..top_rate)
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .x_desc("position in the period (m)")
-                .y_desc("rate (kg/ha)")
-                .draw()
-                .map_err(plot_err)?;
-            let n = race.len();
-            chart
-                .draw_series((0..2 * n).map(|k| {
-                    let x = k as f64 * s;
-                    Rectangle::new(
-                        [(x + 0.05 * s, 0.0), (x + 0.5 * s, ha(race[k % n]))],
-                        DISC_COLOURS[0].mix(0.7).filled(),
-                    )
-                }))
-                .map_err(plot_err)?
-                .label("racetrack")
-                .legend(|(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], DISC_COLOURS[0].filled())
-                });
-            chart
-                .draw_series(fro.iter().enumerate().map(|(k, r)| {
-                    let x = k as f64 * s;
-                    Rectangle::new(
-                        [(x + 0.5 * s, 0.0), (x + 0.95 * s, ha(*r))],
-                        DISC_COLOURS[1].mix(0.7).filled(),
-                    )
-                }))
-                .map_err(plot_err)?
-                .label("to and fro")
-                .legend(|(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], DISC_COLOURS[1].filled())
-                });
-            chart
-                .configure_series_labels()
-                .border_style(BLACK)
-                .background_style(WHITE)
-                .draw()
-                .map_err(plot_err)?;
+            overlapped_chart(&bottom, total, w)?;
         }
         root.present().map_err(plot_err)?;
     }
     Ok(svg)
+}
+
+/// The overlapped total at `w`: two periods of racetrack and one of to
+/// and fro, side by side in each tray, kg/ha.
+fn overlapped_chart(
+    bottom: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    total: &Pattern,
+    w: f64,
+) -> Result<(), Error> {
+    let ha = |r: f64| r * 1e4;
+    let race = overlapped(total, w, Mode::Racetrack)?;
+    let fro = overlapped(total, w, Mode::ToAndFro)?;
+    let s = total.row.size_m;
+    let top_rate = race
+        .iter()
+        .chain(&fro)
+        .fold(1e-12_f64, |m, r| m.max(ha(*r)))
+        * 1.15;
+    let mut chart = ChartBuilder::on(bottom)
+        .caption(
+            format!("overlapped at W = {w} m (two periods of racetrack, one of to and fro)"),
+            ("sans-serif", 18),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..2.0 * w, 0.0..top_rate)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("position in the period (m)")
+        .y_desc("rate (kg/ha)")
+        .draw()
+        .map_err(plot_err)?;
+    let n = race.len();
+    chart
+        .draw_series((0..2 * n).map(|k| {
+            let x = k as f64 * s;
+            Rectangle::new(
+                [(x + 0.05 * s, 0.0), (x + 0.5 * s, ha(race[k % n]))],
+                DISC_COLOURS[0].mix(0.7).filled(),
+            )
+        }))
+        .map_err(plot_err)?
+        .label("racetrack")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], DISC_COLOURS[0].filled()));
+    chart
+        .draw_series(fro.iter().enumerate().map(|(k, r)| {
+            let x = k as f64 * s;
+            Rectangle::new(
+                [(x + 0.5 * s, 0.0), (x + 0.95 * s, ha(*r))],
+                DISC_COLOURS[1].mix(0.7).filled(),
+            )
+        }))
+        .map_err(plot_err)?
+        .label("to and fro")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], DISC_COLOURS[1].filled()));
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(plot_err)?;
+    Ok(())
 }
 
 /// cv.svg: CV against working width, both modes, with the 15 % limit.

@@ -118,6 +118,28 @@ fn read_measure_dir(dir: &Path) -> anyhow::Result<Measured> {
     Ok(Measured { lines, flow })
 }
 
+/// The flow table as written (its `mass_share` the chosen estimator's), the
+/// shares that weight the outlet states, and the share of lines per bin.
+fn weights(flow: FlowTable, estimator: FlowEstimator) -> (FlowTable, Vec<FlowShare>, Vec<f64>) {
+    let mut flow = flow;
+    let counts = flow.line_shares();
+    if estimator == FlowEstimator::Lines {
+        for (b, c) in flow.bins.iter_mut().zip(&counts) {
+            b.mass_share = *c;
+        }
+    }
+    let shares: Vec<FlowShare> = flow
+        .bins
+        .iter()
+        .map(|b| FlowShare {
+            theta_vane_lo_deg: b.theta_vane_lo_deg,
+            theta_vane_hi_deg: b.theta_vane_hi_deg,
+            mass_share: b.mass_share,
+        })
+        .collect();
+    (flow, shares, counts)
+}
+
 pub fn run(
     inputs: &[PathBuf],
     rig_path: &Path,
@@ -169,22 +191,7 @@ pub fn run(
     }
 
     // 2. Weighted outlet states, flown to the ground; the report.
-    let mut flow = flow;
-    let counts = flow.line_shares();
-    if cfg.flow_estimator == FlowEstimator::Lines {
-        for (b, c) in flow.bins.iter_mut().zip(&counts) {
-            b.mass_share = *c;
-        }
-    }
-    let shares: Vec<FlowShare> = flow
-        .bins
-        .iter()
-        .map(|b| FlowShare {
-            theta_vane_lo_deg: b.theta_vane_lo_deg,
-            theta_vane_hi_deg: b.theta_vane_hi_deg,
-            mass_share: b.mass_share,
-        })
-        .collect();
+    let (flow, shares, counts) = weights(flow, cfg.flow_estimator);
     let (states, unplaced) =
         measured_outlets(&lines, &shares, rig.disc.vane_radius_m, rig.disc.sense);
     if states.is_empty() {
