@@ -116,8 +116,8 @@ fn a_measure_that_fails_midway_leaves_the_previous_set() {
     let o = measure(None);
     assert!(o.status.success(), "{}", stderr(&o));
     let before = contents(&out);
-    assert_eq!(before.len(), 6, "{:?}", before.keys());
-    // The second run crashes after two of its five files.
+    assert_eq!(before.len(), 7, "{:?}", before.keys());
+    // The second run crashes after two of its six files.
     let o = measure(Some("2"));
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
