@@ -20,6 +20,8 @@
 //! - [`field`]: the field a spreader works in ([`field::Field`]: disc
 //!   height, forward speed and heading, a mirrored twin disc) and the
 //!   flight of an outlet state to the ground in the tractor's frame.
+//! - [`material`]: the granule material presets ([`material::MaterialPreset`],
+//!   [`material::Material`]) the scenario and SPREAD.toml share.
 //! - [`pose`]: a camera pose in OpenCV's `rvec`/`tvec` convention, and
 //!   [`pose::Rectification`], the homography to a virtual straight-down
 //!   camera at the same optical centre (docs/model.md §15).
@@ -49,6 +51,7 @@ pub mod frame;
 pub mod io;
 pub mod kinematics;
 pub mod limits;
+pub mod material;
 pub mod pose;
 pub mod rig;
 pub mod roots;

@@ -69,6 +69,7 @@
 #![deny(unsafe_code)]
 
 mod error;
+pub mod flow;
 mod gray;
 mod load;
 mod measure;

@@ -11,6 +11,18 @@
 //!   CV against W; the working width and every admissible interval.
 //! - [`fan::Fan`]: a disc's fan, the mass-weighted centroid and width
 //!   (standard deviation) of its landings across the driving direction.
+//! - [`config`]: SPREAD.toml ([`config::SpreadConfig`]) and what it
+//!   resolves into ([`config::Resolved`], [`config::Granules`]: diameters
+//!   with mass shares, density, drag).
+//! - [`predict`]: the prediction from outlet states:
+//!   [`predict::OutletState`] (disc-frame ejection point, velocity,
+//!   weight) → [`predict::predict`] → [`predict::Prediction`] (the single
+//!   pass of each disc and their sum); [`predict::measured_outlets`] makes
+//!   the states of measured lines weighted by the angular flow.
+//! - [`summary`]: the report's figures (working widths, intervals, mean
+//!   rate against target, asymmetry, each disc's fan).
+//! - [`report`] and [`plots`]: pattern.csv, cv.csv, spread.json
+//!   ([`report::SpreadReport`]) and the SVG figures.
 //! - Errors are `model::Error` (a field, its value and the allowed range).
 //!
 //! # Conventions
@@ -28,7 +40,12 @@
 #![forbid(unsafe_code)]
 
 pub mod fan;
+pub mod config;
 pub mod overlap;
+pub mod plots;
+pub mod predict;
+pub mod report;
+pub mod summary;
 pub mod trays;
 
 pub use model::Error;

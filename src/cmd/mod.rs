@@ -5,6 +5,7 @@ pub mod check;
 pub mod measure;
 pub mod render;
 pub mod simulate;
+pub mod spread;
 pub mod sweep;
 pub mod trays;
 pub mod validate;

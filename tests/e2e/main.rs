@@ -10,6 +10,7 @@ mod outsets;
 mod render;
 mod simulate;
 mod trays;
+mod spread;
 mod validate;
 
 use std::path::{Path, PathBuf};
