@@ -83,4 +83,8 @@ pub enum Error {
         value: String,
         allowed: String,
     },
+    /// A camera pose cannot be solved from the marks given
+    /// ([`crate::pose::solve_pose`]).
+    #[error("camera pose from {marks} mark(s): {message}")]
+    Pose { marks: usize, message: String },
 }

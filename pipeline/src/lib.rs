@@ -20,6 +20,8 @@
 //!   binary line image ([`BinaryImage`]).
 //! - [`report`]: the output files (CSV, JSON, overlay and binary PNGs,
 //!   velocity SVG) as bytes, or written into a directory.
+//! - [`pose`]: the camera's pose from marks of known position (PnP:
+//!   [`pose::solve_pose`] → [`pose::PoseFit`], with standard errors).
 //! - [`synth`]: analytic test images (lines with a Gaussian profile, noise,
 //!   clutter, spreader-like exposures) for tests and benchmarks.
 //!
@@ -71,6 +73,7 @@ mod load;
 mod measure;
 mod options;
 mod output;
+pub mod pose;
 pub mod report;
 mod scratch;
 mod stages;
