@@ -100,6 +100,32 @@ enum Command {
         #[arg(long)]
         allow_partial: bool,
     },
+    /// The camera's pose from marks of known position: the rig with its pose.
+    Pose {
+        /// Marks file (CSV: x_m,y_m,z_m,u_px,v_px).
+        points: PathBuf,
+        /// Rig (calibration) file (TOML) whose lens the marks were seen through.
+        #[arg(long)]
+        rig: PathBuf,
+        /// The rig file to write, with camera.rvec/tvec and what they imply.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the fit as JSON here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// A rig file from an OpenCV calibration file and the disc's own TOML.
+    Rig {
+        /// OpenCV FileStorage calibration (YAML or JSON).
+        #[arg(long)]
+        opencv: PathBuf,
+        /// TOML with [disc] and the physical [camera] fields.
+        #[arg(long)]
+        disc: PathBuf,
+        /// The rig file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Join the sweep.csv files of several shards.
     Merge {
         /// Shard output directories.
@@ -142,6 +168,13 @@ fn main() -> ExitCode {
             shard,
             allow_partial,
         } => cmd::sweep::run(&sweep, &out, shard.as_deref(), allow_partial),
+        Command::Pose {
+            points,
+            rig,
+            out,
+            report,
+        } => cmd::pose::run(&points, &rig, &out, report.as_deref()),
+        Command::Rig { opencv, disc, out } => cmd::rig::run(&opencv, &disc, &out),
         Command::Merge {
             parts,
             out,

@@ -272,6 +272,19 @@ fn fit_from_solution(lens: &Lens, marks: &[Mark], sol: lm::Solution, start: Star
     }
 }
 
+/// The raw pixel of the disc centre (the axle in the ejection plane,
+/// `(0, 0, 0)`) through a camera with this lens in this pose (with its
+/// distortion), or `None` when it lies behind the camera: what a rig's
+/// `disc.center_px` is for a camera in that pose. (Its
+/// `camera.height_above_ejection_plane_m` is [`Pose::centre_disc`]`.z`.)
+pub fn disc_centre_px(lens: &Lens, pose: &Pose) -> Option<[f64; 2]> {
+    let cam = Camera {
+        lens: *lens,
+        camera_from_world: pose.camera_from_disc(),
+    };
+    cam.project(&Point3::origin()).map(|q| [q.0.x, q.0.y])
+}
+
 /// Number of derived quantities (tilt, tilt x, tilt y, roll, C, centre pixel).
 const N_DERIVED: usize = 9;
 
@@ -283,14 +296,7 @@ fn derived_values(lens: &Lens, p: &Vector6<f64>) -> SVector<f64, N_DERIVED> {
     let a = pose.optical_axis_disc();
     let x_axis = r.transpose() * Vector3::x();
     let c = pose.centre_disc();
-    let cam = Camera {
-        lens: *lens,
-        camera_from_world: pose.camera_from_disc(),
-    };
-    let centre = cam
-        .project(&Point3::origin())
-        .map(|q| [q.0.x, q.0.y])
-        .unwrap_or([f64::NAN; 2]);
+    let centre = disc_centre_px(lens, &pose).unwrap_or([f64::NAN; 2]);
     SVector::<f64, N_DERIVED>::from_column_slice(&[
         (a.x.hypot(a.y)).atan2(-a.z).to_degrees(),
         (-a.y).atan2(-a.z).to_degrees(),
