@@ -7,6 +7,8 @@
 //! - `DIR/truth.json`: `{ "exposures": [{ "index", "t0_s", "duration_s",
 //!   "granules": [the granule records of `simulate`'s truth + optional
 //!   "streak"], "ropes"? }] }` (the schema is `sim::truth::RenderTruth`);
+//! - `DIR/markers.csv` when the scenario lists `[markers]`: each point
+//!   and its exact raw pixel through the true camera (`x_m,y_m,z_m,u_px,v_px`);
 //! - for an `impact-screen` scenario, also `DIR/impacts.csv` and
 //!   `DIR/impact-screen.json` (the reference mean Ω_out beside the truth).
 
@@ -52,6 +54,9 @@ pub fn run(scenario: &Path, out: &Path, images: usize) -> Result<ExitCode> {
         exposures.push(r.truth);
     }
     set.write("rig.toml", rig.to_toml_string().as_bytes())?;
+    if let Some(csv) = s.markers_csv() {
+        set.write("markers.csv", csv.as_bytes())?;
+    }
     let truth = serde_json::to_vec_pretty(&TruthFile { exposures })?;
     set.write("truth.json", &truth)?;
     if s.kind == Kind::ImpactScreen {

@@ -6,6 +6,7 @@ mod determinism;
 mod exit_codes;
 mod measure;
 mod outsets;
+mod pose;
 mod render;
 mod simulate;
 mod validate;

@@ -51,6 +51,7 @@ fn scenario(rpm: f64, cone_deg: f64, offset: f64, mu_v: f64, mu_d: f64) -> Scena
         sensor: Default::default(),
         rope: None,
         impact_screen: None,
+        markers: None,
     }
 }
 

@@ -27,6 +27,7 @@ impl Scenario {
         self.validate_exposure_and_flight()?;
         validate_sections(self)?;
         self.validate_budget()?;
+        self.validate_markers()?;
         self.validate_rig()
     }
 

@@ -59,6 +59,7 @@
 
 pub mod budget;
 mod checks;
+pub mod markers;
 pub mod material;
 pub mod optics;
 
@@ -120,6 +121,9 @@ pub struct Scenario {
     pub rope: Option<optics::RopeConfig>,
     #[serde(default)]
     pub impact_screen: Option<optics::ImpactScreenConfig>,
+    /// Disc-frame points whose exact pixels `render` writes (`markers.csv`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub markers: Option<markers::MarkersConfig>,
 }
 
 /// `[disc]`: the spinner and its straight vanes (docs/model.md §2).
