@@ -198,7 +198,7 @@ fn yaml_matrix(line: &str, fields: &BTreeMap<String, (usize, String)>) -> Result
                 .map_err(|_| anyhow!("line {n}: data holds {s:?}, not a number"))
         })
         .collect::<Result<Vec<f64>>>()?;
-    if values.len() != rows * cols {
+    if Some(values.len()) != rows.checked_mul(cols) {
         bail!(
             "line {n}: data holds {} values but rows × cols = {rows} × {cols}",
             values.len()
@@ -300,7 +300,7 @@ fn json_matrix(key: &str, m: &serde_json::Map<String, serde_json::Value>) -> Res
                 .ok_or_else(|| anyhow!("{key}.data[{i}] = {v} is not a number"))
         })
         .collect::<Result<Vec<f64>>>()?;
-    if data.len() != rows * cols {
+    if Some(data.len()) != rows.checked_mul(cols) {
         bail!(
             "{key}.data holds {} values but rows × cols = {rows} × {cols}",
             data.len()

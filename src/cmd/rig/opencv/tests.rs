@@ -204,6 +204,10 @@ fn bad_files_name_the_line_or_entry() {
             "distortion_coefficients.data holds 5",
         ),
         ("[1, 2]".into(), "neither OpenCV YAML"),
+        (
+            SAMPLE_YAML.replacen("   rows: 3\n", "   rows: 18446744073709551615\n", 1),
+            "line 18: data holds 9 values but rows × cols = 18446744073709551615 × 3",
+        ),
     ];
     for (text, want) in cases {
         let err = format!("{:#}", parse(&text).unwrap_err());
