@@ -180,7 +180,10 @@ cone_angle_deg = 10.7
     fn a_calibration_and_a_disc_make_the_rig() {
         let r = rig(opencv::tests::SAMPLE_YAML, DISC).unwrap();
         assert_eq!((r.image.width_px, r.image.height_px), (1008, 1018));
-        assert_eq!(r.camera.fx_px, 944.444444444444446);
+        assert_eq!(
+            r.camera.fx_px,
+            "9.4444444444444446e+02".parse::<f64>().unwrap()
+        );
         assert_eq!(r.camera.fy_px, 944.5);
         assert_eq!(r.camera.dist, [-0.08, 0.01, 1.2e-4, -3e-5, 2e-3]);
         assert_eq!(r.disc.center_px, [503.5, 130.0]);

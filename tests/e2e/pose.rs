@@ -178,8 +178,8 @@ fn rig_from_an_opencv_calibration_is_the_example_rig() {
     ]));
     let got = model::rig::Rig::load(&rig).unwrap();
     let mut want = model::rig::Rig::from_toml_str(model::rig::EXAMPLE_RIG).unwrap();
-    want.camera.fx_px = 944.444444444444446;
-    want.camera.fy_px = 944.444444444444446;
+    want.camera.fx_px = "9.4444444444444446e+02".parse::<f64>().unwrap();
+    want.camera.fy_px = "9.4444444444444446e+02".parse::<f64>().unwrap();
     assert_eq!(got, want);
 
     std::fs::write(&calib, CALIB_YML.replace("   cols: 5", "   cols: 4")).unwrap();

@@ -41,7 +41,7 @@ impl Layout {
         let mut order = [0usize, 1, 2];
         order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
         let s = order.map(|k| svd.singular_values[k]);
-        if !(s[0] > 0.0) || s[1] <= FLAT_RATIO * s[0] {
+        if s[0].is_nan() || s[0] <= 0.0 || s[1] <= FLAT_RATIO * s[0] {
             return Err(
                 "the marks lie on one line (or coincide): a pose needs marks spread over \
                  a plane or a volume"
@@ -280,7 +280,7 @@ fn posit_start(marks: &[Mark], n: &[Normalized]) -> Option<Pose> {
             Vector3::new(jv[0], jv[1], jv[2]),
         );
         let s = (iv.norm() * jv.norm()).sqrt();
-        if !(s > 0.0) {
+        if s.is_nan() || s <= 0.0 {
             return None;
         }
         let (i, j) = (iv.normalize(), jv.normalize());

@@ -82,10 +82,18 @@ fn key_value(line: &str) -> Option<(&str, &str)> {
     plain.then(|| (k, rest.trim()))
 }
 
+/// A top-level YAML entry being read: its key and line, the rest of its
+/// line, and its indented lines.
+struct Pending {
+    key: String,
+    line: usize,
+    rest: String,
+    children: Vec<(usize, String)>,
+}
+
 fn parse_yaml(text: &str) -> Result<Entries> {
     let mut entries = Entries::new();
-    // (key, line, rest, child lines)
-    let mut current: Option<(String, usize, String, Vec<(usize, String)>)> = None;
+    let mut current: Option<Pending> = None;
     let mut header = false;
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
@@ -105,7 +113,7 @@ fn parse_yaml(text: &str) -> Result<Entries> {
         }
         if line.starts_with([' ', '\t', '-']) {
             match current.as_mut() {
-                Some(c) => c.3.push((line_no, line.trim().to_string())),
+                Some(c) => c.children.push((line_no, line.trim().to_string())),
                 None => bail!("line {line_no}: an indented line before any entry"),
             }
             continue;
@@ -116,7 +124,12 @@ fn parse_yaml(text: &str) -> Result<Entries> {
         if let Some(c) = current.take() {
             finish_yaml_entry(&mut entries, c)?;
         }
-        current = Some((key.to_string(), line_no, rest.to_string(), Vec::new()));
+        current = Some(Pending {
+            key: key.to_string(),
+            line: line_no,
+            rest: rest.to_string(),
+            children: Vec::new(),
+        });
     }
     if !header {
         bail!("line 1: expected the %YAML:1.0 header (the file is empty)");
@@ -127,10 +140,13 @@ fn parse_yaml(text: &str) -> Result<Entries> {
     Ok(entries)
 }
 
-fn finish_yaml_entry(
-    entries: &mut Entries,
-    (key, line, rest, children): (String, usize, String, Vec<(usize, String)>),
-) -> Result<()> {
+fn finish_yaml_entry(entries: &mut Entries, p: Pending) -> Result<()> {
+    let Pending {
+        key,
+        line,
+        rest,
+        children,
+    } = p;
     let node = if rest.starts_with("!!opencv-matrix") {
         Node::YamlMatrix(yaml_matrix_fields(&children)?)
     } else if rest.is_empty() || rest.starts_with(['[', '{', '!']) || !children.is_empty() {

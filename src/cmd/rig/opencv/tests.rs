@@ -84,7 +84,7 @@ fn expected() -> Calibration {
     Calibration {
         width_px: 1008,
         height_px: 1018,
-        fx_px: 944.444444444444446,
+        fx_px: "9.4444444444444446e+02".parse::<f64>().unwrap(),
         fy_px: 944.5,
         cx_px: 503.5,
         cy_px: 508.5,
