@@ -39,8 +39,8 @@
 
 #![forbid(unsafe_code)]
 
-pub mod fan;
 pub mod config;
+pub mod fan;
 pub mod overlap;
 pub mod plots;
 pub mod predict;

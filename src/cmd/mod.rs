@@ -3,7 +3,9 @@
 pub mod budget;
 pub mod check;
 pub mod measure;
+pub mod pose;
 pub mod render;
+pub mod rig;
 pub mod simulate;
 pub mod spread;
 pub mod sweep;

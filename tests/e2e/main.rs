@@ -7,10 +7,11 @@ mod determinism;
 mod exit_codes;
 mod measure;
 mod outsets;
+mod pose;
 mod render;
 mod simulate;
-mod trays;
 mod spread;
+mod trays;
 mod validate;
 
 use std::path::{Path, PathBuf};

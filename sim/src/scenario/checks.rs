@@ -28,6 +28,7 @@ impl Scenario {
         validate_sections(self)?;
         self.validate_field()?;
         self.validate_budget()?;
+        self.validate_markers()?;
         self.validate_rig()
     }
 

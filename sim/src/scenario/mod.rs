@@ -63,6 +63,7 @@
 pub mod budget;
 mod checks;
 pub mod field;
+pub mod markers;
 pub mod material;
 pub mod optics;
 
@@ -130,6 +131,9 @@ pub struct Scenario {
     /// The simulated tray test of `spreadcam trays`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trays: Option<field::TraysConfig>,
+    /// Disc-frame points whose exact pixels `render` writes (`markers.csv`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub markers: Option<markers::MarkersConfig>,
 }
 
 /// `[disc]`: the spinner and its straight vanes (docs/model.md §2).
