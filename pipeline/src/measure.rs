@@ -7,7 +7,8 @@
 //! 4. distortion correction of the ridge positions into the frame seen from
 //!    above ([`DiscFrame`]), keeping the ring;
 //! 5. the polar Hough transform about A_i, peak extraction and refinement;
-//! 6. eq. 10, 11 and 18 and the outlet kinematics of each line.
+//! 6. the ballistic correction of each refined line (gravity's bend,
+//!    docs/model.md §17), then eq. 10, 11 and 18 and the outlet kinematics.
 //!
 //! [`measure`] uses fresh buffers; [`measure_with`] reuses a caller's
 //! [`Scratch`].
@@ -23,6 +24,7 @@ use crate::load::MAX_IMAGE_PIXELS;
 use crate::options::MeasureOptions;
 use crate::output::{Detection, Measurement, StageTimings, diagnostics, summarise};
 use crate::scratch::Scratch;
+use crate::stages::ballistic::Ballistic;
 use crate::stages::extract::extract;
 use crate::stages::filter::ZiouFilter;
 use crate::stages::geometry::Kinematics;
@@ -218,7 +220,7 @@ fn run(
 
     // 5. Hough transform, peak extraction and refinement (timed inside).
     let ex_opts = opts.extract_options(rho_min, rho_max);
-    let (lines, ex) =
+    let (mut lines, ex) =
         extract(&s.points, &ex_opts, &mut s.extract).map_err(|e| Error::TooManyVotes {
             points: e.points,
             limit: e.limit,
@@ -228,9 +230,13 @@ fn run(
     timings.hough_ms = ex.hough_ms;
     timings.refine_ms = ex.refine_ms;
 
-    // 6. Geometry and kinematics of each line.
+    // 6. The ballistic correction, the geometry and kinematics of each line.
     let t = Instant::now();
-    let (trajectories, outside) = Kinematics::new(rig, frame).trajectories(&lines);
+    let kin = Kinematics::new(rig, frame);
+    if opts.refine && opts.ballistic {
+        Ballistic::new(rig, kin).correct_lines(&s.points, &mut lines);
+    }
+    let (trajectories, outside) = kin.trajectories(&lines);
     timings.kinematics_ms = ms(t);
 
     let a = frame.center.0;

@@ -27,6 +27,9 @@ pub struct MeasureOptions {
     /// Inertia-axis refinement of the Hough lines (false: the paper's fast
     /// variant, lines to the Hough cell).
     pub refine: bool,
+    /// Correct each refined line for gravity's bend of the path
+    /// (docs/model.md §17; false: the straight-line fit as it is).
+    pub ballistic: bool,
     /// Hough θ_T cell, degrees.
     pub theta_cell_deg: f64,
     /// Hough ρ cell, pixels.
@@ -63,6 +66,7 @@ impl Default for MeasureOptions {
             hysteresis_low_k: l.low_k,
             min_segment_px: 40,
             refine: true,
+            ballistic: true,
             theta_cell_deg: 0.5,
             rho_cell_px: 1.5,
             peak_k: 5.0,

@@ -117,9 +117,15 @@ fn hough_and_refinement_recover_theta_and_rho() {
     let center = [-60.0, 180.0];
     let r = 150.0;
     let rig = small_rig(360, 360, center, r, 0.0, Sense::Ccw);
+    // The lines are drawn straight, not bent by gravity: no ballistic
+    // correction (its own tests are in stages::ballistic).
+    let straight = MeasureOptions {
+        ballistic: false,
+        ..MeasureOptions::default()
+    };
     for seed in 0..3 {
         let img = test_image(center, r, seed);
-        let m = measure(&img, &rig, &MeasureOptions::default()).unwrap();
+        let m = measure(&img, &rig, &straight).unwrap();
         assert_eq!(
             m.trajectories.len(),
             LINES.len(),

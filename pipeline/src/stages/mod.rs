@@ -14,6 +14,7 @@
 //! 6. [`geometry`]: eq. 10, 11 and 18 and the outlet kinematics of each
 //!    line, giving the [`crate::Trajectory`] rows.
 
+pub mod ballistic;
 pub mod extract;
 pub mod filter;
 pub mod geometry;
