@@ -7,8 +7,9 @@
 //! 4. distortion correction of the ridge positions into the frame seen from
 //!    above ([`DiscFrame`]), keeping the ring;
 //! 5. the polar Hough transform about A_i, peak extraction and refinement;
-//! 6. the ballistic correction of each refined line (gravity's bend,
-//!    docs/model.md §17), then eq. 10, 11 and 18 and the outlet kinematics.
+//! 6. the sub-pixel profile fit along each refined line and its ballistic
+//!    correction (gravity's bend, docs/model.md §17), then eq. 10, 11 and
+//!    18 and the outlet kinematics.
 //!
 //! [`measure`] uses fresh buffers; [`measure_with`] reuses a caller's
 //! [`Scratch`].
@@ -28,6 +29,7 @@ use crate::stages::ballistic::Ballistic;
 use crate::stages::extract::extract;
 use crate::stages::filter::ZiouFilter;
 use crate::stages::geometry::Kinematics;
+use crate::stages::profile::{member_points, profile_lines};
 use crate::stages::ridges::{detect_lines, strength};
 use crate::stages::ring::Ring;
 use crate::stages::undistort::{UndistortMap, frame_points};
@@ -230,11 +232,18 @@ fn run(
     timings.hough_ms = ex.hough_ms;
     timings.refine_ms = ex.refine_ms;
 
-    // 6. The ballistic correction, the geometry and kinematics of each line.
+    // 6. The profile fit, the ballistic correction, the geometry and kinematics of each line.
     let t = Instant::now();
     let kin = Kinematics::new(rig, frame);
-    if opts.refine && opts.ballistic {
-        Ballistic::new(rig, kin).correct_lines(&s.points, &mut lines);
+    if opts.refine {
+        let samples = if opts.profile_fit {
+            profile_lines(image, &lens, &frame, &s.points, &mut lines)
+        } else {
+            lines.iter().map(|l| member_points(&s.points, l)).collect()
+        };
+        if opts.ballistic {
+            Ballistic::new(rig, kin).correct_lines(&samples, &mut lines);
+        }
     }
     let (trajectories, outside) = kin.trajectories(&lines);
     timings.kinematics_ms = ms(t);

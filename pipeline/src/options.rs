@@ -30,6 +30,9 @@ pub struct MeasureOptions {
     /// Correct each refined line for gravity's bend of the path
     /// (docs/model.md §17; false: the straight-line fit as it is).
     pub ballistic: bool,
+    /// Re-fit each refined line to sub-pixel Gaussian cross-profiles of the
+    /// grey levels along it (docs/model.md §17; false: to its ridge pixels).
+    pub profile_fit: bool,
     /// Hough θ_T cell, degrees.
     pub theta_cell_deg: f64,
     /// Hough ρ cell, pixels.
@@ -67,6 +70,7 @@ impl Default for MeasureOptions {
             min_segment_px: 40,
             refine: true,
             ballistic: true,
+            profile_fit: true,
             theta_cell_deg: 0.5,
             rho_cell_px: 1.5,
             peak_k: 5.0,

@@ -14,9 +14,10 @@
 //! 2. the model path: that state flown from E under gravity
 //!    ([`model::flight`], no drag: the rig names no granule) and projected
 //!    by the rig's straight-down pinhole ([`Camera`]);
-//! 3. the model points: for every member pixel, the model path's point at
-//!    the same λ along the measured line, with the member's weight, so the
-//!    model is sampled exactly as the image was;
+//! 3. the model points: for every sample the line was fitted to (member
+//!    pixels or profile slice centres), the model path's point at the same
+//!    λ along the measured line, with the sample's weight, so the model is
+//!    sampled exactly as the image was;
 //! 4. their fit by [`principal_axis`], the refinement's own, and the tangent
 //!    line at E, the image of the straight outlet path;
 //! 5. the corrected line = measured line + (tangent − model fit), in
@@ -170,13 +171,12 @@ impl Ballistic {
         Some(ModelPath { tangent, nodes })
     }
 
-    /// The principal axis of the model path sampled at the members' λ
+    /// The principal axis of the model path sampled at the samples' λ
     /// along `line`, with their weights; `buf` is a buffer.
     fn model_fit(
         path: &ModelPath,
         line: &PolarLine,
-        points: &[FramePoint],
-        members: &[usize],
+        samples: &[FramePoint],
         buf: &mut Vec<FramePoint>,
     ) -> Option<PolarLine> {
         let l = &line.line;
@@ -186,8 +186,7 @@ impl Ballistic {
             return None;
         }
         buf.clear();
-        for &m in members {
-            let p = &points[m];
+        for p in samples {
             let at = l.along(p.pos);
             let delta = interpolate(&lam, &off, at)?;
             let q = l.point_at(at).0 + l.normal.into_inner() * delta;
@@ -204,19 +203,23 @@ impl Ballistic {
         }
     }
 
-    /// The corrected line of one fitted line (the line itself when the
-    /// model cannot be built: a ρ outside the vane circle, a path that
-    /// turns back in the image).
+    /// The corrected line of `measured`, the principal axis of `samples`
+    /// (the points it was fitted to, with their weights), or `measured`
+    /// itself when the model cannot be built (a ρ outside the vane circle,
+    /// a path that turns back in the image).
     pub fn correct(
         &self,
-        points: &[FramePoint],
-        fitted: &FittedLine,
+        samples: &[FramePoint],
+        measured: &PolarLine,
         buf: &mut Vec<FramePoint>,
     ) -> PolarLine {
-        let measured = fitted.line;
-        let mut line = measured;
+        let lam_end = samples
+            .iter()
+            .map(|p| measured.line.along(p.pos))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut line = *measured;
         for _ in 0..ITERATIONS {
-            let Some(next) = self.step(points, fitted, &line, buf) else {
+            let Some(next) = self.step(samples, measured, lam_end, &line, buf) else {
                 return line;
             };
             line = next;
@@ -227,15 +230,15 @@ impl Ballistic {
     /// One fixed-point step from the current estimate `line`.
     fn step(
         &self,
-        points: &[FramePoint],
-        fitted: &FittedLine,
+        samples: &[FramePoint],
+        measured: &PolarLine,
+        lam_end: f64,
         line: &PolarLine,
         buf: &mut Vec<FramePoint>,
     ) -> Option<PolarLine> {
-        let measured = &fitted.line;
         let (theta_out, theta_vane) = self.outlet(line)?;
-        let path = self.model_path(theta_out, theta_vane, measured, fitted.lam_max)?;
-        let fit = Self::model_fit(&path, measured, points, &fitted.members, buf)?;
+        let path = self.model_path(theta_out, theta_vane, measured, lam_end)?;
+        let fit = Self::model_fit(&path, measured, samples, buf)?;
         let t = &path.tangent;
         let d_theta = wrap_pi(t.theta_t - fit.theta_t);
         let theta = (measured.theta_t + d_theta).rem_euclid(std::f64::consts::TAU);
@@ -243,11 +246,11 @@ impl Ballistic {
         (theta.is_finite() && rho.is_finite()).then(|| PolarLine::new(theta, rho))
     }
 
-    /// Every line corrected in place.
-    pub fn correct_lines(&self, points: &[FramePoint], lines: &mut [FittedLine]) {
+    /// Every line corrected in place, `samples[k]` being line k's.
+    pub fn correct_lines(&self, samples: &[Vec<FramePoint>], lines: &mut [FittedLine]) {
         let mut buf = Vec::new();
-        for l in lines.iter_mut() {
-            l.line = self.correct(points, l, &mut buf);
+        for (l, s) in lines.iter_mut().zip(samples) {
+            l.line = self.correct(s, &l.line, &mut buf);
         }
     }
 }

@@ -19,6 +19,7 @@ pub mod extract;
 pub mod filter;
 pub mod geometry;
 pub mod hough;
+pub mod profile;
 pub mod ridges;
 pub mod ring;
 pub mod undistort;

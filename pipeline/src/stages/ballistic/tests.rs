@@ -103,7 +103,7 @@ fn errors(c: &Case) -> Option<([f64; 2], [f64; 2])> {
         let dv = (tv - vane_deg + 540.0).rem_euclid(360.0) - 180.0;
         Some([(to - theta_out).to_degrees(), dv])
     };
-    let corrected = b.correct(&pts, &fit, &mut Vec::new());
+    let corrected = b.correct(&pts, &fit.line, &mut Vec::new());
     Some((err(&fit.line)?, err(&corrected)?))
 }
 

@@ -1,0 +1,370 @@
+//! The sub-pixel profile fit along a streak (docs/model.md §17): the
+//! refined line re-measured from the grey levels themselves.
+//!
+//! The ridge pixels the refinement fits carry a three-point parabola's
+//! sub-pixel offset of the filter response, which is biased by the pixel
+//! phase and uses little of the streak's light. Here, seeded by the refined
+//! line, the streak is cut into slices across it, one per pixel column (or
+//! row, for a streak steeper than 45° in the image), each of
+//! `2 HALF_WIDTH_PX + 1` raw pixels; in each, a Gaussian ridge
+//! `b + a exp(−(x − c)² / 2 s²)` is fitted to the pixel values
+//! ([`fit_ridge`], Levenberg–Marquardt), giving its centre c and the
+//! centre's variance from the fit's covariance and the line's pooled noise.
+//! Slices where another streak crosses are skipped: their fit is bad (a
+//! second ridge in the window), its width or amplitude is off the streak's
+//! median, or its centre is off the line fitted to the others. The line is
+//! then the weighted principal axis ([`principal_axis`], the refinement's
+//! own fit) of the slice centres, weighted by their precision.
+//!
+//! [`profile_line`] does one line and returns the new line with the slice
+//! centres (which the ballistic correction samples); [`profile_lines`] all.
+
+use nalgebra::{Matrix4, Point2, Vector4};
+
+use model::camera::{IdealPixel, Lens, RawPixel};
+use model::frame::{DiscFrame, DiscPoint};
+
+use super::extract::{FittedLine, Refinement, principal_axis};
+use super::{FramePoint, PolarLine};
+use crate::gray::GrayImage;
+
+/// Half-width of a slice, pixels: ±4 px covers ±3σ of the rendered
+/// streaks (σ ≈ 1.1–1.4 px) and little of a neighbour.
+pub const HALF_WIDTH_PX: i64 = 4;
+
+/// Fewest accepted slices for a profiled line (else the line is kept).
+pub const MIN_SLICES: usize = 20;
+
+/// Slices this close (in λ) to either end of the members' range are left
+/// out: a streak's end is a round cap, whose profile along an oblique
+/// slice is lopsided (the window's reach along the line plus 3σ).
+pub const END_TRIM_PX: f64 = 7.0;
+
+/// A slice's centre may move this far from the seed line, pixels.
+const MAX_SHIFT_PX: f64 = 1.5;
+
+/// Accepted widths and amplitudes, as factors of the line's medians.
+const WIDTH_RANGE: (f64, f64) = (0.6, 1.6);
+const AMPLITUDE_RANGE: (f64, f64) = (0.4, 2.5);
+
+/// A slice is a bad fit (a second ridge, a crossing) when its residual
+/// variance passes this many times the line's pooled one.
+const BAD_FIT_FACTOR: f64 = 6.0;
+
+/// The smallest noise level assumed, as a fraction of the ridge amplitude.
+const NOISE_FLOOR: f64 = 1e-4;
+
+/// A centre is an outlier of the refit line beyond this many of its own
+/// standard deviations (and `MIN_OUTLIER_PX`).
+const OUTLIER_SD: f64 = 4.0;
+const MIN_OUTLIER_PX: f64 = 0.25;
+
+/// One Gaussian ridge fitted to a slice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RidgeFit {
+    /// Offset b, amplitude a, centre c and width s (the sample axis' units).
+    pub offset: f64,
+    pub amplitude: f64,
+    pub centre: f64,
+    pub width: f64,
+    /// (JᵀJ)⁻¹ of the centre: its variance per unit noise variance.
+    pub centre_var_unit: f64,
+    /// Residual sum of squares.
+    pub ssr: f64,
+}
+
+/// The Gaussian ridge `b + a exp(−(x − c)² / 2 s²)` fitted to `(x, y)` by
+/// Levenberg–Marquardt from centre `c0` and width `s0`; `None` when it does
+/// not converge to a positive ridge of width in (0.3, 4) samples' units.
+pub fn fit_ridge(x: &[f64], y: &[f64], c0: f64, s0: f64) -> Option<RidgeFit> {
+    let n = x.len();
+    if n < 6 || y.len() != n {
+        return None;
+    }
+    let b0 = 0.5 * (y[0] + y[n - 1]);
+    let peak = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut p = Vector4::new(b0, peak - b0, c0, s0);
+    let eval = |p: &Vector4<f64>| -> (Matrix4<f64>, Vector4<f64>, f64) {
+        let (mut jtj, mut jtr, mut ss) = (Matrix4::zeros(), Vector4::zeros(), 0.0);
+        for (&xk, &yk) in x.iter().zip(y) {
+            let (d, s2) = (xk - p[2], p[3] * p[3]);
+            let e = (-0.5 * d * d / s2).exp();
+            let r = yk - (p[0] + p[1] * e);
+            let j = Vector4::new(1.0, e, p[1] * e * d / s2, p[1] * e * d * d / (s2 * p[3]));
+            jtj += j * j.transpose();
+            jtr += j * r;
+            ss += r * r;
+        }
+        (jtj, jtr, ss)
+    };
+    let (mut jtj, mut jtr, mut ss) = eval(&p);
+    let mut mu = 1e-3;
+    for _ in 0..50 {
+        let mut a = jtj;
+        for k in 0..4 {
+            a[(k, k)] *= 1.0 + mu;
+        }
+        let step = a.cholesky()?.solve(&jtr);
+        let q = p + step;
+        let (jtj_q, jtr_q, ss_q) = eval(&q);
+        if ss_q.is_finite() && ss_q <= ss && q[3] > 0.0 {
+            let small = step[2].abs() < 1e-9 && (ss - ss_q) <= 1e-12 * ss.max(1e-30);
+            (p, jtj, jtr, ss) = (q, jtj_q, jtr_q, ss_q);
+            mu = (mu * 0.3).max(1e-9);
+            if small {
+                break;
+            }
+        } else {
+            mu *= 10.0;
+            if mu > 1e8 {
+                break;
+            }
+        }
+    }
+    let cov = jtj.try_inverse()?;
+    let ok = p[1] > 0.0 && p[3] > 0.3 && p[3] < 4.0 && cov[(2, 2)] > 0.0;
+    ok.then_some(RidgeFit {
+        offset: p[0],
+        amplitude: p[1],
+        centre: p[2],
+        width: p[3],
+        centre_var_unit: cov[(2, 2)],
+        ssr: ss,
+    })
+}
+
+/// One slice's fit with where it lies.
+#[derive(Debug, Clone, Copy)]
+struct Slice {
+    /// The centre in the frame.
+    pos: DiscPoint,
+    fit: RidgeFit,
+}
+
+/// The image's value at a raw pixel, `None` outside.
+fn pixel(image: &GrayImage, u: i64, v: i64) -> Option<f64> {
+    let (w, h) = (image.width as i64, image.height as i64);
+    (u >= 0 && v >= 0 && u < w && v < h).then(|| image.data[(v * w + u) as usize] as f64)
+}
+
+/// The slices across `line` from λ = `lam_min` to `lam_max`: one per raw
+/// column (or row) the seed line crosses, each fitted.
+fn slices(
+    image: &GrayImage,
+    lens: &Lens,
+    frame: &DiscFrame,
+    line: &PolarLine,
+    lam: (f64, f64),
+) -> Vec<Slice> {
+    let raw = |l: f64| lens.raw_from_ideal(frame.to_ideal(line.line.point_at(l))).0;
+    let n = ((lam.1 - lam.0).ceil() as usize).max(1);
+    let poly: Vec<Point2<f64>> = (0..=n)
+        .map(|k| raw(lam.0 + (lam.1 - lam.0) * k as f64 / n as f64))
+        .collect();
+    let (a, b) = (poly[0], poly[n]);
+    // Slices along the axis the streak runs less along: columns for a
+    // streak flatter than 45°, rows otherwise. `along(p)` is the slice
+    // index axis, `across(p)` the sample axis.
+    let by_column = (b.x - a.x).abs() >= (b.y - a.y).abs();
+    type Axis = fn(Point2<f64>) -> f64;
+    let (along, across): (Axis, Axis) = if by_column {
+        (|p: Point2<f64>| p.x, |p: Point2<f64>| p.y)
+    } else {
+        (|p: Point2<f64>| p.y, |p: Point2<f64>| p.x)
+    };
+    let sign = if along(b) >= along(a) { 1.0 } else { -1.0 };
+    let (lo, hi) = (
+        along(a).min(along(b)).ceil() as i64,
+        along(a).max(along(b)).floor() as i64,
+    );
+    let mut out = Vec::new();
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    let mut seg = 0usize;
+    // Slices in the polyline's order, so its segment index only advances.
+    let order: Box<dyn Iterator<Item = i64>> = if sign > 0.0 {
+        Box::new(lo..=hi)
+    } else {
+        Box::new((lo..=hi).rev())
+    };
+    for k in order {
+        // The seed's crossing of slice k on the raw polyline (monotone in
+        // `along` for a streak flatter than the slice's normal).
+        let kf = k as f64;
+        while seg + 1 < n && sign * (along(poly[seg + 1]) - kf) < 0.0 {
+            seg += 1;
+        }
+        let (p, q) = (poly[seg], poly[seg + 1]);
+        let span = along(q) - along(p);
+        let t = if span != 0.0 {
+            ((kf - along(p)) / span).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let seed = across(p) + t * (across(q) - across(p));
+        let mid = seed.round() as i64;
+        xs.clear();
+        ys.clear();
+        for o in -HALF_WIDTH_PX..=HALF_WIDTH_PX {
+            let (u, v) = if by_column {
+                (k, mid + o)
+            } else {
+                (mid + o, k)
+            };
+            let Some(val) = pixel(image, u, v) else { break };
+            xs.push((mid + o) as f64);
+            ys.push(val);
+        }
+        if xs.len() as i64 != 2 * HALF_WIDTH_PX + 1 {
+            continue;
+        }
+        let Some(fit) = fit_ridge(&xs, &ys, seed, 1.2) else {
+            continue;
+        };
+        if (fit.centre - seed).abs() > MAX_SHIFT_PX {
+            continue;
+        }
+        let c = if by_column {
+            Point2::new(kf, fit.centre)
+        } else {
+            Point2::new(fit.centre, kf)
+        };
+        let pos = frame.from_ideal(IdealPixel(lens.ideal_from_raw(RawPixel(c)).0));
+        out.push(Slice { pos, fit });
+    }
+    out
+}
+
+/// The weighted least-squares quadratic `y ≈ c₀ + c₁ x + c₂ x²` of the
+/// points, `x` centred on its weighted mean for conditioning; the
+/// coefficients are returned for the original `x`.
+fn quadratic(xy: &[(f64, f64)], w: &[f64]) -> Option<[f64; 3]> {
+    let sw: f64 = w.iter().sum();
+    let m = xy.iter().zip(w).map(|((x, _), w)| w * x).sum::<f64>() / sw;
+    let mut a = nalgebra::Matrix3::zeros();
+    let mut b = nalgebra::Vector3::zeros();
+    for ((x, y), w) in xy.iter().zip(w) {
+        let t = x - m;
+        let v = nalgebra::Vector3::new(1.0, t, t * t);
+        a += *w * v * v.transpose();
+        b += *w * *y * v;
+    }
+    let c = a.try_inverse()? * b;
+    // y = c0 + c1 (x − m) + c2 (x − m)².
+    Some([c[0] - c[1] * m + c[2] * m * m, c[1] - 2.0 * c[2] * m, c[2]])
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The profiled line of `fitted` and its accepted slice centres (weighted
+/// by their precision, in the frame), or `None` when fewer than
+/// [`MIN_SLICES`] remain.
+pub fn profile_line(
+    image: &GrayImage,
+    lens: &Lens,
+    frame: &DiscFrame,
+    fitted: &FittedLine,
+) -> Option<(PolarLine, Vec<FramePoint>)> {
+    let lam = (fitted.lam_min + END_TRIM_PX, fitted.lam_max - END_TRIM_PX);
+    if lam.1 <= lam.0 {
+        return None;
+    }
+    let all = slices(image, lens, frame, &fitted.line, lam);
+    if all.len() < MIN_SLICES {
+        return None;
+    }
+    let dof = (2 * HALF_WIDTH_PX + 1 - 4) as f64;
+    let width = median(all.iter().map(|s| s.fit.width).collect());
+    let amp = median(all.iter().map(|s| s.fit.amplitude).collect());
+    // The pooled noise, floored for a noise-free image at 1e-4 of the
+    // ridge (above f32's rounding of the grey levels).
+    let noise_var =
+        median(all.iter().map(|s| s.fit.ssr / dof).collect()).max((NOISE_FLOOR * amp).powi(2));
+    if noise_var.is_nan() || noise_var <= 0.0 {
+        return None;
+    }
+    let good = |s: &Slice| {
+        let f = &s.fit;
+        f.ssr / dof <= BAD_FIT_FACTOR * noise_var
+            && (WIDTH_RANGE.0 * width..=WIDTH_RANGE.1 * width).contains(&f.width)
+            && (AMPLITUDE_RANGE.0 * amp..=AMPLITUDE_RANGE.1 * amp).contains(&f.amplitude)
+    };
+    let mut pts: Vec<FramePoint> = all
+        .iter()
+        .filter(|s| good(s))
+        .map(|s| FramePoint {
+            pos: s.pos,
+            w: 1.0 / (noise_var * s.fit.centre_var_unit),
+            normal: None,
+        })
+        .collect();
+    let mut line = fitted.line;
+    // Fit, drop the centres far off the streak, fit again. "Off" is
+    // measured from a quadratic in λ through the centres' offsets, not from
+    // the line: gravity bends a streak by up to about half a pixel, and its
+    // ends must not look like outliers.
+    for _ in 0..3 {
+        if pts.len() < MIN_SLICES {
+            return None;
+        }
+        let idx: Vec<usize> = (0..pts.len()).collect();
+        let Refinement::Refined(l) = principal_axis(&pts, &idx) else {
+            return None;
+        };
+        line = l;
+        let lam_e: Vec<(f64, f64)> = pts
+            .iter()
+            .map(|p| (line.line.along(p.pos), line.line.distance(p.pos)))
+            .collect();
+        let w: Vec<f64> = pts.iter().map(|p| p.w).collect();
+        let q = quadratic(&lam_e, &w)?;
+        let before = pts.len();
+        let mut k = 0;
+        pts.retain(|p| {
+            let (l, e) = lam_e[k];
+            k += 1;
+            let r = e - (q[0] + q[1] * l + q[2] * l * l);
+            r.abs() <= MIN_OUTLIER_PX.max(OUTLIER_SD / p.w.sqrt())
+        });
+        if pts.len() == before {
+            break;
+        }
+    }
+    (pts.len() >= MIN_SLICES).then_some((line, pts))
+}
+
+/// Every line profiled in place (its line; its λ range stays the members',
+/// where the streak's pixels are); returns each line's samples for the
+/// ballistic correction: the slice centres, or the member pixels of a line
+/// the profile could not fit.
+pub fn profile_lines(
+    image: &GrayImage,
+    lens: &Lens,
+    frame: &DiscFrame,
+    points: &[FramePoint],
+    lines: &mut [FittedLine],
+) -> Vec<Vec<FramePoint>> {
+    lines
+        .iter_mut()
+        .map(|l| match profile_line(image, lens, frame, l) {
+            Some((line, pts)) => {
+                l.line = line;
+                pts
+            }
+            None => member_points(points, l),
+        })
+        .collect()
+}
+
+/// The member pixels of a line, as its samples.
+pub fn member_points(points: &[FramePoint], l: &FittedLine) -> Vec<FramePoint> {
+    l.members.iter().map(|&k| points[k]).collect()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,190 @@
+//! Known answers on tiny literal images: Gaussian ridges drawn by the
+//! test's own formula (point samples of `b + a exp(−d² / 2σ²)` at pixel
+//! centres, d the distance to the ridge), a straight one at a sub-pixel
+//! line, a gravity-curved one, and one crossed by another.
+
+use super::*;
+use model::camera::{Distortion, Intrinsics};
+use model::frame::Sense;
+
+const W: u32 = 96;
+const H: u32 = 64;
+
+fn lens() -> Lens {
+    Lens {
+        width_px: W,
+        height_px: H,
+        intrinsics: Intrinsics {
+            fx_px: 500.0,
+            fy_px: 500.0,
+            cx_px: 48.0,
+            cy_px: 32.0,
+        },
+        distortion: Distortion::NONE,
+    }
+}
+
+/// The frame about A = (−200, −300) (ideal = raw pixels here): up-left of
+/// the image, so that ridges moving to +u are outward paths of a ccw disc.
+fn frame() -> DiscFrame {
+    DiscFrame::new(IdealPixel(Point2::new(-200.0, -300.0)), Sense::Ccw)
+}
+
+/// An image whose pixel (u, v) is `10 + Σ 50 exp(−d_k² / 2)`, d_k the
+/// distance from the k-th ridge given as a function of (u, v).
+fn image(ridges: &[&dyn Fn(f64, f64) -> f64]) -> GrayImage {
+    let mut img = GrayImage::filled(W, H, 10.0);
+    for v in 0..H {
+        for u in 0..W {
+            let (uf, vf) = (u as f64, v as f64);
+            let add: f64 = ridges
+                .iter()
+                .map(|d| 50.0 * (-0.5 * d(uf, vf).powi(2)).exp())
+                .sum();
+            img.data[(v * W + u) as usize] += add as f32;
+        }
+    }
+    img
+}
+
+/// The image line through (u0, v0) with slope `m` (v = v0 + m (u − u0)),
+/// moving to +u, as a line of the frame.
+fn frame_line(u0: f64, v0: f64, m: f64) -> PolarLine {
+    let f = frame();
+    let p = f.from_ideal(IdealPixel(Point2::new(u0, v0)));
+    let q = f.from_ideal(IdealPixel(Point2::new(u0 + 10.0, v0 + 10.0 * m)));
+    let d = (q.0 - p.0).normalize();
+    let theta = (-d.x).atan2(d.y).rem_euclid(std::f64::consts::TAU);
+    PolarLine::new(theta, p.0.x * theta.cos() + p.0.y * theta.sin())
+}
+
+/// A fitted line seeded at `seed`, covering u in [4, W − 5].
+fn seeded(seed: PolarLine) -> FittedLine {
+    let f = frame();
+    let at = |u: f64| {
+        // λ of the seed's point at image column u.
+        let p = f.from_ideal(IdealPixel(Point2::new(u, 0.0)));
+        let n = seed.line.normal;
+        // Solve (p + t (0, −1)) on the line: x n.x + y n.y = ρ.
+        let t = (p.0.x * n.x + p.0.y * n.y - seed.rho()) / n.y;
+        seed.line.along(DiscPoint(Point2::new(p.0.x, p.0.y - t)))
+    };
+    let (a, b) = (at(4.0), at(W as f64 - 5.0));
+    FittedLine {
+        line: seed,
+        members: Vec::new(),
+        lam_min: a.min(b),
+        lam_max: a.max(b),
+        rms_px: 0.0,
+    }
+}
+
+#[test]
+fn ridge_fit_recovers_exact_gaussian() {
+    let x: Vec<f64> = (0..9).map(|k| 20.0 + k as f64).collect();
+    let g = |t: f64| 7.0 + 42.0 * (-(t - 24.37).powi(2) / (2.0 * 1.3f64.powi(2))).exp();
+    let y: Vec<f64> = x.iter().map(|&t| g(t)).collect();
+    let f = fit_ridge(&x, &y, 24.0, 1.2).unwrap();
+    assert!((f.centre - 24.37).abs() < 1e-9, "{f:?}");
+    assert!(
+        (f.width - 1.3).abs() < 1e-9
+            && (f.amplitude - 42.0).abs() < 1e-8
+            && (f.offset - 7.0).abs() < 1e-8
+    );
+    // No ridge (flat), or a dip: no fit.
+    assert!(
+        fit_ridge(&x, &[5.0; 9], 24.0, 1.2).is_none_or(|f| f.amplitude <= 0.0 || f.width > 3.9)
+    );
+    let dip: Vec<f64> = y.iter().map(|v| 60.0 - v).collect();
+    assert!(fit_ridge(&x, &dip, 24.0, 1.2).is_none());
+}
+
+/// A straight ridge at v = 30.37 + 0.21 (u − 48), seeded 0.4 px and 0.3°
+/// off: every column's profile is an exact Gaussian in v (width σ / cos),
+/// so the line is recovered to the f32 rounding of the image, ~1e-4 px.
+#[test]
+fn straight_ridge_at_a_sub_pixel_line() {
+    let (u0, v0, m): (f64, f64, f64) = (48.0, 30.37, 0.21);
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let img = image(&[&|u, v| (v - v0 - m * (u - u0)) * c]);
+    let truth = frame_line(u0, v0, m);
+    let seed = frame_line(u0, v0 + 0.4, (0.21f64.atan() + 0.3f64.to_radians()).tan());
+    let (line, pts) = profile_line(&img, &lens(), &frame(), &seeded(seed)).unwrap();
+    assert!(pts.len() > 60, "{} slices", pts.len());
+    let dt = (line.theta_t - truth.theta_t).to_degrees();
+    let dr = line.rho() - truth.rho();
+    assert!(
+        dt.abs() < 2e-4 && dr.abs() < 1e-3,
+        "dθ {dt:e}°, dρ {dr:e} px"
+    );
+    for p in &pts {
+        assert!(truth.line.distance(p.pos).abs() < 1e-3);
+    }
+}
+
+/// A gravity-like curved ridge v = 20 + 0.3 (u − 4) + 0.0003 (u − 4)²
+/// (0.57 px of bend over 87 px, about gravity's largest): the slice centres lie on the curve (to the
+/// profile's asymmetry from the curvature, ~1e-3 px), and the line is the
+/// principal axis of the curve's points at those columns.
+#[test]
+fn gravity_curved_ridge() {
+    let curve = |u: f64| 20.0 + 0.3 * (u - 4.0) + 0.0003 * (u - 4.0).powi(2);
+    let slope = |u: f64| 0.3 + 0.0006 * (u - 4.0);
+    let img = image(&[&|u, v| (v - curve(u)) / (1.0 + slope(u).powi(2)).sqrt()]);
+    let seed = frame_line(4.0, 20.0, (curve(91.0) - 20.0) / 87.0);
+    let (line, pts) = profile_line(&img, &lens(), &frame(), &seeded(seed)).unwrap();
+    let f = frame();
+    let mut on_curve = Vec::new();
+    for p in &pts {
+        let q = f.to_ideal(p.pos).0;
+        let e = q.y - curve(q.x);
+        assert!(
+            e.abs() < 5e-3,
+            "centre ({}, {}) off the curve by {e}",
+            q.x,
+            q.y
+        );
+        let on = f.from_ideal(IdealPixel(Point2::new(q.x, curve(q.x))));
+        on_curve.push(FramePoint { pos: on, ..*p });
+    }
+    let idx: Vec<usize> = (0..on_curve.len()).collect();
+    let Refinement::Refined(want) = principal_axis(&on_curve, &idx) else {
+        panic!()
+    };
+    let dt = (line.theta_t - want.theta_t).to_degrees();
+    assert!(
+        dt.abs() < 5e-3 && (line.rho() - want.rho()).abs() < 5e-3,
+        "dθ {dt}°, dρ {}",
+        line.rho() - want.rho()
+    );
+}
+
+/// The straight ridge of the first test crossed at 40° by another: the
+/// slices the other one disturbs are skipped and the line is recovered to
+/// ~1e-3 px, where keeping them would move it by far more.
+#[test]
+fn ridge_with_a_crossing_one() {
+    let (u0, v0, m): (f64, f64, f64) = (48.0, 30.37, 0.21);
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let m2 = (0.21f64.atan() + 40f64.to_radians()).tan();
+    let c2 = 1.0 / (1.0 + m2 * m2).sqrt();
+    let img = image(&[&|u, v| (v - v0 - m * (u - u0)) * c, &|u, v| {
+        (v - 31.0 - m2 * (u - 60.0)) * c2
+    }]);
+    let truth = frame_line(u0, v0, m);
+    let (line, pts) = profile_line(&img, &lens(), &frame(), &seeded(truth)).unwrap();
+    let dt = (line.theta_t - truth.theta_t).to_degrees();
+    let dr = line.rho() - truth.rho();
+    assert!(
+        dt.abs() < 2e-3 && dr.abs() < 5e-3,
+        "dθ {dt:e}°, dρ {dr:e} px, {} slices",
+        pts.len()
+    );
+    // Slices within 8 px of the crossing (u ≈ 60) are gone.
+    let f = frame();
+    let near = pts
+        .iter()
+        .filter(|p| (f.to_ideal(p.pos).0.x - 60.4).abs() < 3.0)
+        .count();
+    assert_eq!(near, 0, "{} slices kept at the crossing", near);
+}
