@@ -68,6 +68,10 @@ enum Command {
         /// Keep the Hough-only lines (the paper's fast variant).
         #[arg(long)]
         no_refine: bool,
+        /// The paths are straight (a rope, a thread): no correction for
+        /// gravity's bend (docs/model.md §18).
+        #[arg(long)]
+        straight: bool,
     },
     /// Predict the spread pattern (tray test, CV, working width) from
     /// images or `measure` output directories.
@@ -222,7 +226,8 @@ fn main() -> ExitCode {
             rig,
             out,
             no_refine,
-        } => cmd::measure::run(&image, &rig, &out, no_refine),
+            straight,
+        } => cmd::measure::run(&image, &rig, &out, no_refine, straight),
         Command::Spread {
             inputs,
             rig,

@@ -8,7 +8,9 @@
 //!    above ([`DiscFrame`]) — rectified to a straight-down camera when the
 //!    rig gives the camera's pose ([`Plane`]) — keeping the ring;
 //! 5. the polar Hough transform about A_i, peak extraction and refinement;
-//! 6. eq. 10, 11 and 18 and the outlet kinematics of each line.
+//! 6. the sub-pixel profile fit along each refined line and its ballistic
+//!    correction (gravity's bend, docs/model.md §18), then eq. 10, 11 and
+//!    18 and the outlet kinematics.
 //!
 //! [`measure`] uses fresh buffers; [`measure_with`] reuses a caller's
 //! [`Scratch`].
@@ -24,9 +26,11 @@ use crate::load::MAX_IMAGE_PIXELS;
 use crate::options::MeasureOptions;
 use crate::output::{Detection, Measurement, StageTimings, diagnostics, summarise};
 use crate::scratch::Scratch;
+use crate::stages::ballistic::Ballistic;
 use crate::stages::extract::extract;
 use crate::stages::filter::ZiouFilter;
 use crate::stages::geometry::Kinematics;
+use crate::stages::profile::{PlanePixels, member_points, profile_lines};
 use crate::stages::rectify::Plane;
 use crate::stages::ridges::{detect_lines, strength};
 use crate::stages::ring::Ring;
@@ -224,7 +228,7 @@ fn run(
 
     // 5. Hough transform, peak extraction and refinement (timed inside).
     let ex_opts = opts.extract_options(rho_min, rho_max);
-    let (lines, ex) =
+    let (mut lines, ex) =
         extract(&s.points, &ex_opts, &mut s.extract).map_err(|e| Error::TooManyVotes {
             points: e.points,
             limit: e.limit,
@@ -234,9 +238,26 @@ fn run(
     timings.hough_ms = ex.hough_ms;
     timings.refine_ms = ex.refine_ms;
 
-    // 6. Geometry and kinematics of each line.
+    // 6. The profile fit, the ballistic correction, the geometry and kinematics of each line.
     let t = Instant::now();
-    let (trajectories, outside) = Kinematics::new(rig, frame, plane).trajectories(&lines);
+    let kin = Kinematics::new(rig, frame, plane);
+    if opts.refine {
+        let samples = if opts.profile_fit {
+            profile_lines(
+                image,
+                &PlanePixels { lens, plane },
+                &frame,
+                &s.points,
+                &mut lines,
+            )
+        } else {
+            lines.iter().map(|l| member_points(&s.points, l)).collect()
+        };
+        if opts.ballistic {
+            Ballistic::new(rig, kin).correct_lines(&samples, &mut lines);
+        }
+    }
+    let (trajectories, outside) = kin.trajectories(&lines);
     timings.kinematics_ms = ms(t);
 
     let a = frame.center.0;

@@ -1,4 +1,4 @@
-//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine]`: measures one
+//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine] [--straight]`: measures one
 //! exposure and writes `trajectories.csv`, `summary.json`, `overlay.png`,
 //! `binary.png`, `velocity.svg` and `flow.csv` (the angular flow) into DIR, as one whole set (`outputs.json`
 //! beside them; see `outset`).
@@ -30,7 +30,13 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
-pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Result<ExitCode> {
+pub fn run(
+    image: &Path,
+    rig: &Path,
+    out: &Path,
+    no_refine: bool,
+    straight: bool,
+) -> anyhow::Result<ExitCode> {
     outset::check_listed(rig).context("--rig")?;
     if same_dir(image, rig) {
         outset::check_listed(image).context("the image")?;
@@ -44,6 +50,7 @@ pub fn run(image: &Path, rig: &Path, out: &Path, no_refine: bool) -> anyhow::Res
         .context("reading the image")?;
     let opts = pipeline::MeasureOptions {
         refine: !no_refine,
+        ballistic: !straight,
         ..pipeline::MeasureOptions::default()
     };
     let m = pipeline::measure(&img, &rig, &opts).context("measuring")?;

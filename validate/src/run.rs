@@ -583,6 +583,7 @@ pub fn validate_scenario_with_rig(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<ValidationRun, Error> {
     check_run(s, opts)?;
+    let opts = &measure_options_for(s, opts);
     let true_rig = render::camera::rig_for_pose(s, opts.rig_pose)?;
     let rig = measure_rig.copied().unwrap_or(true_rig);
     let frame = TruthFrame::of(&true_rig, &rig);
@@ -598,6 +599,16 @@ pub fn validate_scenario_with_rig(
     let first = gathered.first.take();
     let report = gathered.into_report(kind_name(s.kind), opts.images);
     Ok(ValidationRun { report, rig, first })
+}
+
+/// The options a scenario is measured with: a rope is straight, so its
+/// lines get no correction for gravity's bend (`measure --straight`).
+fn measure_options_for(s: &Scenario, opts: &ValidateOptions) -> ValidateOptions {
+    let mut o = *opts;
+    if s.kind == Kind::Rope {
+        o.measure.ballistic = false;
+    }
+    o
 }
 
 /// The scenario and the exposure count, checked before anything renders.
@@ -628,6 +639,7 @@ pub fn score_rendered(
     opts: &ValidateOptions,
     scratch: &mut Scratch,
 ) -> Result<Report, Error> {
+    let opts = &measure_options_for(s, opts);
     let frame = TruthFrame::of(&render::camera::rig_for_pose(s, opts.rig_pose)?, rig);
     let mut gathered = Gathered::default();
     for x in images {

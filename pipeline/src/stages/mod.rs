@@ -16,10 +16,12 @@
 //! 6. [`geometry`]: eq. 10, 11 and 18 and the outlet kinematics of each
 //!    line, giving the [`crate::Trajectory`] rows.
 
+pub mod ballistic;
 pub mod extract;
 pub mod filter;
 pub mod geometry;
 pub mod hough;
+pub mod profile;
 pub mod rectify;
 pub mod ridges;
 pub mod ring;
