@@ -49,12 +49,15 @@ fn budget_sensitivities_follow_the_closed_forms_and_a_direct_validate() {
     let r = json(&out.join("budget.json"));
     // Every velocity the pipeline reports is ω times a function of the
     // angles (docs/model.md §4), so a disc speed off by δ % moves the speed
-    // error by (1 + e₀/100) %/% and leaves θ_out alone.
+    // error by (1 + e₀/100) %/% and leaves θ_out alone, but for the
+    // ballistic correction (§18): ω sets the modelled speed and so the
+    // predicted bend, a coupling of order bend × δ (≈ 0.05° × 1 % on θ_out,
+    // 1e-3 on the slope), far below the closed form's own effect.
     let e0 = r["baseline"]["speed_err_mean_pct"].as_f64().unwrap();
     let speed = row(&r, "speed_pct");
     let s = speed["speed_pct_per_unit"].as_f64().unwrap();
-    assert!((s - (1.0 + e0 / 100.0)).abs() < 1e-6, "{s} vs {e0}");
-    assert!(speed["theta_out_deg_per_unit"].as_f64().unwrap().abs() < 1e-9);
+    assert!((s - (1.0 + e0 / 100.0)).abs() < 5e-3, "{s} vs {e0}");
+    assert!(speed["theta_out_deg_per_unit"].as_f64().unwrap().abs() < 5e-3);
     // Its tolerance is the speed target over that slope.
     let tol = speed["tolerance"].as_f64().unwrap();
     assert!((tol - 0.2 / s).abs() < 1e-9, "{tol}");

@@ -17,6 +17,7 @@
 //!    line, giving the [`crate::Trajectory`] rows.
 
 pub mod ballistic;
+pub mod crowding;
 pub mod extract;
 pub mod filter;
 pub mod geometry;

@@ -24,6 +24,7 @@ use nalgebra::{Matrix4, Point2, Vector4};
 use model::camera::{IdealPixel, Lens, RawPixel};
 use model::frame::{DiscFrame, DiscPoint};
 
+use super::crowding::{Neighbours, neighbours};
 use super::extract::{FittedLine, Refinement, principal_axis};
 use super::rectify::Plane;
 use super::{FramePoint, PolarLine};
@@ -291,12 +292,14 @@ pub fn profile_line(
     px: &PlanePixels,
     frame: &DiscFrame,
     fitted: &FittedLine,
+    others: &Neighbours,
 ) -> Option<(PolarLine, Vec<FramePoint>)> {
     let lam = (fitted.lam_min + END_TRIM_PX, fitted.lam_max - END_TRIM_PX);
     if lam.1 <= lam.0 {
         return None;
     }
-    let all = slices(image, px, frame, &fitted.line, lam);
+    let mut all = slices(image, px, frame, &fitted.line, lam);
+    all.retain(|s| others.clear([s.pos.0.x, s.pos.0.y]));
     if all.len() < MIN_SLICES {
         return None;
     }
@@ -360,6 +363,14 @@ pub fn profile_line(
     (pts.len() >= MIN_SLICES).then_some((line, pts))
 }
 
+/// Slices within this distance of another line (the slice half width) are
+/// skipped: that line's ridge would pull the fit. Wider radii cost the
+/// isolated lines of sparse images slices near the vane circle, where
+/// neighbouring lines converge (8 px: concave × 0.05 RMS 0.030°, against
+/// 0.017° at 4 px), and no radius keeps the flat × 1 check from a few
+/// neighbour locks.
+pub const CROWD_RADIUS_PX: f64 = 4.0;
+
 /// Every line profiled in place (its line; its λ range stays the members',
 /// where the streak's pixels are); returns each line's samples for the
 /// ballistic correction: the slice centres, or the member pixels of a line
@@ -371,15 +382,19 @@ pub fn profile_lines(
     points: &[FramePoint],
     lines: &mut [FittedLine],
 ) -> Vec<Vec<FramePoint>> {
+    let near = neighbours(lines, CROWD_RADIUS_PX);
     lines
         .iter_mut()
-        .map(|l| match profile_line(image, px, frame, l) {
-            Some((line, pts)) => {
-                l.line = line;
-                pts
-            }
-            None => member_points(points, l),
-        })
+        .zip(&near)
+        .map(
+            |(l, others)| match profile_line(image, px, frame, l, others) {
+                Some((line, pts)) => {
+                    l.line = line;
+                    pts
+                }
+                None => member_points(points, l),
+            },
+        )
         .collect()
 }
 

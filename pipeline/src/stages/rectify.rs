@@ -19,6 +19,12 @@ pub struct Plane {
 
 impl Plane {
     /// The rig's plane: rectified when it gives a pose.
+    /// The plane of an untilted camera: real ideal pixels themselves.
+    #[cfg(test)]
+    pub fn none() -> Plane {
+        Plane { rect: None }
+    }
+
     pub fn of(rig: &Rig) -> Plane {
         Plane {
             rect: rig.rectification(),

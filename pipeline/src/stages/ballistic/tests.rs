@@ -95,7 +95,7 @@ fn errors(c: &Case) -> Option<([f64; 2], [f64; 2])> {
     let fit = fitted(&pts)?;
     let lens = rig.lens();
     let frame = DiscFrame::new(lens.ideal_from_raw(rig.center_raw()), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame);
+    let kin = Kinematics::new(&rig, frame, crate::stages::rectify::Plane::none());
     let b = Ballistic::new(&rig, kin);
     let err = |l: &PolarLine| -> Option<[f64; 2]> {
         let (to, tv) = b.outlet(l)?;

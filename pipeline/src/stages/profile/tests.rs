@@ -10,6 +10,14 @@ use model::frame::Sense;
 const W: u32 = 96;
 const H: u32 = 64;
 
+/// The test lens, with no rectification.
+fn pixels() -> PlanePixels {
+    PlanePixels {
+        lens: lens(),
+        plane: Plane::none(),
+    }
+}
+
 fn lens() -> Lens {
     Lens {
         width_px: W,
@@ -109,7 +117,14 @@ fn straight_ridge_at_a_sub_pixel_line() {
     let img = image(&[&|u, v| (v - v0 - m * (u - u0)) * c]);
     let truth = frame_line(u0, v0, m);
     let seed = frame_line(u0, v0 + 0.4, (0.21f64.atan() + 0.3f64.to_radians()).tan());
-    let (line, pts) = profile_line(&img, &lens(), &frame(), &seeded(seed)).unwrap();
+    let (line, pts) = profile_line(
+        &img,
+        &pixels(),
+        &frame(),
+        &seeded(seed),
+        &Neighbours::default(),
+    )
+    .unwrap();
     assert!(pts.len() > 60, "{} slices", pts.len());
     let dt = (line.theta_t - truth.theta_t).to_degrees();
     let dr = line.rho() - truth.rho();
@@ -132,7 +147,14 @@ fn gravity_curved_ridge() {
     let slope = |u: f64| 0.3 + 0.0006 * (u - 4.0);
     let img = image(&[&|u, v| (v - curve(u)) / (1.0 + slope(u).powi(2)).sqrt()]);
     let seed = frame_line(4.0, 20.0, (curve(91.0) - 20.0) / 87.0);
-    let (line, pts) = profile_line(&img, &lens(), &frame(), &seeded(seed)).unwrap();
+    let (line, pts) = profile_line(
+        &img,
+        &pixels(),
+        &frame(),
+        &seeded(seed),
+        &Neighbours::default(),
+    )
+    .unwrap();
     let f = frame();
     let mut on_curve = Vec::new();
     for p in &pts {
@@ -172,7 +194,14 @@ fn ridge_with_a_crossing_one() {
         (v - 31.0 - m2 * (u - 60.0)) * c2
     }]);
     let truth = frame_line(u0, v0, m);
-    let (line, pts) = profile_line(&img, &lens(), &frame(), &seeded(truth)).unwrap();
+    let (line, pts) = profile_line(
+        &img,
+        &pixels(),
+        &frame(),
+        &seeded(truth),
+        &Neighbours::default(),
+    )
+    .unwrap();
     let dt = (line.theta_t - truth.theta_t).to_degrees();
     let dr = line.rho() - truth.rho();
     assert!(
