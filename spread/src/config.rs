@@ -17,7 +17,7 @@
 //! [field]                            # the scenario's [field] keys
 //! [trays]                            # size_m = 0.5, span_m = 30
 //! [flight]                           # step_ms = 2, gravity_m_s2, wind_m_s, size_nodes = 12
-//! [flow]                             # estimator = "light" | "lines"
+//! [flow]                             # estimator = "lines" (default) | "light"
 //! ```
 
 use nalgebra::Vector3;
@@ -83,11 +83,15 @@ pub struct FlowConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum FlowEstimator {
-    /// The light the streaks deposit (unbiased where streaks overlap;
-    /// assumes even lighting across the ring).
-    #[default]
+    /// The light the streaks deposit (unbiased where streaks overlap, but
+    /// it assumes even lighting across the ring: under the renderer's
+    /// spotlight fall-off it follows the light, not the flow).
     Light,
-    /// The share of resolved lines (biased low where streaks overlap).
+    /// The share of resolved lines (biased low where streaks overlap). The
+    /// default: on the paper's case it follows the true mass per bin far
+    /// better than the light (README, "From one image to the spread
+    /// pattern").
+    #[default]
     Lines,
 }
 

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use model::frame::Sense;
 use model::kinematics::OutletVelocity;
 
-use crate::config::Resolved;
+use crate::config::{FlowEstimator, Resolved};
 use crate::trays::Pattern;
 
 /// One outlet state of the measured disc, in its (world) frame: origin at
@@ -203,6 +203,67 @@ pub fn measured_outlets(
         }
     }
     (states, unplaced)
+}
+
+/// The prediction from measured lines and their angular flow, as the
+/// spread command and the validation both make it: the estimator of
+/// `cfg.flow_estimator` picks the bins' mass shares (`light`: the streak
+/// light of each bin, `FlowShare::mass_share`; `lines`: `line_shares`, each
+/// bin's share of the resolved lines), [`measured_outlets`] weights the
+/// lines with them and [`predict`] flies them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasuredPrediction {
+    pub prediction: Prediction,
+    /// The shares that weighted the states (the chosen estimator's).
+    pub shares: Vec<FlowShare>,
+    /// Outlet states flown.
+    pub states: usize,
+    /// Mass share with no line to carry it.
+    pub unplaced: f64,
+}
+
+/// See [`MeasuredPrediction`]. Errors when there is no line, or no flow
+/// any line could carry.
+pub fn predict_measured(
+    lines: &[MeasuredOutlet],
+    light: &[FlowShare],
+    line_shares: &[f64],
+    cfg: &Resolved,
+    vane_radius_m: f64,
+    sense: Sense,
+) -> Result<MeasuredPrediction, model::Error> {
+    if lines.is_empty() {
+        return Err(model::Error::invalid(
+            "inputs",
+            "no trajectory in any input",
+            "at least one measured line to predict a pattern from",
+        ));
+    }
+    let shares: Vec<FlowShare> = match cfg.flow_estimator {
+        FlowEstimator::Light => light.to_vec(),
+        FlowEstimator::Lines => light
+            .iter()
+            .zip(line_shares)
+            .map(|(b, &c)| FlowShare {
+                mass_share: c,
+                ..*b
+            })
+            .collect(),
+    };
+    let (states, unplaced) = measured_outlets(lines, &shares, vane_radius_m, sense);
+    if states.is_empty() {
+        return Err(model::Error::invalid(
+            "inputs",
+            "no streak light above the background noise in any input",
+            "an angular flow carried by at least one line",
+        ));
+    }
+    Ok(MeasuredPrediction {
+        prediction: predict(&states, cfg),
+        shares,
+        states: states.len(),
+        unplaced,
+    })
 }
 
 /// Linear interpolation at `centre` between the nearest bins with lines

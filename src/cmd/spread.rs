@@ -18,8 +18,9 @@ use rayon::prelude::*;
 use model::kinematics::OutletVelocity;
 use model::rig::Rig;
 use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
-use spread::config::{FlowEstimator, SpreadConfig};
-use spread::predict::{FlowShare, MeasuredOutlet, measured_outlets, predict};
+use spread::config::SpreadConfig;
+use spread::predict::{FlowShare, MeasuredOutlet, MeasuredPrediction, predict_measured};
+use validate::spread::{flow_shares, measured_outlet};
 
 use crate::outset::{self, OutputSet};
 
@@ -29,6 +30,7 @@ struct Measured {
     flow: FlowTable,
 }
 
+/// A line read back from trajectories.csv.
 fn outlet(theta_vane_deg: f64, v_r: f64, v_t: f64, v_k: f64) -> MeasuredOutlet {
     MeasuredOutlet {
         theta_vane_deg,
@@ -53,11 +55,7 @@ fn measure_images(
             let flow = angular_flow(&img, rig, &m.trajectories, DEFAULT_FLOW_BIN_DEG)?;
             bar.inc(1);
             Ok(Measured {
-                lines: m
-                    .trajectories
-                    .iter()
-                    .map(|t| outlet(t.theta_vane_deg, t.v_r, t.v_t, t.v_k))
-                    .collect(),
+                lines: m.trajectories.iter().map(measured_outlet).collect(),
                 flow,
             })
         })
@@ -118,26 +116,12 @@ fn read_measure_dir(dir: &Path) -> anyhow::Result<Measured> {
     Ok(Measured { lines, flow })
 }
 
-/// The flow table as written (its `mass_share` the chosen estimator's), the
-/// shares that weight the outlet states, and the share of lines per bin.
-fn weights(flow: FlowTable, estimator: FlowEstimator) -> (FlowTable, Vec<FlowShare>, Vec<f64>) {
-    let mut flow = flow;
-    let counts = flow.line_shares();
-    if estimator == FlowEstimator::Lines {
-        for (b, c) in flow.bins.iter_mut().zip(&counts) {
-            b.mass_share = *c;
-        }
+/// The flow table as written: its `mass_share` the chosen estimator's.
+fn written(mut flow: FlowTable, shares: &[FlowShare]) -> FlowTable {
+    for (b, s) in flow.bins.iter_mut().zip(shares) {
+        b.mass_share = s.mass_share;
     }
-    let shares: Vec<FlowShare> = flow
-        .bins
-        .iter()
-        .map(|b| FlowShare {
-            theta_vane_lo_deg: b.theta_vane_lo_deg,
-            theta_vane_hi_deg: b.theta_vane_hi_deg,
-            mass_share: b.mass_share,
-        })
-        .collect();
-    (flow, shares, counts)
+    flow
 }
 
 pub fn run(
@@ -186,24 +170,29 @@ pub fn run(
         .iter()
         .flat_map(|m| m.lines.iter().copied())
         .collect();
-    if lines.is_empty() {
-        bail!("no trajectory in any input: nothing to predict a pattern from");
-    }
-
-    // 2. Weighted outlet states, flown to the ground; the report.
-    let (flow, shares, counts) = weights(flow, cfg.flow_estimator);
-    let (states, unplaced) =
-        measured_outlets(&lines, &shares, rig.disc.vane_radius_m, rig.disc.sense);
-    if states.is_empty() {
-        bail!("no streak light above the background noise in any input: no angular flow");
-    }
-    let prediction = predict(&states, &cfg);
+    // 2. Weighted outlet states, flown to the ground (as `validate` does);
+    // the report.
+    let counts = flow.line_shares();
+    let MeasuredPrediction {
+        prediction,
+        shares,
+        states,
+        unplaced,
+    } = predict_measured(
+        &lines,
+        &flow_shares(&flow),
+        &counts,
+        &cfg,
+        rig.disc.vane_radius_m,
+        rig.disc.sense,
+    )?;
+    let flow = written(flow, &shares);
     let inputs_json = serde_json::json!({
         "inputs": inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         "images_measured": images.len(),
         "measure_dirs": dirs.len(),
         "lines": lines.len(),
-        "outlet_states": states.len(),
+        "outlet_states": states,
         "flow_bins_with_flow": flow.bins.iter().filter(|b| b.mass_share > 0.0).count(),
         "mass_share_without_line": unplaced,
         "size_classes": cfg.granules.sizes.len(),

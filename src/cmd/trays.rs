@@ -143,16 +143,15 @@ impl TrayTest {
     fn new(s: &Scenario, trays: &TraysConfig, t: &Throw) -> Result<TrayTest> {
         let row = TrayRow::new(trays.size_m, trays.span_m)?;
         let flow = s.feed.mass_flow_kg_per_s;
-        let speed = t.field.forward_speed_m_s;
         let mut per_disc = Vec::new();
         let (mut thrown, mut on_row) = (0.0, 0.0);
         for &disc in t.field.disc_list() {
             let mine = || t.landed.iter().filter(move |l| l.disc == disc);
             // A granule still in the air after the limit lands nowhere: its
-            // mass counts as thrown, off the row.
+            // mass counts as thrown, off the row (the binning is validate's,
+            // so the spread validation's trays are these).
             let y = |l: &sim::field::Landed| l.landing_m.map_or(f64::INFINITY, |p| p[1]);
-            let pattern =
-                Pattern::from_landings(row, mine().map(|l| (y(l), l.mass_kg)), flow, speed);
+            let pattern = validate::spread::disc_pattern(row, t, disc, flow);
             let on: Vec<_> = mine().filter(|l| row.tray_of(y(l)).is_some()).collect();
             thrown += mine().map(|l| l.mass_kg).sum::<f64>();
             on_row += on.iter().map(|l| l.mass_kg).sum::<f64>();

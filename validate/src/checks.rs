@@ -32,8 +32,12 @@ pub const ROPE_STEEP: &str = include_str!("../../scenarios/rope-steep.toml");
 /// The carbon-paper impact screen on the paper's concave disc.
 pub const IMPACT_SCREEN: &str = include_str!("../../scenarios/impact-screen-kcl.toml");
 
+/// The paper's concave case with its field: twin discs, EN 13739 trays.
+pub const PAPER_CONCAVE_FIELD: &str = include_str!("../../scenarios/paper-concave-field.toml");
+
 /// Every embedded scenario, by the name `spreadcam check --out` uses.
 pub const BUILTIN: &[(&str, &str)] = &[
+    ("paper-concave-field", PAPER_CONCAVE_FIELD),
     ("paper-concave-kcl", PAPER_CONCAVE_KCL),
     ("flat-plastic-spheres", FLAT_PLASTIC_SPHERES),
     ("rope-concave", ROPE_CONCAVE),
@@ -85,6 +89,24 @@ impl CheckRow {
             pass: ok(target),
             aim_met: Some(ok(aim)),
             note,
+        }
+    }
+
+    /// A row whose figure must reach at least `target`.
+    fn at_least(
+        check: &str,
+        paper: Option<f64>,
+        measured: Option<f64>,
+        target: f64,
+        aim: f64,
+        unit: &str,
+        note: String,
+    ) -> Self {
+        let ok = |t: f64| measured.is_some_and(|m| m.is_finite() && m >= t);
+        CheckRow {
+            pass: ok(target),
+            aim_met: Some(ok(aim)),
+            ..CheckRow::at_most(check, paper, measured, target, aim, unit, note)
         }
     }
 
@@ -340,7 +362,61 @@ pub fn background_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput,
     Ok((rows, runs))
 }
 
-/// Check 5: pipeline time per image beside the paper's 32.5 s.
+/// Check 5: the spread pattern of the paper's case with twin discs,
+/// predicted from 8 images and from the true outlet states, against the
+/// simulated trays (issue 13's targets; the paper has no such figure, the
+/// published image-based one is a correlation of 0.90, Cool et al. 2014).
+pub fn spread_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error> {
+    progress("paper-concave-field");
+    let run = validate_scenario(&parse(PAPER_CONCAVE_FIELD)?, &opts(8), &|_| {})?;
+    let b = run.report.spread.clone().ok_or_else(|| {
+        model::Error::invalid("paper-concave-field", "no [field]", "a field scenario")
+    })?;
+    let mut rows = Vec::new();
+    let mut add = |what: &str, p: Option<&crate::spread::PatternScore>, t: [f64; 3]| {
+        let dcv = p.and_then(|p| {
+            let m = p.max_abs_dcv_pts;
+            Some(m.racetrack?.max(m.to_and_fro?))
+        });
+        let ww = p.and_then(|p| p.working_width_err_m.racetrack.map(f64::abs));
+        rows.push(CheckRow::at_least(
+            &format!("spread {what}: pattern correlation"),
+            Some(0.90),
+            p.and_then(|p| p.correlation),
+            t[0],
+            1.0 - (1.0 - t[0]) / 5.0,
+            "",
+            "total single pass against the simulated trays, twin discs".into(),
+        ));
+        rows.push(CheckRow::at_most(
+            &format!("spread {what}: max |ΔCV| 12–36 m"),
+            None,
+            dcv,
+            t[1],
+            t[1] / 5.0,
+            "pts",
+            "racetrack and to and fro, every 0.5 m".into(),
+        ));
+        rows.push(CheckRow::at_most(
+            &format!("spread {what}: |working width error|"),
+            None,
+            ww,
+            t[2],
+            t[2],
+            "m",
+            "racetrack, CV ≤ 15 %".into(),
+        ));
+    };
+    add(
+        "from true outlet states",
+        Some(&b.from_true_states),
+        [0.995, 0.5, 0.5],
+    );
+    add("from 8 images", b.from_images.as_ref(), [0.97, 1.5, 0.5]);
+    Ok((rows, vec![("paper-concave-field".into(), run)]))
+}
+
+/// Check 6: pipeline time per image beside the paper's 32.5 s.
 fn timing_row(runs: &[(String, ValidationRun)]) -> CheckRow {
     let times: Vec<f64> = runs
         .iter()
@@ -371,6 +447,7 @@ pub fn run_checks(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckSuite, Error>
         flat_disc_check,
         impact_screen_check,
         background_check,
+        spread_check,
     ] {
         let (r, v) = check(progress)?;
         rows.extend(r);

@@ -23,6 +23,10 @@
 //!   [`sweep::run_sweep`] runs it in parallel ([`sweep::run`]), resumably
 //!   and by shard, [`sweep::merge`] joins shards ([`sweep::store`]), and
 //!   [`sweep::summary`] writes `sweep.csv` and heatmaps.
+//! - [`spread`]: for a scenario with `[field]`, the spread pattern predicted
+//!   from the images and from the true outlet states, each scored against
+//!   the simulated tray test ([`spread::SpreadBlock`], `report.json`'s
+//!   optional `spread`).
 //! - [`budget`]: the error budget of a rig: the sensitivity of the errors
 //!   to each rig quantity a user can get wrong, the tolerances, and the
 //!   combined error of the user's uncertainties (RSS and Monte Carlo).
@@ -59,6 +63,7 @@ pub mod matching;
 pub mod plots;
 pub mod report;
 pub mod run;
+pub mod spread;
 pub mod stats;
 pub mod strict;
 pub mod sweep;

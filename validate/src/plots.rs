@@ -211,3 +211,81 @@ fn bounds(xs: &[f64], lo: f64, hi: f64) -> (f64, f64) {
         (a - 2.0, b + 2.0)
     }
 }
+
+/// `spread_pattern.svg`: the simulated trays' single pass (bars) against
+/// the predictions from the true outlet states and from the images
+/// (lines), kg/ha over the row.
+pub fn spread_pattern_svg(run: &crate::spread::SpreadRun) -> Result<String, Error> {
+    let t = &run.truth;
+    let ha = |r: f64| r * 1e4;
+    let mut series: Vec<(&str, &spread::trays::Pattern, RGBColor)> = vec![(
+        "from true outlet states",
+        &run.from_true_states,
+        RGBColor(30, 140, 60),
+    )];
+    if let Some(p) = &run.from_images {
+        series.push(("from the images", p, RGBColor(200, 40, 40)));
+    }
+    let peak = std::iter::once(t)
+        .chain(series.iter().map(|s| s.1))
+        .flat_map(|p| p.rate_kg_per_m2.iter())
+        .fold(1e-12_f64, |m, r| m.max(ha(*r)))
+        * 1.1;
+    let half = t.row.half_length_m();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1000, 450)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "single pass: simulated trays and predictions",
+                ("sans-serif", 18),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(-half..half, 0.0..peak)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("across the driving direction y (m, left positive)")
+            .y_desc("rate (kg/ha)")
+            .draw()
+            .map_err(plot_err)?;
+        let h = 0.45 * t.row.size_m;
+        chart
+            .draw_series((0..t.row.count).map(|k| {
+                let c = t.row.center_m(k);
+                Rectangle::new(
+                    [(c - h, 0.0), (c + h, ha(t.rate_kg_per_m2[k]))],
+                    RGBColor(150, 170, 210).filled(),
+                )
+            }))
+            .map_err(plot_err)?
+            .label("simulated trays")
+            .legend(|(x, y)| {
+                Rectangle::new(
+                    [(x, y - 5), (x + 12, y + 5)],
+                    RGBColor(150, 170, 210).filled(),
+                )
+            });
+        for (name, p, colour) in series {
+            chart
+                .draw_series(LineSeries::new(
+                    (0..p.row.count).map(|k| (p.row.center_m(k), ha(p.rate_kg_per_m2[k]))),
+                    colour.stroke_width(2),
+                ))
+                .map_err(plot_err)?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 12, y)], colour));
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(svg)
+}

@@ -36,10 +36,15 @@ pub fn report_files(name: &str, run: &ValidationRun) -> Result<Vec<(String, Vec<
     } else {
         false
     };
-    files.push((
-        "report.md".to_string(),
-        markdown(name, r, has_overlay).into_bytes(),
-    ));
+    let mut md = markdown(name, r, has_overlay);
+    if let Some(sp) = &run.spread {
+        files.push((
+            "spread_pattern.svg".to_string(),
+            crate::plots::spread_pattern_svg(sp)?.into_bytes(),
+        ));
+        md.push_str(&spread_markdown(&sp.block));
+    }
+    files.push(("report.md".to_string(), md.into_bytes()));
     Ok(files)
 }
 
@@ -94,5 +99,46 @@ pub fn markdown(name: &str, r: &Report, has_overlay: bool) -> String {
     if has_overlay {
         s.push_str("![identified trajectories on the first exposure](overlay.png)\n");
     }
+    s
+}
+
+/// `report.md`'s spread section: both predictions against the trays.
+pub fn spread_markdown(b: &crate::spread::SpreadBlock) -> String {
+    let f = |x: Option<f64>, d: usize| x.map_or("—".into(), |v| format!("{v:.d$}"));
+    let w = |x: Option<f64>| x.map_or("none".into(), |v| format!("{v} m"));
+    let mut s = format!(
+        "\n## Spread pattern\n\n{} disc(s); simulated trays from {} granules per disc (seed {}): working width {} racetrack, {} to and fro (CV ≤ {} %).\n\n",
+        b.discs,
+        b.trays.granules_per_disc,
+        b.trays.seed,
+        w(b.trays.working_width_m.racetrack),
+        w(b.trays.working_width_m.to_and_fro),
+        b.cv_limit_pct
+    );
+    s.push_str("| prediction | correlation | normalised RMS | max \\|ΔCV\\| racetrack (pts) | max \\|ΔCV\\| to and fro (pts) | working width racetrack | error |\n|---|---:|---:|---:|---:|---:|---:|\n");
+    let mut row = |name: String, p: &crate::spread::PatternScore| {
+        s.push_str(&format!(
+            "| {name} | {} | {} | {} | {} | {} | {} |\n",
+            f(p.correlation, 4),
+            f(p.normalised_rms, 3),
+            f(p.max_abs_dcv_pts.racetrack, 2),
+            f(p.max_abs_dcv_pts.to_and_fro, 2),
+            w(p.working_width_m.racetrack),
+            f(p.working_width_err_m.racetrack, 1)
+        ));
+    };
+    row(
+        format!("from {} true outlet states", b.true_states),
+        &b.from_true_states,
+    );
+    if let Some(p) = &b.from_images {
+        row(format!("from the images ({} flow)", b.flow_estimator), p);
+    }
+    if let Some(e) = &b.from_images_error {
+        s.push_str(&format!("\nNo prediction from the images: {e}\n"));
+    }
+    s.push_str(
+        "\nWidths 12 to 36 m by 0.5 m. ![single pass: trays and predictions](spread_pattern.svg)\n",
+    );
     s
 }

@@ -171,6 +171,10 @@ pub struct Report {
     pub pairs: Vec<PairError>,
     /// The trajectories that explain no streak, for diagnosis.
     pub false_lines: Vec<FalseDetection>,
+    /// With `[field]`: the spread pattern predicted and scored
+    /// ([`crate::spread`]); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spread: Option<crate::spread::SpreadBlock>,
 }
 
 /// A run's report, plus the first exposure and its measurement for plots.
@@ -178,6 +182,8 @@ pub struct ValidationRun {
     pub report: Report,
     pub rig: Rig,
     pub first: Option<(GrayImage, Measurement)>,
+    /// With `[field]`: the patterns behind `report.spread`.
+    pub spread: Option<crate::spread::SpreadRun>,
 }
 
 /// Where the matching is done: the pipeline's measurement plane (ideal
@@ -554,6 +560,7 @@ impl Gathered {
             per_image,
             pairs,
             false_lines: self.false_lines,
+            spread: None,
         }
     }
 }
@@ -589,15 +596,26 @@ pub fn validate_scenario_with_rig(
     let mut gathered = Gathered::default();
     // One set of buffers for every exposure: no fresh pages per image.
     let mut scratch = Scratch::default();
+    let mut spread_inputs = crate::spread::ImageInputs::default();
     for k in 0..opts.images {
         let x = render_image(s, opts.first_image + k)?;
         let measured = measure_image(&x, &rig, &opts.measure, &mut scratch)?;
+        if s.field.is_some() {
+            spread_inputs.add(&x.image, &rig, &measured.m.trajectories)?;
+        }
         gathered.score(&x, measured, &frame, &opts.matching);
         progress(k + 1);
     }
     let first = gathered.first.take();
-    let report = gathered.into_report(kind_name(s.kind), opts.images);
-    Ok(ValidationRun { report, rig, first })
+    let mut report = gathered.into_report(kind_name(s.kind), opts.images);
+    let spread = crate::spread::spread_run(s, &rig, &spread_inputs)?;
+    report.spread = spread.as_ref().map(|r| r.block.clone());
+    Ok(ValidationRun {
+        report,
+        rig,
+        first,
+        spread,
+    })
 }
 
 /// The scenario and the exposure count, checked before anything renders.

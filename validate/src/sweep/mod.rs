@@ -49,4 +49,4 @@ pub use store::{
     CaseRecord, Manifest, case_path, ensure_manifest, load_manifest, load_records, merge,
     parse_shard, shard_cases,
 };
-pub use summary::{STAT_COLUMNS, case_stats, csv_text, write_summary};
+pub use summary::{SPREAD_COLUMNS, STAT_COLUMNS, case_stats, csv_text, write_summary};

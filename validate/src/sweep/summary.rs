@@ -38,6 +38,47 @@ pub const STAT_COLUMNS: &[&str] = &[
     "coverage",
 ];
 
+/// The spread columns of a case whose scenario has `[field]` (racetrack
+/// working widths from the trays, the images and the true outlet states;
+/// the images' largest |ΔCV| of both modes and their correlation);
+/// `sweep.csv` carries them only when some case has them.
+pub const SPREAD_COLUMNS: &[&str] = &[
+    "working_width_trays_m",
+    "working_width_images_m",
+    "working_width_true_states_m",
+    "spread_images_max_abs_dcv_pts",
+    "spread_images_correlation",
+    "spread_true_states_max_abs_dcv_pts",
+    "spread_true_states_correlation",
+];
+
+/// The spread columns of one case (none without a `spread` block).
+fn spread_stats(r: &crate::run::Report, m: &mut BTreeMap<String, f64>) {
+    let Some(b) = &r.spread else { return };
+    let dcv = |p: &crate::spread::PatternScore| {
+        let d = p.max_abs_dcv_pts;
+        Some(d.racetrack?.max(d.to_and_fro?))
+    };
+    let img = b.from_images.as_ref();
+    let t = &b.from_true_states;
+    for (k, v) in [
+        ("working_width_trays_m", b.trays.working_width_m.racetrack),
+        (
+            "working_width_images_m",
+            img.and_then(|p| p.working_width_m.racetrack),
+        ),
+        ("working_width_true_states_m", t.working_width_m.racetrack),
+        ("spread_images_max_abs_dcv_pts", img.and_then(dcv)),
+        ("spread_images_correlation", img.and_then(|p| p.correlation)),
+        ("spread_true_states_max_abs_dcv_pts", dcv(t)),
+        ("spread_true_states_correlation", t.correlation),
+    ] {
+        if let Some(v) = v.filter(|v| v.is_finite()) {
+            m.insert(k.to_string(), v);
+        }
+    }
+}
+
 /// The statistic columns of one case, from its validation report.
 pub fn case_stats(r: &crate::run::Report) -> BTreeMap<String, f64> {
     let mut m = BTreeMap::new();
@@ -80,7 +121,24 @@ pub fn case_stats(r: &crate::run::Report) -> BTreeMap<String, f64> {
             m.insert(k.to_string(), v);
         }
     }
+    spread_stats(r, &mut m);
     m
+}
+
+/// The columns of `sweep.csv`: [`STAT_COLUMNS`], and [`SPREAD_COLUMNS`]
+/// when some record has them (so sweeps without `[field]` keep their
+/// columns).
+fn columns(records: &[CaseRecord]) -> Vec<&'static str> {
+    let spread = records.iter().any(|r| {
+        r.stats
+            .as_ref()
+            .is_some_and(|s| SPREAD_COLUMNS.iter().any(|c| s.contains_key(*c)))
+    });
+    let mut c = STAT_COLUMNS.to_vec();
+    if spread {
+        c.extend_from_slice(SPREAD_COLUMNS);
+    }
+    c
 }
 
 /// `sweep.csv`: one row per case, inputs then statistics, in case order.
@@ -92,7 +150,8 @@ pub fn csv_text(axes: &[String], records: &[CaseRecord]) -> String {
         s.push(',');
         s.push_str(a);
     }
-    for c in STAT_COLUMNS {
+    let cols = columns(records);
+    for c in &cols {
         s.push(',');
         s.push_str(c);
     }
@@ -102,7 +161,7 @@ pub fn csv_text(axes: &[String], records: &[CaseRecord]) -> String {
         for (_, v) in &r.case.values {
             s.push_str(&format!(",{v}"));
         }
-        for c in STAT_COLUMNS {
+        for c in &cols {
             match r.stats.as_ref().and_then(|st| st.get(*c)) {
                 Some(v) => s.push_str(&format!(",{v}")),
                 None => s.push(','),

@@ -1,0 +1,407 @@
+//! The spread pattern validated (docs/model.md §16): for a scenario with a
+//! `[field]`, the prediction made from its rendered images (the path of
+//! `spreadcam spread`: each exposure's lines and angular flow,
+//! `spread::predict::predict_measured`) and the prediction from its *true*
+//! outlet states (`sim::field::outlet_states` fed to
+//! `spread::predict::predict`, no image: flight and sampling error alone)
+//! are both scored against the simulated tray test of the same scenario
+//! (`sim::field::throw` binned by [`disc_pattern`], exactly as
+//! `spreadcam trays` bins it).
+//!
+//! - [`scenario_config`]: the scenario → the `spread::config::Resolved` an
+//!   operator of that run would write (material with its overrides, mass
+//!   flow per disc, `[field]`, `[trays]`, widths 12 to 36 m by 0.5 m).
+//! - [`ImageInputs`]: what each measured exposure gives the prediction.
+//! - [`score`] → [`PatternScore`]: pattern correlation, normalised RMS
+//!   difference, ΔCV per width and mode, working widths and intervals.
+//! - [`spread_run`] → [`SpreadRun`]: the three patterns and the
+//!   [`SpreadBlock`] of `report.json`.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use model::field::Disc;
+use model::rig::Rig;
+use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
+use pipeline::{GrayImage, Trajectory};
+use sim::field::{GROUND_STEP_S, Throw, outlet_states, throw};
+use sim::scenario::Scenario;
+use spread::config::{FlightConfig, MaterialConfig, Resolved, SpreadConfig, TraysConfig};
+use spread::overlap::{CvPoint, Mode, admissible_intervals, cv_curve, working_width};
+use spread::predict::{
+    FlowShare, MeasuredOutlet, OutletState, Prediction, predict, predict_measured,
+};
+use spread::summary::CV_LIMIT_PCT;
+use spread::trays::{Pattern, TrayRow};
+
+use crate::error::Error;
+
+/// Most true outlet states the "from true states" prediction flies (each
+/// over every size node and disc): the first drops of the tray test's own.
+pub const MAX_PREDICTED_STATES: usize = 100_000;
+
+/// The scenario as an operator's SPREAD.toml would state it: the
+/// scenario's material (preset and overrides resolved), air, gravity,
+/// wind, mass flow per disc, `[field]` and `[trays]`, the widths 12 to
+/// 36 m by 0.5 m, the sim's own ground-flight step. `None` without
+/// `[field]`.
+pub fn scenario_config(s: &Scenario) -> Result<Option<Resolved>, Error> {
+    let Some(field) = s.field else {
+        return Ok(None);
+    };
+    let m = s.granules.resolve();
+    let trays = s.trays.unwrap_or_default();
+    let cfg = SpreadConfig {
+        material: MaterialConfig {
+            preset: None,
+            density_kg_per_m3: Some(m.density_kg_per_m3),
+            diameter_mean_mm: Some(m.diameter_mean_mm),
+            diameter_sd_mm: Some(m.diameter_sd_mm),
+            sieve: None,
+            drag_coefficient: Some(m.drag_coefficient),
+            air_density_kg_per_m3: s.flight.air_density_kg_per_m3,
+        },
+        mass_flow_kg_per_s: s.feed.mass_flow_kg_per_s,
+        field,
+        trays: TraysConfig {
+            size_m: trays.size_m,
+            span_m: trays.span_m,
+        },
+        working_widths_m: Default::default(),
+        flight: FlightConfig {
+            step_ms: GROUND_STEP_S * 1e3,
+            gravity_m_s2: s.flight.gravity_m_s2,
+            wind_m_s: s.flight.wind_m_s,
+            ..FlightConfig::default()
+        },
+        flow: Default::default(),
+    };
+    Ok(Some(cfg.resolve()?))
+}
+
+/// One disc's single pass of a tray test: its granules' landings binned
+/// into `row`, scaled to `mass_flow_kg_per_s` and the field's forward
+/// speed. A granule still in the air after the flight-time limit lands
+/// nowhere: its mass counts as thrown, off the row. `spreadcam trays` bins
+/// with this very function.
+pub fn disc_pattern(row: TrayRow, t: &Throw, disc: Disc, mass_flow_kg_per_s: f64) -> Pattern {
+    let landings = t.landed.iter().filter(|l| l.disc == disc).map(|l| {
+        let y = l.landing_m.map_or(f64::INFINITY, |p| p[1]);
+        (y, l.mass_kg)
+    });
+    Pattern::from_landings(row, landings, mass_flow_kg_per_s, t.field.forward_speed_m_s)
+}
+
+/// The sum of several single passes on one row.
+fn sum(patterns: &[Pattern]) -> Pattern {
+    patterns[1..]
+        .iter()
+        .fold(patterns[0].clone(), |acc, p| acc.plus(p))
+}
+
+/// A measured line as the prediction takes it.
+pub fn measured_outlet(t: &Trajectory) -> MeasuredOutlet {
+    MeasuredOutlet {
+        theta_vane_deg: t.theta_vane_deg,
+        velocity: model::kinematics::OutletVelocity {
+            v_r: t.v_r,
+            v_t: t.v_t,
+            v_k: t.v_k,
+        },
+    }
+}
+
+/// A flow table's bins with their light shares.
+pub fn flow_shares(flow: &FlowTable) -> Vec<FlowShare> {
+    flow.bins
+        .iter()
+        .map(|b| FlowShare {
+            theta_vane_lo_deg: b.theta_vane_lo_deg,
+            theta_vane_hi_deg: b.theta_vane_hi_deg,
+            mass_share: b.mass_share,
+        })
+        .collect()
+}
+
+/// What the measured exposures give the prediction from images: their
+/// lines and their angular flow tables.
+#[derive(Debug, Clone, Default)]
+pub struct ImageInputs {
+    pub lines: Vec<MeasuredOutlet>,
+    pub flows: Vec<FlowTable>,
+}
+
+impl ImageInputs {
+    /// Adds one measured exposure (as `spreadcam spread` measures it).
+    pub fn add(&mut self, image: &GrayImage, rig: &Rig, lines: &[Trajectory]) -> Result<(), Error> {
+        self.flows
+            .push(angular_flow(image, rig, lines, DEFAULT_FLOW_BIN_DEG)?);
+        self.lines.extend(lines.iter().map(measured_outlet));
+        Ok(())
+    }
+
+    /// The prediction from these exposures with `cfg` (its estimator).
+    pub fn predict(&self, cfg: &Resolved, rig: &Rig) -> Result<Prediction, Error> {
+        let flow = FlowTable::combine(&self.flows).ok_or_else(|| {
+            model::Error::invalid("flow tables", "none or different bins", "one bin layout")
+        })?;
+        let p = predict_measured(
+            &self.lines,
+            &flow_shares(&flow),
+            &flow.line_shares(),
+            cfg,
+            rig.disc.vane_radius_m,
+            rig.disc.sense,
+        )?;
+        Ok(p.prediction)
+    }
+}
+
+/// A figure for each driving mode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ByMode<T> {
+    pub racetrack: T,
+    pub to_and_fro: T,
+}
+
+impl<T> ByMode<T> {
+    fn of(f: impl Fn(Mode) -> T) -> Self {
+        ByMode {
+            racetrack: f(Mode::Racetrack),
+            to_and_fro: f(Mode::ToAndFro),
+        }
+    }
+}
+
+/// The CV of the truth and of a prediction at one width, %.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CvPair {
+    pub working_width_m: f64,
+    pub truth_pct: ByMode<Option<f64>>,
+    pub predicted_pct: ByMode<Option<f64>>,
+    /// |predicted − truth|, percentage points.
+    pub abs_diff_pts: ByMode<Option<f64>>,
+}
+
+/// One prediction scored against the simulated trays.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PatternScore {
+    /// Pearson correlation over the trays of the total single pass.
+    pub correlation: Option<f64>,
+    /// RMS difference over the mean truth, over the trays where either is
+    /// non-zero.
+    pub normalised_rms: Option<f64>,
+    /// The largest |ΔCV| over the widths, percentage points.
+    pub max_abs_dcv_pts: ByMode<Option<f64>>,
+    pub working_width_m: ByMode<Option<f64>>,
+    /// Predicted − truth working width, m.
+    pub working_width_err_m: ByMode<Option<f64>>,
+    pub admissible_intervals_m: ByMode<Vec<[f64; 2]>>,
+    pub cv: Vec<CvPair>,
+}
+
+/// Pearson's correlation of two equally long series.
+pub fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
+    let (ma, mb) = (model::stats::mean(a)?, model::stats::mean(b)?);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+}
+
+/// RMS of `b − a` over the mean of `a`, both over the entries where either
+/// is non-zero.
+pub fn normalised_rms(a: &[f64], b: &[f64]) -> Option<f64> {
+    let kept: Vec<(f64, f64)> = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| **x != 0.0 || **y != 0.0)
+        .map(|(x, y)| (*x, *y))
+        .collect();
+    let n = kept.len() as f64;
+    let mean = kept.iter().map(|k| k.0).sum::<f64>() / n;
+    let rms = (kept.iter().map(|k| (k.1 - k.0).powi(2)).sum::<f64>() / n).sqrt();
+    (!kept.is_empty() && mean > 0.0).then(|| rms / mean)
+}
+
+/// Scores `predicted` against `truth` (the same row) over `widths_m`.
+pub fn score(
+    truth: &Pattern,
+    predicted: &Pattern,
+    widths_m: &[f64],
+) -> Result<PatternScore, Error> {
+    let (t, p) = (&truth.rate_kg_per_m2, &predicted.rate_kg_per_m2);
+    let ct = cv_curve(truth, widths_m)?;
+    let cp = cv_curve(predicted, widths_m)?;
+    let pick = |c: &CvPoint, m: Mode| match m {
+        Mode::Racetrack => c.cv_racetrack_pct,
+        Mode::ToAndFro => c.cv_to_and_fro_pct,
+    };
+    let cv: Vec<CvPair> = ct
+        .iter()
+        .zip(&cp)
+        .map(|(a, b)| CvPair {
+            working_width_m: a.working_width_m,
+            truth_pct: ByMode::of(|m| pick(a, m)),
+            predicted_pct: ByMode::of(|m| pick(b, m)),
+            abs_diff_pts: ByMode::of(|m| Some((pick(b, m)? - pick(a, m)?).abs())),
+        })
+        .collect();
+    let max_abs = |m: Mode| {
+        cv.iter()
+            .map(|c| match m {
+                Mode::Racetrack => c.abs_diff_pts.racetrack,
+                Mode::ToAndFro => c.abs_diff_pts.to_and_fro,
+            })
+            .try_fold(0.0_f64, |acc, d| Some(acc.max(d?)))
+    };
+    let ww = |c: &[CvPoint], m: Mode| working_width(c, m, CV_LIMIT_PCT);
+    Ok(PatternScore {
+        correlation: correlation(t, p),
+        normalised_rms: normalised_rms(t, p),
+        max_abs_dcv_pts: ByMode::of(max_abs),
+        working_width_m: ByMode::of(|m| ww(&cp, m)),
+        working_width_err_m: ByMode::of(|m| Some(ww(&cp, m)? - ww(&ct, m)?)),
+        admissible_intervals_m: ByMode::of(|m| admissible_intervals(&cp, m, CV_LIMIT_PCT)),
+        cv,
+    })
+}
+
+/// The simulated tray test's own figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraysTruth {
+    pub granules_per_disc: usize,
+    pub seed: u64,
+    pub working_width_m: ByMode<Option<f64>>,
+    pub admissible_intervals_m: ByMode<Vec<[f64; 2]>>,
+}
+
+/// `report.json`'s `spread` block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpreadBlock {
+    pub discs: u8,
+    pub cv_limit_pct: f64,
+    pub trays: TraysTruth,
+    /// The prediction from the first true outlet states of the tray test.
+    pub from_true_states: PatternScore,
+    pub true_states: usize,
+    /// The prediction from the rendered images (absent with no line).
+    pub from_images: Option<PatternScore>,
+    /// Why there is no prediction from images.
+    pub from_images_error: Option<String>,
+    pub flow_estimator: String,
+    pub trays_s: f64,
+    pub true_states_s: f64,
+    pub images_s: f64,
+}
+
+/// The three single passes and the block.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpreadRun {
+    pub truth: Pattern,
+    pub from_true_states: Pattern,
+    pub from_images: Option<Pattern>,
+    pub block: SpreadBlock,
+}
+
+/// The simulated tray test of `s` ([`disc_pattern`] per disc, summed).
+pub fn tray_truth(
+    s: &Scenario,
+    cfg: &Resolved,
+    granules: usize,
+    seed: u64,
+) -> Result<Pattern, Error> {
+    let t = throw(s, &cfg.field, granules, seed, &|_| {})?;
+    let discs: Vec<Pattern> = cfg
+        .field
+        .disc_list()
+        .iter()
+        .map(|&d| disc_pattern(cfg.row, &t, d, cfg.mass_flow_per_disc_kg_per_s))
+        .collect();
+    Ok(sum(&discs))
+}
+
+/// The prediction from the scenario's first `count` true outlet states
+/// (those the tray test with `seed` throws first), each weighted by its
+/// mass and flown over the size distribution as a measured one would be.
+pub fn true_state_prediction(
+    s: &Scenario,
+    cfg: &Resolved,
+    count: usize,
+    seed: u64,
+) -> Result<(Prediction, usize), Error> {
+    let o = outlet_states(s, count, seed)?;
+    let states: Vec<OutletState> = o
+        .states
+        .iter()
+        .map(|x| OutletState {
+            point_m: x.point_m,
+            velocity_m_s: x.velocity_m_s,
+            weight: x.mass_kg,
+        })
+        .collect();
+    Ok((predict(&states, cfg), states.len()))
+}
+
+/// Scores both predictions of a `[field]` scenario against its trays;
+/// `images` are the measured exposures. `None` without `[field]`.
+pub fn spread_run(
+    s: &Scenario,
+    rig: &Rig,
+    images: &ImageInputs,
+) -> Result<Option<SpreadRun>, Error> {
+    let Some(cfg) = scenario_config(s)? else {
+        return Ok(None);
+    };
+    let granules = s.trays.unwrap_or_default().granules;
+    let t0 = Instant::now();
+    let truth = tray_truth(s, &cfg, granules, s.seed)?;
+    let trays_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let (states, n_states) =
+        true_state_prediction(s, &cfg, granules.min(MAX_PREDICTED_STATES), s.seed)?;
+    let true_states_s = t1.elapsed().as_secs_f64();
+    let t2 = Instant::now();
+    let (from_images, from_images_error) = match images.predict(&cfg, rig) {
+        Ok(p) => (Some(p.total), None),
+        Err(e) => (None, Some(e.to_string())),
+    };
+    let images_s = t2.elapsed().as_secs_f64();
+    let truth_cv = cv_curve(&truth, &cfg.widths_m)?;
+    let block = SpreadBlock {
+        discs: cfg.field.discs,
+        cv_limit_pct: CV_LIMIT_PCT,
+        trays: TraysTruth {
+            granules_per_disc: granules,
+            seed: s.seed,
+            working_width_m: ByMode::of(|m| working_width(&truth_cv, m, CV_LIMIT_PCT)),
+            admissible_intervals_m: ByMode::of(|m| {
+                admissible_intervals(&truth_cv, m, CV_LIMIT_PCT)
+            }),
+        },
+        from_true_states: score(&truth, &states.total, &cfg.widths_m)?,
+        true_states: n_states,
+        from_images: from_images
+            .as_ref()
+            .map(|p| score(&truth, p, &cfg.widths_m))
+            .transpose()?,
+        from_images_error,
+        flow_estimator: format!("{:?}", cfg.flow_estimator).to_lowercase(),
+        trays_s,
+        true_states_s,
+        images_s,
+    };
+    Ok(Some(SpreadRun {
+        truth,
+        from_true_states: states.total,
+        from_images,
+        block,
+    }))
+}
+
+#[cfg(test)]
+mod tests;

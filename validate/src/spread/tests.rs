@@ -1,0 +1,116 @@
+use super::*;
+
+const SMALL: &str = r#"
+seed = 4
+[disc]
+speed_rpm = 500.0
+sense = "ccw"
+cone_angle_deg = 10.7
+vane_count = 4
+vane_radius_m = 0.391
+inner_radius_m = 0.20
+vane_offset_m = -0.024
+[granules]
+material = "kcl"
+drag_coefficient = 0.0
+[feed]
+radius_min_m = 0.32
+radius_max_m = 0.37
+sector_start_deg = 120.0
+sector_width_deg = 90.0
+mass_flow_kg_per_s = 0.8
+[field]
+discs = 2
+disc_spacing_m = 1.0
+forward_speed_m_s = 3.0
+[trays]
+span_m = 30.0
+granules = 3000
+"#;
+
+fn pattern(rates: &[f64]) -> Pattern {
+    let row = TrayRow::new(0.5, rates.len() as f64 / 4.0).unwrap();
+    Pattern {
+        row,
+        rate_kg_per_m2: rates.to_vec(),
+    }
+}
+
+#[test]
+fn correlation_and_rms_of_known_series() {
+    // Centred (−1, 0, 1) and (−1, 1, 0): Σab = 1, Σa² = Σb² = 2.
+    assert!((correlation(&[1.0, 2.0, 3.0], &[1.0, 3.0, 2.0]).unwrap() - 0.5).abs() < 1e-15);
+    assert!((correlation(&[1.0, 2.0, 3.0], &[-2.0, -4.0, -6.0]).unwrap() + 1.0).abs() < 1e-15);
+    assert_eq!(correlation(&[1.0, 1.0], &[1.0, 2.0]), None);
+    // Zeros on both sides are left out: diffs (1, −1) over a mean of 2.
+    let n = normalised_rms(&[0.0, 1.0, 3.0, 0.0], &[0.0, 2.0, 2.0, 0.0]).unwrap();
+    assert!((n - 0.5).abs() < 1e-15, "{n}");
+}
+
+#[test]
+fn identical_patterns_score_perfectly() {
+    // A triangle of base 24 trays (12 m): any pattern against itself.
+    let rates: Vec<f64> = (0..40)
+        .map(|k| (12.0 - (k as f64 - 19.5).abs()).max(0.0))
+        .collect();
+    let p = pattern(&rates);
+    let s = score(&p, &p, &[4.0, 6.0, 8.0]).unwrap();
+    assert!((s.correlation.unwrap() - 1.0).abs() < 1e-12);
+    assert_eq!(s.normalised_rms, Some(0.0));
+    assert_eq!(s.max_abs_dcv_pts.racetrack, Some(0.0));
+    assert_eq!(s.max_abs_dcv_pts.to_and_fro, Some(0.0));
+    // The triangle of base 2B = 12 m overlapped racetrack at B = 6 m is
+    // flat: CV 0 there, and the widest admissible width is 6 m or more.
+    let six = s.cv.iter().find(|c| c.working_width_m == 6.0).unwrap();
+    assert!(six.truth_pct.racetrack.unwrap() < 1e-9);
+    assert!(s.working_width_err_m.racetrack == Some(0.0));
+}
+
+#[test]
+fn a_shifted_pattern_scores_as_computed_by_hand() {
+    // Truth: one tray of 1 at tray 1 of 4; prediction: the same one tray
+    // over. Correlation of (0,1,0,0) and (0,0,1,0): centred ±0.75/−0.25,
+    // Σab = −0.25·(−0.25)·2 + 0.75·(−0.25)·2 = −0.25, Σa² = 0.75: −1/3.
+    let t = pattern(&[0.0, 1.0, 0.0, 0.0]);
+    let p = pattern(&[0.0, 0.0, 1.0, 0.0]);
+    let s = score(&t, &p, &[1.0, 1.5]).unwrap();
+    assert!((s.correlation.unwrap() + 1.0 / 3.0).abs() < 1e-12);
+    // Two trays kept, diffs ±1, mean truth 0.5: RMS 1 / 0.5 = 2.
+    assert!((s.normalised_rms.unwrap() - 2.0).abs() < 1e-12);
+    // Racetrack at two trays: the truth's period is (0, 1) and the
+    // prediction's (1, 0): CV 141.42 % each, ΔCV 0; at three trays (0, 1, 0)
+    // and (0, 0, 1): the same. A shift moves the pattern, not its CV.
+    let two = &s.cv[0];
+    assert!((two.truth_pct.racetrack.unwrap() - 100.0 * 2f64.sqrt()).abs() < 1e-9);
+    assert!(s.max_abs_dcv_pts.racetrack.unwrap() < 1e-9);
+}
+
+#[test]
+fn true_states_land_where_the_trays_do_without_drag() {
+    // Without drag the size distribution does not matter: the prediction
+    // from the true outlet states flies exactly the tray test's granules.
+    let s = Scenario::from_toml_str(SMALL).unwrap();
+    let cfg = scenario_config(&s).unwrap().unwrap();
+    assert_eq!(cfg.granules.drag_coefficient, 0.0);
+    assert_eq!(cfg.field.discs, 2);
+    assert_eq!(cfg.mass_flow_per_disc_kg_per_s, 0.8);
+    let truth = tray_truth(&s, &cfg, 3000, 9).unwrap();
+    let (p, n) = true_state_prediction(&s, &cfg, 3000, 9).unwrap();
+    assert!(n > 2900, "{n}");
+    for (a, b) in truth.rate_kg_per_m2.iter().zip(&p.total.rate_kg_per_m2) {
+        assert!((a - b).abs() <= 1e-9 * a.abs().max(1e-6), "{a} vs {b}");
+    }
+    let sc = score(&truth, &p.total, &cfg.widths_m).unwrap();
+    assert!(sc.correlation.unwrap() > 1.0 - 1e-9);
+    assert!(sc.max_abs_dcv_pts.racetrack.unwrap() < 1e-6);
+    // All the mass on the row: 2 discs × 0.8 kg/s / 3 m/s per metre.
+    let per_m = truth.mass_per_metre_kg();
+    assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
+}
+
+#[test]
+fn no_field_no_spread() {
+    let mut s = Scenario::from_toml_str(SMALL).unwrap();
+    s.field = None;
+    assert_eq!(scenario_config(&s).unwrap(), None);
+}
