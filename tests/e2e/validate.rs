@@ -272,3 +272,68 @@ fn sweep_resumes_shards_and_merges() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
 }
+
+/// With `[field]`, validate scores the spread pattern: the block exists,
+/// its figures are in their ranges, the true-state prediction follows the
+/// trays closely, and the set holds `spread_pattern.svg`; without a field
+/// there is no block.
+#[test]
+fn validate_scores_the_spread_pattern_with_a_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let field = "[field]\ndiscs = 2\ndisc_spacing_m = 0.8\n[trays]\ngranules = 20000\n";
+    let scenario = small_kcl(dir.path(), field);
+    let out = dir.path().join("report");
+    let o = spreadcam(&[
+        "validate".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--images".as_ref(),
+        "2".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("spread_pattern.svg").is_file());
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Spread pattern"), "{md}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let s = &r["spread"];
+    assert_eq!(s["discs"], 2);
+    assert_eq!(s["trays"]["granules_per_disc"], 20000);
+    // The states that left the disc (a few may stay on it).
+    let n = s["true_states"].as_u64().unwrap();
+    assert!((19_000..=20_000).contains(&n), "{n}");
+    let t = &s["from_true_states"];
+    // The same granules flown over the size distribution: close to the trays.
+    assert!(t["correlation"].as_f64().unwrap() > 0.98, "{t}");
+    // 49 widths, 12 to 36 m, each with both modes.
+    let cv = t["cv"].as_array().unwrap();
+    assert_eq!(cv.len(), 49);
+    assert_eq!(cv[0]["working_width_m"], 12.0);
+    for c in cv {
+        let d = c["abs_diff_pts"]["racetrack"].as_f64().unwrap();
+        let want = (c["predicted_pct"]["racetrack"].as_f64().unwrap()
+            - c["truth_pct"]["racetrack"].as_f64().unwrap())
+        .abs();
+        assert!((d - want).abs() < 1e-9);
+    }
+    let img = &s["from_images"];
+    let c = img["correlation"].as_f64().unwrap();
+    assert!(c > 0.5 && c <= 1.0, "{img}");
+    assert!(img["normalised_rms"].as_f64().unwrap() >= 0.0);
+
+    // No field, no block.
+    let plain = small_kcl(dir.path(), "");
+    let out2 = dir.path().join("plain");
+    let o = spreadcam(&[
+        "validate".as_ref(),
+        plain.as_os_str(),
+        "--out".as_ref(),
+        out2.as_os_str(),
+    ]);
+    assert!(o.status.success());
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("report.json")).unwrap()).unwrap();
+    assert!(r.get("spread").is_none());
+    assert!(!out2.join("spread_pattern.svg").exists());
+}
