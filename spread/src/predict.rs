@@ -205,6 +205,154 @@ pub fn measured_outlets(
     (states, unplaced)
 }
 
+/// Sub-angles per vane-angle bin in [`smooth_outlets`].
+pub const SUB_ANGLES: usize = 25;
+
+/// The weighted outlet states of a smooth model of the measured flow: in
+/// each bin with a mass share, [`SUB_ANGLES`] evenly spaced vane angles,
+/// each with the velocity interpolated linearly between the mean
+/// velocities of the bins with lines (a bin's mean at its centre), and a
+/// three-point Gauss–Hermite spread of the speed by the relative standard
+/// deviation of the bin's lines' speeds (direction kept). Flying every
+/// line as it is makes the pattern a sum of a few hundred spikes, a CV
+/// as noisy as a few hundred true outlet states give; the smooth model
+/// keeps what the lines measure (the mean velocity and its scatter against
+/// vane angle) and drops their sampling noise. Returns the states and the
+/// share no line could carry.
+pub fn smooth_outlets(
+    lines: &[MeasuredOutlet],
+    bins: &[FlowShare],
+    vane_radius_m: f64,
+    sense: Sense,
+) -> (Vec<OutletState>, f64) {
+    let stats = bin_stats(lines, bins);
+    let means: Vec<Option<(f64, OutletVelocity)>> =
+        stats.iter().map(|s| s.map(|(c, v, _)| (c, v))).collect();
+    // Gauss–Hermite, three nodes: ±√3 sd with weight 1/6, the mean with 2/3.
+    let gh = [
+        (-(3f64.sqrt()), 1.0 / 6.0),
+        (0.0, 2.0 / 3.0),
+        (3f64.sqrt(), 1.0 / 6.0),
+    ];
+    let pooled = pooled_sd(&stats);
+    let mut states = Vec::new();
+    let mut unplaced = 0.0;
+    for (i, b) in bins.iter().enumerate() {
+        if b.mass_share <= 0.0 {
+            continue;
+        }
+        let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
+        let rel_sd = stats[i].map_or(pooled, |s| s.2);
+        let w_sub = b.mass_share / SUB_ANGLES as f64;
+        for k in 0..SUB_ANGLES {
+            let theta = b.theta_vane_lo_deg + (k as f64 + 0.5) * width / SUB_ANGLES as f64;
+            let Some(v) = velocity_at(&means, i, theta) else {
+                unplaced += w_sub;
+                continue;
+            };
+            for (z, w) in gh {
+                let f = 1.0 + z * rel_sd;
+                let m = MeasuredOutlet {
+                    theta_vane_deg: theta,
+                    velocity: OutletVelocity {
+                        v_r: f * v.v_r,
+                        v_t: f * v.v_t,
+                        v_k: f * v.v_k,
+                    },
+                };
+                states.push(outlet_state(&m, vane_radius_m, sense, w_sub * w));
+            }
+        }
+    }
+    (states, unplaced)
+}
+
+/// Per bin with lines: its centre, the mean velocity of its lines, and the
+/// relative standard deviation (n − 1) of their speeds (0 below 3 lines).
+fn bin_stats(
+    lines: &[MeasuredOutlet],
+    bins: &[FlowShare],
+) -> Vec<Option<(f64, OutletVelocity, f64)>> {
+    let in_bin = |b: &FlowShare, t: f64| t >= b.theta_vane_lo_deg && t < b.theta_vane_hi_deg;
+    bins.iter()
+        .map(|b| {
+            let m: Vec<&MeasuredOutlet> = lines
+                .iter()
+                .filter(|l| in_bin(b, l.theta_vane_deg))
+                .collect();
+            (!m.is_empty()).then(|| {
+                let n = m.len() as f64;
+                let avg = |f: &dyn Fn(&OutletVelocity) -> f64| {
+                    m.iter().map(|l| f(&l.velocity)).sum::<f64>() / n
+                };
+                let speeds: Vec<f64> = m.iter().map(|l| l.velocity.speed()).collect();
+                let rel_sd = if m.len() >= 3 {
+                    model::stats::sd(&speeds).unwrap_or(0.0) / (speeds.iter().sum::<f64>() / n)
+                } else {
+                    0.0
+                };
+                (
+                    0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg),
+                    OutletVelocity {
+                        v_r: avg(&|v| v.v_r),
+                        v_t: avg(&|v| v.v_t),
+                        v_k: avg(&|v| v.v_k),
+                    },
+                    rel_sd,
+                )
+            })
+        })
+        .collect()
+}
+
+/// The relative speed scatter averaged over the bins that have one.
+fn pooled_sd(stats: &[Option<(f64, OutletVelocity, f64)>]) -> f64 {
+    let v: Vec<f64> = stats
+        .iter()
+        .flatten()
+        .map(|s| s.2)
+        .filter(|s| *s > 0.0)
+        .collect();
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// The velocity at vane angle `theta` in bin `i`: linear between the bin's
+/// own mean (at its centre) and its neighbour's on that side, constant
+/// beyond the last bin with lines; between the neighbours for a bin
+/// without lines.
+fn velocity_at(
+    means: &[Option<(f64, OutletVelocity)>],
+    i: usize,
+    theta: f64,
+) -> Option<OutletVelocity> {
+    let Some((c, v)) = means[i] else {
+        return interpolate(means, i, theta);
+    };
+    let n = means.len();
+    let step: isize = if theta < c { -1 } else { 1 };
+    let j = (i as isize + step).rem_euclid(n as isize) as usize;
+    // The neighbour on theta's side (its centre's signed angular distance
+    // has the step's sign; a short table's wrap-around does not count).
+    let signed = |x: f64| (x + 180.0).rem_euclid(360.0) - 180.0;
+    match means[j].filter(|(cj, _)| signed(cj - c) * step as f64 > 0.0) {
+        None => Some(v),
+        Some((cj, vj)) => {
+            let d = signed(cj - c).abs();
+            let a = if d > 0.0 { (theta - c).abs() / d } else { 0.0 };
+            let mix = |x: f64, y: f64| x + a * (y - x);
+            Some(OutletVelocity {
+                v_r: mix(v.v_r, vj.v_r),
+                v_t: mix(v.v_t, vj.v_t),
+                v_k: mix(v.v_k, vj.v_k),
+            })
+        }
+    }
+}
+
 /// The prediction from measured lines and their angular flow, as the
 /// spread command and the validation both make it: the estimator of
 /// `cfg.flow_estimator` picks the bins' mass shares (`light`: the streak
@@ -250,7 +398,7 @@ pub fn predict_measured(
             })
             .collect(),
     };
-    let (states, unplaced) = measured_outlets(lines, &shares, vane_radius_m, sense);
+    let (states, unplaced) = smooth_outlets(lines, &shares, vane_radius_m, sense);
     if states.is_empty() {
         return Err(model::Error::invalid(
             "inputs",
@@ -440,5 +588,75 @@ mod tests {
         // No line anywhere: the share is reported, not invented.
         let (none, lost) = measured_outlets(&[], &bins, 1.0, Sense::Ccw);
         assert!(none.is_empty() && (lost - 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_smooth_model_spreads_each_bin_over_its_angles_and_speeds() {
+        // One bin [10, 15) holding three lines of horizontal speeds 9, 10
+        // and 11 m/s along the radius: mean 10, relative sd 0.1. The model
+        // puts SUB_ANGLES angles evenly inside the bin, each with speeds
+        // 10 (1 − √3 · 0.1), 10 and 10 (1 + √3 · 0.1), weights 1/6, 2/3,
+        // 1/6 of the bin's share over SUB_ANGLES.
+        let line = |t: f64, v_r: f64| MeasuredOutlet {
+            theta_vane_deg: t,
+            velocity: OutletVelocity {
+                v_r,
+                v_t: 0.0,
+                v_k: 0.0,
+            },
+        };
+        let bins = [FlowShare {
+            theta_vane_lo_deg: 10.0,
+            theta_vane_hi_deg: 15.0,
+            mass_share: 0.8,
+        }];
+        let lines = [line(11.0, 9.0), line(12.0, 10.0), line(14.0, 11.0)];
+        let (states, unplaced) = smooth_outlets(&lines, &bins, 1.0, Sense::Ccw);
+        assert_eq!((states.len(), unplaced), (3 * SUB_ANGLES, 0.0));
+        let total: f64 = states.iter().map(|s| s.weight).sum();
+        assert!((total - 0.8).abs() < 1e-12);
+        let r3 = 3f64.sqrt();
+        for (k, chunk) in states.chunks(3).enumerate() {
+            let th = (10.0 + (k as f64 + 0.5) * 5.0 / SUB_ANGLES as f64).to_radians();
+            for (s, (f, w)) in chunk.iter().zip([
+                (1.0 - 0.1 * r3, 1.0 / 6.0),
+                (1.0, 2.0 / 3.0),
+                (1.0 + 0.1 * r3, 1.0 / 6.0),
+            ]) {
+                assert!((s.point_m - Point3::new(th.cos(), th.sin(), 0.0)).norm() < 1e-12);
+                assert!((s.velocity_m_s.norm() - 10.0 * f).abs() < 1e-12);
+                assert!((s.weight - 0.8 * w / SUB_ANGLES as f64).abs() < 1e-15);
+            }
+        }
+        // Two bins with lines: the velocity runs linearly between centres.
+        let bins = [
+            FlowShare {
+                theta_vane_lo_deg: 10.0,
+                theta_vane_hi_deg: 20.0,
+                mass_share: 0.5,
+            },
+            FlowShare {
+                theta_vane_lo_deg: 20.0,
+                theta_vane_hi_deg: 30.0,
+                mass_share: 0.5,
+            },
+        ];
+        let lines = [line(15.0, 10.0), line(25.0, 20.0)];
+        let (states, _) = smooth_outlets(&lines, &bins, 1.0, Sense::Ccw);
+        for s in &states {
+            let t = s.point_m.y.atan2(s.point_m.x).to_degrees();
+            let want = if t < 15.0 {
+                10.0
+            } else if t > 25.0 {
+                20.0
+            } else {
+                10.0 + (t - 15.0)
+            };
+            assert!(
+                (s.velocity_m_s.norm() - want).abs() < 1e-9,
+                "{t}: {}",
+                s.velocity_m_s.norm()
+            );
+        }
     }
 }
