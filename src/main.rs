@@ -72,6 +72,10 @@ enum Command {
         /// gravity's bend (docs/model.md §18).
         #[arg(long)]
         straight: bool,
+        /// Keep the `ambiguous` lines in trajectories.csv (flagged in its
+        /// `quality` column); the summary's statistics stay the `ok` ones'.
+        #[arg(long)]
+        all: bool,
     },
     /// Predict the spread pattern (tray test, CV, working width) from
     /// images or `measure` output directories.
@@ -227,7 +231,8 @@ fn main() -> ExitCode {
             out,
             no_refine,
             straight,
-        } => cmd::measure::run(&image, &rig, &out, no_refine, straight),
+            all,
+        } => cmd::measure::run(&image, &rig, &out, (no_refine, straight, all)),
         Command::Spread {
             inputs,
             rig,

@@ -93,7 +93,9 @@ pub use measure::{measure, measure_with};
 pub use options::{
     MAX_HOUGH_CELLS, MAX_HOUGH_VOTES, MAX_MIN_SEGMENT_PX, MAX_TRAJECTORIES, MeasureOptions,
 };
-pub use output::{Detection, Measurement, ProfileBin, StageTimings, Stats, Summary, Trajectory};
+pub use output::{
+    Detection, Measurement, ProfileBin, Quality, StageTimings, Stats, Summary, Trajectory,
+};
 pub use scratch::Scratch;
 
 /// The stages, for the benchmark only (`--features bench`): not a stable

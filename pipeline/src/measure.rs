@@ -10,7 +10,9 @@
 //! 5. the polar Hough transform about A_i, peak extraction and refinement;
 //! 6. the sub-pixel profile fit along each refined line and its ballistic
 //!    correction (gravity's bend, docs/model.md §18), then eq. 10, 11 and
-//!    18 and the outlet kinematics.
+//!    18 and the outlet kinematics;
+//! 7. each line's θ_out sd, overlap and quality ([`Assessment`]); the
+//!    ambiguous lines are dropped unless `keep_ambiguous`.
 //!
 //! [`measure`] uses fresh buffers; [`measure_with`] reuses a caller's
 //! [`Scratch`].
@@ -24,7 +26,7 @@ use crate::error::Error;
 use crate::gray::{BinaryImage, GrayImage};
 use crate::load::MAX_IMAGE_PIXELS;
 use crate::options::MeasureOptions;
-use crate::output::{Detection, Measurement, StageTimings, diagnostics, summarise};
+use crate::output::{Detection, Measurement, Quality, StageTimings, diagnostics, summarise};
 use crate::scratch::Scratch;
 use crate::stages::ballistic::Ballistic;
 use crate::stages::extract::extract;
@@ -34,6 +36,7 @@ use crate::stages::profile::{PlanePixels, member_points, profile_lines};
 use crate::stages::rectify::Plane;
 use crate::stages::ridges::{detect_lines, strength};
 use crate::stages::ring::Ring;
+use crate::stages::uncertainty::Assessment;
 use crate::stages::undistort::{UndistortMap, frame_points};
 
 /// Spacing of the undistortion map's nodes, raw pixels.
@@ -241,23 +244,23 @@ fn run(
     // 6. The profile fit, the ballistic correction, the geometry and kinematics of each line.
     let t = Instant::now();
     let kin = Kinematics::new(rig, frame, plane);
-    if opts.refine {
-        let samples = if opts.profile_fit {
-            profile_lines(
-                image,
-                &PlanePixels { lens, plane },
-                &frame,
-                &s.points,
-                &mut lines,
-            )
-        } else {
-            lines.iter().map(|l| member_points(&s.points, l)).collect()
-        };
-        if opts.ballistic {
-            Ballistic::new(rig, kin).correct_lines(&samples, &mut lines);
-        }
+    let (samples, profiled) = if opts.refine && opts.profile_fit {
+        profile_lines(
+            image,
+            &PlanePixels { lens, plane },
+            &frame,
+            &s.points,
+            &mut lines,
+        )
+    } else {
+        let members = lines.iter().map(|l| member_points(&s.points, l));
+        (members.collect(), vec![false; lines.len()])
+    };
+    if opts.refine && opts.ballistic {
+        Ballistic::new(rig, kin).correct_lines(&samples, &mut lines);
     }
-    let (trajectories, outside) = kin.trajectories(&lines);
+    let assessed = Assessment::of(&kin, &lines, &samples, &profiled);
+    let (mut trajectories, outside) = kin.trajectories(&lines, &assessed);
     timings.kinematics_ms = ms(t);
 
     let a = frame.center.0;
@@ -289,6 +292,9 @@ fn run(
         opts.max_trajectories,
     );
     let summary = summarise(&trajectories, opts.profile_bin_deg, detection);
+    if !opts.keep_ambiguous {
+        trajectories.retain(|t| t.quality == Quality::Ok);
+    }
     timings.total_ms = ms(t_all);
     Ok(Measurement {
         trajectories,

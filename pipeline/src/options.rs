@@ -55,6 +55,10 @@ pub struct MeasureOptions {
     /// local normal (from the filter's Hessian); `None` votes over the whole
     /// window of the outlet-angle bounds, as the paper does (slower).
     pub orientation_tol_deg: Option<f64>,
+    /// Keep the `ambiguous` trajectories in the result (flagged); false
+    /// keeps the `ok` ones only. The summary's statistics are the `ok`
+    /// ones' either way.
+    pub keep_ambiguous: bool,
 }
 
 impl Default for MeasureOptions {
@@ -81,6 +85,7 @@ impl Default for MeasureOptions {
             max_trajectories: 2000,
             profile_bin_deg: 10.0,
             orientation_tol_deg: Some(5.0),
+            keep_ambiguous: false,
         }
     }
 }

@@ -40,6 +40,33 @@ pub struct Trajectory {
     pub segment_ideal_px: [[f64; 2]; 2],
     /// Ejection point E in ideal pixels.
     pub ejection_point_ideal_px: [f64; 2],
+    /// Standard deviation of θ_out from the line fit's covariance and the
+    /// image's noise (stages::uncertainty), degrees.
+    pub theta_out_sd_deg: f64,
+    /// Other lines within the profile strip of this one's segment.
+    pub overlap: usize,
+    pub quality: Quality,
+}
+
+/// Whether a trajectory's line can be trusted (stages::uncertainty).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Quality {
+    /// Fitted to its own streak's profile, within the precision bound.
+    #[default]
+    Ok,
+    /// A neighbour crosses at a small angle, the profile fit failed or the
+    /// sd is large: the line may be a blend or a fragment.
+    Ambiguous,
+}
+
+impl Quality {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Quality::Ok => "ok",
+            Quality::Ambiguous => "ambiguous",
+        }
+    }
 }
 
 /// Mean, standard deviation (n − 1), min and max of one quantity; `None`
@@ -112,7 +139,10 @@ pub struct Detection {
 /// The summary of one measurement.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct Summary {
+    /// `ok` trajectories: the statistics and the profile are theirs.
     pub count: usize,
+    /// Trajectories flagged `ambiguous` (left out of the statistics).
+    pub ambiguous: usize,
     pub speed: Stats,
     pub v_r: Stats,
     pub v_t: Stats,
@@ -151,9 +181,15 @@ pub struct Measurement {
     pub binary: BinaryImage,
 }
 
-/// The summary of the trajectories: statistics, the profile in
-/// `bin_deg` wide bins of vane angle over [0, 360), and `detection`.
-pub fn summarise(t: &[Trajectory], bin_deg: f64, detection: Detection) -> Summary {
+/// The summary of the trajectories: statistics of the `ok` ones, the
+/// profile of theirs in `bin_deg` wide bins of vane angle over [0, 360),
+/// the count of ambiguous ones, and `detection`.
+pub fn summarise(all: &[Trajectory], bin_deg: f64, detection: Detection) -> Summary {
+    let t: Vec<Trajectory> = all
+        .iter()
+        .filter(|x| x.quality == Quality::Ok)
+        .cloned()
+        .collect();
     let col = |f: fn(&Trajectory) -> f64| t.iter().map(f).collect::<Vec<f64>>();
     let nbins = (360.0 / bin_deg).ceil() as usize;
     let profile = (0..nbins)
@@ -180,6 +216,7 @@ pub fn summarise(t: &[Trajectory], bin_deg: f64, detection: Detection) -> Summar
         .collect();
     Summary {
         count: t.len(),
+        ambiguous: all.len() - t.len(),
         speed: Stats::of(&col(|x| x.speed)),
         v_r: Stats::of(&col(|x| x.v_r)),
         v_t: Stats::of(&col(|x| x.v_t)),

@@ -24,7 +24,7 @@ use crate::output::{Measurement, StageTimings, Summary};
 use model::camera::{IdealPixel, Lens};
 
 /// Header of `trajectories.csv`.
-pub const CSV_HEADER: &str = "theta_vane_deg,theta_out_im_deg,theta_out_deg,omega_out_deg,v_r,v_t,v_k,speed,rho_px,theta_t_deg,pixels,rms_px,start_u_px,start_v_px,end_u_px,end_v_px,ejection_u_ideal_px,ejection_v_ideal_px";
+pub const CSV_HEADER: &str = "theta_vane_deg,theta_out_im_deg,theta_out_deg,omega_out_deg,v_r,v_t,v_k,speed,rho_px,theta_t_deg,pixels,rms_px,start_u_px,start_v_px,end_u_px,end_v_px,ejection_u_ideal_px,ejection_v_ideal_px,theta_out_sd_deg,overlap,quality";
 
 /// `trajectories.csv`.
 pub fn trajectories_csv(m: &Measurement) -> String {
@@ -32,7 +32,7 @@ pub fn trajectories_csv(m: &Measurement) -> String {
     s.push('\n');
     for t in &m.trajectories {
         s.push_str(&format!(
-            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.6},{},{}\n",
             t.theta_vane_deg,
             t.theta_out_im_deg,
             t.theta_out_deg,
@@ -51,6 +51,9 @@ pub fn trajectories_csv(m: &Measurement) -> String {
             t.segment_raw_px[1][1],
             t.ejection_point_ideal_px[0],
             t.ejection_point_ideal_px[1],
+            t.theta_out_sd_deg,
+            t.overlap,
+            t.quality.as_str(),
         ));
     }
     s

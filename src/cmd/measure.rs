@@ -1,4 +1,4 @@
-//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine] [--straight]`: measures one
+//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine] [--straight] [--all]`: measures one
 //! exposure and writes `trajectories.csv`, `summary.json`, `overlay.png`,
 //! `binary.png`, `velocity.svg` and `flow.csv` (the angular flow) into DIR, as one whole set (`outputs.json`
 //! beside them; see `outset`).
@@ -34,8 +34,7 @@ pub fn run(
     image: &Path,
     rig: &Path,
     out: &Path,
-    no_refine: bool,
-    straight: bool,
+    (no_refine, straight, all): (bool, bool, bool),
 ) -> anyhow::Result<ExitCode> {
     outset::check_listed(rig).context("--rig")?;
     if same_dir(image, rig) {
@@ -51,6 +50,7 @@ pub fn run(
     let opts = pipeline::MeasureOptions {
         refine: !no_refine,
         ballistic: !straight,
+        keep_ambiguous: all,
         ..pipeline::MeasureOptions::default()
     };
     let m = pipeline::measure(&img, &rig, &opts).context("measuring")?;
@@ -69,8 +69,10 @@ pub fn run(
     let s = &m.summary;
     match (s.speed.mean, s.speed.std) {
         (Some(mean), std) => println!(
-            "{} trajectories, speed {:.2} ± {:.2} m/s, {:.1} ms → {}",
+            "{} trajectories ({} ambiguous {}), speed {:.2} ± {:.2} m/s, {:.1} ms → {}",
             s.count,
+            s.ambiguous,
+            if all { "kept, flagged" } else { "left out" },
             mean,
             std.unwrap_or(0.0),
             m.timings_ms.total_ms,

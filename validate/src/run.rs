@@ -10,7 +10,7 @@ use model::pose::Rectification;
 use model::rig::Rig;
 use model::stats::mean;
 use nalgebra::Point2;
-use pipeline::{GrayImage, MeasureOptions, Measurement, Scratch, Trajectory};
+use pipeline::{GrayImage, MeasureOptions, Measurement, Quality, Scratch, Trajectory};
 use serde::{Deserialize, Serialize};
 use sim::render::camera::RigPose;
 use sim::render::{self, RenderedExposure};
@@ -156,6 +156,10 @@ pub struct Report {
     /// Strict scoring: one-to-one matches within 0.15° of θ_out and 0.5° of
     /// θ_vane ([`crate::strict`]).
     pub strict: StrictScore,
+    /// The same over the `ok` lines only (what `measure` writes without
+    /// `--all`).
+    #[serde(default)]
+    pub strict_ok: StrictScore,
     pub errors: ErrorSummary,
     /// Means over matched trajectories, true and measured.
     pub mean_speed_true: Option<f64>,
@@ -288,9 +292,13 @@ pub fn render_image(s: &Scenario, index: usize) -> Result<RenderedImage, Error> 
     })
 }
 
-/// One exposure measured from its image and a rig alone.
+/// One exposure measured from its image and a rig alone: `m` holds every
+/// line, the ambiguous ones included (validate scores them all: keeping
+/// the `ok` lines only costs far more recall than it gains precision, see
+/// README), `ok` the `ok` ones (for the `strict_ok` figures).
 struct Measured {
     m: Measurement,
+    ok: Vec<Trajectory>,
     pipeline_ms: f64,
 }
 
@@ -301,9 +309,19 @@ fn measure_image(
     scratch: &mut Scratch,
 ) -> Result<Measured, Error> {
     let t_measure = Instant::now();
-    let m = pipeline::measure_with(scratch, &x.image, rig, opts)?;
+    let every = MeasureOptions {
+        keep_ambiguous: true,
+        ..*opts
+    };
+    let m = pipeline::measure_with(scratch, &x.image, rig, &every)?;
     let pipeline_ms = t_measure.elapsed().as_secs_f64() * 1e3;
-    Ok(Measured { m, pipeline_ms })
+    let ok = m
+        .trajectories
+        .iter()
+        .filter(|t| t.quality == Quality::Ok)
+        .cloned()
+        .collect();
+    Ok(Measured { m, ok, pipeline_ms })
 }
 
 /// Where the truth is placed and the matching done: the plane of the rig
@@ -409,6 +427,7 @@ struct Gathered {
     all_speed: Vec<f64>,
     all_omega: Vec<f64>,
     strict: StrictGathered,
+    strict_ok: StrictGathered,
     first: Option<(GrayImage, Measurement)>,
 }
 
@@ -419,13 +438,14 @@ struct StrictGathered {
     errors_deg: Vec<f64>,
     matched_vane_deg: Vec<f64>,
     detectable_vane_deg: Vec<f64>,
+    /// error / sd of each strict match.
+    z: Vec<f64>,
 }
 
 impl StrictGathered {
     /// One exposure: every measured line against every detectable streak.
-    fn add(&mut self, m: &Measurement, items: &[TruthItem], detectable: &[usize]) {
-        let lines: Vec<Angles> = m
-            .trajectories
+    fn add(&mut self, trajectories: &[Trajectory], items: &[TruthItem], detectable: &[usize]) {
+        let lines: Vec<Angles> = trajectories
             .iter()
             .map(|t| Angles {
                 theta_out_deg: t.theta_out_deg,
@@ -440,8 +460,9 @@ impl StrictGathered {
             })
             .collect();
         for (i, j) in strict_pairs(&lines, &truths, &StrictOptions::default()) {
-            self.errors_deg
-                .push(lines[i].theta_out_deg - truths[j].theta_out_deg);
+            let e = lines[i].theta_out_deg - truths[j].theta_out_deg;
+            self.errors_deg.push(e);
+            self.z.push(e / trajectories[i].theta_out_sd_deg);
             self.matched_vane_deg.push(lines[i].theta_vane_deg);
         }
         self.lines += lines.len();
@@ -457,6 +478,7 @@ impl StrictGathered {
             self.lines,
             &StrictOptions::default(),
         )
+        .with_z(&self.z)
     }
 }
 
@@ -475,7 +497,8 @@ impl Gathered {
                 .iter()
                 .map(|&i| false_detection(index, &m.trajectories[i])),
         );
-        self.strict.add(m, items, &mt.detectable);
+        self.strict.add(&m.trajectories, items, &mt.detectable);
+        self.strict_ok.add(&measured.ok, items, &mt.detectable);
         self.all_speed
             .extend(m.trajectories.iter().map(|t| t.speed));
         self.all_omega
@@ -543,6 +566,7 @@ impl Gathered {
             false_detections: sum(|i| i.false_detections),
             duplicates: sum(|i| i.duplicates),
             strict: self.strict.score(),
+            strict_ok: self.strict_ok.score(),
             errors: error_summary(&pairs),
             mean_speed_true: mean(&column(&pairs, |p| p.speed_true)),
             mean_speed_measured: mean(&column(&pairs, |p| p.speed_true.map(|_| p.speed_measured))),
@@ -726,6 +750,9 @@ mod tests {
             segment_raw_px: [[0.0; 2]; 2],
             segment_ideal_px: [[0.0; 2]; 2],
             ejection_point_ideal_px: [0.0; 2],
+            theta_out_sd_deg: 0.0,
+            overlap: 0,
+            quality: Default::default(),
         };
         let p = pair_error(3, &t, &tr);
         assert_eq!((p.exposure, p.truth_id, p.pixels), (3, 7, 99));

@@ -234,6 +234,10 @@ pub struct StrictScore {
     /// Share of the true flow sector's vane-angle bins that hold enough
     /// matched lines.
     pub coverage: f64,
+    /// Standard deviation of error / θ_out sd over the strict matches: 1
+    /// when the reported sd is honest (0 without two matches).
+    #[serde(default)]
+    pub z_sd: f64,
 }
 
 impl StrictScore {
@@ -261,6 +265,17 @@ impl StrictScore {
             theta_out_p95_deg: percentile(&abs, 0.95),
             theta_out_max_deg: abs.last().copied().unwrap_or(0.0),
             coverage: coverage(matched_vane_deg, detectable_vane_deg, o),
+            z_sd: 0.0,
+        }
+    }
+}
+
+impl StrictScore {
+    /// The score with `z_sd` of the matches' error / sd values.
+    pub fn with_z(self, z: &[f64]) -> StrictScore {
+        StrictScore {
+            z_sd: model::stats::sd(z).unwrap_or(0.0),
+            ..self
         }
     }
 }

@@ -21,6 +21,9 @@ fn trajectory(theta_vane_deg: f64, theta_out_deg: f64, v_h: f64) -> Trajectory {
         segment_raw_px: [[0.0; 2]; 2],
         segment_ideal_px: [[0.0; 2]; 2],
         ejection_point_ideal_px: [0.0; 2],
+        theta_out_sd_deg: 0.0,
+        overlap: 0,
+        quality: Default::default(),
     }
 }
 

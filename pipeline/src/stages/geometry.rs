@@ -20,7 +20,8 @@ use model::rig::Rig;
 use super::PolarLine;
 use super::extract::FittedLine;
 use super::rectify::Plane;
-use crate::output::Trajectory;
+use super::uncertainty::Assessment;
+use crate::output::{Quality, Trajectory};
 
 /// The eq. 10–11 and eq. 18 geometry of a line in the ccw frame seen from
 /// above (ideal pixels, origin A_i).
@@ -87,17 +88,32 @@ impl Kinematics {
         }
     }
 
-    /// The trajectory of one line, or `None` when its ρ is outside
-    /// (0, r_vane_px) (no ejection point on the vane circle).
-    pub fn trajectory(&self, fitted: &FittedLine) -> Option<Trajectory> {
-        let line = &fitted.line;
+    /// θ_out of a line (eqs. 10 and 18), radians, or `None` when its ρ is
+    /// outside (0, r_vane_px).
+    pub fn theta_out(&self, line: &PolarLine) -> Option<f64> {
         let rho = line.rho();
         if !(rho > 0.0 && rho < self.r_vane_px) {
             return None;
         }
         let g = line_geometry(line, self.r_vane_px, self.principal);
+        Some(concave_correction(
+            &self.vane,
+            g.theta_out_im,
+            g.y_et_p_px,
+            self.f_over_dp,
+        ))
+    }
+
+    /// The trajectory of one line, or `None` when its ρ is outside
+    /// (0, r_vane_px) (no ejection point on the vane circle). Its sd,
+    /// overlap and quality are unassessed (NaN, 0, ok): see
+    /// [`Kinematics::trajectories`].
+    pub fn trajectory(&self, fitted: &FittedLine) -> Option<Trajectory> {
+        let line = &fitted.line;
+        let rho = line.rho();
+        let theta_out = self.theta_out(line)?;
+        let g = line_geometry(line, self.r_vane_px, self.principal);
         let theta_o = g.theta_out_im;
-        let theta_out = concave_correction(&self.vane, theta_o, g.y_et_p_px, self.f_over_dp);
         let vel = outlet_from_theta_out(&self.vane, self.omega, theta_out);
         let omega_out = omega_out_from_theta_out(&self.vane, theta_out);
         let theta_vane = self
@@ -134,14 +150,31 @@ impl Kinematics {
             segment_raw_px: [raw(seg_ideal[0]), raw(seg_ideal[1])],
             segment_ideal_px: seg_ideal,
             ejection_point_ideal_px: ideal(g.ejection),
+            theta_out_sd_deg: f64::NAN,
+            overlap: 0,
+            quality: Quality::Ok,
         })
     }
 
-    /// The trajectories of the lines, sorted by vane angle (then ρ), and
-    /// the number of lines dropped for a ρ outside (0, r_vane_px).
-    pub fn trajectories(&self, lines: &[FittedLine]) -> (Vec<Trajectory>, usize) {
-        let mut trajectories: Vec<Trajectory> =
-            lines.iter().filter_map(|l| self.trajectory(l)).collect();
+    /// The trajectories of the lines with their assessments (`assessed[k]`
+    /// line k's), sorted by vane angle (then ρ), and the number of lines
+    /// dropped for a ρ outside (0, r_vane_px).
+    pub fn trajectories(
+        &self,
+        lines: &[FittedLine],
+        assessed: &[Assessment],
+    ) -> (Vec<Trajectory>, usize) {
+        let mut trajectories: Vec<Trajectory> = lines
+            .iter()
+            .zip(assessed)
+            .filter_map(|(l, a)| {
+                let mut t = self.trajectory(l)?;
+                t.theta_out_sd_deg = a.theta_out_sd_deg;
+                t.overlap = a.overlap;
+                t.quality = a.quality;
+                Some(t)
+            })
+            .collect();
         trajectories.sort_by(|p, q| {
             p.theta_vane_deg
                 .total_cmp(&q.theta_vane_deg)

@@ -26,6 +26,7 @@ pub mod profile;
 pub mod rectify;
 pub mod ridges;
 pub mod ring;
+pub mod uncertainty;
 pub mod undistort;
 
 use model::frame::{DiscPoint, Line};

@@ -260,7 +260,7 @@ fn slices(
 /// The weighted least-squares quadratic `y ≈ c₀ + c₁ x + c₂ x²` of the
 /// points, `x` centred on its weighted mean for conditioning; the
 /// coefficients are returned for the original `x`.
-fn quadratic(xy: &[(f64, f64)], w: &[f64]) -> Option<[f64; 3]> {
+pub(crate) fn quadratic(xy: &[(f64, f64)], w: &[f64]) -> Option<[f64; 3]> {
     let sw: f64 = w.iter().sum();
     let m = xy.iter().zip(w).map(|((x, _), w)| w * x).sum::<f64>() / sw;
     let mut a = nalgebra::Matrix3::zeros();
@@ -373,15 +373,15 @@ pub const CROWD_RADIUS_PX: f64 = 4.0;
 
 /// Every line profiled in place (its line; its λ range stays the members',
 /// where the streak's pixels are); returns each line's samples for the
-/// ballistic correction: the slice centres, or the member pixels of a line
-/// the profile could not fit.
+/// ballistic correction — the slice centres, or the member pixels of a line
+/// the profile could not fit — and whether the profile fitted it.
 pub fn profile_lines(
     image: &GrayImage,
     px: &PlanePixels,
     frame: &DiscFrame,
     points: &[FramePoint],
     lines: &mut [FittedLine],
-) -> Vec<Vec<FramePoint>> {
+) -> (Vec<Vec<FramePoint>>, Vec<bool>) {
     let near = neighbours(lines, CROWD_RADIUS_PX);
     lines
         .iter_mut()
@@ -390,12 +390,12 @@ pub fn profile_lines(
             |(l, others)| match profile_line(image, px, frame, l, others) {
                 Some((line, pts)) => {
                     l.line = line;
-                    pts
+                    (pts, true)
                 }
-                None => member_points(points, l),
+                None => (member_points(points, l), false),
             },
         )
-        .collect()
+        .unzip()
 }
 
 /// The member pixels of a line, as its samples.

@@ -1,0 +1,176 @@
+//! How far each line can be trusted (issue 10 item 4): the standard
+//! deviation of its θ_out, how many other lines share its strip, and its
+//! [`Quality`].
+//!
+//! The line is the weighted principal axis of its samples (the profile's
+//! slice centres, or the member pixels where the profile fit failed). Its
+//! covariance in (θ_T, ρ) is that of a weighted least-squares line about
+//! the samples' centroid — the rotation φ with variance s²/Σw(λ − λ̄)², the
+//! offset δ with variance s²/Σw, independent — moved to A_i's origin
+//! (ρ = δ + λ̄ φ). The scale s² is the reduced χ² of the samples about a
+//! quadratic in λ (the quadratic takes up gravity's bend, which the
+//! ballistic correction models): the slice weights are precisions from the
+//! image's own pooled noise, so s² ≈ 1 for a clean streak and s² > 1 says
+//! the slices scatter more than their noise (a neighbour, a blend); the
+//! member pixels' weights are line strengths, not precisions, so theirs is
+//! scaled by s² whatever its value. [`Assessment::of`] propagates the
+//! covariance through eqs. 10 and 18 by central differences of
+//! [`Kinematics::theta_out`] — the one function that turns a line into
+//! θ_out. A floor for the model's residual (drag, which the ballistic
+//! model leaves out, and the pixel-phase bias of the cross profiles) is
+//! added in quadrature.
+
+use nalgebra::{Matrix2, Vector2};
+
+use super::crowding::neighbours;
+use super::extract::FittedLine;
+use super::geometry::Kinematics;
+use super::profile::{CROWD_RADIUS_PX, quadratic};
+use super::{FramePoint, PolarLine};
+use crate::output::Quality;
+
+/// A line whose neighbour crosses it at less than this angle (degrees) is
+/// ambiguous: the two ridges run together over tens of pixels, so either
+/// line may be a blend of both.
+pub const SMALL_CROSSING_DEG: f64 = 2.0;
+
+/// A line whose θ_out sd passes this (degrees) is ambiguous: a fragment or
+/// a line the profile fit could not follow.
+pub const MAX_SD_DEG: f64 = 0.05;
+
+/// Added in quadrature to every sd, degrees: the model's residual
+/// (the drag the ballistic correction leaves out, the cross profile's
+/// pixel-phase bias), which no noise estimate sees.
+pub const SD_FLOOR_DEG: f64 = 0.0015;
+
+/// Steps of the central differences, radians and pixels.
+const STEP_THETA_RAD: f64 = 1e-6;
+const STEP_RHO_PX: f64 = 1e-4;
+
+/// The covariance of a line's (θ_T, ρ), radians and pixels, from the
+/// samples it was fitted to; `calibrated` when their weights are
+/// precisions (the profile's slices). `None` for fewer than 4 samples or
+/// a degenerate spread.
+pub fn line_covariance(
+    samples: &[FramePoint],
+    line: &PolarLine,
+    calibrated: bool,
+) -> Option<Matrix2<f64>> {
+    let n = samples.len();
+    if n < 4 {
+        return None;
+    }
+    let l = &line.line;
+    let le: Vec<(f64, f64)> = samples
+        .iter()
+        .map(|p| (l.along(p.pos), l.distance(p.pos)))
+        .collect();
+    let w: Vec<f64> = samples.iter().map(|p| p.w).collect();
+    let sw: f64 = w.iter().sum();
+    let lam_bar = le.iter().zip(&w).map(|((x, _), w)| w * x).sum::<f64>() / sw;
+    let sll: f64 = le
+        .iter()
+        .zip(&w)
+        .map(|((x, _), w)| w * (x - lam_bar).powi(2))
+        .sum();
+    let q = quadratic(&le, &w)?;
+    let chi2: f64 = le
+        .iter()
+        .zip(&w)
+        .map(|(&(x, e), w)| w * (e - (q[0] + q[1] * x + q[2] * x * x)).powi(2))
+        .sum();
+    let s2 = chi2 / (n - 3) as f64;
+    let scale = if calibrated { s2.max(1.0) } else { s2 };
+    if !(sw > 0.0 && sll > 0.0 && scale.is_finite()) {
+        return None;
+    }
+    let var_phi = scale / sll;
+    let var_delta = scale / sw;
+    Some(Matrix2::new(
+        var_phi,
+        lam_bar * var_phi,
+        lam_bar * var_phi,
+        var_delta + lam_bar * lam_bar * var_phi,
+    ))
+}
+
+/// What one line's assessment found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Assessment {
+    pub theta_out_sd_deg: f64,
+    /// Other lines within [`CROWD_RADIUS_PX`] of the segment.
+    pub overlap: usize,
+    /// Smallest angle at which one of them crosses, degrees (90 alone).
+    pub min_crossing_deg: f64,
+    pub quality: Quality,
+}
+
+impl Assessment {
+    /// The sd of θ_out of `line` with covariance `cov` in (θ_T, ρ),
+    /// degrees, the floor included; infinite where θ_out is undefined.
+    pub fn theta_out_sd_deg(kin: &Kinematics, line: &PolarLine, cov: &Matrix2<f64>) -> f64 {
+        let at =
+            |dt: f64, dr: f64| kin.theta_out(&PolarLine::new(line.theta_t + dt, line.rho() + dr));
+        let diff = |a: Option<f64>, b: Option<f64>, h: f64| Some((a? - b?) / (2.0 * h));
+        let (Some(jt), Some(jr)) = (
+            diff(
+                at(STEP_THETA_RAD, 0.0),
+                at(-STEP_THETA_RAD, 0.0),
+                STEP_THETA_RAD,
+            ),
+            diff(at(0.0, STEP_RHO_PX), at(0.0, -STEP_RHO_PX), STEP_RHO_PX),
+        ) else {
+            return f64::INFINITY;
+        };
+        let j = Vector2::new(jt, jr);
+        let var = (j.transpose() * cov * j)[(0, 0)];
+        (var.max(0.0).sqrt().to_degrees()).hypot(SD_FLOOR_DEG)
+    }
+
+    /// Every line assessed: `samples[k]` are line k's (the profile's slice
+    /// centres when `profiled[k]`, else its member pixels).
+    pub fn of(
+        kin: &Kinematics,
+        lines: &[FittedLine],
+        samples: &[Vec<FramePoint>],
+        profiled: &[bool],
+    ) -> Vec<Assessment> {
+        let near = neighbours(lines, CROWD_RADIUS_PX);
+        lines
+            .iter()
+            .zip(samples)
+            .zip(profiled)
+            .zip(&near)
+            .map(|(((l, s), &prof), nb)| {
+                let sd = line_covariance(s, &l.line, prof)
+                    .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c));
+                let d = l.line.line.direction();
+                let min_crossing_deg = nb
+                    .segments
+                    .iter()
+                    .map(|&(a, b)| {
+                        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                        let c = (d.x * dx + d.y * dy).abs() / dx.hypot(dy);
+                        c.min(1.0).acos().to_degrees()
+                    })
+                    .fold(90.0, f64::min);
+                let overlap = nb.segments.len();
+                let crossed = overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
+                let quality = if !prof || crossed || !(sd <= MAX_SD_DEG) {
+                    Quality::Ambiguous
+                } else {
+                    Quality::Ok
+                };
+                Assessment {
+                    theta_out_sd_deg: sd,
+                    overlap,
+                    min_crossing_deg,
+                    quality,
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,209 @@
+use super::*;
+use crate::stages::extract::{Refinement, principal_axis};
+use crate::stages::rectify::Plane;
+use model::frame::{DiscFrame, DiscPoint};
+use model::rig::Rig;
+use nalgebra::Point2;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// The points of `line` at λ = lam.0, lam.0 + 1, …, lam.1, each moved
+/// along the normal by `noise(k)`, with weight `w`.
+fn samples(
+    line: &PolarLine,
+    lam: (f64, f64),
+    w: f64,
+    mut noise: impl FnMut() -> f64,
+) -> Vec<FramePoint> {
+    let n = line.line.normal.into_inner();
+    let mut out = Vec::new();
+    let mut l = lam.0;
+    while l <= lam.1 {
+        let p = line.line.point_at(l).0 + n * noise();
+        out.push(FramePoint {
+            pos: DiscPoint(p),
+            w,
+            normal: None,
+        });
+        l += 1.0;
+    }
+    out
+}
+
+fn sd(v: &[f64]) -> f64 {
+    model::stats::sd(v).unwrap()
+}
+
+/// Monte Carlo over noise seeds: slice centres with a known Gaussian
+/// noise (σ = 0.3 px, weights 1/σ²) along a 200 px line far from the
+/// origin; the spread of the fitted θ_T and ρ matches the covariance's sd
+/// within 20 % (and their correlation the covariance's sign and size).
+#[test]
+fn covariance_matches_the_spread_of_fits() {
+    let truth = PolarLine::new(0.7, 120.0);
+    let sigma = 0.3;
+    let normal = Normal::new(0.0, sigma).unwrap();
+    let (mut th, mut rho, mut pred_t, mut pred_r) = (vec![], vec![], vec![], vec![]);
+    for seed in 0..400u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let pts = samples(&truth, (150.0, 350.0), 1.0 / (sigma * sigma), || {
+            normal.sample(&mut rng)
+        });
+        let idx: Vec<usize> = (0..pts.len()).collect();
+        let Refinement::Refined(fit) = principal_axis(&pts, &idx) else {
+            panic!("fit failed");
+        };
+        let c = line_covariance(&pts, &fit, true).unwrap();
+        th.push(fit.theta_t);
+        rho.push(fit.rho());
+        pred_t.push(c[(0, 0)].sqrt());
+        pred_r.push(c[(1, 1)].sqrt());
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    // Closed form: var φ = σ²/Σ(λ − λ̄)² with λ = 150…350 (201 points).
+    let n: f64 = 201.0;
+    let sll = n * (n * n - 1.0) / 12.0;
+    let closed_t = sigma / sll.sqrt();
+    let ratio_t = sd(&th) / closed_t;
+    let ratio_r = sd(&rho) / mean(&pred_r);
+    assert!(
+        (0.8..1.2).contains(&ratio_t),
+        "θ_T spread / closed form {ratio_t}"
+    );
+    assert!((sd(&th) / mean(&pred_t) - 1.0).abs() < 0.2);
+    assert!(
+        (0.8..1.2).contains(&ratio_r),
+        "ρ spread / predicted {ratio_r}"
+    );
+    // ρ's sd is dominated by the lever arm: λ̄ = 250 px times φ's sd.
+    assert!((mean(&pred_r) / (250.0 * closed_t) - 1.0).abs() < 0.1);
+}
+
+/// With line-strength weights (not precisions) the scale comes from the
+/// residuals: doubling every weight leaves the covariance unchanged.
+#[test]
+fn uncalibrated_weights_are_scaled_by_their_residuals() {
+    let line = PolarLine::new(1.1, 80.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let normal = Normal::new(0.0, 0.5).unwrap();
+    let noise: Vec<f64> = (0..300).map(|_| normal.sample(&mut rng)).collect();
+    let mut k = 0;
+    let a = samples(&line, (50.0, 250.0), 1.0, || {
+        k += 1;
+        noise[k - 1]
+    });
+    let b: Vec<FramePoint> = a.iter().map(|p| FramePoint { w: 2.0, ..*p }).collect();
+    let (ca, cb) = (
+        line_covariance(&a, &line, false).unwrap(),
+        line_covariance(&b, &line, false).unwrap(),
+    );
+    assert!((ca - cb).norm() < 1e-9 * ca.norm());
+    // Calibrated weights of 1 claim σ = 1 px, larger than the 0.5 px
+    // scatter: the covariance is then the weights' own (scale 1).
+    let cc = line_covariance(&a, &line, true).unwrap();
+    assert!(cc[(0, 0)] > 3.0 * ca[(0, 0)]);
+    assert!(line_covariance(&a[..3], &line, true).is_none());
+}
+
+fn rig() -> Rig {
+    Rig::from_toml_str(model::rig::EXAMPLE_RIG).unwrap()
+}
+
+/// A line leaving the vane circle at θ_vane ≈ `theta_t + θ_out_im`, its
+/// members from λ_E to λ_E + 250 px.
+fn fitted(line: PolarLine, lam: (f64, f64)) -> FittedLine {
+    FittedLine {
+        line,
+        members: vec![],
+        lam_min: lam.0,
+        lam_max: lam.1,
+        rms_px: 0.0,
+    }
+}
+
+/// A literal crossing pair: two lines crossing in the middle of their
+/// segments at 1° are both ambiguous, with overlap 1; at 20° (the other way, so both meet the vane circle) both are ok
+/// (overlap 1); a line whose profile failed is ambiguous whatever its
+/// neighbours; an isolated profiled line is ok, its sd ∝ the slices' σ.
+#[test]
+fn quality_of_a_crossing_pair() {
+    let rig = rig();
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let r = kin.r_vane_px;
+    let a = PolarLine::new(0.5, 0.5 * r);
+    let lam_e = r * (0.5f64).acos().sin();
+    let lam_a = (lam_e, lam_e + 250.0);
+    let mid: Point2<f64> = a.line.point_at(lam_e + 125.0).0;
+    let crossing = |deg: f64| {
+        let t = 0.5 + deg.to_radians();
+        let rho = mid.x * t.cos() + mid.y * t.sin();
+        let b = PolarLine::new(t, rho);
+        let lm = b.line.along(DiscPoint(mid));
+        (b, (lm - 125.0, lm + 125.0))
+    };
+    let run = |deg: f64, profiled: [bool; 2]| {
+        let (b, lam_b) = crossing(deg);
+        let lines = [fitted(a, lam_a), fitted(b, lam_b)];
+        let s = [
+            samples(&a, lam_a, 100.0, || 0.0),
+            samples(&b, lam_b, 100.0, || 0.0),
+        ];
+        Assessment::of(&kin, &lines, &s, &profiled)
+    };
+    let close = run(1.0, [true, true]);
+    assert_eq!(close.len(), 2);
+    for x in &close {
+        assert_eq!((x.overlap, x.quality), (1, Quality::Ambiguous));
+        assert!((x.min_crossing_deg - 1.0).abs() < 1e-6);
+    }
+    let wide = run(-20.0, [true, true]);
+    for x in &wide {
+        assert_eq!((x.overlap, x.quality), (1, Quality::Ok));
+        assert!((x.min_crossing_deg - 20.0).abs() < 1e-6);
+    }
+    let failed = run(-20.0, [false, true]);
+    assert_eq!(failed[0].quality, Quality::Ambiguous);
+    assert_eq!(failed[1].quality, Quality::Ok);
+    let alone = |w: f64| {
+        Assessment::of(
+            &kin,
+            &[fitted(a, lam_a)],
+            &[samples(&a, lam_a, w, || 0.0)],
+            &[true],
+        )[0]
+    };
+    let (x1, x4) = (alone(100.0), alone(400.0));
+    assert_eq!((x1.overlap, x1.quality), (0, Quality::Ok));
+    // Slice precisions 4× as high halve the fit's part of the sd.
+    let fit = |x: Assessment| (x.theta_out_sd_deg.powi(2) - SD_FLOOR_DEG.powi(2)).sqrt();
+    assert!((fit(x1) / fit(x4) - 2.0).abs() < 1e-6);
+}
+
+/// The propagation through eqs. 10 and 18: on a flat disc θ_out = θ_out_im
+/// = acos(ρ / r), so a covariance in ρ alone gives sd = σ_ρ / (r sin θ_out)
+/// (the floor added in quadrature).
+#[test]
+fn flat_disc_propagation_is_the_closed_form() {
+    let mut rig = rig();
+    rig.disc.cone_angle_deg = 0.0;
+    rig.disc.vane_pitch_deg = 0.0;
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let r = kin.r_vane_px;
+    let line = PolarLine::new(1.0, 0.4 * r);
+    let sigma_rho = 0.05;
+    let cov = Matrix2::new(0.0, 0.0, 0.0, sigma_rho * sigma_rho);
+    let th = (0.4f64).acos();
+    let want = (sigma_rho / (r * th.sin()))
+        .to_degrees()
+        .hypot(SD_FLOOR_DEG);
+    let got = Assessment::theta_out_sd_deg(&kin, &line, &cov);
+    assert!((got / want - 1.0).abs() < 1e-5, "{got} vs {want}");
+    // No ejection point: no sd.
+    let outside = PolarLine::new(1.0, 1.5 * r);
+    assert!(Assessment::theta_out_sd_deg(&kin, &outside, &cov).is_infinite());
+}
