@@ -245,21 +245,22 @@ fn run(
     let t = Instant::now();
     let kin = Kinematics::new(rig, frame, plane);
     let (samples, profiled) = if opts.refine && opts.profile_fit {
-        profile_lines(
+        let (samples, profiled) = profile_lines(
             image,
             &PlanePixels { lens, plane },
             &frame,
             &s.points,
             &mut lines,
-        )
+        );
+        (samples, Some(profiled))
     } else {
         let members = lines.iter().map(|l| member_points(&s.points, l));
-        (members.collect(), vec![false; lines.len()])
+        (members.collect(), None)
     };
     if opts.refine && opts.ballistic {
         Ballistic::new(rig, kin).correct_lines(&samples, &mut lines);
     }
-    let assessed = Assessment::of(&kin, &lines, &samples, &profiled);
+    let assessed = Assessment::of(&kin, &lines, &samples, profiled.as_deref(), &binary);
     let (mut trajectories, outside) = kin.trajectories(&lines, &assessed);
     timings.kinematics_ms = ms(t);
 

@@ -36,6 +36,10 @@ fn opts() -> MeasureOptions {
     MeasureOptions {
         min_segment_px: 16,
         peak_k: 1.0,
+        // The lines of these 48 px images are too short for the profile
+        // fit (fewer than MIN_SLICES slices) and so `ambiguous`: kept, the
+        // geometry is what is tested.
+        keep_ambiguous: true,
         ..MeasureOptions::default()
     }
 }
@@ -195,6 +199,15 @@ fn line_cut_by_the_ring_edge() {
     let t = &m.trajectories[0];
     assert_line(t, 90.0, 20.0, 60.0);
     assert_eq!(t.pixels, 20);
+    // 20 px: too short for the profile fit's 20 slices after its end trim.
+    assert_eq!(t.quality, crate::Quality::Ambiguous);
+    let ok_only = MeasureOptions {
+        keep_ambiguous: false,
+        ..opts()
+    };
+    let m2 = measure(&img, &rig([70.0, 44.0], 40.0, 51.5), &ok_only).unwrap();
+    assert!(m2.trajectories.is_empty());
+    assert_eq!((m2.summary.count, m2.summary.ambiguous), (0, 1));
     let [s0, s1] = t.segment_ideal_px;
     assert!(
         (s0[0] - 22.0).abs() < 1e-3 && (s0[1] - 24.0).abs() < 1e-3,

@@ -27,7 +27,9 @@ use super::extract::FittedLine;
 use super::geometry::Kinematics;
 use super::profile::{CROWD_RADIUS_PX, quadratic};
 use super::{FramePoint, PolarLine};
+use crate::gray::BinaryImage;
 use crate::output::Quality;
+use model::frame::DiscPoint;
 
 /// A line whose neighbour crosses it at less than this angle (degrees) is
 /// ambiguous: the two ridges run together over tens of pixels, so either
@@ -42,6 +44,18 @@ pub const MAX_SD_DEG: f64 = 0.05;
 /// (the drag the ballistic correction leaves out, the cross profile's
 /// pixel-phase bias), which no noise estimate sees.
 pub const SD_FLOOR_DEG: f64 = 0.0015;
+
+/// The confusion terms, degrees per unit of strip occupancy, added in
+/// quadrature: one for the line's own strip ([`strip_occupancy`]), one for
+/// the image's mean over its lines (streaks coincident with the line, or
+/// crossing it within its own ridge, occupy no strip beside it but are as
+/// frequent as the image is crowded). Neither the slice noise nor the χ²
+/// sees a neighbour the profile fit locks onto or blends with. Fitted so
+/// that error / sd has a standard deviation of 1 over validate's strict
+/// matches of paper-concave-kcl at × 0.05, 0.25, 1 and 4 (0.98, 1.06,
+/// 0.94, 0.98 there, 4 exposures each; README).
+pub const K_STRIP_DEG: f64 = 0.36;
+pub const K_IMAGE_DEG: f64 = 0.36;
 
 /// Steps of the central differences, radians and pixels.
 const STEP_THETA_RAD: f64 = 1e-6;
@@ -94,6 +108,47 @@ pub fn line_covariance(
     ))
 }
 
+/// The strip beside a line where other streaks' ridges are counted:
+/// offsets beyond the line's own ridge (its pixels lie within a pixel of
+/// it) up to the profile slices' half width, pixels.
+const STRIP_PX: (f64, f64) = (2.0, 6.0);
+
+/// The share of the strip beside `line` over its members' λ range that
+/// holds line pixels of `binary`: how much of its profile window other
+/// streaks occupy, whether or not they were extracted as lines.
+pub fn strip_occupancy(binary: &BinaryImage, kin: &Kinematics, l: &FittedLine) -> f64 {
+    let line = &l.line.line;
+    let n = line.normal.into_inner();
+    let (w, h) = (binary.width as i64, binary.height as i64);
+    let (mut hit, mut all) = (0usize, 0usize);
+    let mut lam = l.lam_min;
+    while lam <= l.lam_max {
+        let c = line.point_at(lam).0;
+        let mut o = STRIP_PX.0;
+        while o <= STRIP_PX.1 {
+            for side in [-1.0, 1.0] {
+                let p = DiscPoint(c + n * (side * o));
+                let r = kin
+                    .lens
+                    .raw_from_ideal(kin.plane.ideal_point(kin.frame.to_ideal(p)))
+                    .0;
+                let (u, v) = (r.x.round() as i64, r.y.round() as i64);
+                if u >= 0 && v >= 0 && u < w && v < h {
+                    all += 1;
+                    hit += (binary.data[(v * w + u) as usize] != 0) as usize;
+                }
+            }
+            o += 1.0;
+        }
+        lam += 1.0;
+    }
+    if all == 0 {
+        0.0
+    } else {
+        hit as f64 / all as f64
+    }
+}
+
 /// What one line's assessment found.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Assessment {
@@ -128,22 +183,34 @@ impl Assessment {
     }
 
     /// Every line assessed: `samples[k]` are line k's (the profile's slice
-    /// centres when `profiled[k]`, else its member pixels).
+    /// centres when `profiled[k]`, else its member pixels); `profiled` is
+    /// `None` when the profile fit was not run (`--no-refine`, or the
+    /// options turn it off), which then flags no line.
     pub fn of(
         kin: &Kinematics,
         lines: &[FittedLine],
         samples: &[Vec<FramePoint>],
-        profiled: &[bool],
+        profiled: Option<&[bool]>,
+        binary: &BinaryImage,
     ) -> Vec<Assessment> {
         let near = neighbours(lines, CROWD_RADIUS_PX);
+        let occupancy: Vec<f64> = lines
+            .iter()
+            .map(|l| strip_occupancy(binary, kin, l))
+            .collect();
+        let image = model::stats::mean(&occupancy).unwrap_or(0.0);
         lines
             .iter()
             .zip(samples)
-            .zip(profiled)
+            .enumerate()
+            .map(|(k, x)| (x, profiled.map(|p| p[k])))
             .zip(&near)
-            .map(|(((l, s), &prof), nb)| {
-                let sd = line_covariance(s, &l.line, prof)
-                    .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c));
+            .zip(&occupancy)
+            .map(|((((l, s), prof), nb), &occ)| {
+                let sd = line_covariance(s, &l.line, prof == Some(true))
+                    .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c))
+                    .hypot(K_STRIP_DEG * occ)
+                    .hypot(K_IMAGE_DEG * image);
                 let d = l.line.line.direction();
                 let min_crossing_deg = nb
                     .segments
@@ -156,7 +223,7 @@ impl Assessment {
                     .fold(90.0, f64::min);
                 let overlap = nb.segments.len();
                 let crossed = overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
-                let quality = if !prof || crossed || !(sd <= MAX_SD_DEG) {
+                let quality = if prof == Some(false) || crossed || sd.is_nan() || sd > MAX_SD_DEG {
                     Quality::Ambiguous
                 } else {
                     Quality::Ok

@@ -1,4 +1,5 @@
 use super::*;
+use crate::gray::BinaryImage;
 use crate::stages::extract::{Refinement, principal_axis};
 use crate::stages::rectify::Plane;
 use model::frame::{DiscFrame, DiscPoint};
@@ -106,6 +107,44 @@ fn uncalibrated_weights_are_scaled_by_their_residuals() {
     assert!(line_covariance(&a[..3], &line, true).is_none());
 }
 
+/// A binary image of the rig's size without line pixels.
+fn empty(rig: &Rig) -> BinaryImage {
+    BinaryImage::new(rig.image.width_px, rig.image.height_px)
+}
+
+/// Line pixels set along a parallel 4 px beside a line occupy one of the
+/// strip's ten offsets (2…6 px on either side) at every λ; pixels on the
+/// line's own ridge (1 px off) occupy almost none of it.
+#[test]
+fn strip_occupancy_counts_a_parallel_neighbour() {
+    let rig = rig();
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
+    let l = fitted(line, (300.0, 500.0));
+    let mark = |offset: f64| {
+        let mut b = empty(&rig);
+        let n = line.line.normal.into_inner();
+        for k in 0..=200 {
+            let p = DiscPoint(line.line.point_at(300.0 + k as f64).0 + n * offset);
+            let r = kin
+                .lens
+                .raw_from_ideal(kin.plane.ideal_point(kin.frame.to_ideal(p)))
+                .0;
+            let (u, v) = (r.x.round() as usize, r.y.round() as usize);
+            b.data[v * b.width as usize + u] = 255;
+        }
+        b
+    };
+    let beside = strip_occupancy(&mark(4.0), &kin, &l);
+    assert!((0.09..0.16).contains(&beside), "{beside}");
+    // Rounding a diagonal's samples to pixels lets a few 2 px samples land
+    // on a 1 px pixel.
+    assert!(strip_occupancy(&mark(1.0), &kin, &l) < 0.02);
+    assert_eq!(strip_occupancy(&empty(&rig), &kin, &l), 0.0);
+}
+
 fn rig() -> Rig {
     Rig::from_toml_str(model::rig::EXAMPLE_RIG).unwrap()
 }
@@ -151,7 +190,7 @@ fn quality_of_a_crossing_pair() {
             samples(&a, lam_a, 100.0, || 0.0),
             samples(&b, lam_b, 100.0, || 0.0),
         ];
-        Assessment::of(&kin, &lines, &s, &profiled)
+        Assessment::of(&kin, &lines, &s, Some(&profiled), &empty(&rig))
     };
     let close = run(1.0, [true, true]);
     assert_eq!(close.len(), 2);
@@ -172,7 +211,8 @@ fn quality_of_a_crossing_pair() {
             &kin,
             &[fitted(a, lam_a)],
             &[samples(&a, lam_a, w, || 0.0)],
-            &[true],
+            Some(&[true]),
+            &empty(&rig),
         )[0]
     };
     let (x1, x4) = (alone(100.0), alone(400.0));
