@@ -88,6 +88,28 @@ impl CheckRow {
         }
     }
 
+    /// A row whose figure must reach at least `target`.
+    fn at_least(
+        check: &str,
+        measured: Option<f64>,
+        (target, aim): (f64, f64),
+        unit: &str,
+        note: String,
+    ) -> Self {
+        let ok = |t: f64| measured.is_some_and(|m| m.is_finite() && m >= t);
+        CheckRow {
+            check: check.into(),
+            paper: None,
+            measured,
+            target: Some(target),
+            aim: Some(aim),
+            unit: unit.into(),
+            pass: ok(target),
+            aim_met: Some(ok(aim)),
+            note,
+        }
+    }
+
     /// A row that reports a figure without a threshold.
     fn info(
         check: &str,
@@ -362,6 +384,80 @@ fn timing_row(runs: &[(String, ValidationRun)]) -> CheckRow {
     )
 }
 
+/// The strict figures' targets of one density: precision and recall (%,
+/// at least) and θ_out RMS (°, at most), each (target, aim). The aims are
+/// issue 10's; the targets what the pipeline met when the rows were added
+/// (README), a margin below, so a regression fails.
+struct DensityTargets {
+    precision: (f64, f64),
+    recall: (f64, f64),
+    rms_deg: (f64, f64),
+}
+
+/// Check 6: dense flows, strict scoring (one-to-one within 0.15° of θ_out
+/// and 0.5° of θ_vane) on the paper's concave KCl case at its own flow
+/// (× 1) and at × 4, four exposures each.
+pub fn density_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error> {
+    let cases = [
+        (
+            1.0,
+            DensityTargets {
+                precision: (40.0, 90.0),
+                recall: (15.0, 60.0),
+                rms_deg: (0.07, 0.05),
+            },
+        ),
+        (
+            4.0,
+            DensityTargets {
+                precision: (30.0, 85.0),
+                recall: (3.0, 30.0),
+                rms_deg: (0.09, 0.06),
+            },
+        ),
+    ];
+    let (mut rows, mut runs) = (Vec::new(), Vec::new());
+    for (k, t) in cases {
+        let name = format!("paper-concave-kcl-x{k}");
+        progress(&name);
+        let mut s = parse(PAPER_CONCAVE_KCL)?;
+        s.feed.mass_flow_kg_per_s *= k;
+        let run = validate_scenario(&s, &opts(4), &|_| {})?;
+        let st = &run.report.strict;
+        let note = format!(
+            "{} lines, {} detectable streaks, {} strict matches over 4 images; error/sd std {:.2}",
+            st.lines, st.detectable, st.matched, st.z_sd
+        );
+        let label = |what: &str| format!("density × {k}: strict {what}");
+        let has = st.matched > 0;
+        rows.push(CheckRow::at_least(
+            &label("precision"),
+            (st.lines > 0).then_some(100.0 * st.strict_precision),
+            t.precision,
+            "%",
+            note.clone(),
+        ));
+        rows.push(CheckRow::at_least(
+            &label("recall"),
+            (st.detectable > 0).then_some(100.0 * st.strict_recall),
+            t.recall,
+            "%",
+            note.clone(),
+        ));
+        rows.push(CheckRow::at_most(
+            &label("θ_out RMS"),
+            None,
+            has.then_some(st.theta_out_rms_deg),
+            t.rms_deg.0,
+            t.rms_deg.1,
+            "°",
+            note,
+        ));
+        runs.push((name, run));
+    }
+    Ok((rows, runs))
+}
+
 /// Runs the whole suite. `progress` is told which scenario starts.
 pub fn run_checks(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckSuite, Error> {
     let mut rows = Vec::new();
@@ -377,6 +473,9 @@ pub fn run_checks(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckSuite, Error>
         runs.extend(v);
     }
     rows.push(timing_row(&runs));
+    // After the timing row: the dense images are not the paper's.
+    let (r, v) = density_check(progress)?;
+    (rows.extend(r), runs.extend(v));
     Ok(CheckSuite { rows, runs })
 }
 
