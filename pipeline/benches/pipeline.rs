@@ -1,7 +1,8 @@
 //! The pipeline on a full 1008 × 1018 synthetic exposure (150 streaks
 //! radiating as a spreader's do, Gaussian profile, noise, textured
 //! background) with the paper's rig and a 300 px ring: the whole
-//! measurement and each stage.
+//! measurement and each stage; and the whole measurement on a dense one
+//! (260 streaks, about the paper's flow: `measure_dense_x1`).
 //!
 //! `cargo bench -p pipeline --features bench --bench pipeline`; prefix
 //! with `RAYON_NUM_THREADS=1` for the one-core figures. Every benchmark
@@ -43,7 +44,7 @@ fn stage_medians(scratch: &mut Scratch, img: &GrayImage, rig: &Rig, opts: &Measu
     };
     eprintln!(
         "stage medians in the measurement (ms): setup {:.2}, filter {:.2}, lines {:.2}, \
-         undistort {:.2}, hough {:.2}, refine {:.2}, kinematics {:.2}, total {:.2}",
+         undistort {:.2}, hough {:.2}, refine {:.2}, kinematics {:.2} (assessment {:.2}), total {:.2}",
         median(|t| t.setup_ms),
         median(|t| t.filter_ms),
         median(|t| t.lines_ms),
@@ -51,6 +52,7 @@ fn stage_medians(scratch: &mut Scratch, img: &GrayImage, rig: &Rig, opts: &Measu
         median(|t| t.hough_ms),
         median(|t| t.refine_ms),
         median(|t| t.kinematics_ms),
+        median(|t| t.assess_ms),
         median(|t| t.total_ms),
     );
 }
@@ -89,6 +91,28 @@ fn bench(c: &mut Criterion) {
     };
     g.bench_function("measure_full_frame_no_refine", |b| {
         b.iter(|| measure_with(&mut scratch, black_box(&img), &rig, &fast).unwrap())
+    });
+    // A dense exposure, about the paper's flow (× 1: ~260 streaks on the
+    // frame, most of them crossing or overlapping others): the cost of the
+    // profile fit and the assessment where lines crowd. Synthetic, since
+    // the pipeline's benches cannot use the simulator.
+    let (dense, _) = pipeline::synth::spreader_exposure(
+        &lens,
+        [a.x, a.y],
+        rig.vane_radius_px(),
+        260,
+        (20f64.to_radians(), 70f64.to_radians()),
+        420.0,
+        2,
+    );
+    let md = measure_with(&mut scratch, &dense, &rig, &opts).expect("dense measurement");
+    eprintln!(
+        "dense exposure: {} ok trajectories ({} ambiguous), {} ring line pixels",
+        md.summary.count, md.summary.ambiguous, md.summary.detection.ring_line_pixels,
+    );
+    stage_medians(&mut scratch, &dense, &rig, &opts);
+    g.bench_function("measure_dense_x1", |b| {
+        b.iter(|| measure_with(&mut scratch, black_box(&dense), &rig, &opts).unwrap())
     });
 
     // Stages on the same window the measurement filters.

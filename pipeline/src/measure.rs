@@ -260,7 +260,9 @@ fn run(
     if opts.refine && opts.ballistic {
         Ballistic::new(rig, kin).correct_lines(&samples, &mut lines);
     }
+    let t_assess = Instant::now();
     let assessed = Assessment::of(&kin, &lines, &samples, profiled.as_deref(), &binary);
+    timings.assess_ms = ms(t_assess);
     let (mut trajectories, outside) = kin.trajectories(&lines, &assessed);
     timings.kinematics_ms = ms(t);
 

@@ -165,7 +165,11 @@ pub struct StageTimings {
     pub undistort_ms: f64,
     pub hough_ms: f64,
     pub refine_ms: f64,
+    /// The profile fit, the ballistic correction and the kinematics, the
+    /// assessment included.
     pub kinematics_ms: f64,
+    /// Of which the assessment (sd, overlap, quality).
+    pub assess_ms: f64,
     pub total_ms: f64,
 }
 

@@ -120,18 +120,25 @@ pub fn strip_occupancy(binary: &BinaryImage, kin: &Kinematics, l: &FittedLine) -
     let line = &l.line.line;
     let n = line.normal.into_inner();
     let (w, h) = (binary.width as i64, binary.height as i64);
+    let raw = |p: DiscPoint| {
+        kin.lens
+            .raw_from_ideal(kin.plane.ideal_point(kin.frame.to_ideal(p)))
+            .0
+    };
     let (mut hit, mut all) = (0usize, 0usize);
     let mut lam = l.lam_min;
     while lam <= l.lam_max {
+        // The strip's raw pixels from the centre's raw image and the raw
+        // normal there: over 6 px the lens and the rectification are
+        // linear to far below a pixel, and two mappings per step instead
+        // of ten keep the stage cheap.
         let c = line.point_at(lam).0;
+        let r0 = raw(DiscPoint(c));
+        let rn = raw(DiscPoint(c + n)) - r0;
         let mut o = STRIP_PX.0;
         while o <= STRIP_PX.1 {
             for side in [-1.0, 1.0] {
-                let p = DiscPoint(c + n * (side * o));
-                let r = kin
-                    .lens
-                    .raw_from_ideal(kin.plane.ideal_point(kin.frame.to_ideal(p)))
-                    .0;
+                let r = r0 + rn * (side * o);
                 let (u, v) = (r.x.round() as i64, r.y.round() as i64);
                 if u >= 0 && v >= 0 && u < w && v < h {
                     all += 1;
