@@ -475,7 +475,8 @@ pub fn run_checks(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckSuite, Error>
     rows.push(timing_row(&runs));
     // After the timing row: the dense images are not the paper's.
     let (r, v) = density_check(progress)?;
-    (rows.extend(r), runs.extend(v));
+    rows.extend(r);
+    runs.extend(v);
     Ok(CheckSuite { rows, runs })
 }
 
