@@ -15,7 +15,8 @@
 //! - [`measure()`] → [`Measurement`]: the whole measurement, with fresh
 //!   buffers; [`measure_with`] reuses a caller's [`Scratch`] (no page
 //!   faults from one image to the next).
-//! - [`Measurement`]: the [`Trajectory`] rows, a [`Summary`] ([`Stats`],
+//! - [`Measurement`]: the [`Trajectory`] rows (each with its θ_out sd,
+//!   overlap and [`Quality`]), a [`Summary`] ([`Stats`],
 //!   [`ProfileBin`]s, [`Detection`]), [`StageTimings`], diagnostics and the
 //!   binary line image ([`BinaryImage`]).
 //! - [`report`]: the output files (CSV, JSON, overlay and binary PNGs,
@@ -30,8 +31,10 @@
 //! (Ziou's recursive filter: `kernel`, `rows`, `columns`), `ridges`
 //! (strength, non-maximum suppression, hysteresis, sub-pixel ridges),
 //! `undistort` (line pixels → points of the frame), `hough` and `extract`
-//! (polar Hough transform, peak extraction, refinement), `geometry`
-//! (eq. 10, 11, 18 and the kinematics); `options.rs`, `output.rs` and
+//! (polar Hough transform, peak extraction, refinement), `profile` and
+//! `ballistic` (the sub-pixel profile fit, gravity's bend), `geometry`
+//! (eq. 10, 11, 18 and the kinematics), `uncertainty` (each line's θ_out
+//! sd, overlap and [`Quality`]); `options.rs`, `output.rs` and
 //! `scratch.rs` hold what goes in, what comes out and the reused buffers.
 //! The stages are internal; the `bench` feature exposes them to the
 //! benchmark ([`bench`]).

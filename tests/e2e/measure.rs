@@ -197,3 +197,37 @@ fn blank_image_is_not_an_error() {
         "{diags:?}"
     );
 }
+
+/// The quality columns: three isolated streaks are `ok`, share no strip
+/// (`overlap` 0) and have a small, positive θ_out sd; `--all` keeps the
+/// same rows (nothing is ambiguous) and the summary counts no ambiguous
+/// line.
+#[test]
+fn quality_columns_and_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let (image, rig) = setup(dir.path());
+    for (extra, name) in [(&[][..], "out"), (&["--all"][..], "out-all")] {
+        let out = dir.path().join(name);
+        let o = run(&image, &rig, &out, extra);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let csv = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = |c: &str| header.iter().position(|h| *h == c).unwrap();
+        let (sd, overlap, quality) = (col("theta_out_sd_deg"), col("overlap"), col("quality"));
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows.len(), 3, "{csv}");
+        for r in &rows {
+            let s: f64 = r[sd].parse().unwrap();
+            assert!(s > 0.0 && s < 0.05, "sd {s}");
+            assert_eq!((r[overlap], r[quality]), ("0", "ok"), "{csv}");
+        }
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(
+            (summary["count"].as_u64(), summary["ambiguous"].as_u64()),
+            (Some(3), Some(0))
+        );
+    }
+}

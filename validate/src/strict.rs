@@ -341,6 +341,14 @@ mod tests {
     }
 
     #[test]
+    fn z_sd_is_the_sample_sd_of_the_ratios() {
+        // 1, −1, 1, −1: mean 0, Σ x² = 4, sd √(4/3).
+        let s = StrictScore::default().with_z(&[1.0, -1.0, 1.0, -1.0]);
+        assert!((s.z_sd - (4.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert_eq!(StrictScore::default().with_z(&[2.0]).z_sd, 0.0);
+    }
+
+    #[test]
     fn the_assignment_maximises_pairs_before_minimising_error() {
         // Line 0 is closest to streak 0 but also fits streak 1; line 1 fits
         // only streak 0. Greedy by cost would pair (0, 0) and leave line 1
