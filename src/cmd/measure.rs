@@ -1,4 +1,4 @@
-//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine] [--straight]`: measures one
+//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine] [--straight] [--all]`: measures one
 //! exposure and writes `trajectories.csv`, `summary.json`, `overlay.png`,
 //! `binary.png`, `velocity.svg` and `flow.csv` (the angular flow) into DIR, as one whole set (`outputs.json`
 //! beside them; see `outset`).
@@ -34,8 +34,7 @@ pub fn run(
     image: &Path,
     rig: &Path,
     out: &Path,
-    no_refine: bool,
-    straight: bool,
+    (no_refine, straight, all): (bool, bool, bool),
 ) -> anyhow::Result<ExitCode> {
     outset::check_listed(rig).context("--rig")?;
     if same_dir(image, rig) {
@@ -48,15 +47,16 @@ pub fn run(
     // The rig's size bounds the image before it is decoded.
     let img = pipeline::load_image_for(image, rig.image.width_px, rig.image.height_px)
         .context("reading the image")?;
+    // Every line is measured; the angular flow counts them all (an
+    // ambiguous line still marks mass at its vane angle), and the table
+    // keeps only the ok ones unless --all.
     let opts = pipeline::MeasureOptions {
         refine: !no_refine,
         ballistic: !straight,
+        keep_ambiguous: true,
         ..pipeline::MeasureOptions::default()
     };
-    let m = pipeline::measure(&img, &rig, &opts).context("measuring")?;
-    for (name, bytes) in pipeline::report::output_files(&img, &m, &rig.lens())? {
-        set.write(name, &bytes)?;
-    }
+    let mut m = pipeline::measure(&img, &rig, &opts).context("measuring")?;
     // The angular flow from the streak light, for `spreadcam spread`.
     let flow = pipeline::flow::angular_flow(
         &img,
@@ -64,13 +64,22 @@ pub fn run(
         &m.trajectories,
         pipeline::flow::DEFAULT_FLOW_BIN_DEG,
     )?;
+    if !all {
+        m.trajectories
+            .retain(|t| t.quality == pipeline::Quality::Ok);
+    }
+    for (name, bytes) in pipeline::report::output_files(&img, &m, &rig.lens())? {
+        set.write(name, &bytes)?;
+    }
     set.write("flow.csv", flow.to_csv(None).as_bytes())?;
     set.commit()?;
     let s = &m.summary;
     match (s.speed.mean, s.speed.std) {
         (Some(mean), std) => println!(
-            "{} trajectories, speed {:.2} ± {:.2} m/s, {:.1} ms → {}",
+            "{} trajectories ({} ambiguous {}), speed {:.2} ± {:.2} m/s, {:.1} ms → {}",
             s.count,
+            s.ambiguous,
+            if all { "kept, flagged" } else { "left out" },
             mean,
             std.unwrap_or(0.0),
             m.timings_ms.total_ms,

@@ -44,7 +44,12 @@ fn measure_images(
     rig: &Rig,
     bar: &ProgressBar,
 ) -> anyhow::Result<Vec<Measured>> {
-    let opts = pipeline::MeasureOptions::default();
+    // Every line: the flow and the outlet states need the ambiguous lines
+    // too (they still mark mass at their vane angle).
+    let opts = pipeline::MeasureOptions {
+        keep_ambiguous: true,
+        ..pipeline::MeasureOptions::default()
+    };
     images
         .par_iter()
         .map_init(pipeline::Scratch::default, |scratch, path| {

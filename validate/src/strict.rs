@@ -234,6 +234,10 @@ pub struct StrictScore {
     /// Share of the true flow sector's vane-angle bins that hold enough
     /// matched lines.
     pub coverage: f64,
+    /// Standard deviation of error / θ_out sd over the strict matches: 1
+    /// when the reported sd is honest (0 without two matches).
+    #[serde(default)]
+    pub z_sd: f64,
 }
 
 impl StrictScore {
@@ -261,6 +265,17 @@ impl StrictScore {
             theta_out_p95_deg: percentile(&abs, 0.95),
             theta_out_max_deg: abs.last().copied().unwrap_or(0.0),
             coverage: coverage(matched_vane_deg, detectable_vane_deg, o),
+            z_sd: 0.0,
+        }
+    }
+}
+
+impl StrictScore {
+    /// The score with `z_sd` of the matches' error / sd values.
+    pub fn with_z(self, z: &[f64]) -> StrictScore {
+        StrictScore {
+            z_sd: model::stats::sd(z).unwrap_or(0.0),
+            ..self
         }
     }
 }
@@ -323,6 +338,14 @@ mod tests {
             theta_out_deg: out,
             theta_vane_deg: vane,
         }
+    }
+
+    #[test]
+    fn z_sd_is_the_sample_sd_of_the_ratios() {
+        // 1, −1, 1, −1: mean 0, Σ x² = 4, sd √(4/3).
+        let s = StrictScore::default().with_z(&[1.0, -1.0, 1.0, -1.0]);
+        assert!((s.z_sd - (4.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert_eq!(StrictScore::default().with_z(&[2.0]).z_sd, 0.0);
     }
 
     #[test]
