@@ -92,7 +92,7 @@ fn spread_from_an_image_and_from_a_measure_directory() {
 
     let measured = dir.path().join("measured");
     ok(&spreadcam(&[
-        &"measure", &image, &"--rig", &rig, &"--out", &measured,
+        &"measure", &image, &"--rig", &rig, &"--out", &measured, &"--all",
     ]));
     let out2 = dir.path().join("from-dir");
     ok(&spreadcam(&[
@@ -106,7 +106,8 @@ fn spread_from_an_image_and_from_a_measure_directory() {
         &out2,
     ]));
     check_outputs(&out2);
-    // The same lines and the same light give the same pattern, to the
+    // The same lines (`--all`: spread keeps the ambiguous ones too) and the
+    // same light give the same pattern, to the
     // rounding of the files in between (6 decimals, 7 digits of light).
     let rates = |d: &Path| -> Vec<f64> {
         let text = std::fs::read_to_string(d.join("pattern.csv")).unwrap();
