@@ -17,7 +17,7 @@
 //! - [`predict`]: the prediction from outlet states:
 //!   [`predict::OutletState`] (disc-frame ejection point, velocity,
 //!   weight) → [`predict::predict`] → [`predict::Prediction`] (the single
-//!   pass of each disc and their sum); [`predict::measured_outlets`] makes
+//!   pass of each disc and their sum); [`predict::smooth_outlets`] makes
 //!   the states of measured lines weighted by the angular flow.
 //! - [`summary`]: the report's figures (working widths, intervals, mean
 //!   rate against target, asymmetry, each disc's fan).

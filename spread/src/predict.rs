@@ -2,8 +2,9 @@
 //!
 //! The input is generic: [`OutletState`]s in the measured disc's frame
 //! (ejection point, velocity, the share of the mass flow each stands for),
-//! whoever made them — the measurement (through [`measured_outlets`], which
-//! weights measured lines by the angular flow of their vane-angle bin) or
+//! whoever made them — the measurement (through [`smooth_outlets`], a smooth
+//! model of the measured lines weighted by the angular flow of their
+//! vane-angle bins) or
 //! the simulator's true outlet states (for validation). [`predict`] flies
 //! each state over the size distribution to the ground with
 //! [`model::field::Field::land`], for every disc of the field (the twin
@@ -132,77 +133,6 @@ pub fn outlet_state(
         velocity_m_s: m.velocity.world_vector(th, sense),
         weight,
     }
-}
-
-/// The weighted outlet states of measured lines: each bin's mass share is
-/// split evenly over its lines; a bin with flow but no line gets one state
-/// at its centre, its velocity interpolated linearly (in vane angle, around
-/// the circle) between the nearest bins with lines on either side. Returns
-/// the states and the mass share that found no line at all (no line
-/// anywhere).
-pub fn measured_outlets(
-    lines: &[MeasuredOutlet],
-    bins: &[FlowShare],
-    vane_radius_m: f64,
-    sense: Sense,
-) -> (Vec<OutletState>, f64) {
-    let in_bin = |b: &FlowShare, t: f64| t >= b.theta_vane_lo_deg && t < b.theta_vane_hi_deg;
-    let members: Vec<Vec<&MeasuredOutlet>> = bins
-        .iter()
-        .map(|b| {
-            lines
-                .iter()
-                .filter(|l| in_bin(b, l.theta_vane_deg))
-                .collect()
-        })
-        .collect();
-    let means: Vec<Option<(f64, OutletVelocity)>> = bins
-        .iter()
-        .zip(&members)
-        .map(|(b, m)| {
-            (!m.is_empty()).then(|| {
-                let n = m.len() as f64;
-                let avg = |f: fn(&OutletVelocity) -> f64| {
-                    m.iter().map(|l| f(&l.velocity)).sum::<f64>() / n
-                };
-                let centre = 0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg);
-                (
-                    centre,
-                    OutletVelocity {
-                        v_r: avg(|v| v.v_r),
-                        v_t: avg(|v| v.v_t),
-                        v_k: avg(|v| v.v_k),
-                    },
-                )
-            })
-        })
-        .collect();
-    let mut states = Vec::new();
-    let mut unplaced = 0.0;
-    for (i, (b, m)) in bins.iter().zip(&members).enumerate() {
-        if b.mass_share <= 0.0 {
-            continue;
-        }
-        if !m.is_empty() {
-            let w = b.mass_share / m.len() as f64;
-            states.extend(m.iter().map(|l| outlet_state(l, vane_radius_m, sense, w)));
-            continue;
-        }
-        let centre = 0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg);
-        match interpolate(&means, i, centre) {
-            Some(velocity) => states.push(outlet_state(
-                &MeasuredOutlet {
-                    theta_vane_deg: centre,
-                    velocity,
-                },
-                vane_radius_m,
-                sense,
-                b.mass_share,
-            )),
-            None => unplaced += b.mass_share,
-        }
-    }
-    (states, unplaced)
 }
 
 /// Sub-angles per vane-angle bin in [`smooth_outlets`].
@@ -357,7 +287,7 @@ fn velocity_at(
 /// spread command and the validation both make it: the estimator of
 /// `cfg.flow_estimator` picks the bins' mass shares (`light`: the streak
 /// light of each bin, `FlowShare::mass_share`; `lines`: `line_shares`, each
-/// bin's share of the resolved lines), [`measured_outlets`] weights the
+/// bin's share of the resolved lines), [`smooth_outlets`] weights the
 /// lines with them and [`predict`] flies them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeasuredPrediction {
@@ -483,13 +413,7 @@ mod tests {
             theta_vane_deg: 270.0,
             velocity: OutletVelocity { v_r: 5.0, v_t, v_k },
         };
-        let bins = [FlowShare {
-            theta_vane_lo_deg: 265.0,
-            theta_vane_hi_deg: 275.0,
-            mass_share: 1.0,
-        }];
-        let (states, unplaced) = measured_outlets(&[m], &bins, 0.391, Sense::Ccw);
-        assert_eq!((states.len(), unplaced), (1, 0.0));
+        let states = [outlet_state(&m, 0.391, Sense::Ccw, 1.0)];
         let p = predict(&states, &cfg);
         let t = (v_k + (v_k * v_k + 2.0 * g * h).sqrt()) / g;
         let y = -v_t * t;
@@ -572,21 +496,30 @@ mod tests {
                 mass_share: 0.2 + 0.1 * k as f64,
             })
             .collect();
-        let (states, unplaced) = measured_outlets(
+        let (states, unplaced) = smooth_outlets(
             &[line(10.0, 20.0), line(30.0, 40.0)],
             &bins,
             1.0,
             Sense::Ccw,
         );
-        assert_eq!((states.len(), unplaced), (3, 0.0));
-        let mid = states[1];
-        assert!((mid.weight - 0.3).abs() < 1e-15);
-        let th = 20f64.to_radians();
-        assert!((mid.point_m - Point3::new(th.cos(), th.sin(), 0.0)).norm() < 1e-12);
-        let speed_h = mid.velocity_m_s.xy().norm();
-        assert!((speed_h - (1.0f64 + 900.0).sqrt()).abs() < 1e-12);
+        assert_eq!((states.len(), unplaced), (3 * 3 * SUB_ANGLES, 0.0));
+        // The middle bin's states: its angles, its share, v_T linear in angle
+        // between 20 at 10° and 40 at 30° (one line a bin: no speed scatter).
+        let mid = &states[3 * SUB_ANGLES..6 * SUB_ANGLES];
+        let share: f64 = mid.iter().map(|s| s.weight).sum();
+        assert!((share - 0.3).abs() < 1e-12);
+        for s in mid {
+            let t = s.point_m.y.atan2(s.point_m.x).to_degrees();
+            assert!((15.0..25.0).contains(&t), "{t}");
+            let v_t = 20.0 + (t - 10.0);
+            let speed_h = s.velocity_m_s.xy().norm();
+            assert!(
+                (speed_h - (1.0 + v_t * v_t).sqrt()).abs() < 1e-9,
+                "{t}: {speed_h}"
+            );
+        }
         // No line anywhere: the share is reported, not invented.
-        let (none, lost) = measured_outlets(&[], &bins, 1.0, Sense::Ccw);
+        let (none, lost) = smooth_outlets(&[], &bins, 1.0, Sense::Ccw);
         assert!(none.is_empty() && (lost - 0.9).abs() < 1e-12);
     }
 
