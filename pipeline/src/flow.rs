@@ -43,6 +43,11 @@ pub struct FlowBin {
     pub light: f64,
     /// Share of the bin's part of the ring inside the image.
     pub coverage: f64,
+    /// Streaks of the bin crossing a circle of the ring, averaged over the
+    /// ring's circles and scaled to the bin's whole arc (the crossing
+    /// estimator, [`crossings`]); summed over the exposures of a combined
+    /// table.
+    pub crossings: f64,
     /// `light` over the table's total (0 for negative light).
     pub mass_share: f64,
     /// Measured lines in the bin, and their means (`None` without lines).
@@ -234,6 +239,47 @@ fn coverage(rig: &Rig, frame: &DiscFrame, shapes: &[BinShape], bin_deg: f64) -> 
         .collect()
 }
 
+/// The background sector of a frame polar angle.
+fn sector_of(phi: f64) -> usize {
+    let sectors = (360.0 / BACKGROUND_SECTOR_DEG) as usize;
+    ((phi.rem_euclid(std::f64::consts::TAU).to_degrees() / BACKGROUND_SECTOR_DEG) as usize)
+        .min(sectors - 1)
+}
+
+/// Background level and noise per sector of frame polar angle.
+fn backgrounds(pixels: &[RingPixel]) -> Vec<(f64, f64)> {
+    let sectors = (360.0 / BACKGROUND_SECTOR_DEG) as usize;
+    let mut by_sector: Vec<Vec<f32>> = vec![Vec::new(); sectors];
+    for p in pixels {
+        by_sector[sector_of(p.phi)].push(p.value);
+    }
+    by_sector.iter_mut().map(|v| clipped_mean(v)).collect()
+}
+
+/// The crossing estimator ([`crossings`]) of one exposure: streaks
+/// crossing the ring per bin, averaged over its circles, and scaled to the
+/// bin's whole arc where at least half of it is in the image (else 0).
+fn crossing_counts(
+    image: &GrayImage,
+    rig: &Rig,
+    frame: &DiscFrame,
+    shapes: &[BinShape],
+    bin_deg: f64,
+) -> Vec<f64> {
+    let lens = rig.lens();
+    let theta: Vec<f64> = shapes.iter().map(|s| s.theta_out_im).collect();
+    let g = crossings::Geometry {
+        lens: &lens,
+        frame,
+        ring_px: rig.ring_px(),
+        r_vane_px: rig.vane_radius_px(),
+        bin_deg,
+        theta_out_im: &theta,
+        noise: crossings::pixel_noise(image),
+    };
+    crossings::crossings(image, &g).0
+}
+
 /// The angular flow of one exposure, from its image, its rig and the
 /// trajectories measured in it (their bins' outlet angles and speeds
 /// shape the mapping). An image without trajectories gives an all-zero
@@ -256,24 +302,12 @@ pub fn angular_flow(
     let Some(shapes) = shapes(trajectories, bin_deg) else {
         return Ok(FlowTable::from_light(
             bin_deg,
-            vec![0.0; n],
-            vec![0.0; n],
+            [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
             trajectories,
         ));
     };
     let pixels = ring_pixels(image, rig, &frame);
-
-    // Background per sector of image polar angle.
-    let sectors = (360.0 / BACKGROUND_SECTOR_DEG) as usize;
-    let sector_of = |phi: f64| {
-        ((phi.rem_euclid(std::f64::consts::TAU).to_degrees() / BACKGROUND_SECTOR_DEG) as usize)
-            .min(sectors - 1)
-    };
-    let mut by_sector: Vec<Vec<f32>> = vec![Vec::new(); sectors];
-    for p in &pixels {
-        by_sector[sector_of(p.phi)].push(p.value);
-    }
-    let background: Vec<(f64, f64)> = by_sector.iter_mut().map(|v| clipped_mean(v)).collect();
+    let background = backgrounds(&pixels);
 
     // Each pixel's excess light, mapped to its streak's vane angle.
     let r_v = rig.vane_radius_px();
@@ -315,15 +349,20 @@ pub fn angular_flow(
             0.0
         };
     }
-    Ok(FlowTable::from_light(bin_deg, light, cover, trajectories))
+    let crossed = crossing_counts(image, rig, &frame, &shapes, bin_deg);
+    Ok(FlowTable::from_light(
+        bin_deg,
+        [light, cover, crossed],
+        trajectories,
+    ))
 }
 
 impl FlowTable {
-    /// A table from per-bin light and coverage, with the lines' statistics.
+    /// A table from per-bin light, coverage and crossings, with the lines'
+    /// statistics.
     fn from_light(
         bin_deg: f64,
-        light: Vec<f64>,
-        coverage: Vec<f64>,
+        [light, coverage, crossed]: [Vec<f64>; 3],
         trajectories: &[Trajectory],
     ) -> FlowTable {
         let n = light.len();
@@ -343,6 +382,7 @@ impl FlowTable {
                     theta_vane_hi_deg: hi,
                     light: light[b],
                     coverage: coverage[b],
+                    crossings: crossed[b],
                     mass_share: 0.0,
                     lines: sel.len(),
                     mean_speed: mean(|t| t.speed),
@@ -383,6 +423,7 @@ impl FlowTable {
             let all = tables.iter().map(|t| &t.bins[b]);
             bin.light = all.clone().map(|x| x.light).sum();
             bin.coverage = all.clone().map(|x| x.coverage).fold(0.0, f64::max);
+            bin.crossings = all.clone().map(|x| x.crossings).sum();
             bin.lines = all.clone().map(|x| x.lines).sum();
             let wmean = |f: fn(&FlowBin) -> Option<f64>| {
                 let (s, k) = all.clone().fold((0.0, 0usize), |(s, k), x| match f(x) {
@@ -414,6 +455,22 @@ impl FlowTable {
             .collect()
     }
 
+    /// Each bin's share of the streaks crossing the ring (the crossing
+    /// estimator).
+    pub fn crossing_shares(&self) -> Vec<f64> {
+        let total: f64 = self.bins.iter().map(|b| b.crossings.max(0.0)).sum();
+        self.bins
+            .iter()
+            .map(|b| {
+                if total > 0.0 {
+                    b.crossings.max(0.0) / total
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
     /// flow.csv: one row per bin; with `mass_flow_kg_per_s` (the spread
     /// command) a `mass_flow_kg_per_s` column after `mass_share`. Empty
     /// cells where a bin has no line.
@@ -422,7 +479,9 @@ impl FlowTable {
         if mass_flow_kg_per_s.is_some() {
             s.push_str("mass_flow_kg_per_s,");
         }
-        s.push_str("light,coverage,lines,mean_speed_m_s,mean_theta_out_deg,mean_omega_out_deg\n");
+        s.push_str(
+            "light,coverage,crossings,lines,mean_speed_m_s,mean_theta_out_deg,mean_omega_out_deg\n",
+        );
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
         for b in &self.bins {
             s.push_str(&format!(
@@ -433,9 +492,10 @@ impl FlowTable {
                 s.push_str(&format!("{:.9},", b.mass_share * m));
             }
             s.push_str(&format!(
-                "{:.6e},{:.4},{},{},{},{}\n",
+                "{:.6e},{:.4},{:.4},{},{},{},{}\n",
                 b.light,
                 b.coverage,
+                b.crossings,
                 b.lines,
                 opt(b.mean_speed),
                 opt(b.mean_theta_out_deg),
@@ -445,7 +505,8 @@ impl FlowTable {
         s
     }
 
-    /// Reads [`FlowTable::to_csv`]'s output back (either form).
+    /// Reads [`FlowTable::to_csv`]'s output back (either form; a file
+    /// from before the `crossings` column reads with no crossings).
     pub fn from_csv(text: &str) -> Result<FlowTable, Error> {
         let bad = |line: usize, what: &str| {
             model::Error::invalid(
@@ -475,6 +536,7 @@ impl FlowTable {
             need("mean_theta_out_deg")?,
             need("mean_omega_out_deg")?,
         );
+        let crossed = col("crossings");
         let mut bins = Vec::new();
         for (k, line) in lines.enumerate() {
             let f: Vec<&str> = line.split(',').collect();
@@ -494,6 +556,7 @@ impl FlowTable {
                 theta_vane_hi_deg: num(hi)?,
                 light: num(light)?,
                 coverage: num(cover)?,
+                crossings: crossed.map(num).transpose()?.unwrap_or(0.0),
                 mass_share: 0.0,
                 lines: f[count].parse().map_err(|_| bad(k + 2, f[count]))?,
                 mean_speed: opt(sp)?,
@@ -521,6 +584,8 @@ pub fn count_shares(trajectories: &[Trajectory], bin_deg: f64) -> Vec<f64> {
         .map(|x| if total > 0.0 { x / total } else { 0.0 })
         .collect()
 }
+
+mod crossings;
 
 #[cfg(test)]
 mod tests;

@@ -87,12 +87,16 @@ pub enum FlowEstimator {
     /// it assumes even lighting across the ring: under the renderer's
     /// spotlight fall-off it follows the light, not the flow).
     Light,
-    /// The share of resolved lines (biased low where streaks overlap). The
-    /// default: on the paper's case it follows the true mass per bin far
-    /// better than the light (README, "From one image to the spread
+    /// The share of resolved lines (biased low where streaks overlap, high
+    /// where they are sparse).
+    Lines,
+    /// The streaks crossing the ring's circles, counted through their
+    /// overlaps (`pipeline::flow`'s crossing estimator: runs of lit samples
+    /// and the lit fraction). The default: on the paper's case it follows
+    /// the true mass per bin best (README, "From one image to the spread
     /// pattern").
     #[default]
-    Lines,
+    Crossings,
 }
 
 /// `[material]`: a preset, overridden field by field, or no preset and

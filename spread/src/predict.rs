@@ -135,36 +135,37 @@ pub fn outlet_state(
     }
 }
 
-/// Sub-angles per vane-angle bin in [`smooth_outlets`].
-pub const SUB_ANGLES: usize = 25;
+/// Most outlet states [`smooth_outlets`] makes (the flight's cost grows
+/// with them; each line is spread over fewer sub-angles past this).
+pub const MAX_STATES: usize = 12_000;
+/// Most sub-angles a line is spread over.
+pub const MAX_SUB_ANGLES: usize = 5;
 
-/// The weighted outlet states of a smooth model of the measured flow: in
-/// each bin with a mass share, [`SUB_ANGLES`] evenly spaced vane angles,
-/// each with the velocity interpolated linearly between the mean
-/// velocities of the bins with lines (a bin's mean at its centre), and a
-/// three-point Gauss–Hermite spread of the speed by the relative standard
-/// deviation of the bin's lines' speeds (direction kept). Flying every
-/// line as it is makes the pattern a sum of a few hundred spikes, a CV
-/// as noisy as a few hundred true outlet states give; the smooth model
-/// keeps what the lines measure (the mean velocity and its scatter against
-/// vane angle) and drops their sampling noise. Returns the states and the
-/// share no line could carry.
+/// The weighted outlet states of the measured flow: each bin's mass share
+/// is carried by its own lines, equally, each line's velocity kept as its
+/// deviation from the bin's mean on top of the mean's trend across the
+/// bin (linear between the bins' means, a bin's mean at its centre), and
+/// each line spread evenly over `K` sub-angles of the bin (`K` from
+/// [`MAX_SUB_ANGLES`] down to 1 as the lines grow past [`MAX_STATES`]).
+/// A bin with flow and no line takes the trend of its neighbours alone.
+///
+/// Why the lines themselves: their scatter in speed *and direction*
+/// against vane angle is what widens each bin's landings, and a bin's mean
+/// with a speed spread alone (the model before) narrows it. Flying each
+/// line at its own vane angle makes the pattern a sum of spikes; the
+/// sub-angles and the trend keep what the lines measure and spread their
+/// sampling noise evenly. Returns the states and the share no line could
+/// carry.
 pub fn smooth_outlets(
     lines: &[MeasuredOutlet],
     bins: &[FlowShare],
     vane_radius_m: f64,
     sense: Sense,
 ) -> (Vec<OutletState>, f64) {
-    let stats = bin_stats(lines, bins);
-    let means: Vec<Option<(f64, OutletVelocity)>> =
-        stats.iter().map(|s| s.map(|(c, v, _)| (c, v))).collect();
-    // Gauss–Hermite, three nodes: ±√3 sd with weight 1/6, the mean with 2/3.
-    let gh = [
-        (-(3f64.sqrt()), 1.0 / 6.0),
-        (0.0, 2.0 / 3.0),
-        (3f64.sqrt(), 1.0 / 6.0),
-    ];
-    let pooled = pooled_sd(&stats);
+    let means = bin_stats(lines, bins);
+    let k_sub = MAX_STATES
+        .div_ceil(lines.len().max(1))
+        .clamp(1, MAX_SUB_ANGLES);
     let mut states = Vec::new();
     let mut unplaced = 0.0;
     for (i, b) in bins.iter().enumerate() {
@@ -172,37 +173,52 @@ pub fn smooth_outlets(
             continue;
         }
         let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
-        let rel_sd = stats[i].map_or(pooled, |s| s.2);
-        let w_sub = b.mass_share / SUB_ANGLES as f64;
-        for k in 0..SUB_ANGLES {
-            let theta = b.theta_vane_lo_deg + (k as f64 + 0.5) * width / SUB_ANGLES as f64;
-            let Some(v) = velocity_at(&means, i, theta) else {
-                unplaced += w_sub;
-                continue;
-            };
-            for (z, w) in gh {
-                let f = 1.0 + z * rel_sd;
-                let m = MeasuredOutlet {
-                    theta_vane_deg: theta,
-                    velocity: OutletVelocity {
-                        v_r: f * v.v_r,
-                        v_t: f * v.v_t,
-                        v_k: f * v.v_k,
-                    },
+        let own: Vec<&MeasuredOutlet> = lines
+            .iter()
+            .filter(|l| l.theta_vane_deg >= b.theta_vane_lo_deg && l.theta_vane_deg < b.theta_vane_hi_deg)
+            .collect();
+        let Some(mean) = means[i].map(|m| m.1) else {
+            // No line: the neighbours' trend at SUB_ANGLES angles.
+            let w_sub = b.mass_share / SUB_ANGLES as f64;
+            for k in 0..SUB_ANGLES {
+                let theta = b.theta_vane_lo_deg + (k as f64 + 0.5) * width / SUB_ANGLES as f64;
+                match velocity_at(&means, i, theta) {
+                    Some(velocity) => {
+                        let m = MeasuredOutlet { theta_vane_deg: theta, velocity };
+                        states.push(outlet_state(&m, vane_radius_m, sense, w_sub));
+                    }
+                    None => unplaced += w_sub,
+                }
+            }
+            continue;
+        };
+        let w = b.mass_share / (own.len() * k_sub) as f64;
+        for (j, l) in own.iter().enumerate() {
+            // Each line's sub-angles start at its own phase (the golden
+            // ratio's), so the bin's lines fill it evenly.
+            let phase = (j as f64 * 0.618_033_988_749_895).fract();
+            for k in 0..k_sub {
+                let theta =
+                    b.theta_vane_lo_deg + (k as f64 + phase) * width / k_sub as f64;
+                let trend = velocity_at(&means, i, theta).unwrap_or(mean);
+                let velocity = OutletVelocity {
+                    v_r: l.velocity.v_r - mean.v_r + trend.v_r,
+                    v_t: l.velocity.v_t - mean.v_t + trend.v_t,
+                    v_k: l.velocity.v_k - mean.v_k + trend.v_k,
                 };
-                states.push(outlet_state(&m, vane_radius_m, sense, w_sub * w));
+                let m = MeasuredOutlet { theta_vane_deg: theta, velocity };
+                states.push(outlet_state(&m, vane_radius_m, sense, w));
             }
         }
     }
     (states, unplaced)
 }
 
-/// Per bin with lines: its centre, the mean velocity of its lines, and the
-/// relative standard deviation (n − 1) of their speeds (0 below 3 lines).
-fn bin_stats(
-    lines: &[MeasuredOutlet],
-    bins: &[FlowShare],
-) -> Vec<Option<(f64, OutletVelocity, f64)>> {
+/// Sub-angles of a bin with flow and no line in [`smooth_outlets`].
+pub const SUB_ANGLES: usize = 25;
+
+/// Per bin with lines: its centre and the mean velocity of its lines.
+fn bin_stats(lines: &[MeasuredOutlet], bins: &[FlowShare]) -> Vec<Option<(f64, OutletVelocity)>> {
     let in_bin = |b: &FlowShare, t: f64| t >= b.theta_vane_lo_deg && t < b.theta_vane_hi_deg;
     bins.iter()
         .map(|b| {
@@ -215,12 +231,6 @@ fn bin_stats(
                 let avg = |f: &dyn Fn(&OutletVelocity) -> f64| {
                     m.iter().map(|l| f(&l.velocity)).sum::<f64>() / n
                 };
-                let speeds: Vec<f64> = m.iter().map(|l| l.velocity.speed()).collect();
-                let rel_sd = if m.len() >= 3 {
-                    model::stats::sd(&speeds).unwrap_or(0.0) / (speeds.iter().sum::<f64>() / n)
-                } else {
-                    0.0
-                };
                 (
                     0.5 * (b.theta_vane_lo_deg + b.theta_vane_hi_deg),
                     OutletVelocity {
@@ -228,26 +238,10 @@ fn bin_stats(
                         v_t: avg(&|v| v.v_t),
                         v_k: avg(&|v| v.v_k),
                     },
-                    rel_sd,
                 )
             })
         })
         .collect()
-}
-
-/// The relative speed scatter averaged over the bins that have one.
-fn pooled_sd(stats: &[Option<(f64, OutletVelocity, f64)>]) -> f64 {
-    let v: Vec<f64> = stats
-        .iter()
-        .flatten()
-        .map(|s| s.2)
-        .filter(|s| *s > 0.0)
-        .collect();
-    if v.is_empty() {
-        0.0
-    } else {
-        v.iter().sum::<f64>() / v.len() as f64
-    }
 }
 
 /// The velocity at vane angle `theta` in bin `i`: linear between the bin's
@@ -285,10 +279,9 @@ fn velocity_at(
 
 /// The prediction from measured lines and their angular flow, as the
 /// spread command and the validation both make it: the estimator of
-/// `cfg.flow_estimator` picks the bins' mass shares (`light`: the streak
-/// light of each bin, `FlowShare::mass_share`; `lines`: `line_shares`, each
-/// bin's share of the resolved lines), [`smooth_outlets`] weights the
-/// lines with them and [`predict`] flies them.
+/// `cfg.flow_estimator` picks the bins' mass shares from `flow`
+/// ([`FlowEstimates`]), [`smooth_outlets`] weights the lines with them and
+/// [`predict`] flies them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeasuredPrediction {
     pub prediction: Prediction,
@@ -300,12 +293,41 @@ pub struct MeasuredPrediction {
     pub unplaced: f64,
 }
 
+/// The angular flow's estimates, bin by bin: the bins with their light
+/// shares, and the lines' and the crossings' shares of the same bins.
+#[derive(Debug, Clone, Copy)]
+pub struct FlowEstimates<'a> {
+    pub light: &'a [FlowShare],
+    pub lines: &'a [f64],
+    pub crossings: &'a [f64],
+}
+
+impl FlowEstimates<'_> {
+    /// The bins with the mass shares of `estimator`.
+    pub fn shares(&self, estimator: FlowEstimator) -> Vec<FlowShare> {
+        let with = |other: &[f64]| {
+            self.light
+                .iter()
+                .zip(other)
+                .map(|(b, &c)| FlowShare {
+                    mass_share: c,
+                    ..*b
+                })
+                .collect()
+        };
+        match estimator {
+            FlowEstimator::Light => self.light.to_vec(),
+            FlowEstimator::Lines => with(self.lines),
+            FlowEstimator::Crossings => with(self.crossings),
+        }
+    }
+}
+
 /// See [`MeasuredPrediction`]. Errors when there is no line, or no flow
 /// any line could carry.
 pub fn predict_measured(
     lines: &[MeasuredOutlet],
-    light: &[FlowShare],
-    line_shares: &[f64],
+    flow: &FlowEstimates,
     cfg: &Resolved,
     vane_radius_m: f64,
     sense: Sense,
@@ -317,17 +339,7 @@ pub fn predict_measured(
             "at least one measured line to predict a pattern from",
         ));
     }
-    let shares: Vec<FlowShare> = match cfg.flow_estimator {
-        FlowEstimator::Light => light.to_vec(),
-        FlowEstimator::Lines => light
-            .iter()
-            .zip(line_shares)
-            .map(|(b, &c)| FlowShare {
-                mass_share: c,
-                ..*b
-            })
-            .collect(),
-    };
+    let shares = flow.shares(cfg.flow_estimator);
     let (states, unplaced) = smooth_outlets(lines, &shares, vane_radius_m, sense);
     if states.is_empty() {
         return Err(model::Error::invalid(
@@ -502,10 +514,13 @@ mod tests {
             1.0,
             Sense::Ccw,
         );
-        assert_eq!((states.len(), unplaced), (3 * 3 * SUB_ANGLES, 0.0));
+        // Two lines: each spread over MAX_SUB_ANGLES angles of its bin; the
+        // empty middle bin over SUB_ANGLES.
+        let k = MAX_SUB_ANGLES;
+        assert_eq!((states.len(), unplaced), (2 * k + SUB_ANGLES, 0.0));
         // The middle bin's states: its angles, its share, v_T linear in angle
-        // between 20 at 10° and 40 at 30° (one line a bin: no speed scatter).
-        let mid = &states[3 * SUB_ANGLES..6 * SUB_ANGLES];
+        // between 20 at 10° and 40 at 30°.
+        let mid = &states[k..k + SUB_ANGLES];
         let share: f64 = mid.iter().map(|s| s.weight).sum();
         assert!((share - 0.3).abs() < 1e-12);
         for s in mid {
@@ -524,12 +539,12 @@ mod tests {
     }
 
     #[test]
-    fn the_smooth_model_spreads_each_bin_over_its_angles_and_speeds() {
+    fn the_model_spreads_each_line_over_its_bins_angles() {
         // One bin [10, 15) holding three lines of horizontal speeds 9, 10
-        // and 11 m/s along the radius: mean 10, relative sd 0.1. The model
-        // puts SUB_ANGLES angles evenly inside the bin, each with speeds
-        // 10 (1 − √3 · 0.1), 10 and 10 (1 + √3 · 0.1), weights 1/6, 2/3,
-        // 1/6 of the bin's share over SUB_ANGLES.
+        // and 11 m/s along the radius. Each carries a third of the bin's
+        // share, keeps its own velocity (one bin: the trend is its mean, so
+        // the deviation is the whole of it), and is spread over
+        // MAX_SUB_ANGLES angles 1° apart from lo + its golden-ratio phase.
         let line = |t: f64, v_r: f64| MeasuredOutlet {
             theta_vane_deg: t,
             velocity: OutletVelocity {
@@ -545,20 +560,18 @@ mod tests {
         }];
         let lines = [line(11.0, 9.0), line(12.0, 10.0), line(14.0, 11.0)];
         let (states, unplaced) = smooth_outlets(&lines, &bins, 1.0, Sense::Ccw);
-        assert_eq!((states.len(), unplaced), (3 * SUB_ANGLES, 0.0));
+        let k = MAX_SUB_ANGLES;
+        assert_eq!((states.len(), unplaced), (3 * k, 0.0));
         let total: f64 = states.iter().map(|s| s.weight).sum();
         assert!((total - 0.8).abs() < 1e-12);
-        let r3 = 3f64.sqrt();
-        for (k, chunk) in states.chunks(3).enumerate() {
-            let th = (10.0 + (k as f64 + 0.5) * 5.0 / SUB_ANGLES as f64).to_radians();
-            for (s, (f, w)) in chunk.iter().zip([
-                (1.0 - 0.1 * r3, 1.0 / 6.0),
-                (1.0, 2.0 / 3.0),
-                (1.0 + 0.1 * r3, 1.0 / 6.0),
-            ]) {
-                assert!((s.point_m - Point3::new(th.cos(), th.sin(), 0.0)).norm() < 1e-12);
-                assert!((s.velocity_m_s.norm() - 10.0 * f).abs() < 1e-12);
-                assert!((s.weight - 0.8 * w / SUB_ANGLES as f64).abs() < 1e-15);
+        for (j, (chunk, speed)) in states.chunks(k).zip([9.0, 10.0, 11.0]).enumerate() {
+            let phase = [0.0, 0.618_033_988_749_895, 0.236_067_977_499_79][j];
+            for (i, s) in chunk.iter().enumerate() {
+                let th = (10.0 + (i as f64 + phase) * 5.0 / k as f64).to_radians();
+                assert!((s.point_m - Point3::new(th.cos(), th.sin(), 0.0)).norm() < 1e-9);
+                // Radial at its own angle: v_r along the point's direction.
+                assert!((s.velocity_m_s - s.point_m.coords * speed).norm() < 1e-9);
+                assert!((s.weight - 0.8 / (3 * k) as f64).abs() < 1e-15);
             }
         }
         // Two bins with lines: the velocity runs linearly between centres.

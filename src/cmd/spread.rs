@@ -19,7 +19,9 @@ use model::kinematics::OutletVelocity;
 use model::rig::Rig;
 use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
 use spread::config::SpreadConfig;
-use spread::predict::{FlowShare, MeasuredOutlet, MeasuredPrediction, predict_measured};
+use spread::predict::{
+    FlowEstimates, FlowShare, MeasuredOutlet, MeasuredPrediction, predict_measured,
+};
 use validate::spread::{flow_shares, measured_outlet};
 
 use crate::outset::{self, OutputSet};
@@ -177,7 +179,7 @@ pub fn run(
         .collect();
     // 2. Weighted outlet states, flown to the ground (as `validate` does);
     // the report.
-    let counts = flow.line_shares();
+    let (light, counts, crossed) = (flow_shares(&flow), flow.line_shares(), flow.crossing_shares());
     let MeasuredPrediction {
         prediction,
         shares,
@@ -185,8 +187,11 @@ pub fn run(
         unplaced,
     } = predict_measured(
         &lines,
-        &flow_shares(&flow),
-        &counts,
+        &FlowEstimates {
+            light: &light,
+            lines: &counts,
+            crossings: &crossed,
+        },
         &cfg,
         rig.disc.vane_radius_m,
         rig.disc.sense,

@@ -30,7 +30,7 @@ use sim::scenario::Scenario;
 use spread::config::{FlightConfig, MaterialConfig, Resolved, SpreadConfig, TraysConfig};
 use spread::overlap::{CvPoint, Mode, admissible_intervals, cv_curve, working_width};
 use spread::predict::{
-    FlowShare, MeasuredOutlet, OutletState, Prediction, predict, predict_measured,
+    FlowEstimates, FlowShare, MeasuredOutlet, OutletState, Prediction, predict, predict_measured,
 };
 use spread::summary::CV_LIMIT_PCT;
 use spread::trays::{Pattern, TrayRow};
@@ -146,10 +146,18 @@ impl ImageInputs {
         let flow = FlowTable::combine(&self.flows).ok_or_else(|| {
             model::Error::invalid("flow tables", "none or different bins", "one bin layout")
         })?;
+        let (light, lines, crossings) = (
+            flow_shares(&flow),
+            flow.line_shares(),
+            flow.crossing_shares(),
+        );
         let p = predict_measured(
             &self.lines,
-            &flow_shares(&flow),
-            &flow.line_shares(),
+            &FlowEstimates {
+                light: &light,
+                lines: &lines,
+                crossings: &crossings,
+            },
             cfg,
             rig.disc.vane_radius_m,
             rig.disc.sense,

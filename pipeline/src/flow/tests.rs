@@ -131,18 +131,118 @@ fn streak_position_along_the_ring() {
 #[test]
 fn csv_round_trip_and_combination() {
     let lines = [trajectory(12.0, 30.0, 20.0)];
-    let a = FlowTable::from_light(90.0, vec![1.0, 3.0, 0.0, 0.0], vec![1.0; 4], &lines);
-    let b = FlowTable::from_light(90.0, vec![0.0, 1.0, 0.0, -1.0], vec![1.0; 4], &[]);
+    let a = FlowTable::from_light(
+        90.0,
+        [vec![1.0, 3.0, 0.0, 0.0], vec![1.0; 4], vec![2.0, 0.0, 0.0, 0.0]],
+        &lines,
+    );
+    let b = FlowTable::from_light(
+        90.0,
+        [vec![0.0, 1.0, 0.0, -1.0], vec![1.0; 4], vec![1.0, 1.0, 0.0, 0.0]],
+        &[],
+    );
     assert_eq!(a.bins[1].mass_share, 0.75);
     let back = FlowTable::from_csv(&a.to_csv(Some(2.0))).unwrap();
     assert_eq!(back.bins.len(), 4);
     assert_eq!(back.bins[1].mass_share, 0.75);
     assert_eq!(back.bins[0].lines, 1);
     assert_eq!(back.bins[2].mean_speed, None);
+    assert_eq!(back.crossing_shares(), vec![1.0, 0.0, 0.0, 0.0]);
     // Light adds: 1, 4, 0, −1 → shares 1/5, 4/5 (negative light is no flow).
-    let c = FlowTable::combine(&[a, b]).unwrap();
+    let c = FlowTable::combine(&[a.clone(), b]).unwrap();
     assert_eq!(c.bins[0].mass_share, 0.2);
     assert_eq!(c.bins[1].mass_share, 0.8);
     assert_eq!(c.bins[3].mass_share, 0.0);
+    // Crossings add too: 3, 1 → 3/4, 1/4.
+    assert_eq!(c.crossing_shares(), vec![0.75, 0.25, 0.0, 0.0]);
+    // A flow.csv from before the crossings column reads with none.
+    let old = a.to_csv(None).replace(",crossings", "").replace(",2.0000,", ",").replace(",0.0000,", ",");
+    let back = FlowTable::from_csv(&old).unwrap();
+    assert!(back.bins.iter().all(|b| b.crossings == 0.0));
+    assert_eq!(back.bins[0].lines, 1);
     assert!(FlowTable::from_csv("theta_vane_lo_deg\n1\n").is_err());
+}
+
+/// `count` streaks leaving the vane circle at vane angles drawn uniformly
+/// in `[lo, hi)` degrees (θ_out 30°), each of peak `amplitude` drawn in
+/// [0.5, 1.5]·`peak`, on a noisy background: a Poisson-like bundle whose
+/// streaks overlap at random.
+fn random_bundle(rig: &Rig, count: usize, lo: f64, hi: f64, peak: f64, seed: u64) -> GrayImage {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
+    for _ in 0..count {
+        let th = lo + (hi - lo) * rng.random::<f64>();
+        let a = peak * (0.5 + rng.random::<f64>());
+        streak(&mut img, rig, th, 30.0, 400.0 / a, 1.0);
+    }
+    add_noise(&mut img, 0.5, seed);
+    img
+}
+
+/// Lines for the shape of the bins 18 to 25 (vane angles 90° to 130°).
+fn bundle_lines() -> Vec<Trajectory> {
+    (18..26)
+        .map(|b| trajectory(b as f64 * 5.0 + 2.5, 30.0, 20.0))
+        .collect()
+}
+
+/// The crossings of bins 18 to 25, and of all the others.
+fn bundle_crossings(flow: &FlowTable) -> (f64, f64) {
+    let (mut inside, mut outside) = (0.0, 0.0);
+    for (b, bin) in flow.bins.iter().enumerate() {
+        if (18..26).contains(&b) {
+            inside += bin.crossings;
+        } else {
+            outside += bin.crossings;
+        }
+    }
+    (inside, outside)
+}
+
+#[test]
+fn crossings_per_streak_do_not_depend_on_the_density() {
+    // Streaks of a 40° sector drawn at random places: at 12 they rarely
+    // overlap, at 36 most runs on a circle hold several. What the flow
+    // needs is a count proportional to the streaks whatever their
+    // overlap: the crossings per streak agree at both densities to 10 %
+    // (averaged over 8 images each). Their scale is not 1: on arcs of a
+    // few streaks' width, 1 / (1 − f) of each bin's own lit fraction
+    // overcounts by a similar 25–35 % at both densities, and only the
+    // shares are used.
+    let rig = rig(Sense::Ccw);
+    let lines = bundle_lines();
+    let per_streak = |count: usize| {
+        let mut est = 0.0;
+        for seed in 0..8 {
+            let img = random_bundle(&rig, count, 90.0, 130.0, 30.0, 100 + seed);
+            let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+            let (inside, outside) = bundle_crossings(&flow);
+            est += inside;
+            assert!(outside < 0.5, "{count}: {outside}");
+        }
+        est / 8.0 / count as f64
+    };
+    let (sparse, dense) = (per_streak(12), per_streak(36));
+    assert!((dense / sparse - 1.0).abs() < 0.1, "{sparse} {dense}");
+    assert!((1.0..1.5).contains(&sparse), "{sparse}");
+}
+
+#[test]
+fn a_crossing_count_depends_little_on_brightness() {
+    // The same streak positions, dim and 20× brighter (lighting their
+    // tails twice as wide, which the Boolean model cancels in theory):
+    // the counts agree to 30 % (they differ by ~25 %: the bins' arcs are
+    // short for the wider runs). The light would differ 20×.
+    let rig = rig(Sense::Ccw);
+    let lines = bundle_lines();
+    let (mut dim, mut bright) = (0.0, 0.0);
+    for seed in 0..6 {
+        for (peak, out) in [(15.0, &mut dim), (300.0, &mut bright)] {
+            let img = random_bundle(&rig, 24, 90.0, 130.0, peak, 200 + seed);
+            let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+            *out += bundle_crossings(&flow).0;
+        }
+    }
+    assert!((bright / dim - 1.0).abs() < 0.3, "{dim} {bright}");
 }
