@@ -50,6 +50,27 @@ fn segment(l: &FittedLine) -> Segment {
 /// of its own (in the frame's pixels).
 pub fn neighbours(lines: &[FittedLine], radius_px: f64) -> Vec<Neighbours> {
     let segs: Vec<Segment> = lines.iter().map(segment).collect();
+    // Two segments whose bounding boxes, grown by the radius, are apart
+    // cannot come within it: most pairs of an image are rejected so,
+    // before the sampled distances (the same result, without their cost).
+    let boxes: Vec<[f64; 4]> = segs
+        .iter()
+        .map(|&(a, b)| {
+            [
+                a[0].min(b[0]),
+                a[1].min(b[1]),
+                a[0].max(b[0]),
+                a[1].max(b[1]),
+            ]
+        })
+        .collect();
+    let apart = |i: usize, j: usize| {
+        let (p, q) = (&boxes[i], &boxes[j]);
+        p[0] - radius_px > q[2]
+            || q[0] - radius_px > p[2]
+            || p[1] - radius_px > q[3]
+            || q[1] - radius_px > p[3]
+    };
     segs.iter()
         .enumerate()
         .map(|(i, &(a, b))| Neighbours {
@@ -58,6 +79,7 @@ pub fn neighbours(lines: &[FittedLine], radius_px: f64) -> Vec<Neighbours> {
                 .enumerate()
                 .filter(|&(j, &(c, d))| {
                     j != i
+                        && !apart(i, j)
                         && (0..=SAMPLES).any(|k| {
                             let t = k as f64 / SAMPLES as f64;
                             let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
@@ -88,5 +110,46 @@ mod tests {
         assert!(!n.clear([5.0, 1.5]));
         assert!(n.clear([5.0, 2.5]));
         assert!(Neighbours::default().clear([0.0, 0.0]));
+    }
+
+    /// The bounding-box test only skips pairs the sampled distances
+    /// reject: the same neighbours as every pair sampled, on a fan of
+    /// short lines about A like an image's.
+    #[test]
+    fn box_test_keeps_every_neighbour() {
+        use super::super::PolarLine;
+        let lines: Vec<FittedLine> = (0..120)
+            .map(|k| {
+                let t = k as f64;
+                FittedLine {
+                    line: PolarLine::new((t * 0.37) % 6.2, 60.0 + (t * 7.3) % 40.0),
+                    members: Vec::new(),
+                    lam_min: 20.0 + (t * 13.7) % 150.0,
+                    lam_max: 200.0 + (t * 29.1) % 150.0,
+                    rms_px: 0.0,
+                }
+            })
+            .collect();
+        let segs: Vec<Segment> = lines.iter().map(segment).collect();
+        let near = neighbours(&lines, 4.0);
+        let mut found = 0;
+        for (i, &(a, b)) in segs.iter().enumerate() {
+            let plain: Vec<Segment> = segs
+                .iter()
+                .enumerate()
+                .filter(|&(j, &(c, d))| {
+                    j != i
+                        && (0..=SAMPLES).any(|k| {
+                            let t = k as f64 / SAMPLES as f64;
+                            let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                            to_segment(p, c, d) <= 4.0
+                        })
+                })
+                .map(|(_, s)| *s)
+                .collect();
+            found += plain.len();
+            assert_eq!(near[i].segments, plain);
+        }
+        assert!(found > 20, "the fan must have neighbours: {found}");
     }
 }

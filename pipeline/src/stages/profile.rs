@@ -8,7 +8,8 @@
 //! row, for a streak steeper than 45° in the image), each of
 //! `2 HALF_WIDTH_PX + 1` raw pixels; in each, a Gaussian ridge
 //! `b + a exp(−(x − c)² / 2 s²)` is fitted to the pixel values
-//! ([`fit_ridge`], Levenberg–Marquardt), giving its centre c and the
+//! ([`fit_ridge_unit`], Newton / Levenberg–Marquardt; each slice started
+//! from its neighbour's fit), giving its centre c and the
 //! centre's variance from the fit's covariance and the line's pooled noise.
 //! Slices where another streak crosses are skipped: their fit is bad (a
 //! second ridge in the window), its width or amplitude is off the streak's
@@ -19,7 +20,7 @@
 //! [`profile_line`] does one line and returns the new line with the slice
 //! centres (which the ballistic correction samples); [`profile_lines`] all.
 
-use nalgebra::{Matrix4, Point2, Vector4};
+use nalgebra::Point2;
 
 use model::camera::{IdealPixel, Lens, RawPixel};
 use model::frame::{DiscFrame, DiscPoint};
@@ -30,9 +31,17 @@ use super::rectify::Plane;
 use super::{FramePoint, PolarLine};
 use crate::gray::GrayImage;
 
+mod ridge;
+#[cfg(test)]
+pub use ridge::fit_ridge;
+pub use ridge::{RidgeFit, fit_ridge_from, fit_ridge_unit};
+
 /// Half-width of a slice, pixels: ±4 px covers ±3σ of the rendered
 /// streaks (σ ≈ 1.1–1.4 px) and little of a neighbour.
 pub const HALF_WIDTH_PX: i64 = 4;
+
+/// Samples in a slice.
+const SLICE_LEN: usize = 2 * HALF_WIDTH_PX as usize + 1;
 
 /// Fewest accepted slices for a profiled line (else the line is kept).
 pub const MIN_SLICES: usize = 20;
@@ -60,80 +69,6 @@ const NOISE_FLOOR: f64 = 1e-4;
 /// standard deviations (and `MIN_OUTLIER_PX`).
 const OUTLIER_SD: f64 = 4.0;
 const MIN_OUTLIER_PX: f64 = 0.25;
-
-/// One Gaussian ridge fitted to a slice.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RidgeFit {
-    /// Offset b, amplitude a, centre c and width s (the sample axis' units).
-    pub offset: f64,
-    pub amplitude: f64,
-    pub centre: f64,
-    pub width: f64,
-    /// (JᵀJ)⁻¹ of the centre: its variance per unit noise variance.
-    pub centre_var_unit: f64,
-    /// Residual sum of squares.
-    pub ssr: f64,
-}
-
-/// The Gaussian ridge `b + a exp(−(x − c)² / 2 s²)` fitted to `(x, y)` by
-/// Levenberg–Marquardt from centre `c0` and width `s0`; `None` when it does
-/// not converge to a positive ridge of width in (0.3, 4) samples' units.
-pub fn fit_ridge(x: &[f64], y: &[f64], c0: f64, s0: f64) -> Option<RidgeFit> {
-    let n = x.len();
-    if n < 6 || y.len() != n {
-        return None;
-    }
-    let b0 = 0.5 * (y[0] + y[n - 1]);
-    let peak = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut p = Vector4::new(b0, peak - b0, c0, s0);
-    let eval = |p: &Vector4<f64>| -> (Matrix4<f64>, Vector4<f64>, f64) {
-        let (mut jtj, mut jtr, mut ss) = (Matrix4::zeros(), Vector4::zeros(), 0.0);
-        for (&xk, &yk) in x.iter().zip(y) {
-            let (d, s2) = (xk - p[2], p[3] * p[3]);
-            let e = (-0.5 * d * d / s2).exp();
-            let r = yk - (p[0] + p[1] * e);
-            let j = Vector4::new(1.0, e, p[1] * e * d / s2, p[1] * e * d * d / (s2 * p[3]));
-            jtj += j * j.transpose();
-            jtr += j * r;
-            ss += r * r;
-        }
-        (jtj, jtr, ss)
-    };
-    let (mut jtj, mut jtr, mut ss) = eval(&p);
-    let mut mu = 1e-3;
-    for _ in 0..50 {
-        let mut a = jtj;
-        for k in 0..4 {
-            a[(k, k)] *= 1.0 + mu;
-        }
-        let step = a.cholesky()?.solve(&jtr);
-        let q = p + step;
-        let (jtj_q, jtr_q, ss_q) = eval(&q);
-        if ss_q.is_finite() && ss_q <= ss && q[3] > 0.0 {
-            let small = step[2].abs() < 1e-9 && (ss - ss_q) <= 1e-12 * ss.max(1e-30);
-            (p, jtj, jtr, ss) = (q, jtj_q, jtr_q, ss_q);
-            mu = (mu * 0.3).max(1e-9);
-            if small {
-                break;
-            }
-        } else {
-            mu *= 10.0;
-            if mu > 1e8 {
-                break;
-            }
-        }
-    }
-    let cov = jtj.try_inverse()?;
-    let ok = p[1] > 0.0 && p[3] > 0.3 && p[3] < 4.0 && cov[(2, 2)] > 0.0;
-    ok.then_some(RidgeFit {
-        offset: p[0],
-        amplitude: p[1],
-        centre: p[2],
-        width: p[3],
-        centre_var_unit: cov[(2, 2)],
-        ssr: ss,
-    })
-}
 
 /// One slice's fit with where it lies.
 #[derive(Debug, Clone, Copy)]
@@ -201,7 +136,10 @@ fn slices(
         along(a).max(along(b)).floor() as i64,
     );
     let mut out = Vec::new();
-    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    let mut ys = [0.0; SLICE_LEN];
+    // The last slice's fit (its index, its seed, the fit), the next one's
+    // start when they are adjacent.
+    let mut last: Option<(i64, f64, RidgeFit)> = None;
     let mut seg = 0usize;
     // Slices in the polyline's order, so its segment index only advances.
     let order: Box<dyn Iterator<Item = i64>> = if sign > 0.0 {
@@ -225,27 +163,41 @@ fn slices(
         };
         let seed = across(p) + t * (across(q) - across(p));
         let mid = seed.round() as i64;
-        xs.clear();
-        ys.clear();
-        for o in -HALF_WIDTH_PX..=HALF_WIDTH_PX {
+        // The slice's raw pixels (all inside the image, else no slice).
+        let x0 = mid - HALF_WIDTH_PX;
+        let mut ok = true;
+        for (o, y) in ys.iter_mut().enumerate() {
             let (u, v) = if by_column {
-                (k, mid + o)
+                (k, x0 + o as i64)
             } else {
-                (mid + o, k)
+                (x0 + o as i64, k)
             };
-            let Some(val) = pixel(image, u, v) else { break };
-            xs.push((mid + o) as f64);
-            ys.push(val);
+            match pixel(image, u, v) {
+                Some(val) => *y = val,
+                None => {
+                    ok = false;
+                    break;
+                }
+            }
         }
-        if xs.len() as i64 != 2 * HALF_WIDTH_PX + 1 {
+        if !ok {
             continue;
         }
-        let Some(fit) = fit_ridge(&xs, &ys, seed, 1.2) else {
+        let fitted = match last {
+            Some((j, s0, f)) if (j - k).abs() == 1 => fit_ridge_from(
+                x0 as f64,
+                &ys,
+                [f.offset, f.amplitude, seed + (f.centre - s0), f.width],
+            ),
+            _ => fit_ridge_unit(x0 as f64, &ys, seed, 1.2),
+        };
+        let Some(fit) = fitted else {
             continue;
         };
         if (fit.centre - seed).abs() > MAX_SHIFT_PX {
             continue;
         }
+        last = Some((k, seed, fit));
         let c = if by_column {
             Point2::new(kf, fit.centre)
         } else {

@@ -1,0 +1,345 @@
+//! The Gaussian ridge `b + a exp(−(x − c)² / 2 s²)` fitted to one slice:
+//! [`fit_ridge`], the plain Levenberg–Marquardt reference, and
+//! [`fit_ridge_unit`], the fast path the profile fit runs on every slice
+//! (tens of thousands per image), which reaches the same least-squares
+//! minimum in a few iterations:
+//!
+//! - Newton steps on the exact Hessian (JᵀJ less the residuals' second
+//!   derivatives) wherever it is positive definite: a slice's residuals
+//!   are noise of a tenth of the ridge or more, so Gauss–Newton converges
+//!   only linearly (the reference takes 24 iterations on average, an
+//!   eighth of the slices reaching its cap of 50), Newton quadratically;
+//!   Levenberg–Marquardt steps where it is not (far from the minimum);
+//! - the samples at unit spacing, so the nine exponentials of a pass are
+//!   three and a recurrence (`e_{k+1} = e_k r_k`, `r_{k+1} = r_k g`);
+//! - 4 × 4 arrays and a hand-written Cholesky instead of nalgebra's
+//!   generic one, which was a sixth of the whole measurement.
+//!
+//! A test holds the two to the same fits on noisy slices.
+
+#[cfg(test)]
+use nalgebra::{Matrix4, Vector4};
+
+/// One Gaussian ridge fitted to a slice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RidgeFit {
+    /// Offset b, amplitude a, centre c and width s (the sample axis' units).
+    pub offset: f64,
+    pub amplitude: f64,
+    pub centre: f64,
+    pub width: f64,
+    /// (JᵀJ)⁻¹ of the centre: its variance per unit noise variance.
+    pub centre_var_unit: f64,
+    /// Residual sum of squares.
+    pub ssr: f64,
+}
+
+/// Accepted widths, the sample axis' units.
+const WIDTH_OK: (f64, f64) = (0.3, 4.0);
+
+/// The fit's result, when it is a positive ridge of accepted width with a
+/// positive centre variance.
+fn accepted(p: [f64; 4], centre_var_unit: f64, ssr: f64) -> Option<RidgeFit> {
+    let ok = p[1] > 0.0 && p[3] > WIDTH_OK.0 && p[3] < WIDTH_OK.1 && centre_var_unit > 0.0;
+    ok.then_some(RidgeFit {
+        offset: p[0],
+        amplitude: p[1],
+        centre: p[2],
+        width: p[3],
+        centre_var_unit,
+        ssr,
+    })
+}
+
+/// The reference: Levenberg–Marquardt from centre `c0` and width `s0` on
+/// samples `(x, y)` anywhere (what the tests hold the fast path to); `None` when it does not converge to a
+/// positive ridge of width in (0.3, 4) samples' units.
+#[cfg(test)]
+pub fn fit_ridge(x: &[f64], y: &[f64], c0: f64, s0: f64) -> Option<RidgeFit> {
+    let n = x.len();
+    if n < 6 || y.len() != n {
+        return None;
+    }
+    let b0 = 0.5 * (y[0] + y[n - 1]);
+    let peak = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut p = Vector4::new(b0, peak - b0, c0, s0);
+    let eval = |p: &Vector4<f64>| -> (Matrix4<f64>, Vector4<f64>, f64) {
+        let (mut jtj, mut jtr, mut ss) = (Matrix4::zeros(), Vector4::zeros(), 0.0);
+        for (&xk, &yk) in x.iter().zip(y) {
+            let (d, s2) = (xk - p[2], p[3] * p[3]);
+            let e = (-0.5 * d * d / s2).exp();
+            let r = yk - (p[0] + p[1] * e);
+            let j = Vector4::new(1.0, e, p[1] * e * d / s2, p[1] * e * d * d / (s2 * p[3]));
+            jtj += j * j.transpose();
+            jtr += j * r;
+            ss += r * r;
+        }
+        (jtj, jtr, ss)
+    };
+    let (mut jtj, mut jtr, mut ss) = eval(&p);
+    let mut mu = 1e-3;
+    for _ in 0..50 {
+        let mut a = jtj;
+        for k in 0..4 {
+            a[(k, k)] *= 1.0 + mu;
+        }
+        let step = a.cholesky()?.solve(&jtr);
+        let q = p + step;
+        let (jtj_q, jtr_q, ss_q) = eval(&q);
+        if ss_q.is_finite() && ss_q <= ss && q[3] > 0.0 {
+            let small = step[2].abs() < 1e-9 && (ss - ss_q) <= 1e-12 * ss.max(1e-30);
+            (p, jtj, jtr, ss) = (q, jtj_q, jtr_q, ss_q);
+            mu = (mu * 0.3).max(1e-9);
+            if small {
+                break;
+            }
+        } else {
+            mu *= 10.0;
+            if mu > 1e8 {
+                break;
+            }
+        }
+    }
+    let cov = jtj.try_inverse()?;
+    accepted([p[0], p[1], p[2], p[3]], cov[(2, 2)], ss)
+}
+
+type M4 = [[f64; 4]; 4];
+
+/// The sums of one pass over the samples at a parameter point.
+struct Pass {
+    ss: f64,
+    /// Jᵀr.
+    g: [f64; 4],
+    /// JᵀJ (both triangles).
+    jtj: M4,
+    /// Σ r ∇²f, the residuals' curvature (both triangles).
+    curv: M4,
+}
+
+/// Beyond this exponent the recurrence's first factor would underflow (a
+/// far too narrow trial width): each exponential is then taken alone.
+const MAX_RECURRENCE_EXP: f64 = 600.0;
+
+const EMPTY: Pass = Pass {
+    ss: 0.0,
+    g: [0.0; 4],
+    jtj: [[0.0; 4]; 4],
+    curv: [[0.0; 4]; 4],
+};
+
+/// One pass at `p = (b, a, c, s)` over `y[k]` at `x0 + k`, into `out`
+/// (the fit keeps two and swaps their roles instead of moving them).
+fn pass(x0: f64, y: &[f64], p: &[f64; 4], out: &mut Pass) {
+    let [b, a, c, s] = *p;
+    let inv_s = 1.0 / s;
+    let q = 0.5 * inv_s * inv_s;
+    let d0 = x0 - c;
+    let d_last = d0 + (y.len() - 1) as f64;
+    let direct = q * d0.abs().max(d_last.abs()).powi(2) > MAX_RECURRENCE_EXP;
+    // e_k = exp(−q d_k²); e_{k+1} / e_k = exp(−q (2 d_k + 1)), whose ratio
+    // from one k to the next is exp(−2q).
+    let mut e = (-q * d0 * d0).exp();
+    let mut r = (-q * (2.0 * d0 + 1.0)).exp();
+    let ratio = (-2.0 * q).exp();
+    *out = EMPTY;
+    for (k, &yk) in y.iter().enumerate() {
+        let d = d0 + k as f64;
+        if direct {
+            e = (-q * d * d).exp();
+        }
+        let res = yk - (b + a * e);
+        // u = d / s², w = d² / s³: J = (1, e, a e u, a e w).
+        let u = d * inv_s * inv_s;
+        let w = u * d * inv_s;
+        let ae = a * e;
+        let j = [1.0, e, ae * u, ae * w];
+        for m in 0..4 {
+            out.g[m] += j[m] * res;
+            for l in m..4 {
+                out.jtj[m][l] += j[m] * j[l];
+            }
+        }
+        // ∂²f: (a, c) e u, (a, s) e w, (c, c) a e (u² − 1/s²),
+        // (c, s) a e (u w − 2u/s), (s, s) a e (w² − 3w/s).
+        out.curv[1][2] += res * e * u;
+        out.curv[1][3] += res * e * w;
+        out.curv[2][2] += res * ae * (u * u - inv_s * inv_s);
+        out.curv[2][3] += res * ae * (u * w - 2.0 * u * inv_s);
+        out.curv[3][3] += res * ae * (w * w - 3.0 * w * inv_s);
+        out.ss += res * res;
+        e *= r;
+        r *= ratio;
+    }
+    for m in 0..4 {
+        for l in 0..m {
+            out.jtj[m][l] = out.jtj[l][m];
+            out.curv[m][l] = out.curv[l][m];
+        }
+    }
+}
+
+/// Solves `A x = b` for a symmetric positive definite `A` by its LDLᵀ
+/// factors (one reciprocal per pivot, no square roots: this solve runs
+/// once per iteration); `None` when `A` is not positive definite.
+fn cholesky_solve(a: &M4, b: &[f64; 4]) -> Option<[f64; 4]> {
+    let mut l = [[0.0; 4]; 4];
+    let (mut dd, mut inv_d) = ([0.0; 4], [0.0; 4]);
+    for i in 0..4 {
+        for j in 0..i {
+            let mut sum = a[i][j];
+            for k in 0..j {
+                sum -= l[i][k] * l[j][k] * dd[k];
+            }
+            l[i][j] = sum * inv_d[j];
+        }
+        let mut d = a[i][i];
+        for k in 0..i {
+            d -= l[i][k] * l[i][k] * dd[k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        dd[i] = d;
+        inv_d[i] = 1.0 / d;
+    }
+    // L z = b, D y = z, Lᵀ x = y.
+    let mut x = *b;
+    for i in 0..4 {
+        for k in 0..i {
+            x[i] -= l[i][k] * x[k];
+        }
+    }
+    for i in 0..4 {
+        x[i] *= inv_d[i];
+    }
+    for i in (0..4).rev() {
+        for k in i + 1..4 {
+            x[i] -= l[k][i] * x[k];
+        }
+    }
+    Some(x)
+}
+
+/// Most iterations, as the reference.
+const MAX_ITERATIONS: usize = 50;
+
+/// Converged once a Newton step moves the centre and the width by less
+/// than this (the sample axis' units): the error left is of the order of
+/// its square, far below the reference's own stopping point.
+const STEP_TOL: f64 = 1e-6;
+
+/// The same for a Levenberg–Marquardt step, which converges only
+/// linearly: the reference's tolerance.
+const LM_STEP_TOL: f64 = 1e-9;
+
+/// A descending step to a width this far past the accepted range (four
+/// times its top) has run off along the flat direction of a slice without a ridge (offset and
+/// amplitude trading against a wide Gaussian): no fit, where the
+/// reference spends its 50 iterations to reject it by width.
+const WIDTH_GIVE_UP: f64 = 4.0 * WIDTH_OK.1;
+
+/// The reference's start for samples `y`, centre `c0` and width `s0`:
+/// offset from the end samples, amplitude from the peak.
+fn ridge_start(y: &[f64], c0: f64, s0: f64) -> [f64; 4] {
+    let n = y.len();
+    let b0 = 0.5 * (y[0] + y[n - 1]);
+    let peak = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    [b0, peak - b0, c0, s0]
+}
+
+/// [`fit_ridge`]'s fit of `y[k]` at `x0 + k`, from the same start, by
+/// Newton steps (Levenberg–Marquardt where the Hessian is not positive
+/// definite or the step does not descend).
+pub fn fit_ridge_unit(x0: f64, y: &[f64], c0: f64, s0: f64) -> Option<RidgeFit> {
+    if y.len() < 6 {
+        return None;
+    }
+    fit_ridge_from(x0, y, ridge_start(y, c0, s0))
+}
+
+/// [`fit_ridge_unit`] from the start `p0` = (b, a, c, s): a neighbouring
+/// slice's fit is a far closer one (its offset, amplitude and width differ
+/// from this slice's by noise), so Newton converges in two or three steps.
+pub fn fit_ridge_from(x0: f64, y: &[f64], p0: [f64; 4]) -> Option<RidgeFit> {
+    if y.len() < 6 {
+        return None;
+    }
+    let mut p = p0;
+    // bufs[c] is the pass at p, bufs[1 − c] the trial's.
+    let mut bufs = [EMPTY; 2];
+    let mut c = 0;
+    pass(x0, y, &p, &mut bufs[0]);
+    let mut mu = 1e-3;
+    let add = |p: &[f64; 4], d: &[f64; 4]| [p[0] + d[0], p[1] + d[1], p[2] + d[2], p[3] + d[3]];
+    let small = |d: &[f64; 4], tol: f64| d[2].abs() < tol && d[3].abs() < tol;
+    'outer: for _ in 0..MAX_ITERATIONS {
+        let cur = &bufs[c];
+        let mut h = cur.jtj;
+        for (m, row) in h.iter_mut().enumerate() {
+            for (l, v) in row.iter_mut().enumerate() {
+                *v -= cur.curv[m][l];
+            }
+        }
+        if let Some(step) = cholesky_solve(&h, &cur.g) {
+            let q = add(&p, &step);
+            if q[3] > 0.0 && descends(x0, y, &q, &mut bufs, c) {
+                (p, c) = (q, 1 - c);
+                if p[3] > WIDTH_GIVE_UP {
+                    return None;
+                }
+                if small(&step, STEP_TOL) {
+                    break;
+                }
+                continue;
+            }
+            if small(&step, STEP_TOL) {
+                // At the minimum to rounding: the step only lost ulps.
+                break;
+            }
+        }
+        // Levenberg–Marquardt, damping raised until a step descends.
+        loop {
+            let mut a = bufs[c].jtj;
+            for (k, row) in a.iter_mut().enumerate() {
+                row[k] *= 1.0 + mu;
+            }
+            let step = cholesky_solve(&a, &bufs[c].g)?;
+            let q = add(&p, &step);
+            if q[3] > 0.0 && descends(x0, y, &q, &mut bufs, c) {
+                (p, c) = (q, 1 - c);
+                if p[3] > WIDTH_GIVE_UP {
+                    return None;
+                }
+                mu = (mu * 0.3).max(1e-9);
+                if small(&step, LM_STEP_TOL) {
+                    break 'outer;
+                }
+                break;
+            }
+            mu *= 10.0;
+            if mu > 1e8 || small(&step, LM_STEP_TOL) {
+                break 'outer;
+            }
+        }
+    }
+    // The centre's entry of (JᵀJ)⁻¹: the solution of JᵀJ z = e_c.
+    let z = cholesky_solve(&bufs[c].jtj, &[0.0, 0.0, 1.0, 0.0])?;
+    accepted(p, z[2], bufs[c].ss)
+}
+
+/// The pass at `q` into `bufs[1 − c]`; true when its residual is finite
+/// and no larger than that of `bufs[c]` (the reference's test).
+fn descends(x0: f64, y: &[f64], q: &[f64; 4], bufs: &mut [Pass; 2], c: usize) -> bool {
+    let (lo, hi) = bufs.split_at_mut(1);
+    let (cur, next) = if c == 0 {
+        (&lo[0], &mut hi[0])
+    } else {
+        (&hi[0], &mut lo[0])
+    };
+    pass(x0, y, q, next);
+    next.ss.is_finite() && next.ss <= cur.ss
+}
+
+#[cfg(test)]
+mod tests;
