@@ -8,8 +8,7 @@
 //! row, for a streak steeper than 45° in the image), each of
 //! `2 HALF_WIDTH_PX + 1` raw pixels; in each, a Gaussian ridge
 //! `b + a exp(−(x − c)² / 2 s²)` is fitted to the pixel values
-//! ([`fit_ridge_unit`], Newton / Levenberg–Marquardt; each slice started
-//! from its neighbour's fit), giving its centre c and the
+//! ([`fit_ridge_unit`], Newton / Levenberg–Marquardt), giving its centre c and the
 //! centre's variance from the fit's covariance and the line's pooled noise.
 //! Slices where another streak crosses are skipped: their fit is bad (a
 //! second ridge in the window), its width or amplitude is off the streak's
@@ -34,7 +33,7 @@ use crate::gray::GrayImage;
 mod ridge;
 #[cfg(test)]
 pub use ridge::fit_ridge;
-pub use ridge::{RidgeFit, fit_ridge_from, fit_ridge_unit};
+pub use ridge::{RidgeFit, fit_ridge_unit};
 
 /// Half-width of a slice, pixels: ±4 px covers ±3σ of the rendered
 /// streaks (σ ≈ 1.1–1.4 px) and little of a neighbour.
@@ -137,9 +136,6 @@ fn slices(
     );
     let mut out = Vec::new();
     let mut ys = [0.0; SLICE_LEN];
-    // The last slice's fit (its index, its seed, the fit), the next one's
-    // start when they are adjacent.
-    let mut last: Option<(i64, f64, RidgeFit)> = None;
     let mut seg = 0usize;
     // Slices in the polyline's order, so its segment index only advances.
     let order: Box<dyn Iterator<Item = i64>> = if sign > 0.0 {
@@ -183,21 +179,16 @@ fn slices(
         if !ok {
             continue;
         }
-        let fitted = match last {
-            Some((j, s0, f)) if (j - k).abs() == 1 => fit_ridge_from(
-                x0 as f64,
-                &ys,
-                [f.offset, f.amplitude, seed + (f.centre - s0), f.width],
-            ),
-            _ => fit_ridge_unit(x0 as f64, &ys, seed, 1.2),
-        };
-        let Some(fit) = fitted else {
+        // From the reference's start: a start from the neighbouring
+        // slice's fit saves two iterations but carries that slice's offset
+        // into crowded ones (concave × 1: strict bias −0.0067° against
+        // −0.0007°).
+        let Some(fit) = fit_ridge_unit(x0 as f64, &ys, seed, 1.2) else {
             continue;
         };
         if (fit.centre - seed).abs() > MAX_SHIFT_PX {
             continue;
         }
-        last = Some((k, seed, fit));
         let c = if by_column {
             Point2::new(kf, fit.centre)
         } else {

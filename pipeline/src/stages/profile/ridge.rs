@@ -258,10 +258,8 @@ pub fn fit_ridge_unit(x0: f64, y: &[f64], c0: f64, s0: f64) -> Option<RidgeFit> 
     fit_ridge_from(x0, y, ridge_start(y, c0, s0))
 }
 
-/// [`fit_ridge_unit`] from the start `p0` = (b, a, c, s): a neighbouring
-/// slice's fit is a far closer one (its offset, amplitude and width differ
-/// from this slice's by noise), so Newton converges in two or three steps.
-pub fn fit_ridge_from(x0: f64, y: &[f64], p0: [f64; 4]) -> Option<RidgeFit> {
+/// [`fit_ridge_unit`] from the start `p0` = (b, a, c, s).
+fn fit_ridge_from(x0: f64, y: &[f64], p0: [f64; 4]) -> Option<RidgeFit> {
     if y.len() < 6 {
         return None;
     }
