@@ -28,10 +28,13 @@ use crate::load::MAX_IMAGE_PIXELS;
 use crate::options::MeasureOptions;
 use crate::output::{Detection, Measurement, Quality, StageTimings, diagnostics, summarise};
 use crate::scratch::Scratch;
+use crate::stages::FramePoint;
 use crate::stages::ballistic::Ballistic;
+use crate::stages::extract::FittedLine;
 use crate::stages::extract::extract;
 use crate::stages::filter::ZiouFilter;
 use crate::stages::geometry::Kinematics;
+use crate::stages::joint::{JointLines, joint_lines};
 use crate::stages::profile::{PlanePixels, member_points, profile_lines};
 use crate::stages::rectify::Plane;
 use crate::stages::ridges::{detect_lines, strength};
@@ -156,6 +159,50 @@ fn check_pixels(data: &[f32], width: usize) -> Result<(), Error> {
     })
 }
 
+/// Step 6's line fits: the profile fit along each line, the joint fit of
+/// the bundles, and the ballistic correction, each as the options ask.
+/// The flag says whether the profile fit ran (else `profiled` is empty).
+#[allow(clippy::too_many_arguments)]
+fn fit_lines(
+    image: &GrayImage,
+    px: &PlanePixels,
+    frame: &DiscFrame,
+    points: &[FramePoint],
+    mut lines: Vec<FittedLine>,
+    rig: &Rig,
+    kin: Kinematics,
+    opts: &MeasureOptions,
+) -> (JointLines, bool) {
+    let profile = opts.refine && opts.profile_fit;
+    let mut fits = if profile {
+        let (samples, profiled) = profile_lines(image, px, frame, points, &mut lines);
+        if opts.joint_fit {
+            joint_lines(image, px, frame, points, lines, samples, profiled)
+        } else {
+            let cov = vec![None; lines.len()];
+            JointLines {
+                lines,
+                samples,
+                profiled,
+                cov,
+            }
+        }
+    } else {
+        let samples = lines.iter().map(|l| member_points(points, l)).collect();
+        let cov = vec![None; lines.len()];
+        JointLines {
+            lines,
+            samples,
+            profiled: Vec::new(),
+            cov,
+        }
+    };
+    if opts.refine && opts.ballistic {
+        Ballistic::new(rig, kin).correct_lines(&fits.samples, &mut fits.lines);
+    }
+    (fits, profile)
+}
+
 fn run(
     s: &mut Scratch,
     image: &GrayImage,
@@ -231,7 +278,7 @@ fn run(
 
     // 5. Hough transform, peak extraction and refinement (timed inside).
     let ex_opts = opts.extract_options(rho_min, rho_max);
-    let (mut lines, ex) =
+    let (lines, ex) =
         extract(&s.points, &ex_opts, &mut s.extract).map_err(|e| Error::TooManyVotes {
             points: e.points,
             limit: e.limit,
@@ -244,24 +291,18 @@ fn run(
     // 6. The profile fit, the ballistic correction, the geometry and kinematics of each line.
     let t = Instant::now();
     let kin = Kinematics::new(rig, frame, plane);
-    let (samples, profiled) = if opts.refine && opts.profile_fit {
-        let (samples, profiled) = profile_lines(
-            image,
-            &PlanePixels { lens, plane },
-            &frame,
-            &s.points,
-            &mut lines,
-        );
-        (samples, Some(profiled))
-    } else {
-        let members = lines.iter().map(|l| member_points(&s.points, l));
-        (members.collect(), None)
-    };
-    if opts.refine && opts.ballistic {
-        Ballistic::new(rig, kin).correct_lines(&samples, &mut lines);
-    }
+    let px = PlanePixels { lens, plane };
+    let (fits, profile) = fit_lines(image, &px, &frame, &s.points, lines, rig, kin, opts);
+    let lines = fits.lines;
     let t_assess = Instant::now();
-    let assessed = Assessment::of(&kin, &lines, &samples, profiled.as_deref(), &binary);
+    let assessed = Assessment::of(
+        &kin,
+        &lines,
+        &fits.samples,
+        profile.then_some(&fits.profiled[..]),
+        Some(&fits.cov),
+        &binary,
+    );
     timings.assess_ms = ms(t_assess);
     let (mut trajectories, outside) = kin.trajectories(&lines, &assessed);
     timings.kinematics_ms = ms(t);

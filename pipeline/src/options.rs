@@ -33,6 +33,11 @@ pub struct MeasureOptions {
     /// Re-fit each refined line to sub-pixel Gaussian cross-profiles of the
     /// grey levels along it (docs/model.md §18; false: to its ridge pixels).
     pub profile_fit: bool,
+    /// Re-fit the lines whose strips overlap jointly, K Gaussian ridges per
+    /// bundle with K chosen by BIC (docs/model.md §18, issue 10 item 1;
+    /// needs `profile_fit`). Off by default: on the density scenarios it
+    /// does not yet beat the profile fit alone (README, issue 10).
+    pub joint_fit: bool,
     /// Hough θ_T cell, degrees.
     pub theta_cell_deg: f64,
     /// Hough ρ cell, pixels.
@@ -75,6 +80,7 @@ impl Default for MeasureOptions {
             refine: true,
             ballistic: true,
             profile_fit: true,
+            joint_fit: false,
             theta_cell_deg: 0.5,
             rho_cell_px: 1.5,
             peak_k: 5.0,

@@ -9,7 +9,7 @@ use super::extract::FittedLine;
 const SAMPLES: usize = 24;
 
 /// The distance from point `p` to the segment `a`–`b`.
-fn to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+pub(crate) fn to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len2 = dx * dx + dy * dy;
     let t = if len2 > 0.0 {
@@ -40,7 +40,7 @@ impl Neighbours {
     }
 }
 
-fn segment(l: &FittedLine) -> Segment {
+pub(crate) fn segment(l: &FittedLine) -> Segment {
     let a = l.line.line.point_at(l.lam_min).0;
     let b = l.line.line.point_at(l.lam_max).0;
     ([a.x, a.y], [b.x, b.y])

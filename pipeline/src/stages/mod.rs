@@ -22,6 +22,7 @@ pub mod extract;
 pub mod filter;
 pub mod geometry;
 pub mod hough;
+pub mod joint;
 pub mod profile;
 pub mod rectify;
 pub mod ridges;

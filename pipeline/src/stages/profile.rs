@@ -144,7 +144,7 @@ struct Slice {
 }
 
 /// The image's value at a raw pixel, `None` outside.
-fn pixel(image: &GrayImage, u: i64, v: i64) -> Option<f64> {
+pub(crate) fn pixel(image: &GrayImage, u: i64, v: i64) -> Option<f64> {
     let (w, h) = (image.width as i64, image.height as i64);
     (u >= 0 && v >= 0 && u < w && v < h).then(|| image.data[(v * w + u) as usize] as f64)
 }
@@ -160,12 +160,12 @@ pub struct PlanePixels {
 
 impl PlanePixels {
     /// A plane point's raw pixel.
-    fn raw(&self, q: IdealPixel) -> RawPixel {
+    pub(crate) fn raw(&self, q: IdealPixel) -> RawPixel {
         self.lens.raw_from_ideal(self.plane.ideal_point(q))
     }
 
     /// A raw pixel's plane point.
-    fn plane(&self, r: RawPixel) -> IdealPixel {
+    pub(crate) fn plane(&self, r: RawPixel) -> IdealPixel {
         self.plane.plane_point(self.lens.ideal_from_raw(r))
     }
 }

@@ -192,12 +192,17 @@ impl Assessment {
     /// Every line assessed: `samples[k]` are line k's (the profile's slice
     /// centres when `profiled[k]`, else its member pixels); `profiled` is
     /// `None` when the profile fit was not run (`--no-refine`, or the
-    /// options turn it off), which then flags no line.
+    /// options turn it off), which then flags no line. `joint[k]`, where
+    /// given, is line k's (θ_T, ρ) covariance from the joint fit of its
+    /// bundle (docs/model.md §18), used instead of its samples' and
+    /// clearing the small-crossing flag: the bundle's ridges were fitted
+    /// together, so a neighbour is in the model rather than in the line.
     pub fn of(
         kin: &Kinematics,
         lines: &[FittedLine],
         samples: &[Vec<FramePoint>],
         profiled: Option<&[bool]>,
+        joint: Option<&[Option<Matrix2<f64>>]>,
         binary: &BinaryImage,
     ) -> Vec<Assessment> {
         let near = neighbours(lines, CROWD_RADIUS_PX);
@@ -213,8 +218,11 @@ impl Assessment {
             .map(|(k, x)| (x, profiled.map(|p| p[k])))
             .zip(&near)
             .zip(&occupancy)
-            .map(|((((l, s), prof), nb), &occ)| {
-                let sd = line_covariance(s, &l.line, prof == Some(true))
+            .enumerate()
+            .map(|(k, ((((l, s), prof), nb), &occ))| {
+                let joint = joint.and_then(|j| j[k]);
+                let sd = joint
+                    .or_else(|| line_covariance(s, &l.line, prof == Some(true)))
                     .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c))
                     .hypot(K_STRIP_DEG * occ)
                     .hypot(K_IMAGE_DEG * image);
@@ -229,7 +237,8 @@ impl Assessment {
                     })
                     .fold(90.0, f64::min);
                 let overlap = nb.segments.len();
-                let crossed = overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
+                let crossed =
+                    joint.is_none() && overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
                 let quality = if prof == Some(false) || crossed || sd.is_nan() || sd > MAX_SD_DEG {
                     Quality::Ambiguous
                 } else {

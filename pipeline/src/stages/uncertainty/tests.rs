@@ -190,7 +190,7 @@ fn quality_of_a_crossing_pair() {
             samples(&a, lam_a, 100.0, || 0.0),
             samples(&b, lam_b, 100.0, || 0.0),
         ];
-        Assessment::of(&kin, &lines, &s, Some(&profiled), &empty(&rig))
+        Assessment::of(&kin, &lines, &s, Some(&profiled), None, &empty(&rig))
     };
     let close = run(1.0, [true, true]);
     assert_eq!(close.len(), 2);
@@ -212,6 +212,7 @@ fn quality_of_a_crossing_pair() {
             &[fitted(a, lam_a)],
             &[samples(&a, lam_a, w, || 0.0)],
             Some(&[true]),
+            None,
             &empty(&rig),
         )[0]
     };
