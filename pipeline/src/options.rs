@@ -36,7 +36,9 @@ pub struct MeasureOptions {
     /// Re-fit the lines whose strips overlap jointly, K Gaussian ridges per
     /// bundle with K chosen by BIC (docs/model.md §18, issue 10 item 1;
     /// needs `profile_fit`). Off by default: on the density scenarios it
-    /// does not yet beat the profile fit alone (README, issue 10).
+    /// does not yet beat the profile fit alone (issue 10: on
+    /// paper-concave-kcl × 1 it keeps strict recall at 19 % and lowers
+    /// strict precision from 47 % to 39 %).
     pub joint_fit: bool,
     /// Hough θ_T cell, degrees.
     pub theta_cell_deg: f64,

@@ -1,4 +1,4 @@
-//! Not here yet (they fail with this model, see README): three ridges
+//! Not here yet (they fail with this model): three ridges
 //! 1.5 px apart resolved as K = 3, and a streak joined half way by a
 //! second split in two — the per-window amplitudes cost a ridge about
 //! (its windows) × ln n in BIC, more than such a ridge gains.
