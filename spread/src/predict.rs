@@ -175,7 +175,9 @@ pub fn smooth_outlets(
         let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
         let own: Vec<&MeasuredOutlet> = lines
             .iter()
-            .filter(|l| l.theta_vane_deg >= b.theta_vane_lo_deg && l.theta_vane_deg < b.theta_vane_hi_deg)
+            .filter(|l| {
+                l.theta_vane_deg >= b.theta_vane_lo_deg && l.theta_vane_deg < b.theta_vane_hi_deg
+            })
             .collect();
         let Some(mean) = means[i].map(|m| m.1) else {
             // No line: the neighbours' trend at SUB_ANGLES angles.
@@ -184,7 +186,10 @@ pub fn smooth_outlets(
                 let theta = b.theta_vane_lo_deg + (k as f64 + 0.5) * width / SUB_ANGLES as f64;
                 match velocity_at(&means, i, theta) {
                     Some(velocity) => {
-                        let m = MeasuredOutlet { theta_vane_deg: theta, velocity };
+                        let m = MeasuredOutlet {
+                            theta_vane_deg: theta,
+                            velocity,
+                        };
                         states.push(outlet_state(&m, vane_radius_m, sense, w_sub));
                     }
                     None => unplaced += w_sub,
@@ -198,15 +203,17 @@ pub fn smooth_outlets(
             // ratio's), so the bin's lines fill it evenly.
             let phase = (j as f64 * 0.618_033_988_749_895).fract();
             for k in 0..k_sub {
-                let theta =
-                    b.theta_vane_lo_deg + (k as f64 + phase) * width / k_sub as f64;
+                let theta = b.theta_vane_lo_deg + (k as f64 + phase) * width / k_sub as f64;
                 let trend = velocity_at(&means, i, theta).unwrap_or(mean);
                 let velocity = OutletVelocity {
                     v_r: l.velocity.v_r - mean.v_r + trend.v_r,
                     v_t: l.velocity.v_t - mean.v_t + trend.v_t,
                     v_k: l.velocity.v_k - mean.v_k + trend.v_k,
                 };
-                let m = MeasuredOutlet { theta_vane_deg: theta, velocity };
+                let m = MeasuredOutlet {
+                    theta_vane_deg: theta,
+                    velocity,
+                };
                 states.push(outlet_state(&m, vane_radius_m, sense, w));
             }
         }

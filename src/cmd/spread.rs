@@ -179,7 +179,11 @@ pub fn run(
         .collect();
     // 2. Weighted outlet states, flown to the ground (as `validate` does);
     // the report.
-    let (light, counts, crossed) = (flow_shares(&flow), flow.line_shares(), flow.crossing_shares());
+    let (light, counts, crossed) = (
+        flow_shares(&flow),
+        flow.line_shares(),
+        flow.crossing_shares(),
+    );
     let MeasuredPrediction {
         prediction,
         shares,

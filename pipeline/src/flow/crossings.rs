@@ -108,7 +108,12 @@ pub(crate) fn crossings(image: &GrayImage, g: &Geometry) -> (Vec<f64>, Vec<f64>)
         let r = r0 + (r1 - r0) * (i as f64 + 0.5) / RADII as f64;
         let tallies = circle(image, g, r);
         if std::env::var("XDBG").is_ok() {
-            let v: Vec<String> = tallies.iter().enumerate().filter(|(_, t)| t.lit > 0.0).map(|(b, t)| format!("{}:{}/{}/{}", b, t.lit, t.samples, t.runs)).collect();
+            let v: Vec<String> = tallies
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.lit > 0.0)
+                .map(|(b, t)| format!("{}:{}/{}/{}", b, t.lit, t.samples, t.runs))
+                .collect();
             eprintln!("r {r:.0} {}", v.join(" "));
         }
         for (b, t) in tallies.iter().enumerate() {
@@ -132,7 +137,13 @@ pub(crate) fn crossings(image: &GrayImage, g: &Geometry) -> (Vec<f64>, Vec<f64>)
         .iter()
         .zip(&seen)
         .zip(&possible)
-        .map(|((c, s), p)| if *s > 0.0 { c / s * p / RADII as f64 } else { 0.0 })
+        .map(|((c, s), p)| {
+            if *s > 0.0 {
+                c / s * p / RADII as f64
+            } else {
+                0.0
+            }
+        })
         .collect();
     (per_circle, cover)
 }

@@ -133,12 +133,20 @@ fn csv_round_trip_and_combination() {
     let lines = [trajectory(12.0, 30.0, 20.0)];
     let a = FlowTable::from_light(
         90.0,
-        [vec![1.0, 3.0, 0.0, 0.0], vec![1.0; 4], vec![2.0, 0.0, 0.0, 0.0]],
+        [
+            vec![1.0, 3.0, 0.0, 0.0],
+            vec![1.0; 4],
+            vec![2.0, 0.0, 0.0, 0.0],
+        ],
         &lines,
     );
     let b = FlowTable::from_light(
         90.0,
-        [vec![0.0, 1.0, 0.0, -1.0], vec![1.0; 4], vec![1.0, 1.0, 0.0, 0.0]],
+        [
+            vec![0.0, 1.0, 0.0, -1.0],
+            vec![1.0; 4],
+            vec![1.0, 1.0, 0.0, 0.0],
+        ],
         &[],
     );
     assert_eq!(a.bins[1].mass_share, 0.75);
@@ -156,7 +164,11 @@ fn csv_round_trip_and_combination() {
     // Crossings add too: 3, 1 → 3/4, 1/4.
     assert_eq!(c.crossing_shares(), vec![0.75, 0.25, 0.0, 0.0]);
     // A flow.csv from before the crossings column reads with none.
-    let old = a.to_csv(None).replace(",crossings", "").replace(",2.0000,", ",").replace(",0.0000,", ",");
+    let old = a
+        .to_csv(None)
+        .replace(",crossings", "")
+        .replace(",2.0000,", ",")
+        .replace(",0.0000,", ",");
     let back = FlowTable::from_csv(&old).unwrap();
     assert!(back.bins.iter().all(|b| b.crossings == 0.0));
     assert_eq!(back.bins[0].lines, 1);
