@@ -107,15 +107,6 @@ pub(crate) fn crossings(image: &GrayImage, g: &Geometry) -> (Vec<f64>, Vec<f64>)
     for i in 0..RADII {
         let r = r0 + (r1 - r0) * (i as f64 + 0.5) / RADII as f64;
         let tallies = circle(image, g, r);
-        if std::env::var("XDBG").is_ok() {
-            let v: Vec<String> = tallies
-                .iter()
-                .enumerate()
-                .filter(|(_, t)| t.lit > 0.0)
-                .map(|(b, t)| format!("{}:{}/{}/{}", b, t.lit, t.samples, t.runs))
-                .collect();
-            eprintln!("r {r:.0} {}", v.join(" "));
-        }
         for (b, t) in tallies.iter().enumerate() {
             let arc = r * g.bin_deg.to_radians() / STEP_PX;
             possible[b] += arc;

@@ -112,8 +112,17 @@ pub fn scenario_for_exposure(s: &Scenario, index: usize) -> Scenario {
     if index > 0 {
         si.seed = derive_seed(s.seed, index as u64);
     }
+    if s.exposure.start_spread_ms > 0.0 {
+        // Its own stream, so the spread moves no other draw.
+        let u = derive_seed(si.seed, START_SPREAD_SALT) as f64 / (u64::MAX as f64 + 1.0);
+        si.exposure.start_s += u * s.exposure.start_spread_ms * 1e-3;
+    }
     si
 }
+
+/// Salt of the stream of an exposure's opening time within
+/// `exposure.start_spread_ms`.
+const START_SPREAD_SALT: u64 = 0x57A7;
 
 /// Renders exposure `index` of the scenario: granules of an `exposure` or
 /// `impact-screen` scenario, ropes of a `rope` scenario.
@@ -171,8 +180,9 @@ fn render_scene(
 ) -> RenderedExposure {
     let cam = camera_for(s);
     let (w, h) = (cam.lens.width_px as usize, cam.lens.height_px as usize);
-    let t0 = s.exposure.start();
-    let duration = s.exposure.duration();
+    let exposure = scenario_for_exposure(s, index).exposure;
+    let t0 = exposure.start();
+    let duration = exposure.duration();
     let lights = Lights::from_config(&s.lighting);
     let rays = RayGrid::new(&cam, s.background.depth_m).with_lights(&lights);
     let background = Background::new(&s.background, derive_seed(s.seed, 0xBAC6), 3.0);

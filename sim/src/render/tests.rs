@@ -281,3 +281,52 @@ fn a_field_gives_rendered_granules_their_landing() {
         assert_eq!(rec.t_land_s, Some(g.t_out_s + l.t_s));
     }
 }
+
+#[test]
+fn a_start_spread_opens_each_exposure_at_its_own_time() {
+    // Without a spread every exposure opens at start_s; with one, each at
+    // its own time in [start_s, start_s + spread), the same on every call,
+    // spread over the interval (16 exposures: both halves hit), and the
+    // rendered truth states the time the physics used.
+    let mut s = small_scenario();
+    for k in 0..4 {
+        assert_eq!(scenario_for_exposure(&s, k).exposure.start_s, 0.0);
+    }
+    s.exposure.start_spread_ms = 18.75;
+    let starts: Vec<f64> = (0..16)
+        .map(|k| scenario_for_exposure(&s, k).exposure.start_s)
+        .collect();
+    assert!(
+        starts.iter().all(|t| (0.0..0.01875).contains(t)),
+        "{starts:?}"
+    );
+    assert!(starts.iter().any(|t| *t < 0.009) && starts.iter().any(|t| *t > 0.0097));
+    assert_eq!(starts[3], scenario_for_exposure(&s, 3).exposure.start_s);
+    // The seed and everything but the opening time are those without it.
+    let mut plain = s.clone();
+    plain.exposure.start_spread_ms = 0.0;
+    let (a, b) = (
+        scenario_for_exposure(&s, 2),
+        scenario_for_exposure(&plain, 2),
+    );
+    assert_eq!(a.seed, b.seed);
+    let x = render_exposure(&s, 2).unwrap();
+    assert_eq!(x.truth.t0_s, starts[2]);
+    assert!(
+        x.truth
+            .granules
+            .iter()
+            .filter(|g| g.streak.is_some())
+            .all(|g| g.truth.t_out_s < starts[2] + 0.035)
+    );
+    let err = Scenario::from_toml_str(
+        &include_str!("../../../scenarios/paper-concave-kcl.toml").replace(
+            "duration_ms = 35.0",
+            "duration_ms = 35.0\nstart_spread_ms = -1.0",
+        ),
+    )
+    .and_then(|s| s.validate())
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("exposure.start_spread_ms"), "{err}");
+}

@@ -36,6 +36,7 @@ impl Scenario {
         let e = &self.exposure;
         check_closed("exposure.start_s", e.start_s, -1e6, 1e6)?;
         check_left_open("exposure.duration_ms", e.duration_ms, 0.0, 10_000.0)?;
+        check_closed("exposure.start_spread_ms", e.start_spread_ms, 0.0, 10_000.0)?;
         let f = &self.flight;
         // Named with the vane radius it must exceed: the default radius
         // fails only because disc.vane_radius_m, the field written, is large.

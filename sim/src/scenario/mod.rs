@@ -41,6 +41,7 @@
 //! [exposure]
 //! start_s = 0.0
 //! duration_ms = 35.0
+//! start_spread_ms = 0.0        # optional: exposures open at random times
 //!
 //! [flight]                   # all optional
 //! max_radius_m = 1.5
@@ -201,6 +202,13 @@ pub struct ExposureConfig {
     pub start_s: f64,
     #[serde(default = "default_duration_ms")]
     pub duration_ms: f64,
+    /// Exposure k opens `u_k · start_spread_ms` after `start_s`, `u_k`
+    /// uniform in [0, 1) from the exposure's own seed: a camera that is
+    /// not triggered by the disc opens at any vane phase (one vane passage,
+    /// 60 / (rpm · vanes) s, spreads them over all). 0, the default: every
+    /// exposure opens at `start_s`, at the same vane phase.
+    #[serde(default)]
+    pub start_spread_ms: f64,
 }
 
 fn default_duration_ms() -> f64 {
@@ -212,6 +220,7 @@ impl Default for ExposureConfig {
         ExposureConfig {
             start_s: 0.0,
             duration_ms: default_duration_ms(),
+            start_spread_ms: 0.0,
         }
     }
 }
