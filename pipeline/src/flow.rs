@@ -25,6 +25,10 @@ use crate::stages::undistort::UndistortMap;
 
 /// Default width of a vane-angle bin, degrees.
 pub const DEFAULT_FLOW_BIN_DEG: f64 = 5.0;
+/// Fewest lines for a bin in the efficiency fit.
+pub const MIN_FIT_LINES: usize = 10;
+/// The smallest efficiency a corrected line count is divided by.
+pub const MIN_EFFICIENCY: f64 = 0.2;
 /// Bins less covered by the image than this hold no estimate.
 pub const MIN_COVERAGE: f64 = 0.5;
 /// A bin's light counts when above this many standard deviations of the
@@ -48,6 +52,10 @@ pub struct FlowBin {
     /// estimator, [`crossings`]); summed over the exposures of a combined
     /// table.
     pub crossings: f64,
+    /// Share of the ring's samples of the bin that streaks light (pooled
+    /// over its circles and exposures), and their count.
+    pub lit_fraction: f64,
+    pub ring_samples: f64,
     /// `light` over the table's total (0 for negative light).
     pub mass_share: f64,
     /// Measured lines in the bin, and their means (`None` without lines).
@@ -265,7 +273,7 @@ fn crossing_counts(
     frame: &DiscFrame,
     shapes: &[BinShape],
     bin_deg: f64,
-) -> Vec<f64> {
+) -> Vec<crossings::Crossed> {
     let lens = rig.lens();
     let theta: Vec<f64> = shapes.iter().map(|s| s.theta_out_im).collect();
     let g = crossings::Geometry {
@@ -277,7 +285,7 @@ fn crossing_counts(
         theta_out_im: &theta,
         noise: crossings::pixel_noise(image),
     };
-    crossings::crossings(image, &g).0
+    crossings::crossings(image, &g)
 }
 
 /// The angular flow of one exposure, from its image, its rig and the
@@ -302,7 +310,8 @@ pub fn angular_flow(
     let Some(shapes) = shapes(trajectories, bin_deg) else {
         return Ok(FlowTable::from_light(
             bin_deg,
-            [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
+            [vec![0.0; n], vec![0.0; n]],
+            vec![Default::default(); n],
             trajectories,
         ));
     };
@@ -352,7 +361,8 @@ pub fn angular_flow(
     let crossed = crossing_counts(image, rig, &frame, &shapes, bin_deg);
     Ok(FlowTable::from_light(
         bin_deg,
-        [light, cover, crossed],
+        [light, cover],
+        crossed,
         trajectories,
     ))
 }
@@ -362,7 +372,8 @@ impl FlowTable {
     /// statistics.
     fn from_light(
         bin_deg: f64,
-        [light, coverage, crossed]: [Vec<f64>; 3],
+        [light, coverage]: [Vec<f64>; 2],
+        crossed: Vec<crossings::Crossed>,
         trajectories: &[Trajectory],
     ) -> FlowTable {
         let n = light.len();
@@ -382,7 +393,9 @@ impl FlowTable {
                     theta_vane_hi_deg: hi,
                     light: light[b],
                     coverage: coverage[b],
-                    crossings: crossed[b],
+                    crossings: crossed[b].streaks,
+                    lit_fraction: crossed[b].lit_fraction,
+                    ring_samples: crossed[b].samples,
                     mass_share: 0.0,
                     lines: sel.len(),
                     mean_speed: mean(|t| t.speed),
@@ -424,6 +437,15 @@ impl FlowTable {
             bin.light = all.clone().map(|x| x.light).sum();
             bin.coverage = all.clone().map(|x| x.coverage).fold(0.0, f64::max);
             bin.crossings = all.clone().map(|x| x.crossings).sum();
+            bin.ring_samples = all.clone().map(|x| x.ring_samples).sum();
+            bin.lit_fraction = if bin.ring_samples > 0.0 {
+                all.clone()
+                    .map(|x| x.lit_fraction * x.ring_samples)
+                    .sum::<f64>()
+                    / bin.ring_samples
+            } else {
+                0.0
+            };
             bin.lines = all.clone().map(|x| x.lines).sum();
             let wmean = |f: fn(&FlowBin) -> Option<f64>| {
                 let (s, k) = all.clone().fold((0.0, 0usize), |(s, k), x| match f(x) {
@@ -471,6 +493,51 @@ impl FlowTable {
             .collect()
     }
 
+    /// The lines' detection efficiency against the lit fraction, fitted
+    /// over the bins of at least [`MIN_FIT_LINES`] lines: `(a, b)` of
+    /// lines / crossings ≈ a + b f, weighted by the lines. `None` with
+    /// fewer than 3 such bins or no spread in f.
+    pub fn efficiency_fit(&self) -> Option<(f64, f64)> {
+        let pts: Vec<(f64, f64, f64)> = self
+            .bins
+            .iter()
+            .filter(|b| b.lines >= MIN_FIT_LINES && b.crossings > 0.0 && b.ring_samples > 0.0)
+            .map(|b| (b.lit_fraction, b.lines as f64 / b.crossings, b.lines as f64))
+            .collect();
+        if pts.len() < 3 {
+            return None;
+        }
+        let sw: f64 = pts.iter().map(|p| p.2).sum();
+        let mx = pts.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
+        let my = pts.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
+        let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
+        let sxy: f64 = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum();
+        if sxx <= 1e-12 * sw {
+            return None;
+        }
+        let slope = sxy / sxx;
+        Some((my - slope * mx, slope))
+    }
+
+    /// Each bin's share of its lines divided by the fitted efficiency at
+    /// its lit fraction ([`FlowTable::efficiency_fit`], floored at
+    /// [`MIN_EFFICIENCY`]): the count of lines, corrected for the streaks
+    /// a crowded bin hides. The plain line shares without a fit.
+    pub fn corrected_line_shares(&self) -> Vec<f64> {
+        let Some((a, b)) = self.efficiency_fit() else {
+            return self.line_shares();
+        };
+        let w: Vec<f64> = self
+            .bins
+            .iter()
+            .map(|x| x.lines as f64 / (a + b * x.lit_fraction).max(MIN_EFFICIENCY))
+            .collect();
+        let total: f64 = w.iter().sum();
+        w.iter()
+            .map(|v| if total > 0.0 { v / total } else { 0.0 })
+            .collect()
+    }
+
     /// flow.csv: one row per bin; with `mass_flow_kg_per_s` (the spread
     /// command) a `mass_flow_kg_per_s` column after `mass_share`. Empty
     /// cells where a bin has no line.
@@ -480,7 +547,8 @@ impl FlowTable {
             s.push_str("mass_flow_kg_per_s,");
         }
         s.push_str(
-            "light,coverage,crossings,lines,mean_speed_m_s,mean_theta_out_deg,mean_omega_out_deg\n",
+            "light,coverage,crossings,lit_fraction,ring_samples,lines,mean_speed_m_s,\
+             mean_theta_out_deg,mean_omega_out_deg\n",
         );
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
         for b in &self.bins {
@@ -492,10 +560,12 @@ impl FlowTable {
                 s.push_str(&format!("{:.9},", b.mass_share * m));
             }
             s.push_str(&format!(
-                "{:.6e},{:.4},{:.4},{},{},{},{}\n",
+                "{:.6e},{:.4},{:.4},{:.6},{},{},{},{},{}\n",
                 b.light,
                 b.coverage,
                 b.crossings,
+                b.lit_fraction,
+                b.ring_samples,
                 b.lines,
                 opt(b.mean_speed),
                 opt(b.mean_theta_out_deg),
@@ -537,6 +607,7 @@ impl FlowTable {
             need("mean_omega_out_deg")?,
         );
         let crossed = col("crossings");
+        let (lit_col, samples_col) = (col("lit_fraction"), col("ring_samples"));
         let mut bins = Vec::new();
         for (k, line) in lines.enumerate() {
             let f: Vec<&str> = line.split(',').collect();
@@ -557,6 +628,8 @@ impl FlowTable {
                 light: num(light)?,
                 coverage: num(cover)?,
                 crossings: crossed.map(num).transpose()?.unwrap_or(0.0),
+                lit_fraction: lit_col.map(num).transpose()?.unwrap_or(0.0),
+                ring_samples: samples_col.map(num).transpose()?.unwrap_or(0.0),
                 mass_share: 0.0,
                 lines: f[count].parse().map_err(|_| bad(k + 2, f[count]))?,
                 mean_speed: opt(sp)?,

@@ -17,7 +17,7 @@
 //! [field]                            # the scenario's [field] keys
 //! [trays]                            # size_m = 0.5, span_m = 30
 //! [flight]                           # step_ms = 2, gravity_m_s2, wind_m_s, size_nodes = 12
-//! [flow]                             # estimator = "lines" (default) | "light"
+//! [flow]                             # estimator = "corrected-lines" (default) | "crossings" | "lines" | "light"
 //! ```
 
 use nalgebra::Vector3;
@@ -92,11 +92,29 @@ pub enum FlowEstimator {
     Lines,
     /// The streaks crossing the ring's circles, counted through their
     /// overlaps (`pipeline::flow`'s crossing estimator: runs of lit samples
-    /// and the lit fraction). The default: on the paper's case it follows
-    /// the true mass per bin best (README, "From one image to the spread
-    /// pattern").
-    #[default]
+    /// and the lit fraction). Nearly blind to overlap and lighting, but
+    /// noisier than the lines.
     Crossings,
+    /// The share of resolved lines, each bin's divided by the lines'
+    /// detection efficiency at its lit fraction (lines / crossings fitted
+    /// linearly against the lit fraction over the bins): the lines' low
+    /// noise, the crossings' account of what crowding hides. The default:
+    /// on the paper's case it follows the trays best (README, "From one
+    /// image to the spread pattern").
+    #[default]
+    CorrectedLines,
+}
+
+impl FlowEstimator {
+    /// Its name in SPREAD.toml and in the reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            FlowEstimator::Light => "light",
+            FlowEstimator::Lines => "lines",
+            FlowEstimator::Crossings => "crossings",
+            FlowEstimator::CorrectedLines => "corrected-lines",
+        }
+    }
 }
 
 /// `[material]`: a preset, overridden field by field, or no preset and
@@ -499,6 +517,23 @@ mod tests {
         .unwrap();
         assert_eq!(c.granules.sizes, vec![(2e-3, 0.25), (4e-3, 0.75)]);
         assert_eq!(c.widths_m, vec![12.0, 24.0]);
+    }
+
+    #[test]
+    fn estimators_read_by_their_names() {
+        let base = "mass_flow_kg_per_s = 1\n[material]\npreset = \"kcl\"\n";
+        let c = SpreadConfig::from_toml(base).unwrap().resolve().unwrap();
+        assert_eq!(c.flow_estimator, FlowEstimator::CorrectedLines);
+        for e in [
+            FlowEstimator::Light,
+            FlowEstimator::Lines,
+            FlowEstimator::Crossings,
+            FlowEstimator::CorrectedLines,
+        ] {
+            let text = format!("{base}[flow]\nestimator = \"{}\"\n", e.name());
+            let c = SpreadConfig::from_toml(&text).unwrap().resolve().unwrap();
+            assert_eq!(c.flow_estimator, e);
+        }
     }
 
     #[test]

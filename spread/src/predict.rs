@@ -301,12 +301,14 @@ pub struct MeasuredPrediction {
 }
 
 /// The angular flow's estimates, bin by bin: the bins with their light
-/// shares, and the lines' and the crossings' shares of the same bins.
+/// shares, and the lines', the crossings' and the corrected lines' shares
+/// of the same bins.
 #[derive(Debug, Clone, Copy)]
 pub struct FlowEstimates<'a> {
     pub light: &'a [FlowShare],
     pub lines: &'a [f64],
     pub crossings: &'a [f64],
+    pub corrected_lines: &'a [f64],
 }
 
 impl FlowEstimates<'_> {
@@ -326,6 +328,7 @@ impl FlowEstimates<'_> {
             FlowEstimator::Light => self.light.to_vec(),
             FlowEstimator::Lines => with(self.lines),
             FlowEstimator::Crossings => with(self.crossings),
+            FlowEstimator::CorrectedLines => with(self.corrected_lines),
         }
     }
 }

@@ -179,10 +179,11 @@ pub fn run(
         .collect();
     // 2. Weighted outlet states, flown to the ground (as `validate` does);
     // the report.
-    let (light, counts, crossed) = (
+    let (light, counts, crossed, corrected) = (
         flow_shares(&flow),
         flow.line_shares(),
         flow.crossing_shares(),
+        flow.corrected_line_shares(),
     );
     let MeasuredPrediction {
         prediction,
@@ -195,6 +196,7 @@ pub fn run(
             light: &light,
             lines: &counts,
             crossings: &crossed,
+            corrected_lines: &corrected,
         },
         &cfg,
         rig.disc.vane_radius_m,
@@ -210,7 +212,7 @@ pub fn run(
         "flow_bins_with_flow": flow.bins.iter().filter(|b| b.mass_share > 0.0).count(),
         "mass_share_without_line": unplaced,
         "size_classes": cfg.granules.sizes.len(),
-        "flow_estimator": format!("{:?}", cfg.flow_estimator).to_lowercase(),
+        "flow_estimator": cfg.flow_estimator.name().to_string(),
     });
     let (curve, report) = spread::report::report(&prediction, &cfg, inputs_json)?;
 

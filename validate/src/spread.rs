@@ -146,10 +146,11 @@ impl ImageInputs {
         let flow = FlowTable::combine(&self.flows).ok_or_else(|| {
             model::Error::invalid("flow tables", "none or different bins", "one bin layout")
         })?;
-        let (light, lines, crossings) = (
+        let (light, lines, crossings, corrected) = (
             flow_shares(&flow),
             flow.line_shares(),
             flow.crossing_shares(),
+            flow.corrected_line_shares(),
         );
         let p = predict_measured(
             &self.lines,
@@ -157,6 +158,7 @@ impl ImageInputs {
                 light: &light,
                 lines: &lines,
                 crossings: &crossings,
+                corrected_lines: &corrected,
             },
             cfg,
             rig.disc.vane_radius_m,
@@ -398,7 +400,7 @@ pub fn spread_run(
             .map(|p| score(&truth, p, &cfg.widths_m))
             .transpose()?,
         from_images_error,
-        flow_estimator: format!("{:?}", cfg.flow_estimator).to_lowercase(),
+        flow_estimator: cfg.flow_estimator.name().to_string(),
         trays_s,
         true_states_s,
         images_s,

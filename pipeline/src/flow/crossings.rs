@@ -95,13 +95,26 @@ struct Tally {
     samples: f64,
 }
 
-/// Streaks crossing the ring per bin (averaged over its circles), and the
-/// share of each bin's arc samples inside the image. A bin without an
-/// outlet angle (`NaN`) gets 0.
-pub(crate) fn crossings(image: &GrayImage, g: &Geometry) -> (Vec<f64>, Vec<f64>) {
+/// What the circles of one exposure saw of a bin.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Crossed {
+    /// Streaks crossing a circle of the ring: each arc's runs / (1 − f),
+    /// scaled to the bin's whole arc, averaged over the circles.
+    pub streaks: f64,
+    /// Lit samples over all samples of the arcs that count (0 for none).
+    pub lit_fraction: f64,
+    /// Those samples.
+    pub samples: f64,
+}
+
+/// Per bin, what the ring's circles saw ([`Crossed`]); a bin without an
+/// outlet angle (`NaN`) sees nothing.
+pub(crate) fn crossings(image: &GrayImage, g: &Geometry) -> Vec<Crossed> {
     let n = g.theta_out_im.len();
     let (r0, r1) = (g.ring_px.0 + EDGE_PX, g.ring_px.1 - EDGE_PX);
     let mut count = vec![0.0; n];
+    let mut lit = vec![0.0; n];
+    let mut samples = vec![0.0; n];
     let mut seen = vec![0.0; n];
     let mut possible = vec![0.0; n];
     for i in 0..RADII {
@@ -116,27 +129,23 @@ pub(crate) fn crossings(image: &GrayImage, g: &Geometry) -> (Vec<f64>, Vec<f64>)
             // λ̂ L = runs / (1 − f), scaled to the whole arc of the bin.
             let f = (t.lit / t.samples).min(MAX_LIT);
             count[b] += t.runs / (1.0 - f) * (arc / t.samples);
+            lit[b] += t.lit;
+            samples[b] += t.samples;
             seen[b] += arc;
         }
     }
-    let cover: Vec<f64> = seen
-        .iter()
-        .zip(&possible)
-        .map(|(s, p)| if *p > 0.0 { s / p } else { 0.0 })
-        .collect();
-    let per_circle: Vec<f64> = count
-        .iter()
-        .zip(&seen)
-        .zip(&possible)
-        .map(|((c, s), p)| {
-            if *s > 0.0 {
-                c / s * p / RADII as f64
-            } else {
-                0.0
+    (0..n)
+        .map(|b| {
+            if seen[b] <= 0.0 {
+                return Crossed::default();
+            }
+            Crossed {
+                streaks: count[b] / seen[b] * possible[b] / RADII as f64,
+                lit_fraction: lit[b] / samples[b],
+                samples: samples[b],
             }
         })
-        .collect();
-    (per_circle, cover)
+        .collect()
 }
 
 /// One circle of radius `r`: its samples, walked in vane angle, with the

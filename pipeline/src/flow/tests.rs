@@ -27,6 +27,17 @@ fn trajectory(theta_vane_deg: f64, theta_out_deg: f64, v_h: f64) -> Trajectory {
     }
 }
 
+/// Crossings of the given streak counts (nothing lit).
+fn crossed(streaks: &[f64]) -> Vec<super::crossings::Crossed> {
+    streaks
+        .iter()
+        .map(|&streaks| super::crossings::Crossed {
+            streaks,
+            ..Default::default()
+        })
+        .collect()
+}
+
 fn rig(sense: Sense) -> Rig {
     let text = model::rig::EXAMPLE_RIG
         .replace(
@@ -133,20 +144,14 @@ fn csv_round_trip_and_combination() {
     let lines = [trajectory(12.0, 30.0, 20.0)];
     let a = FlowTable::from_light(
         90.0,
-        [
-            vec![1.0, 3.0, 0.0, 0.0],
-            vec![1.0; 4],
-            vec![2.0, 0.0, 0.0, 0.0],
-        ],
+        [vec![1.0, 3.0, 0.0, 0.0], vec![1.0; 4]],
+        crossed(&[2.0, 0.0, 0.0, 0.0]),
         &lines,
     );
     let b = FlowTable::from_light(
         90.0,
-        [
-            vec![0.0, 1.0, 0.0, -1.0],
-            vec![1.0; 4],
-            vec![1.0, 1.0, 0.0, 0.0],
-        ],
+        [vec![0.0, 1.0, 0.0, -1.0], vec![1.0; 4]],
+        crossed(&[1.0, 1.0, 0.0, 0.0]),
         &[],
     );
     assert_eq!(a.bins[1].mass_share, 0.75);
@@ -257,4 +262,54 @@ fn a_crossing_count_depends_little_on_brightness() {
         }
     }
     assert!((bright / dim - 1.0).abs() < 0.3, "{dim} {bright}");
+}
+
+#[test]
+fn corrected_lines_divide_by_the_efficiency_fitted_against_the_lit_fraction() {
+    // Four bins: lines / crossings = 1 − 0.5 f exactly (f = 0, 0.2, 0.4,
+    // 0.8 → efficiency 1, 0.9, 0.8, 0.6), so the fit is a = 1, b = −0.5,
+    // and the corrected counts are the crossings themselves: 20, 30, 40,
+    // 50 → shares 1/7, 3/14, 2/7, 5/14. A fifth bin of 4 lines is left
+    // out of the fit (fewer than MIN_FIT_LINES) but corrected by it.
+    let mut t = FlowTable::from_light(
+        72.0,
+        [vec![1.0; 5], vec![1.0; 5]],
+        crossed(&[20.0, 30.0, 40.0, 50.0, 8.0]),
+        &[],
+    );
+    for (b, (lines, f)) in
+        t.bins
+            .iter_mut()
+            .zip([(20, 0.0), (27, 0.2), (32, 0.4), (30, 0.8), (4, 0.4)])
+    {
+        b.lines = lines;
+        b.lit_fraction = f;
+        b.ring_samples = 100.0;
+    }
+    let (a, slope) = t.efficiency_fit().unwrap();
+    assert!(
+        (a - 1.0).abs() < 1e-12 && (slope + 0.5).abs() < 1e-12,
+        "{a} {slope}"
+    );
+    let s = t.corrected_line_shares();
+    let want = [20.0, 30.0, 40.0, 50.0, 5.0];
+    let total: f64 = want.iter().sum();
+    for (got, w) in s.iter().zip(want) {
+        assert!((got - w / total).abs() < 1e-12, "{got} {}", w / total);
+    }
+    // The lit fraction pools over exposures by their samples.
+    let mut u = t.clone();
+    u.bins[0].lit_fraction = 0.5;
+    u.bins[0].ring_samples = 300.0;
+    let c = FlowTable::combine(&[t.clone(), u]).unwrap();
+    assert!((c.bins[0].lit_fraction - 0.375).abs() < 1e-12);
+    assert_eq!(c.bins[0].ring_samples, 400.0);
+    // It reads back from flow.csv.
+    let back = FlowTable::from_csv(&c.to_csv(None)).unwrap();
+    assert!((back.bins[0].lit_fraction - 0.375).abs() < 1e-6);
+    assert_eq!(back.bins[0].ring_samples, 400.0);
+    // Fewer than three bins to fit: the plain line shares.
+    t.bins.truncate(2);
+    assert_eq!(t.efficiency_fit(), None);
+    assert_eq!(t.corrected_line_shares(), t.line_shares());
 }
