@@ -8,9 +8,11 @@
 //! line within [`BUNDLE_RADIUS_PX`] and crossing at under
 //! [`BUNDLE_MAX_DEG`]); each bundle's strip is cut from the raw image
 //! ([`strip`]) and K Gaussian ridges are fitted to it together
-//! ([`fit`]), with K and the ridges chosen by BIC among candidate sets
-//! ([`select`]: lines removed, doubled, split where their amplitude
-//! steps). Each resolved ridge gives a line (the principal axis of its
+//! ([`fit`]: each ridge a track, a width and a smooth amplitude over its
+//! own extent), with K and the ridges chosen by BIC among candidate sets
+//! ([`select`], [`candidates`]: lines removed, doubled, trimmed, split
+//! where their amplitude steps, a ridge added where the residual holds
+//! one). Each resolved ridge gives a line (the principal axis of its
 //! fitted centres, which the ballistic stage then samples, as it does the
 //! profile's slices) and the covariance of its (θ_T, ρ) from the joint
 //! fit's, propagated by differences.
@@ -18,6 +20,7 @@
 //! [`joint_lines`] runs the stage on every bundle; lines in no bundle, and
 //! bundles the fit cannot resolve, are left as the profile fit left them.
 
+pub mod candidates;
 pub mod fit;
 pub mod select;
 pub mod strip;

@@ -3,31 +3,45 @@
 //!
 //! A strip is a list of [`Window`]s, each a run of unit-spaced samples
 //! `y(x)` across the ridges at one slice (a raw pixel column or row). In a
-//! window the model is a common background plus one Gaussian per active
-//! ridge,
+//! window the model is a background of the window's own plus one Gaussian
+//! per active ridge,
 //!
-//! `m(x) = b + Σ_j a_j exp(−(x − c_j)² / 2 s_j²)`,
+//! `m(x) = b + Σ_j a_j(t) exp(−(x − c_j)² / 2 s_j²)`,
 //!
-//! with a background `b` and amplitudes `a_j` of the window's own (local
-//! parameters: a streak's brightness varies along it, and one may start or
-//! end inside the strip), and each ridge's centre on a track common to all
-//! its windows (global parameters): `c_j = seed_j + δ_j + φ_j t + κ_j (t²
-//! − 1/3)`, `t ∈ [−1, 1]` the window's place along the ridge, `seed_j` the
-//! seed line's crossing and `s_j` the ridge's width. The quadratic term
-//! takes up gravity's bend (the ballistic stage models it from the straight
-//! fit of the track's points); `t² − 1/3` is orthogonal to 1 and t over a
-//! uniform t, so it leaves δ and φ nearly uncorrelated.
+//! with every ridge's parameters common to all its windows (global):
+//! its centre on the track `c_j = seed_j + δ_j + φ_j t + κ_j (t² − 1/3)`,
+//! its width `s_j` and its amplitude `a_j(t)`, piecewise linear through
+//! [`NA`] nodes evenly spaced over `t ∈ [−1, 1]`, the window's place along
+//! the ridge's own extent (a ridge is active only in the slices its seed
+//! covers, so a streak that starts or ends inside the strip is not forced
+//! over all of it). The amplitude is smooth because one streak's
+//! brightness varies smoothly with its speed; a free amplitude per window
+//! made every ridge cost (its windows) × ln n in BIC, more than a real
+//! second streak gains, and let one ridge follow a brightness step that
+//! marks two. The quadratic term takes up gravity's bend (the ballistic
+//! stage models it from the straight fit of the track's points); `t² −
+//! 1/3` is orthogonal to 1 and t over a uniform t, so it leaves δ and φ
+//! nearly uncorrelated.
 //!
-//! [`fit`] runs Levenberg–Marquardt with the analytic Jacobian. The normal
-//! equations are block-arrow shaped (each window's locals touch only the
-//! globals of its ridges), so [`step`] eliminates the locals window by
-//! window (Schur complement) and solves a 4K system; [`step_dense`] is the
-//! plain reference that builds the whole Jacobian, kept for the tests.
+//! [`fit`] runs Levenberg–Marquardt with the analytic Jacobian, from the
+//! exact linear solution for the backgrounds and amplitudes at the start's
+//! shape ([`linear`]). The normal equations are block-arrow shaped (each
+//! window's background touches only the globals of its ridges), so
+//! [`step`] eliminates the backgrounds window by window (Schur complement)
+//! and solves an [`NG`] K system; [`step_dense`] is the plain reference
+//! that builds the whole Jacobian, kept for the tests. [`local_fit`] is a
+//! diagnostic: one window's background and amplitudes fitted freely at the
+//! joint fit's centres and widths.
 
 use nalgebra::{DMatrix, DVector};
 
-/// Global parameters per ridge: δ, φ, κ, s.
-pub const NG: usize = 4;
+/// Shape parameters per ridge: δ, φ, κ, s.
+pub const NS: usize = 4;
+/// Amplitude nodes per ridge: enough for a brightness that varies with
+/// speed along a strip, too few to follow a step.
+pub const NA: usize = 4;
+/// Global parameters per ridge: the shape, then the amplitude nodes.
+pub const NG: usize = NS + NA;
 
 /// One ridge's presence in a window: its index, the seed track's centre
 /// here and the window's place `t` along the ridge.
@@ -46,8 +60,8 @@ pub struct Window {
     pub active: Vec<Active>,
 }
 
-/// The parameters: per ridge `[δ, φ, κ, s]`, per window `[b, a_1 …]` in
-/// the order of its `active`.
+/// The parameters: per ridge `[δ, φ, κ, s, a_0 … a_{NA−1}]`, per window
+/// its background `[b]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params {
     pub global: Vec<[f64; NG]>,
@@ -62,7 +76,7 @@ pub struct Fit {
     /// Samples and parameters, for the penalised comparison.
     pub n_obs: usize,
     pub n_params: usize,
-    /// Covariance of the global parameters (4K × 4K, the locals
+    /// Covariance of the global parameters (NG K × NG K, the backgrounds
     /// marginalised), scaled by the residual variance.
     pub cov: DMatrix<f64>,
 }
@@ -85,17 +99,34 @@ pub fn centre(g: &[f64; NG], a: &Active) -> f64 {
     a.seed + g[0] + g[1] * a.t + g[2] * (a.t * a.t - 1.0 / 3.0)
 }
 
+/// The amplitude nodes about `t`: the lower node's index and the weight
+/// `f` of the upper one (`1 − f` of the lower).
+pub fn hat(t: f64) -> (usize, f64) {
+    let u = (t.clamp(-1.0, 1.0) + 1.0) * 0.5 * (NA - 1) as f64;
+    let k = (u.floor() as usize).min(NA - 2);
+    (k, u - k as f64)
+}
+
+/// Ridge `g`'s amplitude at `t`.
+pub fn amplitude(g: &[f64; NG], t: f64) -> f64 {
+    let (k, f) = hat(t);
+    (1.0 - f) * g[NS + k] + f * g[NS + k + 1]
+}
+
 /// One window's residuals and Jacobian: `(r, J_local, J_global)`, the
-/// latter with `NG` columns per active ridge in `active`'s order.
+/// latter with `NG` columns per active ridge in `active`'s order; with
+/// `shape` false the shape columns are left zero (the linear solve).
 fn window_jacobian(
     w: &Window,
     global: &[[f64; NG]],
     local: &[f64],
+    shape: bool,
 ) -> (DVector<f64>, DMatrix<f64>, DMatrix<f64>) {
     let (n, m) = (w.y.len(), w.active.len());
     let mut r = DVector::zeros(n);
-    let mut jl = DMatrix::zeros(n, m + 1);
+    let mut jl = DMatrix::zeros(n, 1);
     let mut jg = DMatrix::zeros(n, NG * m);
+    let hats: Vec<(usize, f64)> = w.active.iter().map(|a| hat(a.t)).collect();
     for i in 0..n {
         let x = w.x0 + i as f64;
         let mut model = local[0];
@@ -105,18 +136,32 @@ fn window_jacobian(
             let (c, s) = (centre(g, a), g[3]);
             let d = x - c;
             let e = (-0.5 * d * d / (s * s)).exp();
-            let amp = local[q + 1];
+            let (k, f) = hats[q];
+            let amp = (1.0 - f) * g[NS + k] + f * g[NS + k + 1];
             model += amp * e;
-            jl[(i, q + 1)] = e;
-            let dc = amp * e * d / (s * s);
-            jg[(i, NG * q)] = dc;
-            jg[(i, NG * q + 1)] = dc * a.t;
-            jg[(i, NG * q + 2)] = dc * (a.t * a.t - 1.0 / 3.0);
-            jg[(i, NG * q + 3)] = amp * e * d * d / (s * s * s);
+            jg[(i, NG * q + NS + k)] = (1.0 - f) * e;
+            jg[(i, NG * q + NS + k + 1)] = f * e;
+            if shape {
+                let dc = amp * e * d / (s * s);
+                jg[(i, NG * q)] = dc;
+                jg[(i, NG * q + 1)] = dc * a.t;
+                jg[(i, NG * q + 2)] = dc * (a.t * a.t - 1.0 / 3.0);
+                jg[(i, NG * q + 3)] = amp * e * d * d / (s * s * s);
+            }
         }
         r[i] = w.y[i] - model;
     }
     (r, jl, jg)
+}
+
+/// One window's residuals.
+pub fn residuals(w: &Window, global: &[[f64; NG]], local: &[f64]) -> Vec<f64> {
+    window_jacobian(w, global, local, false).0.iter().copied().collect()
+}
+
+/// One window's sum of squared residuals.
+pub fn window_ssr(w: &Window, global: &[[f64; NG]], local: &[f64]) -> f64 {
+    window_jacobian(w, global, local, false).0.norm_squared()
 }
 
 /// The sum of squared residuals.
@@ -124,7 +169,7 @@ pub fn ssr(windows: &[Window], p: &Params) -> f64 {
     windows
         .iter()
         .zip(&p.local)
-        .map(|(w, l)| window_jacobian(w, &p.global, l).0.norm_squared())
+        .map(|(w, l)| window_ssr(w, &p.global, l))
         .sum()
 }
 
@@ -133,8 +178,8 @@ fn gcol(w: &Window, q: usize, k: usize) -> usize {
     NG * w.active[q].ridge + k
 }
 
-/// Damped diagonal: `A + μ diag(A)`, with a tiny floor so a ridge absent
-/// from every window (zero columns) stays solvable.
+/// Damped diagonal: `A + μ diag(A)`, with a tiny floor so a parameter
+/// no window sees (zero columns) stays solvable, with a zero step.
 fn damp(a: &mut DMatrix<f64>, mu: f64) {
     for k in 0..a.nrows() {
         a[(k, k)] = a[(k, k)] * (1.0 + mu) + 1e-12;
@@ -149,18 +194,18 @@ type Reduced = (
     Vec<(DMatrix<f64>, DMatrix<f64>, DVector<f64>)>,
 );
 
-fn reduce(windows: &[Window], p: &Params, mu: f64) -> Option<Reduced> {
+fn reduce(windows: &[Window], p: &Params, mu: f64, shape: bool) -> Option<Reduced> {
     let ng = NG * p.global.len();
     let mut s = DMatrix::zeros(ng, ng);
     let mut rhs = DVector::zeros(ng);
     let mut blocks = Vec::with_capacity(windows.len());
     let mut u = DMatrix::<f64>::zeros(ng, ng);
     for (w, l) in windows.iter().zip(&p.local) {
-        let (r, jl, jg) = window_jacobian(w, &p.global, l);
+        let (r, jl, jg) = window_jacobian(w, &p.global, l, shape);
         let mut v = jl.transpose() * &jl;
         damp(&mut v, mu);
         let vinv = v.cholesky()?.inverse();
-        let wm = jg.transpose() * &jl; // (NG m) × (m + 1)
+        let wm = jg.transpose() * &jl; // (NG m) × 1
         let gl = jl.transpose() * &r;
         let gg = jg.transpose() * &r;
         let jgg = jg.transpose() * &jg;
@@ -187,10 +232,9 @@ fn reduce(windows: &[Window], p: &Params, mu: f64) -> Option<Reduced> {
     Some((s, rhs, blocks))
 }
 
-/// One Levenberg–Marquardt step from `p` with damping `mu` by the Schur
-/// complement; `None` when a system is singular.
-pub fn step(windows: &[Window], p: &Params, mu: f64) -> Option<Params> {
-    let (s, rhs, blocks) = reduce(windows, p, mu)?;
+/// The step of the reduced system applied to `p`.
+fn apply(windows: &[Window], p: &Params, red: Reduced) -> Option<Params> {
+    let (s, rhs, blocks) = red;
     let dg = s.cholesky()?.solve(&rhs);
     let mut q = p.clone();
     for (j, g) in q.global.iter_mut().enumerate() {
@@ -209,41 +253,36 @@ pub fn step(windows: &[Window], p: &Params, mu: f64) -> Option<Params> {
     Some(q)
 }
 
-#[cfg(test)]
-/// Index of every parameter in the dense vector: globals first, then the
-/// windows' locals in order.
-fn local_offsets(windows: &[Window], k: usize) -> Vec<usize> {
-    let mut off = Vec::with_capacity(windows.len());
-    let mut at = NG * k;
-    for w in windows {
-        off.push(at);
-        at += w.active.len() + 1;
-    }
-    off
+/// One Levenberg–Marquardt step from `p` with damping `mu` by the Schur
+/// complement; `None` when a system is singular.
+pub fn step(windows: &[Window], p: &Params, mu: f64) -> Option<Params> {
+    apply(windows, p, reduce(windows, p, mu, true)?)
+}
+
+/// The backgrounds and amplitudes that minimise the residuals at `p`'s
+/// shape: the model is linear in them, so one undamped Gauss–Newton step
+/// with the shape held lands on the least-squares solution.
+pub fn linear(windows: &[Window], p: &Params) -> Option<Params> {
+    apply(windows, p, reduce(windows, p, 0.0, false)?)
 }
 
 #[cfg(test)]
-/// [`step`]'s plain reference: the whole Jacobian, `(JᵀJ + μ diag JᵀJ) Δ
-/// = Jᵀr` solved at once.
+/// [`step`]'s plain reference: the whole Jacobian, globals first and then
+/// the windows' backgrounds, `(JᵀJ + μ diag JᵀJ) Δ = Jᵀr` solved at once.
 pub fn step_dense(windows: &[Window], p: &Params, mu: f64) -> Option<Params> {
     let k = p.global.len();
-    let off = local_offsets(windows, k);
-    let np = off
-        .last()
-        .map_or(NG * k, |&o| o + windows.last().unwrap().active.len() + 1);
+    let np = NG * k + windows.len();
     let n: usize = windows.iter().map(|w| w.y.len()).sum();
     let mut j = DMatrix::zeros(n, np);
     let mut r = DVector::zeros(n);
     let mut row = 0;
-    for ((w, l), &o) in windows.iter().zip(&p.local).zip(&off) {
-        let (rw, jl, jg) = window_jacobian(w, &p.global, l);
-        for i in 0..w.y.len() {
-            r[row + i] = rw[i];
-            for c in 0..jl.ncols() {
-                j[(row + i, o + c)] = jl[(i, c)];
-            }
+    for (i, (w, l)) in windows.iter().zip(&p.local).enumerate() {
+        let (rw, jl, jg) = window_jacobian(w, &p.global, l, true);
+        for x in 0..w.y.len() {
+            r[row + x] = rw[x];
+            j[(row + x, NG * k + i)] = jl[(x, 0)];
             for a in 0..jg.ncols() {
-                j[(row + i, gcol(w, a / NG, a % NG))] = jg[(i, a)];
+                j[(row + x, gcol(w, a / NG, a % NG))] = jg[(x, a)];
             }
         }
         row += w.y.len();
@@ -257,43 +296,51 @@ pub fn step_dense(windows: &[Window], p: &Params, mu: f64) -> Option<Params> {
             g[kk] += d[NG * jr + kk];
         }
     }
-    for (l, &o) in q.local.iter_mut().zip(&off) {
-        for (c, x) in l.iter_mut().enumerate() {
-            *x += d[o + c];
-        }
+    for (i, l) in q.local.iter_mut().enumerate() {
+        l[0] += d[NG * k + i];
     }
     Some(q)
 }
 
-/// The locals that minimise the residuals for the given globals: in each
-/// window the model is linear in `b` and the `a_j` (a small least-squares
-/// solve). The start of [`fit`].
-pub fn linear_locals(windows: &[Window], global: &[[f64; NG]]) -> Vec<Vec<f64>> {
-    windows
-        .iter()
-        .map(|w| {
-            let zero = vec![0.0; w.active.len() + 1];
-            let (_, jl, _) = window_jacobian(w, global, &zero);
-            let y = DVector::from_column_slice(&w.y);
-            let mut a = jl.transpose() * &jl;
-            damp(&mut a, 1e-9);
-            a.cholesky()
-                .map(|c| c.solve(&(jl.transpose() * y)).iter().copied().collect())
-                .unwrap_or(zero)
-        })
-        .collect()
+/// Window `w`'s background and amplitudes fitted freely (a small linear
+/// least-squares solve) at the centres and widths of `global`:
+/// `([b, a_1 …] in active's order, residuals)`. A diagnostic of the joint
+/// fit: an amplitude far from the smooth one, or a bad fit even with free
+/// amplitudes, marks a window something unmodelled crosses.
+pub fn local_fit(w: &Window, global: &[[f64; NG]]) -> (Vec<f64>, Vec<f64>) {
+    let (n, m) = (w.y.len(), w.active.len());
+    let a = DMatrix::from_fn(n, m + 1, |i, q| {
+        if q == 0 {
+            return 1.0;
+        }
+        let act = &w.active[q - 1];
+        let g = &global[act.ridge];
+        let d = w.x0 + i as f64 - centre(g, act);
+        (-0.5 * d * d / (g[3] * g[3])).exp()
+    });
+    let y = DVector::from_column_slice(&w.y);
+    let mut ata = a.transpose() * &a;
+    damp(&mut ata, 1e-9);
+    let Some(c) = ata.cholesky() else {
+        return (vec![0.0; m + 1], w.y.clone());
+    };
+    let x = c.solve(&(a.transpose() * &y));
+    let r = y - &a * &x;
+    (x.iter().copied().collect(), r.iter().copied().collect())
 }
 
 /// Widths allowed for a ridge, samples.
 pub const WIDTH_RANGE: (f64, f64) = (0.3, 4.0);
 
-/// Levenberg–Marquardt from the globals `start`; `None` when it fails or a
-/// width leaves [`WIDTH_RANGE`].
+/// Levenberg–Marquardt from the globals `start` (their amplitudes are
+/// replaced by the linear solution at their shape); `None` when it fails
+/// or a width leaves [`WIDTH_RANGE`].
 pub fn fit(windows: &[Window], start: &[[f64; NG]], max_iter: usize) -> Option<Fit> {
-    let mut p = Params {
+    let p0 = Params {
         global: start.to_vec(),
-        local: linear_locals(windows, start),
+        local: vec![vec![0.0]; windows.len()],
     };
+    let mut p = linear(windows, &p0)?;
     let mut cur = ssr(windows, &p);
     let mut mu = 1e-3;
     for _ in 0..max_iter {
@@ -327,9 +374,9 @@ pub fn fit(windows: &[Window], start: &[[f64; NG]], max_iter: usize) -> Option<F
     {
         return None;
     }
-    let (s, _, _) = reduce(windows, &p, 0.0)?;
+    let (s, _, _) = reduce(windows, &p, 0.0, true)?;
     let n_obs: usize = windows.iter().map(|w| w.y.len()).sum();
-    let n_params = NG * p.global.len() + p.local.iter().map(Vec::len).sum::<usize>();
+    let n_params = NG * p.global.len() + windows.len();
     let mut f = Fit {
         params: p,
         ssr: cur,

@@ -1,47 +1,54 @@
 //! How many ridges a bundle holds: the penalised choice among fits of
 //! candidate ridge sets (BIC), each fitted jointly by [`super::fit`].
 //!
-//! From the bundle's current lines, the candidates are: each line removed
-//! (a blend or a spurious line); each line doubled, as two parallel ridges
-//! ±[`DOUBLE_OFFSET_PX`] apart or two crossing at ±[`DOUBLE_ANGLE_DEG`]
-//! about its middle (two streaks the extraction took for one); and each
-//! line whose fitted amplitude steps along its length split there, or
-//! doubled over its brighter part (a second streak joining or leaving:
-//! one streak's brightness varies smoothly with its speed). The best
-//! candidate replaces the current set when its BIC is lower by
-//! [`BIC_MARGIN`] and every ridge in it carries light.
-
-use nalgebra::Vector2;
+//! [`Model`] is one fitted ridge set with what the choice reads from it:
+//! the smooth amplitudes, the windows' free amplitudes ([`fit::local_fit`]),
+//! the samples each ridge gives the ballistic stage. [`choose`] fits the
+//! bundle's lines, drops the windows something unmodelled crosses
+//! ([`robust`]: judged per ridge, as the profile fit judges its slices),
+//! then replaces the ridge set by the best candidate of
+//! [`super::candidates`] while its BIC is lower by [`BIC_MARGIN`] and
+//! every ridge in it carries light. Every candidate is fitted on the same
+//! windows, so their BICs compare, and starts from the current fit's
+//! parameters for the ridges it keeps.
 
 use super::super::extract::{Refinement, principal_axis};
 use super::super::profile::MIN_SLICES;
 use super::super::{FramePoint, PolarLine};
-use super::fit::{Fit, NG, Window, centre, fit};
+use super::candidates::{Candidate, candidates};
+use super::fit::{self, Active, Fit, NG, Window, amplitude, centre, local_fit};
 use super::strip::{Cut, Seed, Track, assign};
 
-/// Offset of the two parallel ridges a line is doubled into, pixels.
-pub const DOUBLE_OFFSET_PX: f64 = 0.75;
-/// Half the angle between the two crossing ridges a line is doubled
-/// into, degrees.
-pub const DOUBLE_ANGLE_DEG: f64 = 0.75;
 /// A BIC this much lower is needed to change the ridge set: the rendered
-/// and real cross profiles are not exact Gaussians, and a ridge's worth of
-/// local amplitudes could otherwise soak up the misfit of another.
+/// and real cross profiles are not exact Gaussians, and a ridge could
+/// otherwise soak up the misfit of another.
 pub const BIC_MARGIN: f64 = 25.0;
 /// A ridge carries light when its median amplitude is at least this
-/// share of the brightest ridge's in the bundle.
+/// share of the brightest ridge's in the bundle; a window of a ridge is
+/// dark (gives no sample) below this share of its median free amplitude.
 pub const MIN_AMPLITUDE_SHARE: f64 = 0.2;
-/// A relative step of a ridge's amplitude (between the medians of its two
-/// parts) that proposes a split.
-pub const STEP_RATIO: f64 = 0.3;
 /// Most ridges in one bundle.
 pub const MAX_RIDGES: usize = 6;
 /// Iterations of one joint fit.
-pub const MAX_ITER: usize = 40;
-/// Rounds of the candidate search.
-const ROUNDS: usize = 3;
-/// The start width of every ridge, samples.
+pub const MAX_ITER: usize = 200;
+/// Rounds of the candidate search (one ridge more or less per round).
+const ROUNDS: usize = 4;
+/// The start width of every new ridge, samples.
 pub const WIDTH0: f64 = 1.3;
+/// A window is a bad fit for a ridge (an unmodelled streak crossing, a
+/// streak's cap) when its residual near the ridge, with free amplitudes,
+/// passes this many times the ridge's median window's (as profile.rs).
+pub const BAD_FIT_FACTOR: f64 = 6.0;
+/// A window's free amplitude of a ridge outside this range of the
+/// running median of the ridge's (over [`RUN`] windows) marks a crossing
+/// or a hole; a running median, so a real brightness step is kept.
+pub const AMPLITUDE_RANGE: (f64, f64) = (0.4, 2.5);
+/// Candidates within this much of the lowest BIC tie (see [`choose`]).
+pub const TIE: f64 = 10.0;
+/// Centres closer than this, samples, coincide (a third of a width).
+pub const COINCIDENT: f64 = 0.4;
+/// Half the windows of the running median.
+const RUN: usize = 10;
 
 /// A bundle's samples: the windows its original lines cut, with their
 /// slice indices.
@@ -60,7 +67,7 @@ pub struct Model {
 }
 
 /// Median of a list (NaN when empty).
-fn median(mut v: Vec<f64>) -> f64 {
+pub fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
@@ -68,20 +75,21 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The start of a new ridge: on its seed, [`WIDTH0`] wide (the
+/// amplitudes come from the linear solve).
+pub const START: [f64; NG] = {
+    let mut g = [0.0; NG];
+    g[3] = WIDTH0;
+    g
+};
+
 impl Model {
-    /// The ridge set `seeds` fitted jointly on `cut`; `None` when the fit
-    /// fails or a ridge has fewer than [`MIN_SLICES`] windows.
-    pub fn fit(
-        cut: &Cut,
-        data: &Data,
-        seeds: Vec<Seed>,
-        origin: Vec<Option<usize>>,
-    ) -> Option<Model> {
-        let tracks: Vec<Track> = seeds.iter().map(|s| cut.track(s)).collect();
+    /// Candidate `c` fitted jointly on `data`; `None` when the fit fails
+    /// or a ridge has fewer than [`MIN_SLICES`] windows.
+    pub fn fit(cut: &Cut, data: &Data, c: Candidate) -> Option<Model> {
+        let tracks: Vec<Track> = c.seeds.iter().map(|s| cut.track(s)).collect();
         let windows = assign(&data.0, &data.1, &tracks);
-        let at = data.1.clone();
-        let start = vec![[0.0, 0.0, 0.0, WIDTH0]; seeds.len()];
-        for j in 0..seeds.len() {
+        for j in 0..c.seeds.len() {
             let n = windows
                 .iter()
                 .filter(|w| w.active.iter().any(|a| a.ridge == j))
@@ -90,32 +98,50 @@ impl Model {
                 return None;
             }
         }
-        let fit = fit(&windows, &start, MAX_ITER)?;
+        let start: Vec<[f64; NG]> = c.warm.iter().map(|w| w.unwrap_or(START)).collect();
+        let fit = fit::fit(&windows, &start, MAX_ITER)?;
         Some(Model {
-            seeds,
-            origin,
+            seeds: c.seeds,
+            origin: c.origin,
             windows,
-            at,
+            at: data.1.clone(),
             fit,
         })
     }
 
-    /// Ridge `j`'s amplitudes, in slice order, with their window indices.
-    pub fn amplitudes(&self, j: usize) -> Vec<(usize, f64)> {
+    /// Ridge `j`'s windows, in slice order: window index and active entry
+    /// with its place in the window.
+    pub fn entries(&self, j: usize) -> Vec<(usize, usize, Active)> {
         self.windows
             .iter()
             .enumerate()
             .filter_map(|(i, w)| {
                 let q = w.active.iter().position(|a| a.ridge == j)?;
-                Some((i, self.fit.params.local[i][q + 1]))
+                Some((i, q, w.active[q]))
             })
+            .collect()
+    }
+
+    /// Ridge `j`'s free amplitudes (see [`local_fit`]) at its windows.
+    pub fn local_amplitudes(&self, j: usize) -> Vec<(usize, f64)> {
+        self.entries(j)
+            .into_iter()
+            .map(|(i, q, _)| (i, local_fit(&self.windows[i], &self.fit.params.global).0[q + 1]))
             .collect()
     }
 
     /// Every ridge carries light (see [`MIN_AMPLITUDE_SHARE`]).
     pub fn all_lit(&self) -> bool {
         let med: Vec<f64> = (0..self.seeds.len())
-            .map(|j| median(self.amplitudes(j).into_iter().map(|x| x.1).collect()))
+            .map(|j| {
+                let g = &self.fit.params.global[j];
+                median(
+                    self.entries(j)
+                        .iter()
+                        .map(|e| amplitude(g, e.2.t))
+                        .collect(),
+                )
+            })
             .collect();
         let top = med.iter().copied().fold(0.0, f64::max);
         top > 0.0 && med.iter().all(|&m| m >= MIN_AMPLITUDE_SHARE * top)
@@ -123,20 +149,22 @@ impl Model {
 
     /// Ridge `j`'s samples: the fitted centre at each of its windows with
     /// the centre's precision (its Fisher information alone, from the
-    /// window's amplitude and the fit's noise), dropping the windows where
-    /// the ridge is dark; `global` overrides the fitted track (for the
+    /// smooth amplitude and the fit's noise), dropping the windows where
+    /// the ridge is dark (its free amplitude; where a streak ends inside
+    /// its extent); `global` overrides the fitted track (for the
     /// covariance's differences).
     pub fn samples(&self, cut: &Cut, j: usize, global: &[f64; NG]) -> Vec<FramePoint> {
-        let amps = self.amplitudes(j);
+        let amps = self.local_amplitudes(j);
         let med = median(amps.iter().map(|x| x.1).collect());
         let var = self.fit.noise_var().max(1e-300);
         let s = global[3];
-        amps.iter()
-            .filter(|&&(_, a)| a > MIN_AMPLITUDE_SHARE * med)
-            .map(|&(i, a)| {
+        self.entries(j)
+            .into_iter()
+            .zip(&amps)
+            .filter(|(_, x)| x.1 > MIN_AMPLITUDE_SHARE * med)
+            .map(|((i, _, act), _)| {
                 let w = &self.windows[i];
-                let act = w.active.iter().find(|x| x.ridge == j).unwrap();
-                let c = centre(global, act);
+                let (c, a) = (centre(global, &act), amplitude(global, act.t));
                 let info: f64 = (0..w.y.len())
                     .map(|x| {
                         let d = w.x0 + x as f64 - c;
@@ -157,6 +185,30 @@ impl Model {
     pub fn line(&self, cut: &Cut, j: usize) -> Option<PolarLine> {
         axis(&self.samples(cut, j, &self.fit.params.global[j]))
     }
+
+    /// Windows where two ridges' centres lie within [`COINCIDENT`] samples.
+    pub fn coincident(&self) -> usize {
+        let g = &self.fit.params.global;
+        self.windows
+            .iter()
+            .filter(|w| {
+                let c: Vec<f64> = w.active.iter().map(|a| centre(&g[a.ridge], a)).collect();
+                c.iter()
+                    .enumerate()
+                    .any(|(i, x)| c[i + 1..].iter().any(|y| (x - y).abs() < COINCIDENT))
+            })
+            .count()
+    }
+
+    /// The current ridge set as a candidate that keeps every ridge (its
+    /// fitted parameters as the start).
+    pub fn keep_all(&self) -> Candidate {
+        Candidate {
+            seeds: self.seeds.clone(),
+            origin: self.origin.clone(),
+            warm: self.fit.params.global.iter().copied().map(Some).collect(),
+        }
+    }
 }
 
 /// The weighted principal axis of samples.
@@ -168,150 +220,88 @@ pub fn axis(s: &[FramePoint]) -> Option<PolarLine> {
     }
 }
 
-/// The line of normal angle θ_T + `dt` through `line`'s point at λ `mid`,
-/// with the λ range `lam` of `line` carried over (by projection).
-fn rotated(s: &Seed, dt: f64, offset: f64) -> Seed {
-    let mid = 0.5 * (s.lam.0 + s.lam.1);
-    let p = s.line.line.point_at(mid).0 + s.line.line.normal.into_inner() * offset;
-    let th = s.line.theta_t + dt;
-    let n = Vector2::new(th.cos(), th.sin());
-    let line = PolarLine::new(th, p.coords.dot(&n));
-    let along = |l: f64| line.line.along(s.line.line.point_at(l));
-    Seed {
-        line,
-        lam: (along(s.lam.0), along(s.lam.1)),
+/// The windows of `m` that are bad for some ridge: a residual near the
+/// ridge (within two widths and a sample of its centre) passing
+/// [`BAD_FIT_FACTOR`] times the ridge's median, or a free amplitude out of
+/// [`AMPLITUDE_RANGE`] of the ridge's running median.
+fn bad_windows(m: &Model) -> Vec<bool> {
+    let g = &m.fit.params.global;
+    let fits: Vec<(Vec<f64>, Vec<f64>)> = m.windows.iter().map(|w| local_fit(w, g)).collect();
+    let mut bad = vec![false; m.windows.len()];
+    for j in 0..m.seeds.len() {
+        let e = m.entries(j);
+        let near: Vec<f64> = e
+            .iter()
+            .map(|&(i, _, act)| {
+                let w = &m.windows[i];
+                let (c, s) = (centre(&g[j], &act), g[j][3]);
+                let r: Vec<f64> = (0..w.y.len())
+                    .filter(|&x| (w.x0 + x as f64 - c).abs() <= 2.0 * s + 1.0)
+                    .map(|x| fits[i].1[x].powi(2))
+                    .collect();
+                r.iter().sum::<f64>() / r.len().max(1) as f64
+            })
+            .collect();
+        let amps: Vec<f64> = e.iter().map(|&(i, q, _)| fits[i].0[q + 1]).collect();
+        let med = median(near.clone());
+        for (n, &(i, _, _)) in e.iter().enumerate() {
+            let lo = n.saturating_sub(RUN);
+            let hi = (n + RUN + 1).min(e.len());
+            let run = median(amps[lo..hi].to_vec());
+            let r = amps[n] / run;
+            if near[n] > BAD_FIT_FACTOR * med || !(AMPLITUDE_RANGE.0..=AMPLITUDE_RANGE.1).contains(&r)
+            {
+                bad[i] = true;
+            }
+        }
     }
+    bad
 }
 
-/// Where ridge `j`'s amplitude steps: the split (as a λ of its seed) into
-/// two runs of at least [`MIN_SLICES`] windows whose medians differ most,
-/// when they differ by [`STEP_RATIO`] of the larger; and whether the
-/// brighter run is the one after the split.
-fn step(m: &Model, cut: &Cut, j: usize) -> Option<(f64, bool)> {
-    let amps = m.amplitudes(j);
-    let n = amps.len();
-    if n < 2 * MIN_SLICES {
-        return None;
-    }
-    let mut best: Option<(f64, usize, bool)> = None;
-    for i in (MIN_SLICES..=n - MIN_SLICES).step_by(4) {
-        let a = median(amps[..i].iter().map(|x| x.1).collect());
-        let b = median(amps[i..].iter().map(|x| x.1).collect());
-        let r = (a - b).abs() / a.max(b);
-        if r > STEP_RATIO && best.is_none_or(|x| r > x.0) {
-            best = Some((r, i, b > a));
-        }
-    }
-    let (_, i, later) = best?;
-    let (wi, _) = amps[i];
-    let act = m.windows[wi].active.iter().find(|a| a.ridge == j)?;
-    let g = &m.fit.params.global[j];
-    let p = cut.frame_point(m.at[wi], centre(g, act));
-    Some((m.seeds[j].line.line.along(p), later))
-}
-
-/// The candidate ridge sets from model `m` (its ridges re-seeded at their
-/// fitted lines), with their origins.
-fn candidates(m: &Model, cut: &Cut) -> Vec<(Vec<Seed>, Vec<Option<usize>>)> {
-    let k = m.seeds.len();
-    let seeds: Vec<Seed> = (0..k)
-        .map(|j| Seed {
-            line: m.line(cut, j).unwrap_or(m.seeds[j].line),
-            lam: m.seeds[j].lam,
-        })
-        .collect();
-    let mut out = Vec::new();
-    let with = |j: usize, new: &[Seed]| {
-        let mut s = seeds.clone();
-        let mut o = m.origin.clone();
-        s.remove(j);
-        o.remove(j);
-        s.extend_from_slice(new);
-        o.extend(new.iter().map(|_| None));
-        (s, o)
-    };
-    for (j, s) in seeds.iter().enumerate() {
-        if k > 1 {
-            out.push(with(j, &[]));
-        }
-        if k >= MAX_RIDGES {
-            continue;
-        }
-        let dt = DOUBLE_ANGLE_DEG.to_radians();
-        out.push(with(
-            j,
-            &[
-                rotated(s, 0.0, DOUBLE_OFFSET_PX),
-                rotated(s, 0.0, -DOUBLE_OFFSET_PX),
-            ],
-        ));
-        out.push(with(j, &[rotated(s, dt, 0.0), rotated(s, -dt, 0.0)]));
-        if let Some((lam, later)) = step(m, cut, j) {
-            let (lo, hi) = (s.lam.0.min(s.lam.1), s.lam.0.max(s.lam.1));
-            let (a, b) = (
-                Seed {
-                    lam: (lo, lam),
-                    ..*s
-                },
-                Seed {
-                    lam: (lam, hi),
-                    ..*s
-                },
-            );
-            out.push(with(j, &[a, b]));
-            let bright = if later { b } else { a };
-            let extra = rotated(&bright, 0.0, 0.5 * DOUBLE_OFFSET_PX);
-            out.push(with(j, &[rotated(s, 0.0, -0.5 * DOUBLE_OFFSET_PX), extra]));
-        }
-    }
-    out
-}
-
-/// A window is a bad fit (an unmodelled streak crossing, a streak's cap)
-/// when its residual variance passes this many times the median window's.
-pub const BAD_FIT_FACTOR: f64 = 6.0;
-
-/// The data without the windows `m` fits badly (see [`BAD_FIT_FACTOR`]).
+/// The data without the windows `m` fits badly for some ridge.
 fn robust(m: &Model, data: Data) -> Data {
-    let var: Vec<f64> = m
-        .windows
-        .iter()
-        .zip(&m.fit.params.local)
-        .map(|(w, l)| {
-            let p = super::fit::Params {
-                global: m.fit.params.global.clone(),
-                local: vec![l.clone()],
-            };
-            super::fit::ssr(std::slice::from_ref(w), &p) / w.y.len() as f64
-        })
-        .collect();
-    let med = median(var.clone());
-    let (w, at): (Vec<Window>, Vec<i64>) = data
-        .0
+    let bad = bad_windows(m);
+    data.0
         .into_iter()
         .zip(data.1)
-        .zip(&var)
-        .filter(|&(_, &v)| v <= BAD_FIT_FACTOR * med)
+        .zip(bad)
+        .filter(|&(_, b)| !b)
         .map(|(x, _)| x)
-        .unzip();
-    (w, at)
+        .unzip()
 }
 
 /// The ridge set of a bundle chosen by BIC, starting from `seeds`.
 pub fn choose(cut: &Cut, seeds: Vec<Seed>) -> Option<Model> {
-    let origin = (0..seeds.len()).map(Some).collect();
+    let k = seeds.len();
     let tracks: Vec<Track> = seeds.iter().map(|s| cut.track(s)).collect();
     let mut data = cut.windows(&tracks);
-    let first = Model::fit(cut, &data, seeds.clone(), origin)?;
+    let first = Model::fit(
+        cut,
+        &data,
+        Candidate {
+            seeds,
+            origin: (0..k).map(Some).collect(),
+            warm: vec![None; k],
+        },
+    )?;
     data = robust(&first, data);
-    let origin = (0..seeds.len()).map(Some).collect();
-    let mut cur = Model::fit(cut, &data, seeds, origin)?;
+    let mut cur = Model::fit(cut, &data, first.keep_all())?;
     for _ in 0..ROUNDS {
-        let best = candidates(&cur, cut)
+        let fits: Vec<Model> = candidates(&cur, cut)
             .into_iter()
-            .filter_map(|(s, o)| Model::fit(cut, &data, s, o))
+            .filter_map(|c| Model::fit(cut, &data, c))
             .filter(Model::all_lit)
-            .min_by(|a, b| a.fit.bic().total_cmp(&b.fit.bic()));
+            .collect();
+        let top = fits.iter().map(|m| m.fit.bic()).fold(f64::INFINITY, f64::min);
+        // Coincident ridges sharing windows explain a brightness step as
+        // well as a split does (the data cannot tell them apart): among
+        // the near-best, the one with the fewest shared windows.
+        let best = fits
+            .into_iter()
+            .filter(|m| m.fit.bic() <= top + TIE)
+            .min_by(|a, b| {
+                (a.coincident(), a.fit.bic()).partial_cmp(&(b.coincident(), b.fit.bic())).unwrap_or(std::cmp::Ordering::Equal)
+            });
         match best {
             Some(b) if b.fit.bic() < cur.fit.bic() - BIC_MARGIN => cur = b,
             _ => break,

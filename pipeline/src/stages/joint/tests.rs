@@ -1,8 +1,3 @@
-//! Not here yet (they fail with this model): three ridges
-//! 1.5 px apart resolved as K = 3, and a streak joined half way by a
-//! second split in two — the per-window amplitudes cost a ridge about
-//! (its windows) × ln n in BIC, more than such a ridge gains.
-//!
 //! Known answers on tiny literal images (ridges drawn by the test's own
 //! formula: point samples of `10 + Σ a exp(−d² / 2σ²)` at pixel centres,
 //! d the distance to each ridge), the Schur step against its dense
@@ -12,7 +7,7 @@
 use nalgebra::Point2;
 use proptest::prelude::*;
 
-use super::fit::{Active, NG, Params, Window, fit, step, step_dense};
+use super::fit::{Active, NA, NG, NS, Params, Window, fit, step, step_dense};
 use super::*;
 use crate::stages::profile::profile_line;
 use crate::stages::rectify::Plane;
@@ -238,8 +233,11 @@ fn problem() -> (Vec<Window>, Params) {
         });
     }
     let p = Params {
-        global: vec![[0.0, 0.1, 0.0, 1.3], [0.1, 0.0, 0.05, 1.1]],
-        local: vec![vec![2.0, 35.0, 35.0]; 40],
+        global: vec![
+            [0.0, 0.1, 0.0, 1.3, 35.0, 36.0, 37.0, 38.0],
+            [0.1, 0.0, 0.05, 1.1, 35.0, 34.0, 33.0, 32.0],
+        ],
+        local: vec![vec![2.0]; 40],
     };
     (windows, p)
 }
@@ -259,7 +257,8 @@ fn schur_step_equals_dense_step() {
             assert!((x - y).abs() < 1e-7, "μ {mu}: {x} vs {y}");
         }
     }
-    // And the fit converges to the drawn ridges: δ = −0.3, +0.2.
+    // And the fit converges to the drawn ridges: δ = −0.3, +0.2, widths
+    // 1.2 and 1.0, amplitudes 40 and 30 at every node, background 3.
     let f = fit(&w, &p.global, 60).unwrap();
     let g = &f.params.global;
     assert!(
@@ -270,6 +269,13 @@ fn schur_step_equals_dense_step() {
         (g[0][3] - 1.2).abs() < 1e-6 && (g[1][3] - 1.0).abs() < 1e-6,
         "{g:?}"
     );
+    for k in 0..NA {
+        assert!(
+            (g[0][NS + k] - 40.0).abs() < 1e-5 && (g[1][NS + k] - 30.0).abs() < 1e-5,
+            "{g:?}"
+        );
+    }
+    assert!(f.params.local.iter().all(|b| (b[0] - 3.0).abs() < 1e-6));
 }
 
 proptest! {
@@ -314,5 +320,76 @@ proptest! {
         let sd = out[0].cov[(0, 0)].sqrt().to_degrees();
         let dt = (out[0].line.line.theta_t - single.theta_t).to_degrees();
         prop_assert!(dt.abs() < 0.2 * sd + 1e-4, "dθ {dt}°, sd {sd}°");
+    }
+}
+
+/// The image columns a resolved line's samples span.
+fn columns(r: &Resolved) -> (f64, f64) {
+    let u = r.samples.iter().map(|p| frame().to_ideal(p.pos).0.x);
+    (
+        u.clone().fold(f64::INFINITY, f64::min),
+        u.fold(f64::NEG_INFINITY, f64::max),
+    )
+}
+
+/// Three near-collinear ridges 1.5 px apart (1.4 widths: their sum has a
+/// single flat top), seeded by two lines as the extraction finds them
+/// (one on a blend of two): K = 3, each ridge within 0.01 px and 0.005°
+/// noise-free; with noise of sd 0.3, K = 3 and each within 4 of its own
+/// sd plus 0.005° / 0.01 px.
+#[test]
+fn three_ridges_one_and_a_half_px_apart() {
+    let truth = [ridge(22.5, 8.0), ridge(24.0, 8.2), ridge(25.5, 7.9)];
+    let seeds = [
+        frame_line(&Ridge { v0: 23.2, ..truth[0] }),
+        frame_line(&Ridge { v0: 24.9, ..truth[2] }),
+    ];
+    for (noise, sds) in [(0.0, 0.0), (0.3, 4.0)] {
+        let img = image(&truth, noise, 7);
+        let out = resolve_on(&img, &seeds);
+        assert_eq!(out.len(), 3, "noise {noise}: {} lines", out.len());
+        for r in &truth {
+            let (x, (dt, dr)) = out
+                .iter()
+                .map(|x| (x, error(&x.line.line, r)))
+                .min_by(|a, b| a.1.1.abs().total_cmp(&b.1.1.abs()))
+                .unwrap();
+            let (st, sr) = (x.cov[(0, 0)].sqrt().to_degrees(), x.cov[(1, 1)].sqrt());
+            assert!(
+                dt.abs() < sds * st + 0.005 && dr.abs() < sds * sr + 0.01,
+                "noise {noise}: dθ {dt}° (sd {st}), dρ {dr} px (sd {sr})"
+            );
+        }
+    }
+}
+
+/// One line whose brightness halves at column 79.5 (two collinear
+/// streaks end to end, amplitudes 50 and 25, noise sd 1): split in two at
+/// the step (the samples of one end, of the other begin, within 3
+/// columns of it), each on the line within 4 of its sd plus 0.005°.
+#[test]
+fn brightness_step_splits_the_ridge() {
+    let r = ridge(23.4, 9.0);
+    let truth = [
+        Ridge { u: (0.0, 79.5), ..r },
+        Ridge {
+            a: 25.0,
+            u: (79.5, W as f64),
+            ..r
+        },
+    ];
+    let img = image(&truth, 1.0, 3);
+    let out = resolve_on(&img, &[frame_line(&Ridge { v0: 23.6, ..r })]);
+    assert_eq!(out.len(), 2, "{} lines", out.len());
+    let mut cols: Vec<(f64, f64)> = out.iter().map(columns).collect();
+    cols.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert!(
+        (cols[0].1 - 79.5).abs() <= 3.0 && (cols[1].0 - 79.5).abs() <= 3.0,
+        "{cols:?}"
+    );
+    for x in &out {
+        let (dt, _) = error(&x.line.line, &r);
+        let sd = x.cov[(0, 0)].sqrt().to_degrees();
+        assert!(dt.abs() < 4.0 * sd + 0.005, "dθ {dt}°, sd {sd}°");
     }
 }
