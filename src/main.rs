@@ -111,6 +111,11 @@ enum Command {
         /// `render --rig-pose`).
         #[arg(long, value_enum, default_value_t = cmd::render::RigPoseArg::Nominal)]
         rig_pose: cmd::render::RigPoseArg,
+        /// Hidden, for comparing figures: measure with the joint fit of
+        /// overlapping streaks on (`true`) or off (`false`) instead of the
+        /// default.
+        #[arg(long, hide = true)]
+        joint_fit: Option<bool>,
     },
     /// Run the built-in suite of the paper's checks.
     Check {
@@ -245,7 +250,15 @@ fn main() -> ExitCode {
             images,
             rig,
             rig_pose,
-        } => cmd::validate::run(&scenario, &out, images, rig.as_deref(), rig_pose.into()),
+            joint_fit,
+        } => cmd::validate::run(
+            &scenario,
+            &out,
+            images,
+            rig.as_deref(),
+            rig_pose.into(),
+            joint_fit,
+        ),
         Command::Check { out, json } => cmd::check::run(out.as_deref(), json),
         Command::Sweep {
             sweep,

@@ -19,17 +19,21 @@ pub fn run(
     images: usize,
     rig: Option<&Path>,
     rig_pose: sim::render::camera::RigPose,
+    joint_fit: Option<bool>,
 ) -> anyhow::Result<ExitCode> {
     let s = sim::scenario::Scenario::load(scenario).context("reading the scenario")?;
     let rig = rig
         .map(|p| model::rig::Rig::load(p).context("reading the rig"))
         .transpose()?;
     let mut set = OutputSet::begin(out, "validate")?;
-    let opts = validate::run::ValidateOptions {
+    let mut opts = validate::run::ValidateOptions {
         images,
         rig_pose,
         ..Default::default()
     };
+    if let Some(j) = joint_fit {
+        opts.measure.joint_fit = j;
+    }
     let bar = ProgressBar::new(images as u64).with_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} images, ETA {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),

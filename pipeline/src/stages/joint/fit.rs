@@ -156,7 +156,11 @@ fn window_jacobian(
 
 /// One window's residuals.
 pub fn residuals(w: &Window, global: &[[f64; NG]], local: &[f64]) -> Vec<f64> {
-    window_jacobian(w, global, local, false).0.iter().copied().collect()
+    window_jacobian(w, global, local, false)
+        .0
+        .iter()
+        .copied()
+        .collect()
 }
 
 /// One window's sum of squared residuals.
@@ -329,6 +333,10 @@ pub fn local_fit(w: &Window, global: &[[f64; NG]]) -> (Vec<f64>, Vec<f64>) {
     (x.iter().copied().collect(), r.iter().copied().collect())
 }
 
+/// The relative fall of the SSR below which the fit has converged: a
+/// BIC moves by n × this, far below any margin it is compared with.
+pub const TOL: f64 = 1e-8;
+
 /// Widths allowed for a ridge, samples.
 pub const WIDTH_RANGE: (f64, f64) = (0.3, 4.0);
 
@@ -354,7 +362,7 @@ pub fn fit(windows: &[Window], start: &[[f64; NG]], max_iter: usize) -> Option<F
         let widths_ok = q.global.iter().all(|g| g[3] > WIDTH_RANGE.0 * 0.5);
         let s = ssr(windows, &q);
         if widths_ok && s.is_finite() && s <= cur {
-            let small = cur - s <= 1e-10 * cur.max(1e-30);
+            let small = cur - s <= TOL * cur.max(1e-30);
             (p, cur) = (q, s);
             mu = (mu * 0.3).max(1e-9);
             if small {

@@ -29,8 +29,13 @@ pub const BIC_MARGIN: f64 = 25.0;
 pub const MIN_AMPLITUDE_SHARE: f64 = 0.2;
 /// Most ridges in one bundle.
 pub const MAX_RIDGES: usize = 6;
-/// Iterations of one joint fit.
+/// Iterations of one joint fit: of the current set, and of a candidate
+/// screened against the others (the best is then polished; a candidate
+/// starts from the current fit, so few iterations tell them apart).
 pub const MAX_ITER: usize = 200;
+pub const SCREEN_ITER: usize = 30;
+/// Screened candidates polished to convergence in each round.
+pub const POLISH: usize = 6;
 /// Rounds of the candidate search (one ridge more or less per round).
 const ROUNDS: usize = 4;
 /// The start width of every new ridge, samples.
@@ -43,6 +48,10 @@ pub const BAD_FIT_FACTOR: f64 = 6.0;
 /// running median of the ridge's (over [`RUN`] windows) marks a crossing
 /// or a hole; a running median, so a real brightness step is kept.
 pub const AMPLITUDE_RANGE: (f64, f64) = (0.4, 2.5);
+/// The widths a ridge may take, as shares of the bundle's first fit's.
+pub const WIDTH_SHARE: (f64, f64) = (0.6, 1.6);
+/// The least separation of two ridges sharing windows, in widths.
+pub const MIN_SEPARATION: f64 = 1.2;
 /// Candidates within this much of the lowest BIC tie (see [`choose`]).
 pub const TIE: f64 = 10.0;
 /// Centres closer than this, samples, coincide (a third of a width).
@@ -86,7 +95,7 @@ pub const START: [f64; NG] = {
 impl Model {
     /// Candidate `c` fitted jointly on `data`; `None` when the fit fails
     /// or a ridge has fewer than [`MIN_SLICES`] windows.
-    pub fn fit(cut: &Cut, data: &Data, c: Candidate) -> Option<Model> {
+    pub fn fit(cut: &Cut, data: &Data, c: Candidate, iter: usize) -> Option<Model> {
         let tracks: Vec<Track> = c.seeds.iter().map(|s| cut.track(s)).collect();
         let windows = assign(&data.0, &data.1, &tracks);
         for j in 0..c.seeds.len() {
@@ -99,7 +108,7 @@ impl Model {
             }
         }
         let start: Vec<[f64; NG]> = c.warm.iter().map(|w| w.unwrap_or(START)).collect();
-        let fit = fit::fit(&windows, &start, MAX_ITER)?;
+        let fit = fit::fit(&windows, &start, iter)?;
         Some(Model {
             seeds: c.seeds,
             origin: c.origin,
@@ -126,7 +135,12 @@ impl Model {
     pub fn local_amplitudes(&self, j: usize) -> Vec<(usize, f64)> {
         self.entries(j)
             .into_iter()
-            .map(|(i, q, _)| (i, local_fit(&self.windows[i], &self.fit.params.global).0[q + 1]))
+            .map(|(i, q, _)| {
+                (
+                    i,
+                    local_fit(&self.windows[i], &self.fit.params.global).0[q + 1],
+                )
+            })
             .collect()
     }
 
@@ -184,6 +198,50 @@ impl Model {
     /// Ridge `j`'s line: the principal axis of its samples.
     pub fn line(&self, cut: &Cut, j: usize) -> Option<PolarLine> {
         axis(&self.samples(cut, j, &self.fit.params.global[j]))
+    }
+
+    /// Every ridge is as wide as a streak of the bundle (within
+    /// [`WIDTH_SHARE`] of `width`, the first fit's narrowest), and every two
+    /// that share windows part by [`MIN_SEPARATION`] widths somewhere: the
+    /// rendered and real cross profiles are not Gaussians, and two narrow
+    /// or coincident ridges fit one streak's flat top better than one
+    /// Gaussian does.
+    pub fn plausible(&self, width: f64) -> bool {
+        let g = &self.fit.params.global;
+        if !g
+            .iter()
+            .all(|x| (WIDTH_SHARE.0 * width..=WIDTH_SHARE.1 * width).contains(&x[3]))
+        {
+            return false;
+        }
+        let k = self.seeds.len();
+        let mut apart = vec![vec![f64::NAN; k]; k];
+        for w in &self.windows {
+            for a in &w.active {
+                for b in &w.active {
+                    let d = (centre(&g[a.ridge], a) - centre(&g[b.ridge], b)).abs();
+                    let x = &mut apart[a.ridge][b.ridge];
+                    *x = if x.is_nan() { d } else { x.max(d) };
+                }
+            }
+        }
+        (0..k).all(|i| {
+            (i + 1..k).all(|j| {
+                let d = apart[i][j];
+                d.is_nan() || d >= MIN_SEPARATION * 0.5 * (g[i][3] + g[j][3])
+            })
+        })
+    }
+
+    /// The narrowest ridge's width: a blend of two streaks is wider than
+    /// either, so the narrowest is the best guess of one streak's.
+    pub fn width(&self) -> f64 {
+        self.fit
+            .params
+            .global
+            .iter()
+            .map(|g| g[3])
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Windows where two ridges' centres lie within [`COINCIDENT`] samples.
@@ -249,7 +307,8 @@ fn bad_windows(m: &Model) -> Vec<bool> {
             let hi = (n + RUN + 1).min(e.len());
             let run = median(amps[lo..hi].to_vec());
             let r = amps[n] / run;
-            if near[n] > BAD_FIT_FACTOR * med || !(AMPLITUDE_RANGE.0..=AMPLITUDE_RANGE.1).contains(&r)
+            if near[n] > BAD_FIT_FACTOR * med
+                || !(AMPLITUDE_RANGE.0..=AMPLITUDE_RANGE.1).contains(&r)
             {
                 bad[i] = true;
             }
@@ -270,6 +329,37 @@ fn robust(m: &Model, data: Data) -> Data {
         .unzip()
 }
 
+/// The best candidate from `cur`: every candidate screened by a short
+/// fit from its warm start, the [`POLISH`] best of them fitted to
+/// convergence, those that are lit compared. Coincident
+/// ridges sharing windows explain a brightness step as well as a split
+/// does (the data cannot tell them apart): among the near-best (within
+/// [`TIE`]), the one with the fewest shared windows.
+fn best_candidate(cur: &Model, cut: &Cut, data: &Data) -> Option<Model> {
+    let mut screened: Vec<Model> = candidates(cur, cut)
+        .into_iter()
+        .filter_map(|c| Model::fit(cut, data, c, SCREEN_ITER))
+        .collect();
+    screened.sort_by(|a, b| a.fit.bic().total_cmp(&b.fit.bic()));
+    let fits: Vec<Model> = screened
+        .into_iter()
+        .take(POLISH)
+        .filter_map(|m| Model::fit(cut, data, m.keep_all(), MAX_ITER))
+        .filter(Model::all_lit)
+        .collect();
+    let top = fits
+        .iter()
+        .map(|m| m.fit.bic())
+        .fold(f64::INFINITY, f64::min);
+    fits.into_iter()
+        .filter(|m| m.fit.bic() <= top + TIE)
+        .min_by(|a, b| {
+            (a.coincident(), a.fit.bic())
+                .partial_cmp(&(b.coincident(), b.fit.bic()))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+}
+
 /// The ridge set of a bundle chosen by BIC, starting from `seeds`.
 pub fn choose(cut: &Cut, seeds: Vec<Seed>) -> Option<Model> {
     let k = seeds.len();
@@ -283,29 +373,28 @@ pub fn choose(cut: &Cut, seeds: Vec<Seed>) -> Option<Model> {
             origin: (0..k).map(Some).collect(),
             warm: vec![None; k],
         },
+        MAX_ITER,
     )?;
     data = robust(&first, data);
-    let mut cur = Model::fit(cut, &data, first.keep_all())?;
+    let mut cur = Model::fit(cut, &data, first.keep_all(), MAX_ITER)?;
+    // The search may pass through implausible sets (two ridges on one
+    // streak, on the way to three streaks); the result is the last
+    // plausible set it passed, else the start.
+    let width = cur.width();
+    let mut path = Vec::new();
     for _ in 0..ROUNDS {
-        let fits: Vec<Model> = candidates(&cur, cut)
-            .into_iter()
-            .filter_map(|c| Model::fit(cut, &data, c))
-            .filter(Model::all_lit)
-            .collect();
-        let top = fits.iter().map(|m| m.fit.bic()).fold(f64::INFINITY, f64::min);
-        // Coincident ridges sharing windows explain a brightness step as
-        // well as a split does (the data cannot tell them apart): among
-        // the near-best, the one with the fewest shared windows.
-        let best = fits
-            .into_iter()
-            .filter(|m| m.fit.bic() <= top + TIE)
-            .min_by(|a, b| {
-                (a.coincident(), a.fit.bic()).partial_cmp(&(b.coincident(), b.fit.bic())).unwrap_or(std::cmp::Ordering::Equal)
-            });
-        match best {
-            Some(b) if b.fit.bic() < cur.fit.bic() - BIC_MARGIN => cur = b,
+        match best_candidate(&cur, cut, &data) {
+            Some(b) if b.fit.bic() < cur.fit.bic() - BIC_MARGIN => {
+                path.push(std::mem::replace(&mut cur, b));
+            }
             _ => break,
         }
     }
-    Some(cur)
+    path.push(cur);
+    let last = path.len() - 1;
+    let at = (1..=last)
+        .rev()
+        .find(|&i| path[i].plausible(width))
+        .unwrap_or(0);
+    Some(path.swap_remove(at))
 }

@@ -341,8 +341,14 @@ fn columns(r: &Resolved) -> (f64, f64) {
 fn three_ridges_one_and_a_half_px_apart() {
     let truth = [ridge(22.5, 8.0), ridge(24.0, 8.2), ridge(25.5, 7.9)];
     let seeds = [
-        frame_line(&Ridge { v0: 23.2, ..truth[0] }),
-        frame_line(&Ridge { v0: 24.9, ..truth[2] }),
+        frame_line(&Ridge {
+            v0: 23.2,
+            ..truth[0]
+        }),
+        frame_line(&Ridge {
+            v0: 24.9,
+            ..truth[2]
+        }),
     ];
     for (noise, sds) in [(0.0, 0.0), (0.3, 4.0)] {
         let img = image(&truth, noise, 7);
@@ -371,7 +377,10 @@ fn three_ridges_one_and_a_half_px_apart() {
 fn brightness_step_splits_the_ridge() {
     let r = ridge(23.4, 9.0);
     let truth = [
-        Ridge { u: (0.0, 79.5), ..r },
+        Ridge {
+            u: (0.0, 79.5),
+            ..r
+        },
         Ridge {
             a: 25.0,
             u: (79.5, W as f64),
