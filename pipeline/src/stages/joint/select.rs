@@ -286,13 +286,13 @@ fn bad_windows(m: &Model) -> Vec<bool> {
     let g = &m.fit.params.global;
     let fits: Vec<(Vec<f64>, Vec<f64>)> = m.windows.iter().map(|w| local_fit(w, g)).collect();
     let mut bad = vec![false; m.windows.len()];
-    for j in 0..m.seeds.len() {
+    for (j, gj) in g.iter().enumerate() {
         let e = m.entries(j);
         let near: Vec<f64> = e
             .iter()
             .map(|&(i, _, act)| {
                 let w = &m.windows[i];
-                let (c, s) = (centre(&g[j], &act), g[j][3]);
+                let (c, s) = (centre(gj, &act), gj[3]);
                 let r: Vec<f64> = (0..w.y.len())
                     .filter(|&x| (w.x0 + x as f64 - c).abs() <= 2.0 * s + 1.0)
                     .map(|x| fits[i].1[x].powi(2))
