@@ -36,9 +36,12 @@ pub struct MeasureOptions {
     /// Re-fit the lines whose strips overlap jointly, K Gaussian ridges per
     /// bundle with K chosen by BIC (docs/model.md §18, issue 10 item 1;
     /// needs `profile_fit`). Off by default: on the density scenarios it
-    /// does not yet beat the profile fit alone (issue 10: on
-    /// paper-concave-kcl × 1 it keeps strict recall at 19 % and lowers
-    /// strict precision from 47 % to 39 %).
+    /// does not yet beat the profile fit alone, and is 100–600× slower on
+    /// them (issue 10, `validate --images 4`, strict precision / recall /
+    /// RMS without → with: paper-concave-kcl × 1 46.4 / 19.2 % / 0.054° →
+    /// 42.6 / 21.3 % / 0.066°; × 4 35.0 / 4.6 % → 35.8 / 5.4 %; × 0.05
+    /// 97.6 / 95.3 % → 88.9 / 93.0 %: it splits single streaks whose
+    /// cross profile is not a Gaussian).
     pub joint_fit: bool,
     /// Hough θ_T cell, degrees.
     pub theta_cell_deg: f64,
