@@ -266,16 +266,29 @@ fn backgrounds(pixels: &[RingPixel]) -> Vec<(f64, f64)> {
 
 /// The crossing estimator ([`crossings`]) of one exposure: streaks
 /// crossing the ring per bin, averaged over its circles, and scaled to the
-/// bin's whole arc where at least half of it is in the image (else 0).
+/// bin's whole arc; nothing in a bin the image covers less than
+/// [`MIN_COVERAGE`] (`cover`), as for the light (and most of the circles
+/// are outside the image: not walking them is most of the cost).
 fn crossing_counts(
     image: &GrayImage,
     rig: &Rig,
     frame: &DiscFrame,
     shapes: &[BinShape],
+    cover: &[f64],
     bin_deg: f64,
 ) -> Vec<crossings::Crossed> {
     let lens = rig.lens();
-    let theta: Vec<f64> = shapes.iter().map(|s| s.theta_out_im).collect();
+    let theta: Vec<f64> = shapes
+        .iter()
+        .zip(cover)
+        .map(|(s, c)| {
+            if *c >= MIN_COVERAGE {
+                s.theta_out_im
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
     let g = crossings::Geometry {
         lens: &lens,
         frame,
@@ -358,7 +371,7 @@ pub fn angular_flow(
             0.0
         };
     }
-    let crossed = crossing_counts(image, rig, &frame, &shapes, bin_deg);
+    let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg);
     Ok(FlowTable::from_light(
         bin_deg,
         [light, cover],
