@@ -413,6 +413,22 @@ pub fn spread_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Err
         [0.995, 0.5, 0.5],
     );
     add("from 8 images", b.from_images.as_ref(), [0.97, 1.5, 0.5]);
+    // The same exposures measured perfectly: every detectable streak
+    // counted at its true outlet state. What no count of their lines can
+    // beat (their granules, in bursts of one vane passage).
+    let floor = b.from_detectable_streaks.as_ref().and_then(|p| {
+        let m = p.max_abs_dcv_pts;
+        Some(m.racetrack?.max(m.to_and_fro?))
+    });
+    rows.push(CheckRow::at_most(
+        "spread from 8 images' detectable streaks, perfectly measured: max |ΔCV| 12–36 m",
+        None,
+        floor,
+        1.5,
+        0.3,
+        "pts",
+        "the floor of any line count on these exposures".into(),
+    ));
     Ok((rows, vec![("paper-concave-field".into(), run)]))
 }
 

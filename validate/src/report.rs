@@ -134,6 +134,15 @@ pub fn spread_markdown(b: &crate::spread::SpreadBlock) -> String {
     if let Some(p) = &b.from_images {
         row(format!("from the images ({} flow)", b.flow_estimator), p);
     }
+    if let Some(p) = &b.from_detectable_streaks {
+        row(
+            format!(
+                "from the {} detectable streaks, measured perfectly (the exposures' floor)",
+                b.detectable_streaks
+            ),
+            p,
+        );
+    }
     if let Some(e) = &b.from_images_error {
         s.push_str(&format!("\nNo prediction from the images: {e}\n"));
     }

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use sim::render::camera::RigPose;
 use sim::render::{self, RenderedExposure};
 use sim::scenario::{Kind, Scenario};
+use spread::predict::MeasuredOutlet;
 
 use crate::error::Error;
 use crate::matching::{MatchOptions, Matching, Segment, match_lines};
@@ -435,6 +436,10 @@ struct Gathered {
     strict: StrictGathered,
     strict_ok: StrictGathered,
     first: Option<(GrayImage, Measurement)>,
+    /// The true outlet state of every detectable granule streak: what a
+    /// perfect measurement of the exposures would give the spread
+    /// prediction (its sampling floor).
+    detectable_outlets: Vec<MeasuredOutlet>,
 }
 
 /// What strict scoring gathers over the exposures.
@@ -505,6 +510,14 @@ impl Gathered {
         );
         self.strict.add(&m.trajectories, items, &mt.detectable);
         self.strict_ok.add(&measured.ok, items, &mt.detectable);
+        self.detectable_outlets
+            .extend(mt.detectable.iter().filter_map(|&j| {
+                let t = &items[j];
+                t.velocity.map(|[v_r, v_t, v_k, _]| MeasuredOutlet {
+                    theta_vane_deg: t.theta_vane_deg,
+                    velocity: model::kinematics::OutletVelocity { v_r, v_t, v_k },
+                })
+            }));
         self.all_speed
             .extend(m.trajectories.iter().map(|t| t.speed));
         self.all_omega
@@ -632,6 +645,7 @@ pub fn validate_scenario_with_rig(
         progress(k + 1);
     }
     let first = gathered.first.take();
+    spread_inputs.detectable = std::mem::take(&mut gathered.detectable_outlets);
     let mut report = gathered.into_report(kind_name(s.kind), opts.images);
     let spread = crate::spread::spread_run(s, &rig, &spread_inputs)?;
     report.spread = spread.as_ref().map(|r| r.block.clone());

@@ -6,12 +6,16 @@
 //! `spread::predict::predict`, no image: flight and sampling error alone)
 //! are both scored against the simulated tray test of the same scenario
 //! (`sim::field::throw` binned by [`disc_pattern`], exactly as
-//! `spreadcam trays` bins it).
+//! `spreadcam trays` bins it); so is a third, from a perfect measurement
+//! of the same exposures (their detectable streaks at their true outlet
+//! states, [`ImageInputs::predict_detectable`]): the floor the exposures
+//! themselves set.
 //!
 //! - [`scenario_config`]: the scenario → the `spread::config::Resolved` an
 //!   operator of that run would write (material with its overrides, mass
 //!   flow per disc, `[field]`, `[trays]`, widths 12 to 36 m by 0.5 m).
-//! - [`ImageInputs`]: what each measured exposure gives the prediction.
+//! - [`ImageInputs`]: what each measured exposure gives the prediction
+//!   (and its detectable streaks, for the floor); [`count_shares`].
 //! - [`score`] → [`PatternScore`]: pattern correlation, normalised RMS
 //!   difference, ΔCV per width and mode, working widths and intervals.
 //! - [`spread_run`] → [`SpreadRun`]: the three patterns and the
@@ -31,6 +35,7 @@ use spread::config::{FlightConfig, MaterialConfig, Resolved, SpreadConfig, Trays
 use spread::overlap::{CvPoint, Mode, admissible_intervals, cv_curve, working_width};
 use spread::predict::{
     FlowEstimates, FlowShare, MeasuredOutlet, OutletState, Prediction, predict, predict_measured,
+    smooth_outlets,
 };
 use spread::summary::CV_LIMIT_PCT;
 use spread::trays::{Pattern, TrayRow};
@@ -125,11 +130,16 @@ pub fn flow_shares(flow: &FlowTable) -> Vec<FlowShare> {
 }
 
 /// What the measured exposures give the prediction from images: their
-/// lines and their angular flow tables.
+/// lines and their angular flow tables; and, for the sampling floor, the
+/// true outlet states of their detectable streaks.
 #[derive(Debug, Clone, Default)]
 pub struct ImageInputs {
     pub lines: Vec<MeasuredOutlet>,
     pub flows: Vec<FlowTable>,
+    /// Every detectable granule streak of the exposures (long enough
+    /// inside the ring, validate's own definition), with its true outlet
+    /// state.
+    pub detectable: Vec<MeasuredOutlet>,
 }
 
 impl ImageInputs {
@@ -166,6 +176,42 @@ impl ImageInputs {
         )?;
         Ok(p.prediction)
     }
+
+    /// The prediction a perfect measurement of these exposures would make:
+    /// every detectable streak, at its true outlet state, counted into the
+    /// 5° bins of the flow table ([`count_shares`]) and carried by
+    /// `smooth_outlets` and `predict` exactly as the measured lines are.
+    /// What it misses is the exposures' own sampling: the granules they
+    /// happen to hold, in bursts of one vane passage.
+    pub fn predict_detectable(&self, cfg: &Resolved, rig: &Rig) -> Option<Prediction> {
+        let shares = count_shares(&self.detectable, DEFAULT_FLOW_BIN_DEG);
+        let (states, _) = smooth_outlets(
+            &self.detectable,
+            &shares,
+            rig.disc.vane_radius_m,
+            rig.disc.sense,
+        );
+        (!states.is_empty()).then(|| predict(&states, cfg))
+    }
+}
+
+/// Bins of `bin_deg` around the circle, each with its share of `outlets`
+/// by count.
+pub fn count_shares(outlets: &[MeasuredOutlet], bin_deg: f64) -> Vec<FlowShare> {
+    let n = (360.0 / bin_deg).round() as usize;
+    let mut count = vec![0usize; n];
+    for o in outlets {
+        let i = (o.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize;
+        count[i.min(n - 1)] += 1;
+    }
+    let total = outlets.len().max(1) as f64;
+    (0..n)
+        .map(|i| FlowShare {
+            theta_vane_lo_deg: i as f64 * bin_deg,
+            theta_vane_hi_deg: (i + 1) as f64 * bin_deg,
+            mass_share: count[i] as f64 / total,
+        })
+        .collect()
 }
 
 /// A figure for each driving mode.
@@ -303,6 +349,12 @@ pub struct SpreadBlock {
     pub from_images: Option<PatternScore>,
     /// Why there is no prediction from images.
     pub from_images_error: Option<String>,
+    /// The prediction a perfect measurement of the same exposures would
+    /// make: every detectable streak at its true outlet state
+    /// ([`ImageInputs::predict_detectable`]), the floor of the images'
+    /// figures set by the granules the exposures hold.
+    pub from_detectable_streaks: Option<PatternScore>,
+    pub detectable_streaks: usize,
     pub flow_estimator: String,
     pub trays_s: f64,
     pub true_states_s: f64,
@@ -381,6 +433,7 @@ pub fn spread_run(
         Err(e) => (None, Some(e.to_string())),
     };
     let images_s = t2.elapsed().as_secs_f64();
+    let from_detectable = images.predict_detectable(&cfg, rig).map(|p| p.total);
     let truth_cv = cv_curve(&truth, &cfg.widths_m)?;
     let block = SpreadBlock {
         discs: cfg.field.discs,
@@ -400,6 +453,11 @@ pub fn spread_run(
             .map(|p| score(&truth, p, &cfg.widths_m))
             .transpose()?,
         from_images_error,
+        from_detectable_streaks: from_detectable
+            .as_ref()
+            .map(|p| score(&truth, p, &cfg.widths_m))
+            .transpose()?,
+        detectable_streaks: images.detectable.len(),
         flow_estimator: cfg.flow_estimator.name().to_string(),
         trays_s,
         true_states_s,

@@ -114,3 +114,48 @@ fn no_field_no_spread() {
     s.field = None;
     assert_eq!(scenario_config(&s).unwrap(), None);
 }
+
+fn outlet(theta_vane_deg: f64) -> MeasuredOutlet {
+    MeasuredOutlet {
+        theta_vane_deg,
+        velocity: model::kinematics::OutletVelocity {
+            v_r: 10.0,
+            v_t: 30.0,
+            v_k: 2.0,
+        },
+    }
+}
+
+#[test]
+fn count_shares_bin_by_count_around_the_circle() {
+    // 2.5° in bin 0; 7.5° and 9.99° in bin 1; 359.9° and −0.1° (= 359.9°)
+    // in the last of 72 bins.
+    let o: Vec<MeasuredOutlet> = [2.5, 7.5, 9.99, 359.9, -0.1]
+        .into_iter()
+        .map(outlet)
+        .collect();
+    let s = count_shares(&o, 5.0);
+    assert_eq!(s.len(), 72);
+    assert_eq!((s[0].theta_vane_lo_deg, s[0].theta_vane_hi_deg), (0.0, 5.0));
+    assert_eq!(s[71].theta_vane_hi_deg, 360.0);
+    let shares: Vec<f64> = s.iter().map(|b| b.mass_share).collect();
+    assert_eq!(&shares[..2], &[0.2, 0.4]);
+    assert_eq!(shares[71], 0.4);
+    assert_eq!(shares.iter().sum::<f64>(), 1.0);
+}
+
+#[test]
+fn the_floor_prediction_carries_the_whole_flow() {
+    // Outlets across 150–200° fly the mass flow of both discs: all of it
+    // on the row without drag (2 × 0.8 kg/s at 3 m/s per metre), none
+    // without outlets.
+    let s = Scenario::from_toml_str(SMALL).unwrap();
+    let cfg = scenario_config(&s).unwrap().unwrap();
+    let rig = sim::render::camera::rig_for_pose(&s, sim::render::camera::RigPose::Nominal).unwrap();
+    let mut inputs = ImageInputs::default();
+    assert!(inputs.predict_detectable(&cfg, &rig).is_none());
+    inputs.detectable = (0..50).map(|k| outlet(150.0 + k as f64)).collect();
+    let p = inputs.predict_detectable(&cfg, &rig).unwrap();
+    let per_m = p.total.mass_per_metre_kg();
+    assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
+}
