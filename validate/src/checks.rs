@@ -421,7 +421,7 @@ pub fn spread_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Err
         Some(m.racetrack?.max(m.to_and_fro?))
     });
     rows.push(CheckRow::at_most(
-        "spread from 8 images' detectable streaks, perfectly measured: max |ΔCV| 12–36 m",
+        "spread, 8 images measured perfectly: max |ΔCV| 12–36 m",
         None,
         floor,
         1.5,

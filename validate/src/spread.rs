@@ -353,7 +353,10 @@ pub struct SpreadBlock {
     /// make: every detectable streak at its true outlet state
     /// ([`ImageInputs::predict_detectable`]), the floor of the images'
     /// figures set by the granules the exposures hold.
+    #[serde(default)]
     pub from_detectable_streaks: Option<PatternScore>,
+    /// (0 in a record written before the floor was reported.)
+    #[serde(default)]
     pub detectable_streaks: usize,
     pub flow_estimator: String,
     pub trays_s: f64,

@@ -40,7 +40,9 @@ pub const STAT_COLUMNS: &[&str] = &[
 
 /// The spread columns of a case whose scenario has `[field]` (racetrack
 /// working widths from the trays, the images and the true outlet states;
-/// the images' largest |ΔCV| of both modes and their correlation);
+/// the images' largest |ΔCV| of both modes and their correlation; the
+/// same of the true states, and the largest |ΔCV| of the perfect
+/// measurement of the detectable streaks);
 /// `sweep.csv` carries them only when some case has them.
 pub const SPREAD_COLUMNS: &[&str] = &[
     "working_width_trays_m",
@@ -50,6 +52,7 @@ pub const SPREAD_COLUMNS: &[&str] = &[
     "spread_images_correlation",
     "spread_true_states_max_abs_dcv_pts",
     "spread_true_states_correlation",
+    "spread_detectable_max_abs_dcv_pts",
 ];
 
 /// The spread columns of one case (none without a `spread` block).
@@ -72,6 +75,10 @@ fn spread_stats(r: &crate::run::Report, m: &mut BTreeMap<String, f64>) {
         ("spread_images_correlation", img.and_then(|p| p.correlation)),
         ("spread_true_states_max_abs_dcv_pts", dcv(t)),
         ("spread_true_states_correlation", t.correlation),
+        (
+            "spread_detectable_max_abs_dcv_pts",
+            b.from_detectable_streaks.as_ref().and_then(dcv),
+        ),
     ] {
         if let Some(v) = v.filter(|v| v.is_finite()) {
             m.insert(k.to_string(), v);
