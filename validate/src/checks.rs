@@ -374,10 +374,7 @@ pub fn spread_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Err
     })?;
     let mut rows = Vec::new();
     let mut add = |what: &str, p: Option<&crate::spread::PatternScore>, t: [f64; 3]| {
-        let dcv = p.and_then(|p| {
-            let m = p.max_abs_dcv_pts;
-            Some(m.racetrack?.max(m.to_and_fro?))
-        });
+        let dcv = p.and_then(crate::spread::PatternScore::max_abs_dcv_both_pts);
         let ww = p.and_then(|p| p.working_width_err_m.racetrack.map(f64::abs));
         rows.push(CheckRow::at_least(
             &format!("spread {what}: pattern correlation"),
@@ -416,10 +413,10 @@ pub fn spread_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Err
     // The same exposures measured perfectly: every detectable streak
     // counted at its true outlet state. What no count of their lines can
     // beat (their granules, in bursts of one vane passage).
-    let floor = b.from_detectable_streaks.as_ref().and_then(|p| {
-        let m = p.max_abs_dcv_pts;
-        Some(m.racetrack?.max(m.to_and_fro?))
-    });
+    let floor = b
+        .from_detectable_streaks
+        .as_ref()
+        .and_then(crate::spread::PatternScore::max_abs_dcv_both_pts);
     rows.push(CheckRow::at_most(
         "spread, 8 images measured perfectly: max |ΔCV| 12–36 m",
         None,

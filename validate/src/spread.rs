@@ -257,6 +257,15 @@ pub struct PatternScore {
     pub cv: Vec<CvPair>,
 }
 
+impl PatternScore {
+    /// The largest |ΔCV| of both driving modes, percentage points (`None`
+    /// when either mode has none).
+    pub fn max_abs_dcv_both_pts(&self) -> Option<f64> {
+        let m = self.max_abs_dcv_pts;
+        Some(m.racetrack?.max(m.to_and_fro?))
+    }
+}
+
 /// Pearson's correlation of two equally long series.
 pub fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
     let (ma, mb) = (model::stats::mean(a)?, model::stats::mean(b)?);

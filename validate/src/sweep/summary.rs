@@ -58,10 +58,7 @@ pub const SPREAD_COLUMNS: &[&str] = &[
 /// The spread columns of one case (none without a `spread` block).
 fn spread_stats(r: &crate::run::Report, m: &mut BTreeMap<String, f64>) {
     let Some(b) = &r.spread else { return };
-    let dcv = |p: &crate::spread::PatternScore| {
-        let d = p.max_abs_dcv_pts;
-        Some(d.racetrack?.max(d.to_and_fro?))
-    };
+    let dcv = crate::spread::PatternScore::max_abs_dcv_both_pts;
     let img = b.from_images.as_ref();
     let t = &b.from_true_states;
     for (k, v) in [
