@@ -38,6 +38,12 @@ impl Neighbours {
             .iter()
             .all(|&(c, d)| to_segment(p, c, d) > self.radius_px)
     }
+
+    /// True when `p` is within `r` of a neighbour (`r` below the radius:
+    /// a point that moves less than the difference is then not clear).
+    pub fn within(&self, p: [f64; 2], r: f64) -> bool {
+        self.segments.iter().any(|&(c, d)| to_segment(p, c, d) <= r)
+    }
 }
 
 pub(crate) fn segment(l: &FittedLine) -> Segment {

@@ -105,19 +105,25 @@ impl PlanePixels {
 }
 
 /// The slices across `line` from λ = `lam_min` to `lam_max`: one per raw
-/// column (or row) the seed line crosses, each fitted.
+/// column (or row) the seed line crosses, each fitted, but for those whose
+/// seed lies so near another line (`others`) that the fitted centre,
+/// which moves at most [`MAX_SHIFT_PX`] raw pixels from it, cannot be
+/// clear of it: [`profile_line`] would drop them, and a crowded slice is
+/// where the fit takes longest (a second ridge in the window), so they are
+/// not fitted. `others: None` fits every slice (the plain path, which
+/// the tests hold this one to).
 fn slices(
     image: &GrayImage,
     px: &PlanePixels,
     frame: &DiscFrame,
     line: &PolarLine,
     lam: (f64, f64),
+    others: Option<&Neighbours>,
 ) -> Vec<Slice> {
     let raw = |l: f64| px.raw(frame.to_ideal(line.line.point_at(l))).0;
     let n = ((lam.1 - lam.0).ceil() as usize).max(1);
-    let poly: Vec<Point2<f64>> = (0..=n)
-        .map(|k| raw(lam.0 + (lam.1 - lam.0) * k as f64 / n as f64))
-        .collect();
+    let lam_at = |k: f64| lam.0 + (lam.1 - lam.0) * k / n as f64;
+    let poly: Vec<Point2<f64>> = (0..=n).map(|k| raw(lam_at(k as f64))).collect();
     let (a, b) = (poly[0], poly[n]);
     // Slices along the axis the streak runs less along: columns for a
     // streak flatter than 45°, rows otherwise. `along(p)` is the slice
@@ -130,6 +136,26 @@ fn slices(
         (|p: Point2<f64>| p.y, |p: Point2<f64>| p.x)
     };
     let sign = if along(b) >= along(a) { 1.0 } else { -1.0 };
+    // The radius within which a seed's slice is left unfitted: the crowding
+    // radius less the frame distance a shift of MAX_SHIFT_PX raw pixels
+    // across can cover (the largest of the line's ends and middle, with 10 %
+    // to spare for the lens's variation between them).
+    let skip_radius = others.map(|o| {
+        let step = |p: Point2<f64>| {
+            let e = if by_column {
+                Point2::new(p.x, p.y + 1.0)
+            } else {
+                Point2::new(p.x + 1.0, p.y)
+            };
+            let f = |q: Point2<f64>| frame.from_ideal(px.plane(RawPixel(q))).0;
+            (f(e) - f(p)).norm()
+        };
+        let scale = [a, poly[n / 2], b]
+            .into_iter()
+            .map(step)
+            .fold(0.0, f64::max);
+        (o, o.radius_px - 1.1 * MAX_SHIFT_PX * scale)
+    });
     let (lo, hi) = (
         along(a).min(along(b)).ceil() as i64,
         along(a).max(along(b)).floor() as i64,
@@ -158,6 +184,12 @@ fn slices(
             0.0
         };
         let seed = across(p) + t * (across(q) - across(p));
+        if let Some((o, r)) = skip_radius {
+            let at = line.line.point_at(lam_at(seg as f64 + t)).0;
+            if r > 0.0 && o.within([at.x, at.y], r) {
+                continue;
+            }
+        }
         let mid = seed.round() as i64;
         // The slice's raw pixels (all inside the image, else no slice).
         let x0 = mid - HALF_WIDTH_PX;
@@ -241,7 +273,7 @@ pub fn profile_line(
     if lam.1 <= lam.0 {
         return None;
     }
-    let mut all = slices(image, px, frame, &fitted.line, lam);
+    let mut all = slices(image, px, frame, &fitted.line, lam, Some(others));
     all.retain(|s| others.clear([s.pos.0.x, s.pos.0.y]));
     if all.len() < MIN_SLICES {
         return None;

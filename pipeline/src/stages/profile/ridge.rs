@@ -224,6 +224,16 @@ fn cholesky_solve(a: &M4, b: &[f64; 4]) -> Option<[f64; 4]> {
 /// Most iterations, as the reference.
 const MAX_ITERATIONS: usize = 50;
 
+/// Most passes over the samples (one per trial step) before a fit is
+/// given up: a slice with one clear ridge converges in 5–9 (Newton from
+/// the reference's start), and the few that take longer are slices a
+/// second ridge or none makes hard, whose fits `profile_line` mostly
+/// rejects afterwards. Without it they were half of all passes: a
+/// Levenberg–Marquardt loop may raise its damping a dozen times in each
+/// of its iterations. On the density scenarios (concave KCl × 0.05, × 1,
+/// × 4, 4 exposures) the strict figures move by less than their noise.
+const MAX_PASSES: usize = 32;
+
 /// Converged once a Newton step moves the centre and the width by less
 /// than this (the sample axis' units): the error left is of the order of
 /// its square, far below the reference's own stopping point.
@@ -269,9 +279,13 @@ fn fit_ridge_from(x0: f64, y: &[f64], p0: [f64; 4]) -> Option<RidgeFit> {
     let mut c = 0;
     pass(x0, y, &p, &mut bufs[0]);
     let mut mu = 1e-3;
+    let mut passes = 1;
     let add = |p: &[f64; 4], d: &[f64; 4]| [p[0] + d[0], p[1] + d[1], p[2] + d[2], p[3] + d[3]];
     let small = |d: &[f64; 4], tol: f64| d[2].abs() < tol && d[3].abs() < tol;
     'outer: for _ in 0..MAX_ITERATIONS {
+        if passes >= MAX_PASSES {
+            return None;
+        }
         let cur = &bufs[c];
         let mut h = cur.jtj;
         for (m, row) in h.iter_mut().enumerate() {
@@ -281,6 +295,7 @@ fn fit_ridge_from(x0: f64, y: &[f64], p0: [f64; 4]) -> Option<RidgeFit> {
         }
         if let Some(step) = cholesky_solve(&h, &cur.g) {
             let q = add(&p, &step);
+            passes += 1;
             if q[3] > 0.0 && descends(x0, y, &q, &mut bufs, c) {
                 (p, c) = (q, 1 - c);
                 if p[3] > WIDTH_GIVE_UP {
@@ -304,6 +319,10 @@ fn fit_ridge_from(x0: f64, y: &[f64], p0: [f64; 4]) -> Option<RidgeFit> {
             }
             let step = cholesky_solve(&a, &bufs[c].g)?;
             let q = add(&p, &step);
+            if passes >= MAX_PASSES {
+                return None;
+            }
+            passes += 1;
             if q[3] > 0.0 && descends(x0, y, &q, &mut bufs, c) {
                 (p, c) = (q, 1 - c);
                 if p[3] > WIDTH_GIVE_UP {

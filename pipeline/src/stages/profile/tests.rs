@@ -217,3 +217,49 @@ fn ridge_with_a_crossing_one() {
         .count();
     assert_eq!(near, 0, "{} slices kept at the crossing", near);
 }
+
+/// The slices that [`slices`] leaves unfitted near another line are the
+/// ones [`profile_line`] drops afterwards anyway: with and without the
+/// pre-test, the slices kept are the same, to the bit, on a strongly
+/// distorted lens (whose raw-to-frame scale the pre-test's margin must
+/// cover) and a neighbour crossing at 8°, which runs within the crowding
+/// radius over tens of slices.
+#[test]
+fn crowded_slices_left_unfitted_are_the_dropped_ones() {
+    let mut px = pixels();
+    px.lens.distortion = Distortion {
+        k1: -0.4,
+        k2: 0.2,
+        p1: 0.01,
+        p2: -0.01,
+        k3: 0.0,
+    };
+    let (u0, v0, m): (f64, f64, f64) = (48.0, 30.37, 0.21);
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let m2 = (0.21f64.atan() + 8f64.to_radians()).tan();
+    let c2 = 1.0 / (1.0 + m2 * m2).sqrt();
+    let img = image(&[&|u, v| (v - v0 - m * (u - u0)) * c, &|u, v| {
+        (v - 31.0 - m2 * (u - 50.0)) * c2
+    }]);
+    let f = frame();
+    let line = seeded(frame_line(u0, v0, m));
+    let other = seeded(frame_line(50.0, 31.0, m2));
+    let near = &crate::stages::crowding::neighbours(&[line.clone(), other], CROWD_RADIUS_PX)[0];
+    assert!(!near.segments.is_empty());
+    let lam = (line.lam_min + END_TRIM_PX, line.lam_max - END_TRIM_PX);
+    let kept = |s: &Vec<Slice>| -> Vec<(f64, f64, RidgeFit)> {
+        s.iter()
+            .filter(|s| near.clear([s.pos.0.x, s.pos.0.y]))
+            .map(|s| (s.pos.0.x, s.pos.0.y, s.fit))
+            .collect()
+    };
+    let plain = slices(&img, &px, &f, &line.line, lam, None);
+    let fast = slices(&img, &px, &f, &line.line, lam, Some(near));
+    assert_eq!(kept(&fast), kept(&plain));
+    assert!(
+        fast.len() + 10 < plain.len(),
+        "{} of {} slices fitted",
+        fast.len(),
+        plain.len()
+    );
+}
