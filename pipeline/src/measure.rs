@@ -175,15 +175,16 @@ fn fit_lines(
 ) -> (JointLines, bool) {
     let profile = opts.refine && opts.profile_fit;
     let mut fits = if profile {
-        let (samples, profiled) = profile_lines(image, px, frame, points, &mut lines);
+        let (samples, widths) = profile_lines(image, px, frame, points, &mut lines);
         if opts.joint_fit {
-            joint_lines(image, px, frame, points, lines, samples, profiled)
+            joint_lines(image, px, frame, points, lines, samples, widths)
         } else {
             let cov = vec![None; lines.len()];
             JointLines {
                 lines,
                 samples,
-                profiled,
+                profiled: widths.iter().map(Option::is_some).collect(),
+                width_px: widths,
                 cov,
             }
         }
@@ -194,6 +195,7 @@ fn fit_lines(
             lines,
             samples,
             profiled: Vec::new(),
+            width_px: Vec::new(),
             cov,
         }
     };
@@ -301,6 +303,7 @@ fn run(
         &fits.samples,
         profile.then_some(&fits.profiled[..]),
         Some(&fits.cov),
+        &fits.width_px,
         &binary,
     );
     timings.assess_ms = ms(t_assess);

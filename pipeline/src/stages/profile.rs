@@ -251,7 +251,8 @@ pub(crate) fn quadratic(xy: &[(f64, f64)], w: &[f64]) -> Option<[f64; 3]> {
     Some([c[0] - c[1] * m + c[2] * m * m, c[1] - 2.0 * c[2] * m, c[2]])
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The upper median of a list (NaN when empty).
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
@@ -259,16 +260,17 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// The profiled line of `fitted` and its accepted slice centres (weighted
-/// by their precision, in the frame), or `None` when fewer than
-/// [`MIN_SLICES`] remain.
+/// The profiled line of `fitted`, its accepted slice centres (weighted
+/// by their precision, in the frame) and the median width σ of its
+/// slices' ridges (raw pixels along the slice), or `None` when fewer
+/// than [`MIN_SLICES`] remain.
 pub fn profile_line(
     image: &GrayImage,
     px: &PlanePixels,
     frame: &DiscFrame,
     fitted: &FittedLine,
     others: &Neighbours,
-) -> Option<(PolarLine, Vec<FramePoint>)> {
+) -> Option<(PolarLine, Vec<FramePoint>, f64)> {
     let lam = (fitted.lam_min + END_TRIM_PX, fitted.lam_max - END_TRIM_PX);
     if lam.1 <= lam.0 {
         return None;
@@ -335,7 +337,7 @@ pub fn profile_line(
             break;
         }
     }
-    (pts.len() >= MIN_SLICES).then_some((line, pts))
+    (pts.len() >= MIN_SLICES).then_some((line, pts, width))
 }
 
 /// Slices within this distance of another line (the slice half width) are
@@ -349,25 +351,26 @@ pub const CROWD_RADIUS_PX: f64 = 4.0;
 /// Every line profiled in place (its line; its λ range stays the members',
 /// where the streak's pixels are); returns each line's samples for the
 /// ballistic correction — the slice centres, or the member pixels of a line
-/// the profile could not fit — and whether the profile fitted it.
+/// the profile could not fit — and, where the profile fitted it, its
+/// ridge width ([`profile_line`]).
 pub fn profile_lines(
     image: &GrayImage,
     px: &PlanePixels,
     frame: &DiscFrame,
     points: &[FramePoint],
     lines: &mut [FittedLine],
-) -> (Vec<Vec<FramePoint>>, Vec<bool>) {
+) -> (Vec<Vec<FramePoint>>, Vec<Option<f64>>) {
     let near = neighbours(lines, CROWD_RADIUS_PX);
     lines
         .iter_mut()
         .zip(&near)
         .map(
             |(l, others)| match profile_line(image, px, frame, l, others) {
-                Some((line, pts)) => {
+                Some((line, pts, width)) => {
                     l.line = line;
-                    (pts, true)
+                    (pts, Some(width))
                 }
-                None => (member_points(points, l), false),
+                None => (member_points(points, l), None),
             },
         )
         .unzip()

@@ -25,7 +25,7 @@ use nalgebra::{Matrix2, Vector2};
 use super::crowding::neighbours;
 use super::extract::FittedLine;
 use super::geometry::Kinematics;
-use super::profile::{CROWD_RADIUS_PX, quadratic};
+use super::profile::{CROWD_RADIUS_PX, median, quadratic};
 use super::{FramePoint, PolarLine};
 use crate::gray::BinaryImage;
 use crate::output::Quality;
@@ -45,17 +45,29 @@ pub const MAX_SD_DEG: f64 = 0.05;
 /// pixel-phase bias), which no noise estimate sees.
 pub const SD_FLOOR_DEG: f64 = 0.0015;
 
-/// The confusion terms, degrees per unit of strip occupancy, added in
-/// quadrature: one for the line's own strip ([`strip_occupancy`]), one for
-/// the image's mean over its lines (streaks coincident with the line, or
-/// crossing it within its own ridge, occupy no strip beside it but are as
-/// frequent as the image is crowded). Neither the slice noise nor the χ²
-/// sees a neighbour the profile fit locks onto or blends with. Fitted so
-/// that error / sd has a standard deviation of 1 over validate's strict
-/// matches of paper-concave-kcl at × 0.05, 0.25, 1 and 4 (0.98, 1.06,
-/// 0.94, 0.98 there, 4 exposures each; README).
-pub const K_STRIP_DEG: f64 = 0.36;
-pub const K_IMAGE_DEG: f64 = 0.36;
+/// The confusion terms, degrees per unit of strip occupancy and per pixel
+/// of the streak's ridge width σ, added in quadrature: one for the line's
+/// own strip ([`strip_occupancy`]), one for the image's mean over its lines
+/// (streaks coincident with the line, or crossing it within its own ridge,
+/// occupy no strip beside it but are as frequent as the image is crowded).
+/// Neither the slice noise nor the χ² sees a neighbour the profile fit
+/// locks onto or blends with, and how far a neighbour pulls a fitted
+/// centre scales with the width of the ridges (a wide ridge reaches its
+/// neighbours' light): the flat disc's 6 mm spheres draw ridges 1.6× as
+/// wide as the concave disc's KCl, and with a width-blind term fitted on
+/// the concave disc their error / sd had a standard deviation of 1.87 at
+/// × 1. One constant, fitted over validate's strict matches of both
+/// discs (paper-concave-kcl at × 0.05, 0.25, 1 and 4, flat-plastic-spheres
+/// at × 0.05 and 1, 4 exposures each; README), keeps that standard
+/// deviation within [0.8, 1.25] in all six (0.82–1.19); no width-blind
+/// constant does.
+pub const K_STRIP_DEG_PER_PX: f64 = 0.326;
+pub const K_IMAGE_DEG_PER_PX: f64 = 0.326;
+
+/// The ridge width assumed for a line without one when no line of the
+/// image has one either (the profile fit not run), pixels: about the
+/// concave disc's KCl, on which the constants above were fitted.
+pub const REFERENCE_WIDTH_PX: f64 = 1.05;
 
 /// Steps of the central differences, radians and pixels.
 const STEP_THETA_RAD: f64 = 1e-6;
@@ -197,12 +209,16 @@ impl Assessment {
     /// bundle (docs/model.md §18), used instead of its samples' and
     /// clearing the small-crossing flag: the bundle's ridges were fitted
     /// together, so a neighbour is in the model rather than in the line.
+    /// `widths[k]`, where given, is line k's ridge width (the profile's);
+    /// a line without one takes the median of the others', or
+    /// [`REFERENCE_WIDTH_PX`].
     pub fn of(
         kin: &Kinematics,
         lines: &[FittedLine],
         samples: &[Vec<FramePoint>],
         profiled: Option<&[bool]>,
         joint: Option<&[Option<Matrix2<f64>>]>,
+        widths: &[Option<f64>],
         binary: &BinaryImage,
     ) -> Vec<Assessment> {
         let near = neighbours(lines, CROWD_RADIUS_PX);
@@ -211,6 +227,13 @@ impl Assessment {
             .map(|l| strip_occupancy(binary, kin, l))
             .collect();
         let image = model::stats::mean(&occupancy).unwrap_or(0.0);
+        let known: Vec<f64> = widths.iter().flatten().copied().collect();
+        let typical = if known.is_empty() {
+            REFERENCE_WIDTH_PX
+        } else {
+            median(known)
+        };
+        let width = |k: usize| widths.get(k).copied().flatten().unwrap_or(typical);
         lines
             .iter()
             .zip(samples)
@@ -224,8 +247,8 @@ impl Assessment {
                 let sd = joint
                     .or_else(|| line_covariance(s, &l.line, prof == Some(true)))
                     .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c))
-                    .hypot(K_STRIP_DEG * occ)
-                    .hypot(K_IMAGE_DEG * image);
+                    .hypot(K_STRIP_DEG_PER_PX * width(k) * occ)
+                    .hypot(K_IMAGE_DEG_PER_PX * width(k) * image);
                 let d = l.line.line.direction();
                 let min_crossing_deg = nb
                     .segments

@@ -117,7 +117,7 @@ fn straight_ridge_at_a_sub_pixel_line() {
     let img = image(&[&|u, v| (v - v0 - m * (u - u0)) * c]);
     let truth = frame_line(u0, v0, m);
     let seed = frame_line(u0, v0 + 0.4, (0.21f64.atan() + 0.3f64.to_radians()).tan());
-    let (line, pts) = profile_line(
+    let (line, pts, _) = profile_line(
         &img,
         &pixels(),
         &frame(),
@@ -147,7 +147,7 @@ fn gravity_curved_ridge() {
     let slope = |u: f64| 0.3 + 0.0006 * (u - 4.0);
     let img = image(&[&|u, v| (v - curve(u)) / (1.0 + slope(u).powi(2)).sqrt()]);
     let seed = frame_line(4.0, 20.0, (curve(91.0) - 20.0) / 87.0);
-    let (line, pts) = profile_line(
+    let (line, pts, _) = profile_line(
         &img,
         &pixels(),
         &frame(),
@@ -194,7 +194,7 @@ fn ridge_with_a_crossing_one() {
         (v - 31.0 - m2 * (u - 60.0)) * c2
     }]);
     let truth = frame_line(u0, v0, m);
-    let (line, pts) = profile_line(
+    let (line, pts, _) = profile_line(
         &img,
         &pixels(),
         &frame(),

@@ -123,26 +123,89 @@ fn strip_occupancy_counts_a_parallel_neighbour() {
     let kin = Kinematics::new(&rig, frame, plane);
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let l = fitted(line, (300.0, 500.0));
-    let mark = |offset: f64| {
-        let mut b = empty(&rig);
-        let n = line.line.normal.into_inner();
-        for k in 0..=200 {
-            let p = DiscPoint(line.line.point_at(300.0 + k as f64).0 + n * offset);
-            let r = kin
-                .lens
-                .raw_from_ideal(kin.plane.ideal_point(kin.frame.to_ideal(p)))
-                .0;
-            let (u, v) = (r.x.round() as usize, r.y.round() as usize);
-            b.data[v * b.width as usize + u] = 255;
-        }
-        b
-    };
+    let mark = |offset: f64| marked(&rig, &kin, &line, offset);
     let beside = strip_occupancy(&mark(4.0), &kin, &l);
     assert!((0.09..0.16).contains(&beside), "{beside}");
     // Rounding a diagonal's samples to pixels lets a few 2 px samples land
     // on a 1 px pixel.
     assert!(strip_occupancy(&mark(1.0), &kin, &l) < 0.02);
     assert_eq!(strip_occupancy(&empty(&rig), &kin, &l), 0.0);
+}
+
+/// Line pixels along the parallel `offset` px beside `line`, λ 300–500.
+fn marked(rig: &Rig, kin: &Kinematics, line: &PolarLine, offset: f64) -> BinaryImage {
+    let mut b = empty(rig);
+    let n = line.line.normal.into_inner();
+    for k in 0..=200 {
+        let p = DiscPoint(line.line.point_at(300.0 + k as f64).0 + n * offset);
+        let r = kin
+            .lens
+            .raw_from_ideal(kin.plane.ideal_point(kin.frame.to_ideal(p)))
+            .0;
+        let (u, v) = (r.x.round() as usize, r.y.round() as usize);
+        b.data[v * b.width as usize + u] = 255;
+    }
+    b
+}
+
+/// The confusion terms of a line with a parallel neighbour 4 px beside it
+/// (strip occupancy `occ`; alone, the image's mean occupancy is its own):
+/// `sd² = sd₀² + (K_STRIP w occ)² + (K_IMAGE w occ)²`, `w` its ridge width
+/// as given, the other lines' median when it has none, and
+/// [`REFERENCE_WIDTH_PX`] when no line has one.
+#[test]
+fn confusion_scales_with_the_ridge_width() {
+    let rig = rig();
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
+    let lam = (300.0, 500.0);
+    let l = fitted(line, lam);
+    let beside = marked(&rig, &kin, &line, 4.0);
+    let occ = strip_occupancy(&beside, &kin, &l);
+    assert!(occ > 0.05, "{occ}");
+    let s = samples(&line, lam, 100.0, || 0.0);
+    let sd = |widths: &[Option<f64>], b: &BinaryImage| {
+        Assessment::of(
+            &kin,
+            std::slice::from_ref(&l),
+            std::slice::from_ref(&s),
+            Some(&[true]),
+            None,
+            widths,
+            b,
+        )[0]
+        .theta_out_sd_deg
+    };
+    let sd0 = sd(&[Some(1.0)], &empty(&rig));
+    let want = |w: f64| {
+        (sd0.powi(2)
+            + (K_STRIP_DEG_PER_PX * w * occ).powi(2)
+            + (K_IMAGE_DEG_PER_PX * w * occ).powi(2))
+        .sqrt()
+    };
+    for w in [0.5, 1.0, 1.65, 3.0] {
+        let got = sd(&[Some(w)], &beside);
+        assert!(
+            (got / want(w) - 1.0).abs() < 1e-12,
+            "w {w}: {got} against {}",
+            want(w)
+        );
+    }
+    assert!((sd(&[None], &beside) / want(REFERENCE_WIDTH_PX) - 1.0).abs() < 1e-12);
+    assert!((sd(&[], &beside) / want(REFERENCE_WIDTH_PX) - 1.0).abs() < 1e-12);
+    // A line without a width takes the others' median (1.6 of 1.0, 1.6, 2.0).
+    let two = Assessment::of(
+        &kin,
+        &[l.clone(), l.clone(), l.clone(), l.clone()],
+        &[s.clone(), s.clone(), s.clone(), s.clone()],
+        Some(&[true; 4]),
+        None,
+        &[None, Some(1.0), Some(1.6), Some(2.0)],
+        &beside,
+    );
+    assert!((two[0].theta_out_sd_deg - two[2].theta_out_sd_deg).abs() < 1e-15);
 }
 
 fn rig() -> Rig {
@@ -190,7 +253,7 @@ fn quality_of_a_crossing_pair() {
             samples(&a, lam_a, 100.0, || 0.0),
             samples(&b, lam_b, 100.0, || 0.0),
         ];
-        Assessment::of(&kin, &lines, &s, Some(&profiled), None, &empty(&rig))
+        Assessment::of(&kin, &lines, &s, Some(&profiled), None, &[], &empty(&rig))
     };
     let close = run(1.0, [true, true]);
     assert_eq!(close.len(), 2);
@@ -213,6 +276,7 @@ fn quality_of_a_crossing_pair() {
             &[samples(&a, lam_a, w, || 0.0)],
             Some(&[true]),
             None,
+            &[],
             &empty(&rig),
         )[0]
     };
