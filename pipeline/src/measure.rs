@@ -175,16 +175,16 @@ fn fit_lines(
 ) -> (JointLines, bool) {
     let profile = opts.refine && opts.profile_fit;
     let mut fits = if profile {
-        let (samples, widths) = profile_lines(image, px, frame, points, &mut lines);
+        let (samples, shapes) = profile_lines(image, px, frame, points, &mut lines);
         if opts.joint_fit {
-            joint_lines(image, px, frame, points, lines, samples, widths)
+            joint_lines(image, px, frame, points, lines, samples, shapes)
         } else {
             let cov = vec![None; lines.len()];
             JointLines {
                 lines,
                 samples,
-                profiled: widths.iter().map(Option::is_some).collect(),
-                width_px: widths,
+                profiled: shapes.iter().map(Option::is_some).collect(),
+                shape: shapes,
                 cov,
             }
         }
@@ -195,7 +195,7 @@ fn fit_lines(
             lines,
             samples,
             profiled: Vec::new(),
-            width_px: Vec::new(),
+            shape: Vec::new(),
             cov,
         }
     };
@@ -303,7 +303,7 @@ fn run(
         &fits.samples,
         profile.then_some(&fits.profiled[..]),
         Some(&fits.cov),
-        &fits.width_px,
+        &fits.shape,
         &binary,
     );
     timings.assess_ms = ms(t_assess);

@@ -32,7 +32,7 @@ use model::frame::DiscFrame;
 
 use super::crowding::{Neighbours, Segment, segment, to_segment};
 use super::extract::FittedLine;
-use super::profile::{CROWD_RADIUS_PX, END_TRIM_PX, PlanePixels};
+use super::profile::{CROWD_RADIUS_PX, END_TRIM_PX, PlanePixels, RidgeShape};
 use super::{FramePoint, PolarLine};
 use crate::gray::GrayImage;
 use select::{Model, axis, choose};
@@ -59,14 +59,14 @@ const COV_STEP_PX: f64 = 1e-3;
 
 /// The lines after the joint fit: each with its samples (for the
 /// ballistic stage), whether a profile (single or joint) fitted it, the
-/// single profile's ridge width where it gives one, and the covariance of
+/// single profile's ridge shape where it gives one, and the covariance of
 /// its (θ_T, ρ) where the joint fit gives it.
 #[derive(Debug, Clone, Default)]
 pub struct JointLines {
     pub lines: Vec<FittedLine>,
     pub samples: Vec<Vec<FramePoint>>,
     pub profiled: Vec<bool>,
-    pub width_px: Vec<Option<f64>>,
+    pub shape: Vec<Option<RidgeShape>>,
     pub cov: Vec<Option<Matrix2<f64>>>,
 }
 
@@ -239,7 +239,7 @@ pub fn joint_lines(
     points: &[FramePoint],
     lines: Vec<FittedLine>,
     samples: Vec<Vec<FramePoint>>,
-    widths: Vec<Option<f64>>,
+    shapes: Vec<Option<RidgeShape>>,
 ) -> JointLines {
     let groups: Vec<Vec<usize>> = bundles(&lines)
         .into_iter()
@@ -279,20 +279,20 @@ pub fn joint_lines(
         }
     }
     let mut out = JointLines::default();
-    for (((i, l), s), w) in lines.into_iter().enumerate().zip(samples).zip(widths) {
+    for (((i, l), s), w) in lines.into_iter().enumerate().zip(samples).zip(shapes) {
         if let Some(r) = replace[i].take() {
             for x in r {
                 out.lines.push(x.line);
                 out.samples.push(x.samples);
                 out.profiled.push(true);
-                out.width_px.push(None);
+                out.shape.push(None);
                 out.cov.push(Some(x.cov));
             }
         } else if !gone[i] {
             out.lines.push(l);
             out.samples.push(s);
             out.profiled.push(w.is_some());
-            out.width_px.push(w);
+            out.shape.push(w);
             out.cov.push(None);
         }
     }

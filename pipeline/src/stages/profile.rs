@@ -260,17 +260,68 @@ pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// What a line's slices say of its ridge beside its position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RidgeShape {
+    /// The median width σ of the slices' ridges, raw pixels along the
+    /// slice.
+    pub width_px: f64,
+    /// The largest departure of the slices' amplitudes from a smooth
+    /// brightness along the line ([`amplitude_step`]), as a fraction of
+    /// their median.
+    pub amplitude_step: f64,
+}
+
+/// Slices per window of [`amplitude_step`]: an eighth of the line's,
+/// and at least this many.
+pub const STEP_WINDOW_MIN: usize = 10;
+
+/// How far the brightness along a line departs from a smooth one: the
+/// amplitudes `(λ, a)` of its slices less their least-squares quadratic in
+/// λ, averaged over windows of an eighth of the slices (at least
+/// [`STEP_WINDOW_MIN`]); the largest |mean| over the median amplitude.
+/// One streak's brightness varies smoothly along it (with its speed and
+/// the lighting): 0.005–0.011 on the rendered streaks. A second streak
+/// joining or leaving the ridge, as the next vane's nearly collinear one
+/// does, steps it: 0.16–0.32 on the blends of a sparse flat-disc exposure
+/// whose profile is otherwise as clean as one streak's. 0 for too few
+/// slices or a degenerate fit.
+pub fn amplitude_step(mut amps: Vec<(f64, f64)>) -> f64 {
+    let n = amps.len();
+    let win = (n / 8).max(STEP_WINDOW_MIN);
+    if n < win + 3 {
+        return 0.0;
+    }
+    amps.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let m = median(amps.iter().map(|x| x.1).collect());
+    let Some(q) = quadratic(&amps, &vec![1.0; n]) else {
+        return 0.0;
+    };
+    let r: Vec<f64> = amps
+        .iter()
+        .map(|(l, a)| a - (q[0] + q[1] * l + q[2] * l * l))
+        .collect();
+    let worst = r
+        .windows(win)
+        .map(|w| (w.iter().sum::<f64>() / win as f64).abs())
+        .fold(0.0, f64::max);
+    if m > 0.0 && worst.is_finite() {
+        worst / m
+    } else {
+        0.0
+    }
+}
+
 /// The profiled line of `fitted`, its accepted slice centres (weighted
-/// by their precision, in the frame) and the median width σ of its
-/// slices' ridges (raw pixels along the slice), or `None` when fewer
-/// than [`MIN_SLICES`] remain.
+/// by their precision, in the frame) and its [`RidgeShape`], or `None`
+/// when fewer than [`MIN_SLICES`] remain.
 pub fn profile_line(
     image: &GrayImage,
     px: &PlanePixels,
     frame: &DiscFrame,
     fitted: &FittedLine,
     others: &Neighbours,
-) -> Option<(PolarLine, Vec<FramePoint>, f64)> {
+) -> Option<(PolarLine, Vec<FramePoint>, RidgeShape)> {
     let lam = (fitted.lam_min + END_TRIM_PX, fitted.lam_max - END_TRIM_PX);
     if lam.1 <= lam.0 {
         return None;
@@ -295,6 +346,15 @@ pub fn profile_line(
         f.ssr / dof <= BAD_FIT_FACTOR * noise_var
             && (WIDTH_RANGE.0 * width..=WIDTH_RANGE.1 * width).contains(&f.width)
             && (AMPLITUDE_RANGE.0 * amp..=AMPLITUDE_RANGE.1 * amp).contains(&f.amplitude)
+    };
+    let shape = RidgeShape {
+        width_px: width,
+        amplitude_step: amplitude_step(
+            all.iter()
+                .filter(|s| good(s))
+                .map(|s| (fitted.line.line.along(s.pos), s.fit.amplitude))
+                .collect(),
+        ),
     };
     let mut pts: Vec<FramePoint> = all
         .iter()
@@ -337,7 +397,7 @@ pub fn profile_line(
             break;
         }
     }
-    (pts.len() >= MIN_SLICES).then_some((line, pts, width))
+    (pts.len() >= MIN_SLICES).then_some((line, pts, shape))
 }
 
 /// Slices within this distance of another line (the slice half width) are
@@ -352,23 +412,23 @@ pub const CROWD_RADIUS_PX: f64 = 4.0;
 /// where the streak's pixels are); returns each line's samples for the
 /// ballistic correction — the slice centres, or the member pixels of a line
 /// the profile could not fit — and, where the profile fitted it, its
-/// ridge width ([`profile_line`]).
+/// [`RidgeShape`].
 pub fn profile_lines(
     image: &GrayImage,
     px: &PlanePixels,
     frame: &DiscFrame,
     points: &[FramePoint],
     lines: &mut [FittedLine],
-) -> (Vec<Vec<FramePoint>>, Vec<Option<f64>>) {
+) -> (Vec<Vec<FramePoint>>, Vec<Option<RidgeShape>>) {
     let near = neighbours(lines, CROWD_RADIUS_PX);
     lines
         .iter_mut()
         .zip(&near)
         .map(
             |(l, others)| match profile_line(image, px, frame, l, others) {
-                Some((line, pts, width)) => {
+                Some((line, pts, shape)) => {
                     l.line = line;
-                    (pts, Some(width))
+                    (pts, Some(shape))
                 }
                 None => (member_points(points, l), None),
             },

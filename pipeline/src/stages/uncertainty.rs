@@ -25,7 +25,7 @@ use nalgebra::{Matrix2, Vector2};
 use super::crowding::neighbours;
 use super::extract::FittedLine;
 use super::geometry::Kinematics;
-use super::profile::{CROWD_RADIUS_PX, median, quadratic};
+use super::profile::{CROWD_RADIUS_PX, RidgeShape, median, quadratic};
 use super::{FramePoint, PolarLine};
 use crate::gray::BinaryImage;
 use crate::output::Quality;
@@ -63,6 +63,18 @@ pub const SD_FLOOR_DEG: f64 = 0.0015;
 /// constant does.
 pub const K_STRIP_DEG_PER_PX: f64 = 0.326;
 pub const K_IMAGE_DEG_PER_PX: f64 = 0.326;
+
+/// A line whose brightness steps by more than this fraction of its median
+/// amplitude ([`super::profile::amplitude_step`]) is ambiguous: a second
+/// streak joins or leaves its ridge, which its profile does not otherwise
+/// show (a blend of two nearly collinear streaks of the flat disc at
+/// × 0.05 was 0.107° off with a fit sd of 0.004°). Of validate's lines
+/// above it (flat disc at × 0.05, 16 exposures; both discs at × 1, 4)
+/// 24–34 % are strictly right, of those below 99 % at × 0.05 and 64–73 %
+/// at × 1. The sd is left as it is: the confusion terms already count
+/// the crowding such blends come from, and a blend term on top made the
+/// sd too large for the crowded lines.
+pub const MAX_AMPLITUDE_STEP: f64 = 0.03;
 
 /// The ridge width assumed for a line without one when no line of the
 /// image has one either (the profile fit not run), pixels: about the
@@ -209,16 +221,17 @@ impl Assessment {
     /// bundle (docs/model.md §18), used instead of its samples' and
     /// clearing the small-crossing flag: the bundle's ridges were fitted
     /// together, so a neighbour is in the model rather than in the line.
-    /// `widths[k]`, where given, is line k's ridge width (the profile's);
-    /// a line without one takes the median of the others', or
-    /// [`REFERENCE_WIDTH_PX`].
+    /// `shapes[k]`, where given, is line k's ridge (the profile's): its
+    /// width scales the confusion terms (a line without one takes the
+    /// median of the others', or [`REFERENCE_WIDTH_PX`]); its amplitude
+    /// step past [`MAX_AMPLITUDE_STEP`] makes the line ambiguous.
     pub fn of(
         kin: &Kinematics,
         lines: &[FittedLine],
         samples: &[Vec<FramePoint>],
         profiled: Option<&[bool]>,
         joint: Option<&[Option<Matrix2<f64>>]>,
-        widths: &[Option<f64>],
+        shapes: &[Option<RidgeShape>],
         binary: &BinaryImage,
     ) -> Vec<Assessment> {
         let near = neighbours(lines, CROWD_RADIUS_PX);
@@ -227,13 +240,15 @@ impl Assessment {
             .map(|l| strip_occupancy(binary, kin, l))
             .collect();
         let image = model::stats::mean(&occupancy).unwrap_or(0.0);
-        let known: Vec<f64> = widths.iter().flatten().copied().collect();
+        let known: Vec<f64> = shapes.iter().flatten().map(|r| r.width_px).collect();
         let typical = if known.is_empty() {
             REFERENCE_WIDTH_PX
         } else {
             median(known)
         };
-        let width = |k: usize| widths.get(k).copied().flatten().unwrap_or(typical);
+        let shape = |k: usize| shapes.get(k).copied().flatten();
+        let width = |k: usize| shape(k).map_or(typical, |r| r.width_px);
+        let step = |k: usize| shape(k).map_or(0.0, |r| r.amplitude_step);
         lines
             .iter()
             .zip(samples)
@@ -262,11 +277,13 @@ impl Assessment {
                 let overlap = nb.segments.len();
                 let crossed =
                     joint.is_none() && overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
-                let quality = if prof == Some(false) || crossed || sd.is_nan() || sd > MAX_SD_DEG {
-                    Quality::Ambiguous
-                } else {
-                    Quality::Ok
-                };
+                let blend = step(k) > MAX_AMPLITUDE_STEP;
+                let quality =
+                    if prof == Some(false) || crossed || blend || sd.is_nan() || sd > MAX_SD_DEG {
+                        Quality::Ambiguous
+                    } else {
+                        Quality::Ok
+                    };
                 Assessment {
                     theta_out_sd_deg: sd,
                     overlap,

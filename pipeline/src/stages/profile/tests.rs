@@ -263,3 +263,69 @@ fn crowded_slices_left_unfitted_are_the_dropped_ones() {
         plain.len()
     );
 }
+
+/// The amplitude step: zero for a brightness that is a quadratic in λ,
+/// small for a smooth one with 1 % pseudo-noise, large for a step, growing
+/// with the step, and blind to the scale of the amplitudes.
+#[test]
+fn amplitude_step_of_smooth_and_stepped_brightness() {
+    let lam: Vec<f64> = (0..200).map(|k| 40.0 + k as f64).collect();
+    let quad: Vec<(f64, f64)> = lam
+        .iter()
+        .map(|&l| (l, 150.0 - 0.2 * l + 2e-4 * l * l))
+        .collect();
+    assert!(amplitude_step(quad.clone()) < 1e-9);
+    let noisy: Vec<(f64, f64)> = quad
+        .iter()
+        .enumerate()
+        .map(|(k, &(l, a))| {
+            (
+                l,
+                a * (1.0 + 0.01 * ((k * 7919 % 200) as f64 / 100.0 - 1.0)),
+            )
+        })
+        .collect();
+    assert!(amplitude_step(noisy) < 0.01);
+    // A second streak of a given brightness joining for the last quarter.
+    let joined = |extra: f64| -> Vec<(f64, f64)> {
+        quad.iter()
+            .map(|&(l, a)| (l, if l >= 190.0 { a + extra } else { a }))
+            .collect()
+    };
+    let (half, full) = (amplitude_step(joined(50.0)), amplitude_step(joined(100.0)));
+    assert!(half > 0.1 && full > 1.8 * half, "{half} {full}");
+    // Shuffled input, or amplitudes ten times as bright: the same.
+    let mut shuffled = joined(100.0);
+    shuffled.reverse();
+    assert!((amplitude_step(shuffled) - full).abs() < 1e-12);
+    let bright: Vec<(f64, f64)> = joined(100.0).iter().map(|&(l, a)| (l, 10.0 * a)).collect();
+    assert!((amplitude_step(bright) / full - 1.0).abs() < 1e-9);
+    // Too few slices for a window and a quadratic.
+    assert_eq!(amplitude_step(quad[..12].to_vec()), 0.0);
+}
+
+/// On a literal image: a straight ridge of constant brightness has no
+/// step; the same ridge with a second, coincident one joining it over
+/// its last third (twice as bright there) has one past the ambiguity
+/// limit, though its centres are those of one ridge.
+#[test]
+fn a_coincident_streak_joining_steps_the_brightness() {
+    let (u0, v0, m): (f64, f64, f64) = (48.0, 30.37, 0.21);
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let d = move |u: f64, v: f64| (v - v0 - m * (u - u0)) * c;
+    let one = image(&[&d]);
+    let two = image(&[&d, &move |u, v| if u >= 62.0 { d(u, v) } else { 1e3 }]);
+    let seed = seeded(frame_line(u0, v0, m));
+    let shape = |img: &GrayImage| {
+        profile_line(img, &pixels(), &frame(), &seed, &Neighbours::default())
+            .unwrap()
+            .2
+    };
+    let (a, b) = (shape(&one), shape(&two));
+    assert!(a.amplitude_step < 1e-3, "{a:?}");
+    assert!(
+        b.amplitude_step > crate::stages::uncertainty::MAX_AMPLITUDE_STEP,
+        "{b:?}"
+    );
+    assert!((a.width_px - 1.0 / c).abs() < 0.05, "{a:?}");
+}

@@ -166,7 +166,13 @@ fn confusion_scales_with_the_ridge_width() {
     let occ = strip_occupancy(&beside, &kin, &l);
     assert!(occ > 0.05, "{occ}");
     let s = samples(&line, lam, 100.0, || 0.0);
-    let sd = |widths: &[Option<f64>], b: &BinaryImage| {
+    let shape = |w: f64| {
+        Some(RidgeShape {
+            width_px: w,
+            amplitude_step: 0.0,
+        })
+    };
+    let sd = |widths: &[Option<RidgeShape>], b: &BinaryImage| {
         Assessment::of(
             &kin,
             std::slice::from_ref(&l),
@@ -178,7 +184,7 @@ fn confusion_scales_with_the_ridge_width() {
         )[0]
         .theta_out_sd_deg
     };
-    let sd0 = sd(&[Some(1.0)], &empty(&rig));
+    let sd0 = sd(&[shape(1.0)], &empty(&rig));
     let want = |w: f64| {
         (sd0.powi(2)
             + (K_STRIP_DEG_PER_PX * w * occ).powi(2)
@@ -186,7 +192,7 @@ fn confusion_scales_with_the_ridge_width() {
         .sqrt()
     };
     for w in [0.5, 1.0, 1.65, 3.0] {
-        let got = sd(&[Some(w)], &beside);
+        let got = sd(&[shape(w)], &beside);
         assert!(
             (got / want(w) - 1.0).abs() < 1e-12,
             "w {w}: {got} against {}",
@@ -202,7 +208,7 @@ fn confusion_scales_with_the_ridge_width() {
         &[s.clone(), s.clone(), s.clone(), s.clone()],
         Some(&[true; 4]),
         None,
-        &[None, Some(1.0), Some(1.6), Some(2.0)],
+        &[None, shape(1.0), shape(1.6), shape(2.0)],
         &beside,
     );
     assert!((two[0].theta_out_sd_deg - two[2].theta_out_sd_deg).abs() < 1e-15);
@@ -311,4 +317,40 @@ fn flat_disc_propagation_is_the_closed_form() {
     // No ejection point: no sd.
     let outside = PolarLine::new(1.0, 1.5 * r);
     assert!(Assessment::theta_out_sd_deg(&kin, &outside, &cov).is_infinite());
+}
+
+/// An isolated profiled line is ambiguous once its brightness steps past
+/// [`MAX_AMPLITUDE_STEP`], ok below; the step leaves its sd alone.
+#[test]
+fn a_stepped_brightness_makes_a_line_ambiguous() {
+    let rig = rig();
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
+    let lam = (300.0, 500.0);
+    let s = samples(&line, lam, 100.0, || 0.0);
+    let with = |step: f64| {
+        Assessment::of(
+            &kin,
+            &[fitted(line, lam)],
+            std::slice::from_ref(&s),
+            Some(&[true]),
+            None,
+            &[Some(RidgeShape {
+                width_px: 1.0,
+                amplitude_step: step,
+            })],
+            &empty(&rig),
+        )[0]
+    };
+    let (below, above) = (
+        with(0.99 * MAX_AMPLITUDE_STEP),
+        with(1.01 * MAX_AMPLITUDE_STEP),
+    );
+    assert_eq!(
+        (below.quality, above.quality),
+        (Quality::Ok, Quality::Ambiguous)
+    );
+    assert_eq!(below.theta_out_sd_deg, above.theta_out_sd_deg);
 }
