@@ -39,8 +39,9 @@ use crate::limits::Limit;
 
 /// Height of the ejection plane above the ground, m.
 pub const DISC_HEIGHT_M: Limit = Limit::left_open(0.0, 5.0);
-/// Forward speed, m/s (up to 72 km/h).
-pub const FORWARD_SPEED_M_S: Limit = Limit::left_open(0.0, 20.0);
+/// Forward speed, m/s (0.36 to 72 km/h: the rate, mass / (v W), must stay
+/// finite; the fuzz harness found 1e-300 m/s accepted).
+pub const FORWARD_SPEED_M_S: Limit = Limit::closed(0.1, 20.0);
 /// Driving direction in the disc frame, degrees.
 pub const FORWARD_DEG: Limit = Limit::closed(-360.0, 360.0);
 /// Distance between the two axles of a pair, m.
@@ -77,15 +78,16 @@ pub fn tray_count(section: &str, size_m: f64, span_m: f64) -> Result<usize, Erro
             format!("a whole number of {size_m} m trays on each side"),
         ));
     }
-    let count = 2 * half.round() as usize;
-    if count > MAX_TRAYS {
+    // Checked before the cast: a tiny tray makes `half` too large for any
+    // integer (found by the fuzz harness: 1e-300 m trays).
+    if 2.0 * half.round() > MAX_TRAYS as f64 {
         return Err(Error::invalid(
             &name("span_m"),
             span_m,
-            format!("at most {MAX_TRAYS} trays in all"),
+            format!("at most {MAX_TRAYS} trays of {size_m} m in all"),
         ));
     }
-    Ok(count)
+    Ok(2 * half.round() as usize)
 }
 
 /// Which disc of the pair a granule leaves.
@@ -242,6 +244,21 @@ mod tests {
             wind_m_s: Vector3::zeros(),
             step_s: 1e-3,
         }
+    }
+
+    #[test]
+    fn tray_counts_and_their_limits() {
+        assert_eq!(tray_count("trays", 0.5, 30.0).unwrap(), 120);
+        assert_eq!(tray_count("trays", 0.25, 0.25).unwrap(), 2);
+        // 20 000 trays is the limit; one pair more is refused.
+        assert_eq!(tray_count("trays", 0.005, 50.0).unwrap(), 20_000);
+        let e = tray_count("trays", 0.005, 50.005).unwrap_err().to_string();
+        assert!(e.contains("trays.span_m") && e.contains("20000"), "{e}");
+        // So tiny a tray that the count overflows every integer: an error.
+        let e = tray_count("trays", 1e-300, 30.0).unwrap_err().to_string();
+        assert!(e.contains("trays.span_m"), "{e}");
+        let e = tray_count("trays", 0.5, 30.2).unwrap_err().to_string();
+        assert!(e.contains("whole number"), "{e}");
     }
 
     #[test]

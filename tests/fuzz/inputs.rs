@@ -182,6 +182,96 @@ pub fn mutate_toml(base: &Table, rng: &mut Rng) -> (String, Vec<String>) {
     (text, names)
 }
 
+/// One to three mutations of a text file that is not TOML (an OpenCV
+/// calibration, a points CSV): a number replaced by a special one, a line
+/// deleted, repeated or swapped, a separator changed, garbage inserted,
+/// the file cut short.
+pub fn mutate_text(text: &str, rng: &mut Rng) -> String {
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    for _ in 0..1 + rng.below(3) {
+        if lines.is_empty() {
+            break;
+        }
+        let i = rng.below(lines.len());
+        match rng.below(9) {
+            0..=2 => {
+                // A number of line i replaced.
+                let l = &lines[i];
+                let starts: Vec<usize> = l
+                    .char_indices()
+                    .filter(|&(k, c)| {
+                        (c.is_ascii_digit() || c == '-')
+                            && (k == 0 || !l.as_bytes()[k - 1].is_ascii_alphanumeric())
+                    })
+                    .map(|(k, _)| k)
+                    .collect();
+                if let Some(&a) = starts.get(rng.below(starts.len().max(1))) {
+                    let b = l[a + 1..]
+                        .find(|c: char| !(c.is_ascii_alphanumeric() || "+-.".contains(c)))
+                        .map_or(l.len(), |e| a + 1 + e);
+                    let new = rng.pick(&[
+                        "nan",
+                        "inf",
+                        "-inf",
+                        "1e999",
+                        "-1e309",
+                        "0",
+                        "-0",
+                        "1e-320",
+                        "99999999999999999999",
+                        "-7",
+                        "0x10",
+                        "",
+                        "1.5.3",
+                    ]);
+                    lines[i] = format!("{}{}{}", &l[..a], new, &l[b..]);
+                }
+            }
+            3 => {
+                lines.remove(i);
+            }
+            4 => {
+                let l = lines[i].clone();
+                lines.insert(i, l);
+            }
+            5 => {
+                let j = rng.below(lines.len());
+                lines.swap(i, j);
+            }
+            6 => {
+                let sep = rng.pick(&[(",", ";"), (":", ""), ("[", ""), ("]", ""), (" ", "")]);
+                lines[i] = lines[i].replacen(sep.0, sep.1, 1);
+            }
+            7 => {
+                let junk = rng.pick(&[
+                    "\u{0}",
+                    "é€",
+                    "\"",
+                    "{",
+                    "!!opencv-matrix",
+                    "#",
+                    "%YAML:1.0",
+                ]);
+                let l = &lines[i];
+                let k = (0..=l.len())
+                    .filter(|&k| l.is_char_boundary(k))
+                    .nth(rng.below(l.chars().count() + 1))
+                    .unwrap_or(0);
+                lines[i] = format!("{}{}{}", &l[..k], junk, &l[k..]);
+            }
+            _ => {
+                let keep = rng.below(lines.len());
+                lines.truncate(keep);
+            }
+        }
+    }
+    let mut out = lines.join("\n");
+    if rng.chance(0.8) {
+        out.push('\n');
+    }
+    out
+}
+
 /// CRC-32 (IEEE), for PNG chunks whose contents a mutation rewrote.
 pub fn crc32(bytes: &[u8]) -> u32 {
     let mut crc = 0xFFFF_FFFFu32;

@@ -1,5 +1,8 @@
-//! Fuzzing of every input a user hands spreadcam: scenario files, rig files,
-//! image files, and images measured with rigs.
+//! Fuzzing of every input a user hands spreadcam: scenario files (with
+//! `[field]`, `[trays]`, a tilted camera and `[markers]`, thrown to the
+//! trays), rig files, image files, images measured with rigs, SPREAD files
+//! (resolved and flown to a pattern and its CV curve), pose marks, and the
+//! binary on the files it parses by hand (OpenCV calibrations, points CSV).
 //!
 //! Inputs are made by structure-aware mutation of the shipped files (numeric
 //! fields replaced by NaN, ±inf, −0, huge, tiny or negative values; keys
@@ -16,7 +19,8 @@
 //!
 //! `FUZZ_CASES` sets the number of inputs per target (default 750, about
 //! half a minute in all on two cores); `FUZZ_SEED` the seed (default 1);
-//! `FUZZ_TARGETS` a comma-separated subset of `scenario,rig,image,measure`.
+//! `FUZZ_TARGETS` a comma-separated subset of
+//! `scenario,rig,image,measure,spread,pose,files`.
 //! The closing line is `fuzz: N passed, M failed` over the targets.
 
 mod inputs;
@@ -54,8 +58,7 @@ fn main() -> ExitCode {
     }
     let cases = env_u64("FUZZ_CASES", 750);
     let seed = env_u64("FUZZ_SEED", 1);
-    let wanted =
-        std::env::var("FUZZ_TARGETS").unwrap_or_else(|_| "scenario,rig,image,measure".into());
+    let wanted = std::env::var("FUZZ_TARGETS").unwrap_or_else(|_| targets::NAMES.join(","));
     let mut passed = 0;
     let mut failed = 0;
     for target in wanted.split(',').map(str::trim).filter(|t| !t.is_empty()) {

@@ -1,4 +1,4 @@
-//! The four fuzz targets. Each input either gives a result whose numbers are
+//! The fuzz targets. Each input either gives a result whose numbers are
 //! finite or an error naming what is wrong.
 
 use model::rig::{EXAMPLE_RIG, Rig};
@@ -6,23 +6,92 @@ use pipeline::{GrayImage, MeasureOptions, Measurement};
 use sim::scenario::Scenario;
 use toml::Table;
 
-use crate::inputs::{Rng, key_names, mutate_image, mutate_toml};
+use crate::inputs::{Rng, key_names, mutate_image, mutate_text, mutate_toml};
 
-pub const NAMES: [&str; 4] = ["scenario", "rig", "image", "measure"];
+pub const NAMES: [&str; 7] = [
+    "scenario", "rig", "image", "measure", "spread", "pose", "files",
+];
 
-/// The shipped scenarios: the seeds of the scenario mutations.
-const SCENARIOS: [&str; 5] = [
+/// The shipped scenarios: the seeds of the scenario mutations (with
+/// `[field]` and `[trays]`, and with a tilted camera and `[markers]`).
+const SCENARIOS: [&str; 7] = [
     include_str!("../../scenarios/paper-concave-kcl.toml"),
     include_str!("../../scenarios/flat-plastic-spheres.toml"),
     include_str!("../../scenarios/rope-concave.toml"),
     include_str!("../../scenarios/rope-steep.toml"),
     include_str!("../../scenarios/impact-screen-kcl.toml"),
+    include_str!("../../scenarios/paper-concave-field.toml"),
+    include_str!("../../scenarios/tilted-flat.toml"),
+];
+
+/// An OpenCV calibration of the example rig's camera, as
+/// `cv::FileStorage` writes it (YAML and JSON), and the disc TOML beside it.
+const CALIB_YML: &str = "%YAML:1.0
+---
+calibration_time: \"Wed 16 Dec 2026 05:17:11 PM UTC\"
+image_width: 1008
+image_height: 1018
+camera_matrix: !!opencv-matrix
+   rows: 3
+   cols: 3
+   dt: d
+   data: [ 9.4444444444444446e+02, 0., 5.0350000000000000e+02, 0.,
+       9.4444444444444446e+02, 5.0850000000000000e+02, 0., 0., 1. ]
+distortion_coefficients: !!opencv-matrix
+   rows: 1
+   cols: 5
+   dt: d
+   data: [ -8.0000000000000002e-02, 1.0000000000000000e-02, 0., 0.,
+       0. ]
+avg_reprojection_error: 2.1386459349437652e-01
+";
+const CALIB_JSON: &str = r#"{
+    "image_width": 1008,
+    "image_height": 1018,
+    "camera_matrix": {
+        "type_id": "opencv-matrix",
+        "rows": 3,
+        "cols": 3,
+        "dt": "d",
+        "data": [ 9.4444444444444446e+02, 0.0, 5.0350000000000000e+02, 0.0,
+            9.4450000000000000e+02, 5.0850000000000000e+02, 0.0, 0.0, 1.0 ]
+    },
+    "distortion_coefficients": {
+        "type_id": "opencv-matrix",
+        "rows": 1,
+        "cols": 5,
+        "dt": "d",
+        "data": [ -8.0000000000000002e-02, 1.0000000000000000e-02,
+            1.2000000000000000e-04, -3.0000000000000001e-05,
+            2.0000000000000000e-03 ]
+    }
+}
+"#;
+const DISC_TOML: &str = "[camera]
+pixel_pitch_m = 9e-6
+focal_length_m = 8.5e-3
+height_above_ejection_plane_m = 1.0
+
+[disc]
+center_px = [503.5, 508.5]
+speed_rpm = 800.0
+sense = \"ccw\"
+vane_radius_m = 0.391
+vane_pitch_deg = -3.518
+cone_angle_deg = 10.7
+";
+
+/// The shipped SPREAD files: the seeds of the `spread` mutations.
+const SPREADS: [&str; 2] = [
+    include_str!("../../scenarios/spread-paper.toml"),
+    include_str!("../../scenarios/spread-paper-field.toml"),
 ];
 
 /// Per-target state kept across inputs (parsed seeds, a scratch directory).
 pub struct Context {
     target: String,
     scenarios: Vec<Table>,
+    spreads: Vec<Table>,
     rig: Table,
     dir: std::path::PathBuf,
 }
@@ -37,6 +106,10 @@ impl Context {
             scenarios: SCENARIOS
                 .iter()
                 .map(|s| s.parse().expect("shipped scenario"))
+                .collect(),
+            spreads: SPREADS
+                .iter()
+                .map(|s| s.parse().expect("shipped SPREAD file"))
                 .collect(),
             rig: EXAMPLE_RIG.parse().expect("example rig"),
             dir,
@@ -58,6 +131,9 @@ impl Context {
             "rig" => self.rig(&mut rng),
             "image" => self.image(&mut rng),
             "measure" => measure_random(&mut rng),
+            "spread" => self.spread(&mut rng),
+            "pose" => pose_random(&mut rng),
+            "files" => self.files(&mut rng),
             other => Err(format!("unknown target {other}")),
         }
     }
@@ -88,6 +164,9 @@ impl Context {
                 }
             }
         }
+        if (s.field.is_some() || s.trays.is_some()) && rng.chance(0.2) {
+            throw_to_trays(&s, rng.next_u64()).map_err(|e| format!("{e}\n{text}"))?;
+        }
         if rng.chance(0.02)
             && let Err(e) = sim::render::render_exposure(&s, 0)
             && e.to_string().trim().is_empty()
@@ -95,6 +174,116 @@ impl Context {
             return Err(format!("render failed with an empty message\n{text}"));
         }
         Ok(true)
+    }
+
+    /// A mutated SPREAD file: refused naming a field, or resolved and
+    /// flown (a few random outlet states) to a pattern and its CV curve
+    /// whose numbers are finite.
+    fn spread(&mut self, rng: &mut Rng) -> Result<bool, String> {
+        let base = rng.pick(&self.spreads).clone();
+        let (text, names) = mutate_toml(&base, rng);
+        dump(&text);
+        let cfg = match spread::config::SpreadConfig::from_toml(&text).and_then(|c| c.resolve()) {
+            Ok(c) => c,
+            Err(e) => return names_a_field(&e.to_string(), &names, &text).map(|()| false),
+        };
+        let states: Vec<spread::predict::OutletState> = (0..1 + rng.below(30))
+            .map(|_| {
+                let (th, speed) = (rng.uniform(0.0, 6.3), rng.uniform(0.0, 60.0));
+                let lift = rng.uniform(-0.3, 0.5);
+                spread::predict::OutletState {
+                    point_m: nalgebra::Point3::new(0.3 * th.cos(), 0.3 * th.sin(), 0.0),
+                    velocity_m_s: nalgebra::Vector3::new(
+                        speed * (th + 0.5).cos(),
+                        speed * (th + 0.5).sin(),
+                        speed * lift,
+                    ),
+                    weight: rng.uniform(0.0, 2.0),
+                }
+            })
+            .collect();
+        let p = spread::predict::predict(&states, &cfg);
+        let rates = p.per_disc.iter().chain([&p.total]);
+        if rates
+            .flat_map(|q| q.rate_kg_per_m2.iter())
+            .chain(&p.lost_share)
+            .any(|x| !x.is_finite())
+        {
+            return Err(format!("a prediction with non-finite rates\n{text}"));
+        }
+        match spread::overlap::cv_curve(&p.total, &cfg.widths_m) {
+            Ok(curve) => {
+                let bad = curve.iter().any(|c| {
+                    [c.cv_racetrack_pct, c.cv_to_and_fro_pct]
+                        .iter()
+                        .any(|v| v.is_some_and(|v| !v.is_finite()))
+                });
+                if bad {
+                    return Err(format!("a CV curve with non-finite values\n{text}"));
+                }
+            }
+            Err(e) => return names_a_field(&e.to_string(), &names, &text).map(|()| true),
+        }
+        Ok(true)
+    }
+
+    /// The binary on mutated files it parses by hand: `rig --opencv` on
+    /// an OpenCV calibration (YAML or JSON) and its disc TOML, `pose` on a
+    /// points CSV. It exits 0 having written its output, or 1 with a
+    /// message and no output; never a panic or a signal.
+    fn files(&mut self, rng: &mut Rng) -> Result<bool, String> {
+        let out = self.dir.join("out.toml");
+        let _ = std::fs::remove_file(&out);
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_spreadcam"));
+        let described = if rng.chance(0.5) {
+            let (name, sample) = if rng.chance(0.5) {
+                ("calib.yml", CALIB_YML)
+            } else {
+                ("calib.json", CALIB_JSON)
+            };
+            let calib = mutate_text(sample, rng);
+            let disc = if rng.chance(0.3) {
+                mutate_toml(&DISC_TOML.parse().expect("the disc TOML"), rng).0
+            } else {
+                DISC_TOML.to_string()
+            };
+            let (c, d) = (self.dir.join(name), self.dir.join("disc.toml"));
+            std::fs::write(&c, &calib).map_err(|e| e.to_string())?;
+            std::fs::write(&d, &disc).map_err(|e| e.to_string())?;
+            cmd.arg("rig").arg("--opencv").arg(&c).arg("--disc").arg(&d);
+            format!("--- {name} ---\n{calib}\n--- disc.toml ---\n{disc}")
+        } else {
+            let points = mutate_text(&points_csv(rng)?, rng);
+            let (p, r) = (self.dir.join("points.csv"), self.dir.join("rig.toml"));
+            std::fs::write(&p, &points).map_err(|e| e.to_string())?;
+            std::fs::write(&r, EXAMPLE_RIG).map_err(|e| e.to_string())?;
+            cmd.arg("pose").arg(&p).arg("--rig").arg(&r);
+            format!("--- points.csv ---\n{points}")
+        };
+        dump(&described);
+        let o = cmd
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .map_err(|e| format!("running spreadcam: {e}"))?;
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        match o.status.code() {
+            Some(0) => {
+                Rig::load(&out)
+                    .map_err(|e| format!("the written rig does not load: {e}\n{described}"))?;
+                Ok(true)
+            }
+            Some(1) if !stderr.contains("panicked") && stderr.trim().len() > 7 => {
+                if out.exists() {
+                    Err(format!(
+                        "an output was left beside the error {stderr}\n{described}"
+                    ))
+                } else {
+                    Ok(false)
+                }
+            }
+            _ => Err(format!("exit {:?}: {stderr}\n{described}", o.status)),
+        }
     }
 
     fn rig(&mut self, rng: &mut Rng) -> Result<bool, String> {
@@ -185,6 +374,146 @@ fn names_a_field(message: &str, names: &[String], text: &str) -> Result<(), Stri
         Err(format!(
             "the error names no field of the input: {message:?}\n--- input ---\n{text}"
         ))
+    }
+}
+
+/// A few granules of an accepted scenario with `[field]` or `[trays]`
+/// thrown to the ground and binned in its trays: every landing and rate
+/// finite, no more landings than granules thrown.
+fn throw_to_trays(s: &Scenario, seed: u64) -> Result<(), String> {
+    let field = s.field.unwrap_or_default();
+    let trays = s.trays.unwrap_or_default();
+    let t = match sim::field::throw(s, &field, 40, seed, &|_| {}) {
+        Ok(t) => t,
+        Err(e) if e.to_string().trim().is_empty() => return Err("an empty error message".into()),
+        Err(_) => return Ok(()),
+    };
+    if t.landed.len() > 40 * field.disc_list().len() {
+        return Err(format!("{} landings of 40 granules", t.landed.len()));
+    }
+    for l in &t.landed {
+        let finite = l.mass_kg.is_finite()
+            && l.landing_m.is_none_or(|p| p.iter().all(|x| x.is_finite()))
+            && l.flight_time_s.is_none_or(f64::is_finite);
+        if !finite {
+            return Err(format!("a non-finite landing {l:?}"));
+        }
+    }
+    let row = spread::trays::TrayRow::new(trays.size_m, trays.span_m)
+        .map_err(|e| format!("accepted [trays] make no row: {e}"))?;
+    for &disc in field.disc_list() {
+        let p = validate::spread::disc_pattern(row, &t, disc, s.feed.mass_flow_kg_per_s);
+        if p.rate_kg_per_m2.iter().any(|x| !x.is_finite()) {
+            return Err("a tray pattern with non-finite rates".into());
+        }
+    }
+    Ok(())
+}
+
+/// A points CSV of the marks a tilted camera 1 m above the disc sees.
+fn points_csv(rng: &mut Rng) -> Result<String, String> {
+    use nalgebra::Point3;
+    let rig = Rig::from_toml_str(EXAMPLE_RIG).map_err(|e| format!("the example rig: {e}"))?;
+    let lens = rig.lens();
+    let mut pose = model::pose::Pose::nominal(Point3::new(-0.2, -0.4, 1.0));
+    pose.rvec[0] += rng.uniform(-0.05, 0.05);
+    let iso = pose.camera_from_disc();
+    let mut out = String::from("x_m,y_m,z_m,u_px,v_px\n");
+    for k in 0..6 + rng.below(4) {
+        let a = k as f64 * 1.1;
+        let p = Point3::new(
+            0.5 * a.cos(),
+            0.5 * a.sin(),
+            if k % 3 == 0 { 0.05 } else { 0.0 },
+        );
+        let c = iso * p;
+        let raw = lens.raw_from_normalized(model::camera::Normalized(nalgebra::Point2::new(
+            c.x / c.z,
+            c.y / c.z,
+        )));
+        out.push_str(&format!(
+            "{},{},{},{:.3},{:.3}\n",
+            p.x, p.y, p.z, raw.0.x, raw.0.y
+        ));
+    }
+    Ok(out)
+}
+
+/// Marks seen by a random camera over the disc: the real geometry, then
+/// degenerate sets (too few, repeated, collinear, behind the camera) and
+/// non-finite or huge values. The pose solver returns a finite pose or an
+/// error with a message, never a panic or a non-finite fit.
+fn pose_random(rng: &mut Rng) -> Result<bool, String> {
+    use model::pose::Pose;
+    use nalgebra::{Point3, Vector3};
+    let rig = Rig::from_toml_str(EXAMPLE_RIG).map_err(|e| format!("the example rig: {e}"))?;
+    let lens = rig.lens();
+    let centre = Point3::new(
+        rng.uniform(-0.3, 0.3),
+        rng.uniform(-0.3, 0.3),
+        rng.uniform(0.3, 3.0),
+    );
+    let mut pose = Pose::nominal(centre);
+    for k in 0..3 {
+        pose.rvec[k] += rng.uniform(-0.2, 0.2);
+    }
+    let iso = pose.camera_from_disc();
+    let n = rng.below(13);
+    let collinear = rng.chance(0.1);
+    let mut marks: Vec<pipeline::pose::Mark> = (0..n)
+        .map(|i| {
+            let p = if collinear {
+                Point3::new(0.1 * i as f64, 0.05 * i as f64, 0.0)
+            } else {
+                let z = if rng.chance(0.5) {
+                    0.0
+                } else {
+                    rng.uniform(-0.1, 0.1)
+                };
+                Point3::new(rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), z)
+            };
+            let c = iso * p;
+            let n = Vector3::new(c.x / c.z, c.y / c.z, 1.0);
+            let raw = lens
+                .raw_from_normalized(model::camera::Normalized(nalgebra::Point2::new(n.x, n.y)));
+            let noise = rng.uniform(0.0, 2.0);
+            pipeline::pose::Mark::new(
+                p.x,
+                p.y,
+                p.z,
+                raw.0.x + rng.uniform(-noise, noise),
+                raw.0.y + rng.uniform(-noise, noise),
+            )
+        })
+        .collect();
+    if n > 1 && rng.chance(0.1) {
+        marks[1] = marks[0];
+    }
+    if n > 0 && rng.chance(0.2) {
+        let i = rng.below(n);
+        let v = *rng.pick(&[f64::NAN, f64::INFINITY, -1e300, 1e300, 0.0, -0.0]);
+        match rng.below(5) {
+            0 => marks[i].disc_m.x = v,
+            1 => marks[i].disc_m.y = v,
+            2 => marks[i].disc_m.z = v,
+            3 => marks[i].raw.0.x = v,
+            _ => marks[i].raw.0.y = v,
+        }
+    }
+    match pipeline::pose::solve_pose(&lens, &marks) {
+        Ok(fit) => {
+            let finite = fit.pose.is_finite()
+                && fit.rms_px.is_finite()
+                && fit.max_px.is_finite()
+                && fit.covariance.iter().all(|x| x.is_finite());
+            if finite {
+                Ok(true)
+            } else {
+                Err(format!("a non-finite pose fit from {marks:?}"))
+            }
+        }
+        Err(e) if e.to_string().trim().is_empty() => Err("an empty error message".into()),
+        Err(_) => Ok(false),
     }
 }
 
