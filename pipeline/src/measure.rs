@@ -205,6 +205,45 @@ fn fit_lines(
     (fits, profile)
 }
 
+/// What every stage needs of the rig: the lens, the plane seen from
+/// above, the disc frame, the ring and the vane circle, and the ρ range
+/// the outlet-angle bounds allow.
+struct Setup {
+    lens: model::camera::Lens,
+    plane: Plane,
+    frame: DiscFrame,
+    ring_px: (f64, f64),
+    r_vane: f64,
+    rho_px: (f64, f64),
+}
+
+impl Setup {
+    fn of(rig: &Rig) -> Setup {
+        // Rectified to a straight-down camera when the rig gives a pose (§15).
+        let plane = Plane::of(rig);
+        let frame = DiscFrame::new(plane.disc_centre(rig), rig.disc.sense);
+        let r_vane = rig.vane_radius_px();
+        let (th_min, th_max) = rig.theta_out_bounds_rad();
+        Setup {
+            lens: rig.lens(),
+            plane,
+            frame,
+            ring_px: rig.ring_px(),
+            r_vane,
+            rho_px: (r_vane * th_max.cos(), r_vane * th_min.cos()),
+        }
+    }
+}
+
+/// Steps 1–4's record: the filtered window, the ridge statistics, and the
+/// binary image of the ridge pixels in the ring (the ridge pixels
+/// themselves, in the frame, are in the scratch's `points`).
+struct Ridges {
+    window: [usize; 4],
+    detection: crate::stages::ridges::LineDetection,
+    binary: BinaryImage,
+}
+
 fn run(
     s: &mut Scratch,
     image: &GrayImage,
@@ -214,87 +253,155 @@ fn run(
     let t_all = Instant::now();
     check_input(image, rig, opts)?;
     let mut timings = StageTimings::default();
-    let (w, h) = (image.width as usize, image.height as usize);
-    let lens = rig.lens();
-    // Rectified to a straight-down camera when the rig gives a pose (§15).
-    let plane = Plane::of(rig);
-    let frame = DiscFrame::new(plane.disc_centre(rig), rig.disc.sense);
-    let ring_px = rig.ring_px();
-    let r_vane = rig.vane_radius_px();
-    let (th_min, th_max) = rig.theta_out_bounds_rad();
-    let (rho_min, rho_max) = (r_vane * th_max.cos(), r_vane * th_min.cos());
+    let setup = Setup::of(rig);
+    let ridges = find_ridges(s, image, rig, &setup, opts, &mut timings)?;
+    let (lines, ex) = hough_lines(s, &setup, opts)?;
+    timings.hough_ms = ex.hough_ms;
+    timings.refine_ms = ex.refine_ms;
+    let (lines, mut trajectories, outside) = measure_lines(
+        image,
+        rig,
+        &setup,
+        &s.points,
+        lines,
+        opts,
+        &ridges,
+        &mut timings,
+    );
+    let detection = detection(&setup, &ridges, s, &lines, &ex, outside);
+    let diagnostics = diagnostics(
+        &detection,
+        trajectories.len(),
+        lines.len(),
+        opts.max_trajectories,
+    );
+    let summary = summarise(&trajectories, opts.profile_bin_deg, detection);
+    if !opts.keep_ambiguous {
+        trajectories.retain(|t| t.quality == Quality::Ok);
+    }
+    timings.total_ms = ms(t_all);
+    Ok(Measurement {
+        trajectories,
+        summary,
+        timings_ms: timings,
+        diagnostics,
+        binary: ridges.binary,
+    })
+}
 
-    // 1. The ring, the window (ring ∩ image plus the filter's margin), the hole.
+/// Steps 1–4: the ring and its window (ring ∩ image plus the filter's
+/// margin, less the hole); Ziou's filter and the line strength; ridges by
+/// non-maximum suppression and hysteresis in the ring's mask; their ideal
+/// positions in the frame (into `s.points`), the exact ring test and the
+/// binary image.
+fn find_ridges(
+    s: &mut Scratch,
+    image: &GrayImage,
+    rig: &Rig,
+    setup: &Setup,
+    opts: &MeasureOptions,
+    timings: &mut StageTimings,
+) -> Result<Ridges, Error> {
+    let (w, h) = (image.width as usize, image.height as usize);
     let t = Instant::now();
     let map = UndistortMap::new(
-        &lens,
+        &setup.lens,
         -0.5,
         -0.5,
         w as f64 - 0.5,
         h as f64 - 0.5,
         MAP_STEP_PX,
     );
-    let centre = (frame.center, rig.center_raw());
-    let ring = Ring::new(&lens, &map, &plane, centre, ring_px, (w, h))?;
+    let centre = (setup.frame.center, rig.center_raw());
+    let ring = Ring::new(
+        &setup.lens,
+        &map,
+        &setup.plane,
+        centre,
+        setup.ring_px,
+        (w, h),
+    )?;
     let [x0, y0, ww, wh] = ring.window;
     let window = ring.window_pixels(&image.data, &mut s.window);
     timings.setup_ms = ms(t);
 
-    // 2. The filter and the line strength.
     let t = Instant::now();
     let filter = ZiouFilter::new(opts.alpha, opts.omega);
     let resp = s.filter.run(&filter, window, ww, wh, ring.hole);
     strength(resp, &mut s.strength);
     timings.filter_ms = ms(t);
 
-    // 3. Ridges: non-maximum suppression and hysteresis in the ring's mask.
     let t = Instant::now();
     let region = |x: usize, y: usize| ring.examined(x, y);
-    let level = resp.input_max_abs;
-    let line_opts = opts.line_options();
-    let det = detect_lines(
+    let detection = detect_lines(
         resp,
         &s.strength,
         (x0, y0),
         &region,
-        level,
-        &line_opts,
+        resp.input_max_abs,
+        &opts.line_options(),
         &mut s.pixels,
     );
     timings.lines_ms = ms(t);
 
-    // 4. Ideal positions in the frame, the exact ring test, the binary image.
     let t = Instant::now();
     let mut binary = BinaryImage::new(image.width, image.height);
     frame_points(
         &map,
-        &plane,
-        &frame,
-        ring_px,
+        &setup.plane,
+        &setup.frame,
+        setup.ring_px,
         &s.pixels,
         &mut s.exact,
         &mut s.points,
         &mut binary,
     );
     timings.undistort_ms = ms(t);
+    Ok(Ridges {
+        window: ring.window,
+        detection,
+        binary,
+    })
+}
 
-    // 5. Hough transform, peak extraction and refinement (timed inside).
-    let ex_opts = opts.extract_options(rho_min, rho_max);
-    let (lines, ex) =
-        extract(&s.points, &ex_opts, &mut s.extract).map_err(|e| Error::TooManyVotes {
-            points: e.points,
-            limit: e.limit,
-            theta_cell_deg: opts.theta_cell_deg,
-            orientation_tol_deg: opts.orientation_tol_deg,
-        })?;
-    timings.hough_ms = ex.hough_ms;
-    timings.refine_ms = ex.refine_ms;
+/// Step 5: the polar Hough transform about the disc centre, peak
+/// extraction and refinement (timed inside).
+fn hough_lines(
+    s: &mut Scratch,
+    setup: &Setup,
+    opts: &MeasureOptions,
+) -> Result<(Vec<FittedLine>, crate::stages::extract::ExtractStats), Error> {
+    let ex_opts = opts.extract_options(setup.rho_px.0, setup.rho_px.1);
+    extract(&s.points, &ex_opts, &mut s.extract).map_err(|e| Error::TooManyVotes {
+        points: e.points,
+        limit: e.limit,
+        theta_cell_deg: opts.theta_cell_deg,
+        orientation_tol_deg: opts.orientation_tol_deg,
+    })
+}
 
-    // 6. The profile fit, the ballistic correction, the geometry and kinematics of each line.
+/// Steps 6 and 7: the profile fit, the ballistic correction, each line's
+/// sd, overlap and quality, and the geometry and kinematics of each line.
+/// Returns the lines, their trajectories and the count rejected outside
+/// the outlet-angle bounds.
+#[allow(clippy::too_many_arguments)]
+fn measure_lines(
+    image: &GrayImage,
+    rig: &Rig,
+    setup: &Setup,
+    points: &[FramePoint],
+    lines: Vec<FittedLine>,
+    opts: &MeasureOptions,
+    ridges: &Ridges,
+    timings: &mut StageTimings,
+) -> (Vec<FittedLine>, Vec<crate::output::Trajectory>, usize) {
     let t = Instant::now();
-    let kin = Kinematics::new(rig, frame, plane);
-    let px = PlanePixels { lens, plane };
-    let (fits, profile) = fit_lines(image, &px, &frame, &s.points, lines, rig, kin, opts);
+    let kin = Kinematics::new(rig, setup.frame, setup.plane);
+    let px = PlanePixels {
+        lens: setup.lens,
+        plane: setup.plane,
+    };
+    let (fits, profile) = fit_lines(image, &px, &setup.frame, points, lines, rig, kin, opts);
     let lines = fits.lines;
     let t_assess = Instant::now();
     let assessed = Assessment::of(
@@ -304,19 +411,31 @@ fn run(
         profile.then_some(&fits.profiled[..]),
         Some(&fits.cov),
         &fits.shape,
-        &binary,
+        &ridges.binary,
     );
     timings.assess_ms = ms(t_assess);
-    let (mut trajectories, outside) = kin.trajectories(&lines, &assessed);
+    let (trajectories, outside) = kin.trajectories(&lines, &assessed);
     timings.kinematics_ms = ms(t);
+    (lines, trajectories, outside)
+}
 
-    let a = frame.center.0;
-    let detection = Detection {
-        window_px: ring.window,
-        ring_px: [ring_px.0, ring_px.1],
+/// The summary's record of what each stage found.
+fn detection(
+    setup: &Setup,
+    ridges: &Ridges,
+    s: &Scratch,
+    lines: &[FittedLine],
+    ex: &crate::stages::extract::ExtractStats,
+    outside: usize,
+) -> Detection {
+    let a = setup.frame.center.0;
+    let det = &ridges.detection;
+    Detection {
+        window_px: ridges.window,
+        ring_px: [setup.ring_px.0, setup.ring_px.1],
         center_ideal_px: [a.x, a.y],
-        vane_radius_px: r_vane,
-        rho_range_px: [rho_min, rho_max],
+        vane_radius_px: setup.r_vane,
+        rho_range_px: [setup.rho_px.0, setup.rho_px.1],
         strength_median: det.median as f64,
         strength_sigma: det.sigma as f64,
         hysteresis_high: det.high as f64,
@@ -330,26 +449,7 @@ fn run(
         peaks_examined: ex.peaks_examined,
         peaks_rejected: ex.peaks_rejected,
         rejected_outside_bounds: outside,
-    };
-    let n_lines = lines.len();
-    let diagnostics = diagnostics(
-        &detection,
-        trajectories.len(),
-        n_lines,
-        opts.max_trajectories,
-    );
-    let summary = summarise(&trajectories, opts.profile_bin_deg, detection);
-    if !opts.keep_ambiguous {
-        trajectories.retain(|t| t.quality == Quality::Ok);
     }
-    timings.total_ms = ms(t_all);
-    Ok(Measurement {
-        trajectories,
-        summary,
-        timings_ms: timings,
-        diagnostics,
-        binary,
-    })
 }
 
 #[cfg(test)]
