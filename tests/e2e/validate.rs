@@ -127,6 +127,7 @@ fn check_suite_figures_are_pinned() {
     let pins = [
         ("rope model", 0.05),
         ("flat disc: std of per-trajectory", 1.0),
+        ("flat disc: the same, ok lines", 0.7),
         ("impact screen: |mean Ω_out image − screen", 0.10),
         ("impact screen: |screen reference", 0.05),
         ("backgrounds: |mean speed − truth|, canvas", 0.3),

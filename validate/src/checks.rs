@@ -200,37 +200,60 @@ pub fn rope_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error
 }
 
 /// Check 2: flat disc, 6 mm plastic spheres, about 60 trajectories: the
-/// standard deviation of the per-trajectory speed differences.
+/// standard deviation of the per-trajectory speed differences, over every
+/// line matched and over the `ok` lines alone (what `measure` reports by
+/// default), each from about 60 pairs.
 pub fn flat_disc_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Error> {
     progress("flat-plastic-spheres");
     let s = parse(FLAT_PLASTIC_SPHERES)?;
     // Add exposures until about 60 trajectories are matched, as in the
-    // paper's comparison, but never more than eight images.
+    // paper's comparison (the `ok` ones too), but never more than eight
+    // images.
+    let ok_pairs = |r: &crate::run::Report| r.pairs.iter().filter(|p| p.ok).count();
     let mut images = 1;
     let mut run = validate_scenario(&s, &opts(images), &|_| {})?;
-    while run.report.matched < 60 && images < 8 {
-        images = (images * 60 / run.report.matched.max(1) + 1).clamp(images + 1, 8);
+    while ok_pairs(&run.report) < 60 && images < 8 {
+        let fewest = ok_pairs(&run.report).min(run.report.matched).max(1);
+        images = (images * 60 / fewest + 1).clamp(images + 1, 8);
         run = validate_scenario(&s, &opts(images), &|_| {})?;
     }
     let r = &run.report;
-    let diffs: Vec<f64> = r.pairs.iter().filter_map(|p| p.speed_err_m_s).collect();
     let mean_true = r.mean_speed_true.unwrap_or(f64::NAN);
     // Fewer than ten pairs make no standard deviation worth comparing.
-    let sd_pct = sd(&diffs)
-        .filter(|_| diffs.len() >= 10)
-        .map(|sd| 100.0 * sd / mean_true);
+    let sd_pct = |ok_only: bool| {
+        let diffs: Vec<f64> = r
+            .pairs
+            .iter()
+            .filter(|p| p.ok || !ok_only)
+            .filter_map(|p| p.speed_err_m_s)
+            .collect();
+        let sd = sd(&diffs)
+            .filter(|_| diffs.len() >= 10)
+            .map(|sd| 100.0 * sd / mean_true);
+        (sd, diffs.len())
+    };
+    let (all, n_all) = sd_pct(false);
+    let (ok, n_ok) = sd_pct(true);
     let rows = vec![
         CheckRow::at_most(
             "flat disc: std of per-trajectory speed differences",
             Some(1.3),
-            sd_pct,
+            all,
             1.3,
             0.3,
             "%",
             format!(
-                "{} trajectories matched over {} images; mean true speed {:.2} m/s",
-                r.matched, images, mean_true
+                "every line: {n_all} trajectories matched over {images} images; mean true speed {mean_true:.2} m/s"
             ),
+        ),
+        CheckRow::at_most(
+            "flat disc: the same, ok lines",
+            None,
+            ok,
+            1.3,
+            0.3,
+            "%",
+            format!("the ok lines measure reports by default: {n_ok} matched over {images} images"),
         ),
         CheckRow::info(
             "flat disc: mean measured speed",

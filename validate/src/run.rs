@@ -74,6 +74,11 @@ pub struct PairError {
     pub truth_id: usize,
     /// Line pixels of the measured trajectory.
     pub pixels: usize,
+    /// Whether the measured line is `ok` (what `measure` reports by
+    /// default) rather than `ambiguous`; records written before it read as
+    /// `ok`.
+    #[serde(default = "yes")]
+    pub ok: bool,
     pub theta_vane_true_deg: f64,
     pub theta_out_true_deg: f64,
     pub theta_out_measured_deg: f64,
@@ -374,6 +379,10 @@ impl TruthFrame {
     }
 }
 
+fn yes() -> bool {
+    true
+}
+
 /// The errors of trajectory `t` against the truth item it explains.
 fn pair_error(exposure: usize, t: &Trajectory, tr: &TruthItem) -> PairError {
     let (speed_true, sp_err, sp_pct, vr, vt, vk, vr_pct, vt_pct) = match tr.velocity {
@@ -393,6 +402,7 @@ fn pair_error(exposure: usize, t: &Trajectory, tr: &TruthItem) -> PairError {
         exposure,
         truth_id: tr.id,
         pixels: t.pixels,
+        ok: t.quality == Quality::Ok,
         theta_vane_true_deg: tr.theta_vane_deg,
         theta_out_true_deg: tr.theta_out_deg,
         theta_out_measured_deg: t.theta_out_deg,
