@@ -12,6 +12,9 @@
 //! is scaled by its coverage. [`angular_flow`] gives a [`FlowTable`] for
 //! one image; [`FlowTable::combine`] adds several exposures;
 //! [`count_shares`] is the count-based estimator it is compared with.
+//! The table also carries what the other estimators need: the crossing
+//! count ([`crossings`]), and the light over the background between the
+//! streaks with the isolated lines' brightness ([`streak_light`]).
 
 use model::camera::IdealPixel;
 use model::frame::DiscFrame;
@@ -56,6 +59,15 @@ pub struct FlowBin {
     /// over its circles and exposures), and their count.
     pub lit_fraction: f64,
     pub ring_samples: f64,
+    /// The light over the background between the streaks (the streak-light
+    /// estimator, [`streak_light`]): as `light`, with a low quantile of each
+    /// sector for the background; summed over the exposures.
+    pub streak_light: f64,
+    /// The bin's isolated lines with a brightness, and their mean
+    /// brightness (cross-profile integral above the local baseline × v_h;
+    /// `None` without one).
+    pub isolated_lines: usize,
+    pub isolated_brightness: Option<f64>,
     /// `light` over the table's total (0 for negative light).
     pub mass_share: f64,
     /// Measured lines in the bin, and their means (`None` without lines).
@@ -342,7 +354,9 @@ pub fn angular_flow(
         ((world / bin_deg) as usize).min(n - 1)
     };
     let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
+    let between = streak_light::between_streaks(&pixels, crossings::pixel_noise(image));
     let mut light = vec![0.0; n];
+    let mut streak = vec![0.0; n];
     let mut variance = vec![0.0; n];
     for p in &pixels {
         let (level, sigma) = background[sector_of(p.phi)];
@@ -357,27 +371,32 @@ pub fn angular_flow(
         let (_, cos_a) = along(r_v, shapes[b].theta_out_im, p.r);
         let weight = shapes[b].v_h * cos_a;
         light[b] += excess * weight;
+        streak[b] += (p.value as f64 - between[sector_of(p.phi)]) * weight;
         variance[b] += (sigma * weight).powi(2);
     }
     // A bin counts only with light well above its noise: clamping every
     // noisy bin at zero would add the positive half of the noise of all
     // the empty bins to the flow.
     let cover = coverage(rig, &frame, &shapes, bin_deg);
-    for ((l, c), var) in light.iter_mut().zip(&cover).zip(&variance) {
-        let significant = *l > SIGNIFICANCE * var.sqrt();
-        *l = if *c >= MIN_COVERAGE && significant {
-            *l / c
-        } else {
-            0.0
-        };
+    for l in [&mut light, &mut streak] {
+        for ((l, c), var) in l.iter_mut().zip(&cover).zip(&variance) {
+            let significant = *l > SIGNIFICANCE * var.sqrt();
+            *l = if *c >= MIN_COVERAGE && significant {
+                *l / c
+            } else {
+                0.0
+            };
+        }
     }
     let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg);
-    Ok(FlowTable::from_light(
-        bin_deg,
-        [light, cover],
-        crossed,
-        trajectories,
-    ))
+    let isolated = streak_light::isolated_brightness(image, rig, &frame, trajectories, bin_deg);
+    let mut table = FlowTable::from_light(bin_deg, [light, cover], crossed, trajectories);
+    for ((bin, s), (lines, sum)) in table.bins.iter_mut().zip(streak).zip(isolated) {
+        bin.streak_light = s;
+        bin.isolated_lines = lines;
+        bin.isolated_brightness = (lines > 0).then(|| sum / lines as f64);
+    }
+    Ok(table)
 }
 
 impl FlowTable {
@@ -409,6 +428,9 @@ impl FlowTable {
                     crossings: crossed[b].streaks,
                     lit_fraction: crossed[b].lit_fraction,
                     ring_samples: crossed[b].samples,
+                    streak_light: 0.0,
+                    isolated_lines: 0,
+                    isolated_brightness: None,
                     mass_share: 0.0,
                     lines: sel.len(),
                     mean_speed: mean(|t| t.speed),
@@ -451,6 +473,14 @@ impl FlowTable {
             bin.coverage = all.clone().map(|x| x.coverage).fold(0.0, f64::max);
             bin.crossings = all.clone().map(|x| x.crossings).sum();
             bin.ring_samples = all.clone().map(|x| x.ring_samples).sum();
+            bin.streak_light = all.clone().map(|x| x.streak_light).sum();
+            bin.isolated_lines = all.clone().map(|x| x.isolated_lines).sum();
+            bin.isolated_brightness = (bin.isolated_lines > 0).then(|| {
+                all.clone()
+                    .filter_map(|x| x.isolated_brightness.map(|m| m * x.isolated_lines as f64))
+                    .sum::<f64>()
+                    / bin.isolated_lines as f64
+            });
             bin.lit_fraction = if bin.ring_samples > 0.0 {
                 all.clone()
                     .map(|x| x.lit_fraction * x.ring_samples)
@@ -504,6 +534,18 @@ impl FlowTable {
                 }
             })
             .collect()
+    }
+
+    /// Each bin's share of the streaks by their light ([`streak_light`]):
+    /// its streak light over the mean brightness of the isolated lines
+    /// near it.
+    pub fn streak_light_shares(&self) -> Vec<f64> {
+        let bins: Vec<(f64, usize, Option<f64>)> = self
+            .bins
+            .iter()
+            .map(|b| (b.streak_light, b.isolated_lines, b.isolated_brightness))
+            .collect();
+        streak_light::shares(&bins)
     }
 
     /// The lines' detection efficiency against the lit fraction, fitted
@@ -560,8 +602,8 @@ impl FlowTable {
             s.push_str("mass_flow_kg_per_s,");
         }
         s.push_str(
-            "light,coverage,crossings,lit_fraction,ring_samples,lines,mean_speed_m_s,\
-             mean_theta_out_deg,mean_omega_out_deg\n",
+            "light,coverage,crossings,lit_fraction,ring_samples,streak_light,isolated_lines,\
+             isolated_brightness,lines,mean_speed_m_s,mean_theta_out_deg,mean_omega_out_deg\n",
         );
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
         for b in &self.bins {
@@ -573,12 +615,15 @@ impl FlowTable {
                 s.push_str(&format!("{:.9},", b.mass_share * m));
             }
             s.push_str(&format!(
-                "{:.6e},{:.4},{:.4},{:.6},{},{},{},{},{}\n",
+                "{:.6e},{:.4},{:.4},{:.6},{},{:.6e},{},{},{},{},{},{}\n",
                 b.light,
                 b.coverage,
                 b.crossings,
                 b.lit_fraction,
                 b.ring_samples,
+                b.streak_light,
+                b.isolated_lines,
+                opt(b.isolated_brightness),
                 b.lines,
                 opt(b.mean_speed),
                 opt(b.mean_theta_out_deg),
@@ -589,7 +634,8 @@ impl FlowTable {
     }
 
     /// Reads [`FlowTable::to_csv`]'s output back (either form; a file
-    /// from before the `crossings` column reads with no crossings).
+    /// from before the `crossings` column reads with no crossings, one
+    /// from before `streak_light` with no streak light).
     pub fn from_csv(text: &str) -> Result<FlowTable, Error> {
         let bad = |line: usize, what: &str| {
             model::Error::invalid(
@@ -621,6 +667,11 @@ impl FlowTable {
         );
         let crossed = col("crossings");
         let (lit_col, samples_col) = (col("lit_fraction"), col("ring_samples"));
+        let (streak_col, iso_col, bright_col) = (
+            col("streak_light"),
+            col("isolated_lines"),
+            col("isolated_brightness"),
+        );
         let mut bins = Vec::new();
         for (k, line) in lines.enumerate() {
             let f: Vec<&str> = line.split(',').collect();
@@ -643,6 +694,12 @@ impl FlowTable {
                 crossings: crossed.map(num).transpose()?.unwrap_or(0.0),
                 lit_fraction: lit_col.map(num).transpose()?.unwrap_or(0.0),
                 ring_samples: samples_col.map(num).transpose()?.unwrap_or(0.0),
+                streak_light: streak_col.map(num).transpose()?.unwrap_or(0.0),
+                isolated_lines: iso_col
+                    .map(|i| f[i].parse().map_err(|_| bad(k + 2, f[i])))
+                    .transpose()?
+                    .unwrap_or(0),
+                isolated_brightness: bright_col.map(opt).transpose()?.flatten(),
                 mass_share: 0.0,
                 lines: f[count].parse().map_err(|_| bad(k + 2, f[count]))?,
                 mean_speed: opt(sp)?,
@@ -672,6 +729,7 @@ pub fn count_shares(trajectories: &[Trajectory], bin_deg: f64) -> Vec<f64> {
 }
 
 mod crossings;
+pub mod streak_light;
 
 #[cfg(test)]
 mod tests;

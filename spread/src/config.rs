@@ -17,7 +17,7 @@
 //! [field]                            # the scenario's [field] keys
 //! [trays]                            # size_m = 0.5, span_m = 30
 //! [flight]                           # step_ms = 2, gravity_m_s2, wind_m_s, size_nodes = 12
-//! [flow]                             # estimator = "corrected-lines" (default) | "crossings" | "lines" | "light"
+//! [flow]                             # estimator = "streak-light" (default) | "corrected-lines" | "crossings" | "lines" | "light"
 //! ```
 
 use nalgebra::Vector3;
@@ -98,11 +98,15 @@ pub enum FlowEstimator {
     /// The share of resolved lines, each bin's divided by the lines'
     /// detection efficiency at its lit fraction (lines / crossings fitted
     /// linearly against the lit fraction over the bins): the lines' low
-    /// noise, the crossings' account of what crowding hides. The default:
-    /// on the paper's case it follows the trays best (README, "From one
-    /// image to the spread pattern").
-    #[default]
+    /// noise, the crossings' account of what crowding hides.
     CorrectedLines,
+    /// The light each bin's streaks deposit over the background between
+    /// them, divided by the brightness of one streak there (the isolated
+    /// lines' nearby): every granule counts, resolved or not, whatever the
+    /// lighting. The default: on the paper's case it follows the trays
+    /// best (README, "From one image to the spread pattern").
+    #[default]
+    StreakLight,
 }
 
 impl FlowEstimator {
@@ -113,6 +117,7 @@ impl FlowEstimator {
             FlowEstimator::Lines => "lines",
             FlowEstimator::Crossings => "crossings",
             FlowEstimator::CorrectedLines => "corrected-lines",
+            FlowEstimator::StreakLight => "streak-light",
         }
     }
 }
@@ -523,12 +528,13 @@ mod tests {
     fn estimators_read_by_their_names() {
         let base = "mass_flow_kg_per_s = 1\n[material]\npreset = \"kcl\"\n";
         let c = SpreadConfig::from_toml(base).unwrap().resolve().unwrap();
-        assert_eq!(c.flow_estimator, FlowEstimator::CorrectedLines);
+        assert_eq!(c.flow_estimator, FlowEstimator::StreakLight);
         for e in [
             FlowEstimator::Light,
             FlowEstimator::Lines,
             FlowEstimator::Crossings,
             FlowEstimator::CorrectedLines,
+            FlowEstimator::StreakLight,
         ] {
             let text = format!("{base}[flow]\nestimator = \"{}\"\n", e.name());
             let c = SpreadConfig::from_toml(&text).unwrap().resolve().unwrap();

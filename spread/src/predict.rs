@@ -309,6 +309,7 @@ pub struct FlowEstimates<'a> {
     pub lines: &'a [f64],
     pub crossings: &'a [f64],
     pub corrected_lines: &'a [f64],
+    pub streak_light: &'a [f64],
 }
 
 impl FlowEstimates<'_> {
@@ -329,6 +330,7 @@ impl FlowEstimates<'_> {
             FlowEstimator::Lines => with(self.lines),
             FlowEstimator::Crossings => with(self.crossings),
             FlowEstimator::CorrectedLines => with(self.corrected_lines),
+            FlowEstimator::StreakLight => with(self.streak_light),
         }
     }
 }

@@ -179,11 +179,12 @@ pub fn run(
         .collect();
     // 2. Weighted outlet states, flown to the ground (as `validate` does);
     // the report.
-    let (light, counts, crossed, corrected) = (
+    let (light, counts, crossed, corrected, streak) = (
         flow_shares(&flow),
         flow.line_shares(),
         flow.crossing_shares(),
         flow.corrected_line_shares(),
+        flow.streak_light_shares(),
     );
     let MeasuredPrediction {
         prediction,
@@ -197,6 +198,7 @@ pub fn run(
             lines: &counts,
             crossings: &crossed,
             corrected_lines: &corrected,
+            streak_light: &streak,
         },
         &cfg,
         rig.disc.vane_radius_m,

@@ -156,11 +156,12 @@ impl ImageInputs {
         let flow = FlowTable::combine(&self.flows).ok_or_else(|| {
             model::Error::invalid("flow tables", "none or different bins", "one bin layout")
         })?;
-        let (light, lines, crossings, corrected) = (
+        let (light, lines, crossings, corrected, streak) = (
             flow_shares(&flow),
             flow.line_shares(),
             flow.crossing_shares(),
             flow.corrected_line_shares(),
+            flow.streak_light_shares(),
         );
         let p = predict_measured(
             &self.lines,
@@ -169,6 +170,7 @@ impl ImageInputs {
                 lines: &lines,
                 crossings: &crossings,
                 corrected_lines: &corrected,
+                streak_light: &streak,
             },
             cfg,
             rig.disc.vane_radius_m,

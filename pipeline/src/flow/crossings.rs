@@ -71,7 +71,7 @@ pub(crate) struct Geometry<'a> {
 }
 
 /// Bilinear value of the raw image at `(u, v)`, `None` outside.
-fn bilinear(image: &GrayImage, u: f64, v: f64) -> Option<f64> {
+pub(super) fn bilinear(image: &GrayImage, u: f64, v: f64) -> Option<f64> {
     let (w, h) = (image.width as usize, image.height as usize);
     if !(u >= 0.0 && v >= 0.0 && u <= (w - 1) as f64 && v <= (h - 1) as f64) {
         return None;

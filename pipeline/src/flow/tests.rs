@@ -71,6 +71,12 @@ fn streak(
     v_h: f64,
     granules: f64,
 ) {
+    let [a, b] = streak_ends(rig, theta_vane_deg, theta_out_deg);
+    draw_line(img, a, b, 1.0, granules * 400.0 / v_h);
+}
+
+/// The ends of [`streak`]'s line: on the vane circle and 400 px along.
+fn streak_ends(rig: &Rig, theta_vane_deg: f64, theta_out_deg: f64) -> [[f64; 2]; 2] {
     let s = rig.disc.sense.sign();
     let r = rig.vane_radius_px();
     let th = s * theta_vane_deg.to_radians();
@@ -81,7 +87,7 @@ fn streak(
         let y = r * er[1] + len * (o.sin() * er[1] + o.cos() * et[1]);
         [rig.disc.center_px[0] + x, rig.disc.center_px[1] - s * y]
     };
-    draw_line(img, at(0.0), at(400.0), 1.0, granules * 400.0 / v_h);
+    [at(0.0), at(400.0)]
 }
 
 fn check_two_overlapping_streaks(sense: Sense) {
@@ -148,12 +154,17 @@ fn csv_round_trip_and_combination() {
         crossed(&[2.0, 0.0, 0.0, 0.0]),
         &lines,
     );
-    let b = FlowTable::from_light(
+    let mut b = FlowTable::from_light(
         90.0,
         [vec![0.0, 1.0, 0.0, -1.0], vec![1.0; 4]],
         crossed(&[1.0, 1.0, 0.0, 0.0]),
         &[],
     );
+    let mut a = a;
+    (a.bins[1].streak_light, a.bins[1].isolated_lines) = (2.5, 3);
+    a.bins[1].isolated_brightness = Some(4.0);
+    (b.bins[1].streak_light, b.bins[1].isolated_lines) = (0.5, 1);
+    b.bins[1].isolated_brightness = Some(8.0);
     assert_eq!(a.bins[1].mass_share, 0.75);
     let back = FlowTable::from_csv(&a.to_csv(Some(2.0))).unwrap();
     assert_eq!(back.bins.len(), 4);
@@ -161,11 +172,21 @@ fn csv_round_trip_and_combination() {
     assert_eq!(back.bins[0].lines, 1);
     assert_eq!(back.bins[2].mean_speed, None);
     assert_eq!(back.crossing_shares(), vec![1.0, 0.0, 0.0, 0.0]);
+    assert_eq!(
+        (back.bins[1].streak_light, back.bins[1].isolated_lines),
+        (2.5, 3)
+    );
+    assert_eq!(back.bins[1].isolated_brightness, Some(4.0));
+    assert_eq!(back.bins[0].isolated_brightness, None);
     // Light adds: 1, 4, 0, −1 → shares 1/5, 4/5 (negative light is no flow).
     let c = FlowTable::combine(&[a.clone(), b]).unwrap();
     assert_eq!(c.bins[0].mass_share, 0.2);
     assert_eq!(c.bins[1].mass_share, 0.8);
     assert_eq!(c.bins[3].mass_share, 0.0);
+    // Streak light and isolated lines add; their brightness is the mean
+    // over the lines: (3 · 4 + 1 · 8) / 4.
+    assert_eq!((c.bins[1].streak_light, c.bins[1].isolated_lines), (3.0, 4));
+    assert_eq!(c.bins[1].isolated_brightness, Some(5.0));
     // Crossings add too: 3, 1 → 3/4, 1/4.
     assert_eq!(c.crossing_shares(), vec![0.75, 0.25, 0.0, 0.0]);
     // A flow.csv from before the crossings column reads with none.
@@ -312,4 +333,107 @@ fn corrected_lines_divide_by_the_efficiency_fitted_against_the_lit_fraction() {
     t.bins.truncate(2);
     assert_eq!(t.efficiency_fit(), None);
     assert_eq!(t.corrected_line_shares(), t.line_shares());
+}
+
+#[test]
+fn streak_light_counts_granules_whatever_their_brightness() {
+    // Two groups of six granules at θ_out 30°, the second lit 3× as
+    // brightly: in each, three isolated streaks (5–12° apart in vane
+    // angle) and three coincident ones (one line, its overlap set). True
+    // shares 1/2 and 1/2. The light gives 1/4 and 3/4 (it follows the
+    // lighting), the lines 4/8 and 4/8 by luck of the layout only; the
+    // streak light divides each group's light by its isolated streaks'
+    // brightness and gives 1/2 and 1/2.
+    let rig = rig(Sense::Ccw);
+    let mut img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
+    let mut lines = Vec::new();
+    for (centre, lit) in [(100.0, 1.0), (220.0, 3.0)] {
+        for d in [-12.5, -7.5, 7.5] {
+            let th = centre + d;
+            streak(&mut img, &rig, th, 30.0, 20.0, lit);
+            let mut t = trajectory(th, 30.0, 20.0);
+            t.segment_ideal_px = streak_ends(&rig, th, 30.0);
+            lines.push(t);
+        }
+        streak(&mut img, &rig, centre, 30.0, 20.0, 3.0 * lit);
+        let mut t = trajectory(centre, 30.0, 20.0);
+        t.segment_ideal_px = streak_ends(&rig, centre, 30.0);
+        t.overlap = 1;
+        lines.push(t);
+    }
+    add_noise(&mut img, 0.5, 11);
+    let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+    let group = |shares: &[f64], lo: usize, hi: usize| shares[lo..hi].iter().sum::<f64>();
+    let streak = flow.streak_light_shares();
+    let light: Vec<f64> = flow.bins.iter().map(|b| b.mass_share).collect();
+    let (a, b) = (group(&streak, 16, 23), group(&streak, 40, 47));
+    assert!((a - 0.5).abs() < 0.03 && (b - 0.5).abs() < 0.03, "{a} {b}");
+    assert!((a + b - 1.0).abs() < 1e-9, "{a} {b}");
+    let (la, lb) = (group(&light, 16, 23), group(&light, 40, 47));
+    assert!(
+        (la - 0.25).abs() < 0.03 && (lb - 0.75).abs() < 0.03,
+        "{la} {lb}"
+    );
+    // Each isolated streak is seen, with the brightness its lighting gives.
+    assert_eq!(flow.bins.iter().map(|b| b.isolated_lines).sum::<usize>(), 6);
+    let bright = |bin: usize| flow.bins[bin].isolated_brightness.unwrap();
+    assert!(
+        (bright(42) / bright(18) - 3.0).abs() < 0.1,
+        "{} {}",
+        bright(18),
+        bright(42)
+    );
+}
+
+#[test]
+fn streak_light_shares_of_a_literal_table() {
+    // 72 bins; light 100 in bin 10 (3 isolated lines of brightness 10:
+    // 10 streaks), 100 in bin 40 (3 of brightness 20: 5 streaks), 50 in
+    // bin 12 (no line of its own; bin 10's, two bins away, are pooled:
+    // 5 streaks), 80 in bin 60 (no isolated line within 4 bins: none).
+    let mut bins = vec![(0.0, 0, None); 72];
+    bins[10] = (100.0, 3, Some(10.0));
+    bins[12] = (50.0, 0, None);
+    bins[40] = (100.0, 3, Some(20.0));
+    bins[60] = (80.0, 0, None);
+    bins[66] = (0.0, 5, Some(7.0));
+    let s = streak_light::shares(&bins);
+    let want = [(10, 0.5), (12, 0.25), (40, 0.25), (60, 0.0)];
+    for (b, w) in want {
+        assert!((s[b] - w).abs() < 1e-12, "bin {b}: {}", s[b]);
+    }
+    assert!((s.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    // Pools mix brightness by line count: bin 14 sees bins 10 (3 × 10)
+    // and 18 (1 × 50): mean 20.
+    bins[14] = (40.0, 0, None);
+    bins[18] = (0.0, 1, Some(50.0));
+    let s = streak_light::shares(&bins);
+    // Bins 10, 12, 14 and 40 now hold 10, 5, 2 and 5 streaks.
+    assert!((s[14] - 2.0 / 22.0).abs() < 1e-12, "{}", s[14]);
+    assert!((s[10] - 10.0 / 22.0).abs() < 1e-12, "{}", s[10]);
+    // Three bins: the pool is the bin and its neighbours, never a bin twice.
+    let s = streak_light::shares(&[(1.0, 3, Some(1.0)), (2.0, 0, None), (0.0, 0, None)]);
+    assert!((s[0] - 1.0 / 3.0).abs() < 1e-12 && (s[1] - 2.0 / 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn cross_integral_of_a_gaussian_ridge_beside_a_neighbour() {
+    // A ridge of amplitude 40 and σ 1.2 px on a baseline of 10, and a
+    // neighbour of amplitude 60 centred 6.5 px to one side: the integral
+    // over ±4 px above the lower side's median is 40 σ √(2π) (less the
+    // 0.1 % beyond ±3.3 σ, and the neighbour's tail inside ±4 px).
+    let c = streak_light::CUT_HALF as f64;
+    let g = |x: f64, a: f64, m: f64| a * (-(x - m).powi(2) / (2.0 * 1.2f64.powi(2))).exp();
+    let cut: Vec<f64> = (0..2 * streak_light::CUT_HALF + 1)
+        .map(|i| {
+            let x = (i as f64 - c) * 0.5;
+            10.0 + g(x, 40.0, 0.0) + g(x, 60.0, 6.5)
+        })
+        .collect();
+    let tail: f64 = (-8..=8).map(|k| g(k as f64 * 0.5, 60.0, 6.5) * 0.5).sum();
+    let want = 40.0 * 1.2 * std::f64::consts::TAU.sqrt() + tail;
+    let got = streak_light::cross_integral(&cut);
+    assert!((got - want).abs() < 0.01 * want, "{got} {want}");
+    // Over a flat cut it is 0.
+    assert_eq!(streak_light::cross_integral(&vec![10.0; cut.len()]), 0.0);
 }

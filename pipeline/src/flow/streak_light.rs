@@ -1,0 +1,203 @@
+//! The streak-light estimator of the angular flow (docs/model.md §16): the
+//! light each bin's streaks deposit in the ring, divided by the light one
+//! streak deposits there.
+//!
+//! Light adds where streaks overlap, so the light of a bin counts every
+//! granule in it, resolved or not; what makes the plain light estimator
+//! follow the lighting rather than the flow is that one granule's light
+//! varies across the ring (the spotlights' fall-off, the speed: a streak's
+//! light per unit length falls as 1 / v, which the `v · cos α` weight
+//! undoes only for the speed). So each bin's light is divided by the
+//! brightness of one streak there, measured on the isolated lines of the
+//! same exposures: the integral of the line's cross-profile above its own
+//! local baseline, times its horizontal speed (the light estimator's
+//! weight), its median over the line's steps through the ring. Bins hold
+//! few isolated lines, so the brightness of a bin is the mean of the
+//! isolated lines within [`POOL_BINS`] bins of it.
+//!
+//! The light here is taken over the background *between* the streaks (a
+//! low quantile of each sector's pixels, plus the quantile of pure noise),
+//! not the plain light's clipped mean: in the crowded middle of the flow
+//! most pixels of a sector are on a streak's tail, the clipped mean rises
+//! with them and the light of the densest bins fell by up to half (on the
+//! paper's field case, 64 exposures: 0.5–0.8 of their true share with the
+//! clipped mean, 0.85–1.2 with the quantile).
+
+use model::camera::IdealPixel;
+use model::frame::DiscFrame;
+use model::rig::Rig;
+use nalgebra::{Point2, Vector2};
+
+use super::{RingPixel, bin_count, crossings, sector_of};
+use crate::gray::GrayImage;
+use crate::output::Trajectory;
+
+/// A bin's streak brightness is the mean over the isolated lines within
+/// this many bins of it (±20° at 5° bins): a bin holds a handful of them
+/// per exposure, and the brightness varies smoothly with the vane angle.
+pub const POOL_BINS: usize = 4;
+/// Fewest isolated lines in the pool for a bin to hold an estimate.
+pub const MIN_POOLED_LINES: usize = 3;
+/// The background between the streaks: this quantile of a sector's pixels
+/// plus [`BACKGROUND_Z`] noise standard deviations (the same quantile of
+/// pure noise). Below a tenth of the pixels lie between streaks only where
+/// the lit fraction passes 0.9, which the paper's field case never nears.
+pub const BACKGROUND_QUANTILE: f64 = 0.1;
+pub const BACKGROUND_Z: f64 = 1.2816;
+/// A line's cross-profile: the integral over ±[`PROFILE_HALF_PX`], its
+/// baseline the lower of the medians of its two sides from
+/// [`BASELINE_PX`] out to [`BASELINE_PX`]` + 3`, sampled every
+/// [`CROSS_STEP_PX`]; steps every [`ALONG_STEP_PX`] along the line, the
+/// ends ([`END_PX`]) and the ring's edges ([`EDGE_PX`]) left out.
+const PROFILE_HALF_PX: f64 = 4.0;
+const BASELINE_PX: f64 = 5.0;
+const CROSS_STEP_PX: f64 = 0.5;
+const ALONG_STEP_PX: f64 = 2.0;
+const END_PX: f64 = 8.0;
+const EDGE_PX: f64 = 5.0;
+/// Fewest steps, and shortest line, for a brightness.
+const MIN_STEPS: usize = 5;
+const MIN_LENGTH_PX: f64 = 20.0;
+
+/// Samples on each side of a cut's centre.
+pub const CUT_HALF: usize = ((BASELINE_PX + 3.0) / CROSS_STEP_PX) as usize;
+
+/// The integral of one cut across a line (`2 CUT_HALF + 1` values, one
+/// every [`CROSS_STEP_PX`], the line at the middle) over ±[`PROFILE_HALF_PX`]
+/// above its baseline: the lower of the medians of its two sides, so that
+/// a neighbour's ridge on one side does not lift it.
+pub fn cross_integral(cut: &[f64]) -> f64 {
+    let c = CUT_HALF;
+    let inner = (BASELINE_PX / CROSS_STEP_PX) as usize;
+    let half = (PROFILE_HALF_PX / CROSS_STEP_PX) as usize;
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let base = median(&cut[..=c - inner]).min(median(&cut[c + inner..]));
+    cut[c - half..=c + half]
+        .iter()
+        .map(|v| (v - base) * CROSS_STEP_PX)
+        .sum()
+}
+
+/// Per sector of frame polar angle, the background between the streaks.
+pub(super) fn between_streaks(pixels: &[RingPixel], noise: f64) -> Vec<f64> {
+    let sectors = (360.0 / super::BACKGROUND_SECTOR_DEG) as usize;
+    let mut by_sector: Vec<Vec<f32>> = vec![Vec::new(); sectors];
+    for p in pixels {
+        by_sector[sector_of(p.phi)].push(p.value);
+    }
+    by_sector
+        .iter_mut()
+        .map(|v| {
+            if v.is_empty() {
+                return 0.0;
+            }
+            v.sort_by(f32::total_cmp);
+            let k = ((v.len() as f64 * BACKGROUND_QUANTILE) as usize).min(v.len() - 1);
+            v[k] as f64 + BACKGROUND_Z * noise
+        })
+        .collect()
+}
+
+/// The brightness of one line, or `None` for a short one or one with too
+/// few steps inside the ring and the image: the median over its steps of
+/// its cross-profile's integral above the local baseline (image values ×
+/// ideal pixels), times its horizontal speed.
+pub(super) fn line_brightness(
+    image: &GrayImage,
+    rig: &Rig,
+    frame: &DiscFrame,
+    t: &Trajectory,
+) -> Option<f64> {
+    let lens = rig.lens();
+    let (r0, r1) = rig.ring_px();
+    let [a, b] = t.segment_ideal_px;
+    let a = Point2::new(a[0], a[1]);
+    let d = Vector2::new(b[0], b[1]) - a.coords;
+    let len = d.norm();
+    if len.is_nan() || len < MIN_LENGTH_PX {
+        return None;
+    }
+    let (u, n) = (d / len, Vector2::new(-d.y, d.x) / len);
+    let side = CUT_HALF as i64;
+    let mut integrals = Vec::new();
+    let mut s = END_PX;
+    while s <= len - END_PX {
+        let p = a + u * s;
+        s += ALONG_STEP_PX;
+        let r = frame.from_ideal(IdealPixel(p)).0.coords.norm();
+        if r < r0 + EDGE_PX || r > r1 - EDGE_PX {
+            continue;
+        }
+        let value = |k: i64| {
+            let raw = lens.raw_from_ideal(IdealPixel(p + n * (k as f64 * CROSS_STEP_PX)));
+            crossings::bilinear(image, raw.0.x, raw.0.y)
+        };
+        let cut: Option<Vec<f64>> = (-side..=side).map(value).collect();
+        if let Some(cut) = cut {
+            integrals.push(cross_integral(&cut));
+        }
+    }
+    if integrals.len() < MIN_STEPS {
+        return None;
+    }
+    let mid = integrals.len() / 2;
+    let (_, m, _) = integrals.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m * t.v_r.hypot(t.v_t))
+}
+
+/// Per bin, the isolated lines (no other line in their strip) with a
+/// brightness, and the sum of their brightness.
+pub(super) fn isolated_brightness(
+    image: &GrayImage,
+    rig: &Rig,
+    frame: &DiscFrame,
+    trajectories: &[Trajectory],
+    bin_deg: f64,
+) -> Vec<(usize, f64)> {
+    let n = bin_count(bin_deg);
+    let mut out = vec![(0, 0.0); n];
+    for t in trajectories.iter().filter(|t| t.overlap == 0) {
+        if let Some(b) = line_brightness(image, rig, frame, t) {
+            let bin = ((t.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize).min(n - 1);
+            out[bin].0 += 1;
+            out[bin].1 += b;
+        }
+    }
+    out
+}
+
+/// Each bin's share of the streaks: its streak light over the mean
+/// brightness of the isolated lines within [`POOL_BINS`] bins (around the
+/// circle), 0 with fewer than [`MIN_POOLED_LINES`] of them or no light;
+/// normalised. `(light, isolated lines, their mean brightness)` per bin.
+pub fn shares(bins: &[(f64, usize, Option<f64>)]) -> Vec<f64> {
+    let n = bins.len();
+    // Never a bin twice in its own pool, however few the bins.
+    let k = POOL_BINS.min(n.saturating_sub(1) / 2);
+    let raw: Vec<f64> = (0..n)
+        .map(|b| {
+            let (mut lines, mut sum) = (0usize, 0.0);
+            for d in 0..=2 * k {
+                let (_, c, mean) = bins[(b + n + d - k) % n];
+                if let Some(m) = mean {
+                    lines += c;
+                    sum += m * c as f64;
+                }
+            }
+            let light = bins[b].0;
+            if lines >= MIN_POOLED_LINES && sum > 0.0 && light > 0.0 {
+                light / (sum / lines as f64)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let total: f64 = raw.iter().sum();
+    raw.iter()
+        .map(|x| if total > 0.0 { x / total } else { 0.0 })
+        .collect()
+}
