@@ -126,39 +126,9 @@ fn bad_points_files_name_the_line_and_column() {
     }
 }
 
-const CALIB_YML: &str = "%YAML:1.0
----
-calibration_time: \"Wed 16 Dec 2026 05:17:11 PM UTC\"
-image_width: 1008
-image_height: 1018
-camera_matrix: !!opencv-matrix
-   rows: 3
-   cols: 3
-   dt: d
-   data: [ 9.4444444444444446e+02, 0., 5.0350000000000000e+02, 0.,
-       9.4444444444444446e+02, 5.0850000000000000e+02, 0., 0., 1. ]
-distortion_coefficients: !!opencv-matrix
-   rows: 1
-   cols: 5
-   dt: d
-   data: [ -8.0000000000000002e-02, 1.0000000000000000e-02, 0., 0.,
-       0. ]
-avg_reprojection_error: 2.1386459349437652e-01
-";
+const CALIB_YML: &str = include_str!("../data/example-calib.yml");
 
-const DISC_TOML: &str = "[camera]
-pixel_pitch_m = 9e-6
-focal_length_m = 8.5e-3
-height_above_ejection_plane_m = 1.0
-
-[disc]
-center_px = [503.5, 508.5]
-speed_rpm = 800.0
-sense = \"ccw\"
-vane_radius_m = 0.391
-vane_pitch_deg = -3.518
-cone_angle_deg = 10.7
-";
+const DISC_TOML: &str = include_str!("../data/example-disc.toml");
 
 #[test]
 fn rig_from_an_opencv_calibration_is_the_example_rig() {

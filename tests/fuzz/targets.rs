@@ -24,62 +24,12 @@ const SCENARIOS: [&str; 7] = [
     include_str!("../../scenarios/tilted-flat.toml"),
 ];
 
-/// An OpenCV calibration of the example rig's camera, as
-/// `cv::FileStorage` writes it (YAML and JSON), and the disc TOML beside it.
-const CALIB_YML: &str = "%YAML:1.0
----
-calibration_time: \"Wed 16 Dec 2026 05:17:11 PM UTC\"
-image_width: 1008
-image_height: 1018
-camera_matrix: !!opencv-matrix
-   rows: 3
-   cols: 3
-   dt: d
-   data: [ 9.4444444444444446e+02, 0., 5.0350000000000000e+02, 0.,
-       9.4444444444444446e+02, 5.0850000000000000e+02, 0., 0., 1. ]
-distortion_coefficients: !!opencv-matrix
-   rows: 1
-   cols: 5
-   dt: d
-   data: [ -8.0000000000000002e-02, 1.0000000000000000e-02, 0., 0.,
-       0. ]
-avg_reprojection_error: 2.1386459349437652e-01
-";
-const CALIB_JSON: &str = r#"{
-    "image_width": 1008,
-    "image_height": 1018,
-    "camera_matrix": {
-        "type_id": "opencv-matrix",
-        "rows": 3,
-        "cols": 3,
-        "dt": "d",
-        "data": [ 9.4444444444444446e+02, 0.0, 5.0350000000000000e+02, 0.0,
-            9.4450000000000000e+02, 5.0850000000000000e+02, 0.0, 0.0, 1.0 ]
-    },
-    "distortion_coefficients": {
-        "type_id": "opencv-matrix",
-        "rows": 1,
-        "cols": 5,
-        "dt": "d",
-        "data": [ -8.0000000000000002e-02, 1.0000000000000000e-02,
-            1.2000000000000000e-04, -3.0000000000000001e-05,
-            2.0000000000000000e-03 ]
-    }
-}
-"#;
-const DISC_TOML: &str = "[camera]
-pixel_pitch_m = 9e-6
-focal_length_m = 8.5e-3
-height_above_ejection_plane_m = 1.0
-
-[disc]
-center_px = [503.5, 508.5]
-speed_rpm = 800.0
-sense = \"ccw\"
-vane_radius_m = 0.391
-vane_pitch_deg = -3.518
-cone_angle_deg = 10.7
-";
+/// The seeds of the `files` target: an OpenCV calibration of the example
+/// rig's camera with its disc TOML (the end-to-end tests'), and the
+/// calibration sample's own layout in JSON (the parser's unit tests').
+const CALIB_YML: &str = include_str!("../data/example-calib.yml");
+const CALIB_JSON: &str = include_str!("../data/opencv-sample.json");
+const DISC_TOML: &str = include_str!("../data/example-disc.toml");
 
 /// The shipped SPREAD files: the seeds of the `spread` mutations.
 const SPREADS: [&str; 2] = [

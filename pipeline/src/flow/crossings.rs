@@ -45,8 +45,8 @@ pub const HIGH_SIGMA: f64 = 20.0;
 pub const LOW_SIGMA: f64 = 10.0;
 /// The background is this quantile of an arc's samples, plus
 /// `BACKGROUND_Z` noise standard deviations (the quantile of pure noise).
-const BACKGROUND_QUANTILE: f64 = 0.1;
-const BACKGROUND_Z: f64 = 1.2816;
+pub(super) const BACKGROUND_QUANTILE: f64 = 0.1;
+pub(super) const BACKGROUND_Z: f64 = 1.2816;
 /// The lit fraction is taken as at most this: past it the count of a
 /// nearly all-lit arc is noise (1 / (1 − f) ≥ 20).
 const MAX_LIT: f64 = 0.95;

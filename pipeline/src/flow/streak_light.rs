@@ -28,7 +28,8 @@ use model::frame::DiscFrame;
 use model::rig::Rig;
 use nalgebra::{Point2, Vector2};
 
-use super::{RingPixel, bin_count, crossings, sector_of};
+use super::crossings::{self, BACKGROUND_QUANTILE, BACKGROUND_Z};
+use super::{RingPixel, bin_count, sector_of};
 use crate::gray::GrayImage;
 use crate::output::Trajectory;
 
@@ -38,12 +39,6 @@ use crate::output::Trajectory;
 pub const POOL_BINS: usize = 4;
 /// Fewest isolated lines in the pool for a bin to hold an estimate.
 pub const MIN_POOLED_LINES: usize = 3;
-/// The background between the streaks: this quantile of a sector's pixels
-/// plus [`BACKGROUND_Z`] noise standard deviations (the same quantile of
-/// pure noise). Below a tenth of the pixels lie between streaks only where
-/// the lit fraction passes 0.9, which the paper's field case never nears.
-pub const BACKGROUND_QUANTILE: f64 = 0.1;
-pub const BACKGROUND_Z: f64 = 1.2816;
 /// A line's cross-profile: the integral over ±[`PROFILE_HALF_PX`], its
 /// baseline the lower of the medians of its two sides from
 /// [`BASELINE_PX`] out to [`BASELINE_PX`]` + 3`, sampled every
@@ -82,7 +77,11 @@ pub fn cross_integral(cut: &[f64]) -> f64 {
         .sum()
 }
 
-/// Per sector of frame polar angle, the background between the streaks.
+/// Per sector of frame polar angle, the background between the streaks:
+/// the crossing estimator's, a low quantile of the sector's pixels plus the
+/// same quantile of pure noise (below a tenth of the pixels lie between
+/// streaks only where the lit fraction passes 0.9, which the paper's field
+/// case never nears).
 pub(super) fn between_streaks(pixels: &[RingPixel], noise: f64) -> Vec<f64> {
     let sectors = (360.0 / super::BACKGROUND_SECTOR_DEG) as usize;
     let mut by_sector: Vec<Vec<f32>> = vec![Vec::new(); sectors];
