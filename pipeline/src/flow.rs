@@ -266,14 +266,22 @@ fn sector_of(phi: f64) -> usize {
         .min(sectors - 1)
 }
 
-/// Background level and noise per sector of frame polar angle.
-fn backgrounds(pixels: &[RingPixel]) -> Vec<(f64, f64)> {
+/// The ring pixels' values per sector of frame polar angle, ascending.
+fn sector_values(pixels: &[RingPixel]) -> Vec<Vec<f32>> {
     let sectors = (360.0 / BACKGROUND_SECTOR_DEG) as usize;
     let mut by_sector: Vec<Vec<f32>> = vec![Vec::new(); sectors];
     for p in pixels {
         by_sector[sector_of(p.phi)].push(p.value);
     }
-    by_sector.iter_mut().map(|v| clipped_mean(v)).collect()
+    for v in &mut by_sector {
+        v.sort_by(f32::total_cmp);
+    }
+    by_sector
+}
+
+/// Background level and noise per sector ([`sector_values`]).
+fn backgrounds(sectors: &mut [Vec<f32>]) -> Vec<(f64, f64)> {
+    sectors.iter_mut().map(|v| clipped_mean(v)).collect()
 }
 
 /// The crossing estimator ([`crossings`]) of one exposure: streaks
@@ -288,6 +296,7 @@ fn crossing_counts(
     shapes: &[BinShape],
     cover: &[f64],
     bin_deg: f64,
+    noise: f64,
 ) -> Vec<crossings::Crossed> {
     let lens = rig.lens();
     let theta: Vec<f64> = shapes
@@ -308,7 +317,7 @@ fn crossing_counts(
         r_vane_px: rig.vane_radius_px(),
         bin_deg,
         theta_out_im: &theta,
-        noise: crossings::pixel_noise(image),
+        noise,
     };
     crossings::crossings(image, &g)
 }
@@ -341,7 +350,10 @@ pub fn angular_flow(
         ));
     };
     let pixels = ring_pixels(image, rig, &frame);
-    let background = backgrounds(&pixels);
+    let noise = crossings::pixel_noise(image);
+    let mut sectors = sector_values(&pixels);
+    let between = streak_light::between_streaks(&sectors, noise);
+    let background = backgrounds(&mut sectors);
 
     // Each pixel's excess light, mapped to its streak's vane angle.
     let r_v = rig.vane_radius_px();
@@ -354,7 +366,6 @@ pub fn angular_flow(
         ((world / bin_deg) as usize).min(n - 1)
     };
     let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
-    let between = streak_light::between_streaks(&pixels, crossings::pixel_noise(image));
     let mut light = vec![0.0; n];
     let mut streak = vec![0.0; n];
     let mut variance = vec![0.0; n];
@@ -388,7 +399,7 @@ pub fn angular_flow(
             };
         }
     }
-    let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg);
+    let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg, noise);
     let isolated = streak_light::isolated_brightness(image, rig, &frame, trajectories, bin_deg);
     let mut table = FlowTable::from_light(bin_deg, [light, cover], crossed, trajectories);
     for ((bin, s), (lines, sum)) in table.bins.iter_mut().zip(streak).zip(isolated) {

@@ -360,6 +360,19 @@ fn throw_to_trays(s: &Scenario, seed: u64) -> Result<(), String> {
     Ok(())
 }
 
+/// Where a camera `iso` (camera from disc) records disc point `p`.
+fn project(
+    lens: &model::camera::Lens,
+    iso: &nalgebra::Isometry3<f64>,
+    p: nalgebra::Point3<f64>,
+) -> model::camera::RawPixel {
+    let c = iso * p;
+    lens.raw_from_normalized(model::camera::Normalized(nalgebra::Point2::new(
+        c.x / c.z,
+        c.y / c.z,
+    )))
+}
+
 /// A points CSV of the marks a tilted camera 1 m above the disc sees.
 fn points_csv(rng: &mut Rng) -> Result<String, String> {
     use nalgebra::Point3;
@@ -376,11 +389,7 @@ fn points_csv(rng: &mut Rng) -> Result<String, String> {
             0.5 * a.sin(),
             if k % 3 == 0 { 0.05 } else { 0.0 },
         );
-        let c = iso * p;
-        let raw = lens.raw_from_normalized(model::camera::Normalized(nalgebra::Point2::new(
-            c.x / c.z,
-            c.y / c.z,
-        )));
+        let raw = project(&lens, &iso, p);
         out.push_str(&format!(
             "{},{},{},{:.3},{:.3}\n",
             p.x, p.y, p.z, raw.0.x, raw.0.y
@@ -395,7 +404,7 @@ fn points_csv(rng: &mut Rng) -> Result<String, String> {
 /// error with a message, never a panic or a non-finite fit.
 fn pose_random(rng: &mut Rng) -> Result<bool, String> {
     use model::pose::Pose;
-    use nalgebra::{Point3, Vector3};
+    use nalgebra::Point3;
     let rig = Rig::from_toml_str(EXAMPLE_RIG).map_err(|e| format!("the example rig: {e}"))?;
     let lens = rig.lens();
     let centre = Point3::new(
@@ -422,10 +431,7 @@ fn pose_random(rng: &mut Rng) -> Result<bool, String> {
                 };
                 Point3::new(rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), z)
             };
-            let c = iso * p;
-            let n = Vector3::new(c.x / c.z, c.y / c.z, 1.0);
-            let raw = lens
-                .raw_from_normalized(model::camera::Normalized(nalgebra::Point2::new(n.x, n.y)));
+            let raw = project(&lens, &iso, p);
             let noise = rng.uniform(0.0, 2.0);
             pipeline::pose::Mark::new(
                 p.x,

@@ -213,8 +213,7 @@ pub fn flat_disc_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, 
     let mut images = 1;
     let mut run = validate_scenario(&s, &opts(images), &|_| {})?;
     while ok_pairs(&run.report) < 60 && images < 8 {
-        let fewest = ok_pairs(&run.report).min(run.report.matched).max(1);
-        images = (images * 60 / fewest + 1).clamp(images + 1, 8);
+        images = (images * 60 / ok_pairs(&run.report).max(1) + 1).clamp(images + 1, 8);
         run = validate_scenario(&s, &opts(images), &|_| {})?;
     }
     let r = &run.report;

@@ -45,8 +45,16 @@ pub const HIGH_SIGMA: f64 = 20.0;
 pub const LOW_SIGMA: f64 = 10.0;
 /// The background is this quantile of an arc's samples, plus
 /// `BACKGROUND_Z` noise standard deviations (the quantile of pure noise).
-pub(super) const BACKGROUND_QUANTILE: f64 = 0.1;
-pub(super) const BACKGROUND_Z: f64 = 1.2816;
+const BACKGROUND_QUANTILE: f64 = 0.1;
+const BACKGROUND_Z: f64 = 1.2816;
+
+/// The background between the streaks from `sorted` values (ascending,
+/// not empty) whose noise has standard deviation `sigma`: their
+/// [`BACKGROUND_QUANTILE`] plus [`BACKGROUND_Z`] σ.
+pub(super) fn between_streaks_level(sorted: &[f64], sigma: f64) -> f64 {
+    let k = ((sorted.len() as f64 * BACKGROUND_QUANTILE) as usize).min(sorted.len() - 1);
+    sorted[k] + BACKGROUND_Z * sigma
+}
 /// The lit fraction is taken as at most this: past it the count of a
 /// nearly all-lit arc is noise (1 / (1 − f) ≥ 20).
 const MAX_LIT: f64 = 0.95;
@@ -180,7 +188,7 @@ fn circle(image: &GrayImage, g: &Geometry, r: f64) -> Vec<Tally> {
                 return f64::NAN;
             }
             pool.sort_by(f64::total_cmp);
-            pool[(pool.len() as f64 * BACKGROUND_QUANTILE) as usize] + BACKGROUND_Z * sigma
+            between_streaks_level(&pool, sigma)
         })
         .collect();
     // The runs: maximal stretches of lit samples holding a high one, each

@@ -28,8 +28,7 @@ use model::frame::DiscFrame;
 use model::rig::Rig;
 use nalgebra::{Point2, Vector2};
 
-use super::crossings::{self, BACKGROUND_QUANTILE, BACKGROUND_Z};
-use super::{RingPixel, bin_count, sector_of};
+use super::{bin_count, crossings};
 use crate::gray::GrayImage;
 use crate::output::Trajectory;
 
@@ -77,26 +76,21 @@ pub fn cross_integral(cut: &[f64]) -> f64 {
         .sum()
 }
 
-/// Per sector of frame polar angle, the background between the streaks:
+/// Per sector of frame polar angle (its values ascending), the background
+/// between the streaks:
 /// the crossing estimator's, a low quantile of the sector's pixels plus the
 /// same quantile of pure noise (below a tenth of the pixels lie between
 /// streaks only where the lit fraction passes 0.9, which the paper's field
 /// case never nears).
-pub(super) fn between_streaks(pixels: &[RingPixel], noise: f64) -> Vec<f64> {
-    let sectors = (360.0 / super::BACKGROUND_SECTOR_DEG) as usize;
-    let mut by_sector: Vec<Vec<f32>> = vec![Vec::new(); sectors];
-    for p in pixels {
-        by_sector[sector_of(p.phi)].push(p.value);
-    }
-    by_sector
-        .iter_mut()
+pub(super) fn between_streaks(sectors: &[Vec<f32>], noise: f64) -> Vec<f64> {
+    sectors
+        .iter()
         .map(|v| {
             if v.is_empty() {
                 return 0.0;
             }
-            v.sort_by(f32::total_cmp);
-            let k = ((v.len() as f64 * BACKGROUND_QUANTILE) as usize).min(v.len() - 1);
-            v[k] as f64 + BACKGROUND_Z * noise
+            let sorted: Vec<f64> = v.iter().map(|&x| x as f64).collect();
+            crossings::between_streaks_level(&sorted, noise)
         })
         .collect()
 }
