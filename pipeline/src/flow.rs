@@ -68,6 +68,10 @@ pub struct FlowBin {
     /// `None` without one).
     pub isolated_lines: usize,
     pub isolated_brightness: Option<f64>,
+    /// Each of those lines' brightness, ascending (what the streak-light
+    /// estimator pools; `isolated_lines` copies of the mean for a flow.csv
+    /// written before the column).
+    pub isolated_values: Vec<f64>,
     /// `light` over the table's total (0 for negative light).
     pub mass_share: f64,
     /// Measured lines in the bin, and their means (`None` without lines).
@@ -402,12 +406,21 @@ pub fn angular_flow(
     let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg, noise);
     let isolated = streak_light::isolated_brightness(image, rig, &frame, trajectories, bin_deg);
     let mut table = FlowTable::from_light(bin_deg, [light, cover], crossed, trajectories);
-    for ((bin, s), (lines, sum)) in table.bins.iter_mut().zip(streak).zip(isolated) {
+    for ((bin, s), values) in table.bins.iter_mut().zip(streak).zip(isolated) {
         bin.streak_light = s;
-        bin.isolated_lines = lines;
-        bin.isolated_brightness = (lines > 0).then(|| sum / lines as f64);
+        bin.set_isolated(values);
     }
     Ok(table)
+}
+
+impl FlowBin {
+    /// Sets the isolated lines' brightness values (ascending), their count
+    /// and their mean.
+    fn set_isolated(&mut self, values: Vec<f64>) {
+        self.isolated_lines = values.len();
+        self.isolated_brightness = model::stats::mean(&values);
+        self.isolated_values = values;
+    }
 }
 
 impl FlowTable {
@@ -442,6 +455,7 @@ impl FlowTable {
                     streak_light: 0.0,
                     isolated_lines: 0,
                     isolated_brightness: None,
+                    isolated_values: Vec::new(),
                     mass_share: 0.0,
                     lines: sel.len(),
                     mean_speed: mean(|t| t.speed),
@@ -485,13 +499,12 @@ impl FlowTable {
             bin.crossings = all.clone().map(|x| x.crossings).sum();
             bin.ring_samples = all.clone().map(|x| x.ring_samples).sum();
             bin.streak_light = all.clone().map(|x| x.streak_light).sum();
-            bin.isolated_lines = all.clone().map(|x| x.isolated_lines).sum();
-            bin.isolated_brightness = (bin.isolated_lines > 0).then(|| {
-                all.clone()
-                    .filter_map(|x| x.isolated_brightness.map(|m| m * x.isolated_lines as f64))
-                    .sum::<f64>()
-                    / bin.isolated_lines as f64
-            });
+            let mut values: Vec<f64> = all
+                .clone()
+                .flat_map(|x| x.isolated_values.iter().copied())
+                .collect();
+            values.sort_by(f64::total_cmp);
+            bin.set_isolated(values);
             bin.lit_fraction = if bin.ring_samples > 0.0 {
                 all.clone()
                     .map(|x| x.lit_fraction * x.ring_samples)
@@ -551,10 +564,10 @@ impl FlowTable {
     /// its streak light over the mean brightness of the isolated lines
     /// near it.
     pub fn streak_light_shares(&self) -> Vec<f64> {
-        let bins: Vec<(f64, usize, Option<f64>)> = self
+        let bins: Vec<(f64, &[f64])> = self
             .bins
             .iter()
-            .map(|b| (b.streak_light, b.isolated_lines, b.isolated_brightness))
+            .map(|b| (b.streak_light, b.isolated_values.as_slice()))
             .collect();
         streak_light::shares(&bins)
     }
@@ -614,9 +627,17 @@ impl FlowTable {
         }
         s.push_str(
             "light,coverage,crossings,lit_fraction,ring_samples,streak_light,isolated_lines,\
-             isolated_brightness,lines,mean_speed_m_s,mean_theta_out_deg,mean_omega_out_deg\n",
+             isolated_brightness,isolated_brightness_values,lines,mean_speed_m_s,\
+             mean_theta_out_deg,mean_omega_out_deg\n",
         );
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
+        // Space-separated: the cell stays one CSV field.
+        let values = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.9e}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
         for b in &self.bins {
             s.push_str(&format!(
                 "{},{},{:.9},",
@@ -626,7 +647,7 @@ impl FlowTable {
                 s.push_str(&format!("{:.9},", b.mass_share * m));
             }
             s.push_str(&format!(
-                "{:.6e},{:.4},{:.4},{:.6},{},{:.6e},{},{},{},{},{},{}\n",
+                "{:.6e},{:.4},{:.4},{:.6},{},{:.6e},{},{},{},{},{},{},{}\n",
                 b.light,
                 b.coverage,
                 b.crossings,
@@ -635,6 +656,7 @@ impl FlowTable {
                 b.streak_light,
                 b.isolated_lines,
                 opt(b.isolated_brightness),
+                values(&b.isolated_values),
                 b.lines,
                 opt(b.mean_speed),
                 opt(b.mean_theta_out_deg),
@@ -678,10 +700,11 @@ impl FlowTable {
         );
         let crossed = col("crossings");
         let (lit_col, samples_col) = (col("lit_fraction"), col("ring_samples"));
-        let (streak_col, iso_col, bright_col) = (
+        let (streak_col, iso_col, bright_col, values_col) = (
             col("streak_light"),
             col("isolated_lines"),
             col("isolated_brightness"),
+            col("isolated_brightness_values"),
         );
         let mut bins = Vec::new();
         for (k, line) in lines.enumerate() {
@@ -697,6 +720,16 @@ impl FlowTable {
                     num(i).map(Some)
                 }
             };
+            let isolated_lines = iso_col
+                .map(|i| f[i].parse().map_err(|_| bad(k + 2, f[i])))
+                .transpose()?
+                .unwrap_or(0);
+            let isolated_brightness = bright_col.map(opt).transpose()?.flatten();
+            let isolated_values = match values_col {
+                Some(i) => isolated_values(f[i], isolated_lines).map_err(|w| bad(k + 2, &w))?,
+                // Before the column: the mean for each line.
+                None => vec![isolated_brightness.unwrap_or(0.0); isolated_lines],
+            };
             bins.push(FlowBin {
                 theta_vane_lo_deg: num(lo)?,
                 theta_vane_hi_deg: num(hi)?,
@@ -706,11 +739,9 @@ impl FlowTable {
                 lit_fraction: lit_col.map(num).transpose()?.unwrap_or(0.0),
                 ring_samples: samples_col.map(num).transpose()?.unwrap_or(0.0),
                 streak_light: streak_col.map(num).transpose()?.unwrap_or(0.0),
-                isolated_lines: iso_col
-                    .map(|i| f[i].parse().map_err(|_| bad(k + 2, f[i])))
-                    .transpose()?
-                    .unwrap_or(0),
-                isolated_brightness: bright_col.map(opt).transpose()?.flatten(),
+                isolated_lines,
+                isolated_brightness,
+                isolated_values,
                 mass_share: 0.0,
                 lines: f[count].parse().map_err(|_| bad(k + 2, f[count]))?,
                 mean_speed: opt(sp)?,
@@ -724,6 +755,28 @@ impl FlowTable {
         t.normalise();
         Ok(t)
     }
+}
+
+/// A flow.csv `isolated_brightness_values` cell: `count` finite numbers
+/// separated by spaces, ascending; the offending text otherwise.
+fn isolated_values(cell: &str, count: usize) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = cell
+        .split_whitespace()
+        .map(|x| match x.parse::<f64>() {
+            Ok(y) if y.is_finite() => Ok(y),
+            _ => Err(format!("isolated_brightness_values {x}")),
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() != count {
+        return Err(format!(
+            "isolated_brightness_values holds {} values, isolated_lines {count}",
+            v.len()
+        ));
+    }
+    if v.windows(2).any(|w| w[0] > w[1]) {
+        return Err("isolated_brightness_values not ascending".into());
+    }
+    Ok(v)
 }
 
 /// The count-based estimator: each bin's share of the resolved lines.

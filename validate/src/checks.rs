@@ -432,9 +432,10 @@ pub fn spread_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Err
         [0.995, 0.5, 0.5],
     );
     add("from 8 images", b.from_images.as_ref(), [0.97, 1.5, 0.5]);
-    // The same exposures measured perfectly: every detectable streak
-    // counted at its true outlet state. What no count of their lines can
-    // beat (their granules, in bursts of one vane passage).
+    // The same exposures measured perfectly: every granule crossing the
+    // ring counted (its share of the ring's width), the detectable
+    // streaks at their true outlet states. What no estimator of the
+    // ring's light can beat: the few hundred granules each ring holds.
     let floor = b
         .from_detectable_streaks
         .as_ref()
@@ -446,7 +447,7 @@ pub fn spread_check(progress: &(dyn Fn(&str) + Sync)) -> Result<CheckOutput, Err
         1.5,
         0.3,
         "pts",
-        "the floor of any line count on these exposures".into(),
+        "every granule the ring holds, at its true state: the floor of these exposures".into(),
     ));
     Ok((rows, vec![("paper-concave-field".into(), run)]))
 }

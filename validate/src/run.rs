@@ -450,6 +450,10 @@ struct Gathered {
     /// perfect measurement of the exposures would give the spread
     /// prediction (its sampling floor).
     detectable_outlets: Vec<MeasuredOutlet>,
+    /// Every granule streak's true vane angle and its share of the ring's
+    /// width crossed during the exposure
+    /// ([`crate::spread::ring_share`]): what the ring's light holds.
+    ring_weights: Vec<(f64, f64)>,
 }
 
 /// What strict scoring gathers over the exposures.
@@ -656,6 +660,7 @@ pub fn validate_scenario_with_rig(
     }
     let first = gathered.first.take();
     spread_inputs.detectable = std::mem::take(&mut gathered.detectable_outlets);
+    spread_inputs.ring = std::mem::take(&mut gathered.ring_weights);
     let mut report = gathered.into_report(kind_name(s.kind), opts.images);
     let spread = crate::spread::spread_run(s, &rig, &spread_inputs)?;
     report.spread = spread.as_ref().map(|r| r.block.clone());
@@ -725,6 +730,20 @@ impl Gathered {
         matching: &MatchOptions,
     ) {
         let items = truth_items(&x.exposure, &frame.plane);
+        self.ring_weights.extend(
+            items
+                .iter()
+                .filter(|i| i.velocity.is_some())
+                .filter_map(|i| {
+                    let w = crate::spread::ring_share(
+                        i.segment.a,
+                        i.segment.b,
+                        frame.center,
+                        frame.ring,
+                    );
+                    (w > 0.0).then_some((i.theta_vane_deg, w))
+                }),
+        );
         let streaks: Vec<Segment> = items.iter().map(|i| i.segment).collect();
         let mt = match_lines(
             &frame.measured_segments(&measured.m),

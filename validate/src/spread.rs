@@ -7,15 +7,17 @@
 //! are both scored against the simulated tray test of the same scenario
 //! (`sim::field::throw` binned by [`disc_pattern`], exactly as
 //! `spreadcam trays` bins it); so is a third, from a perfect measurement
-//! of the same exposures (their detectable streaks at their true outlet
-//! states, [`ImageInputs::predict_detectable`]): the floor the exposures
-//! themselves set.
+//! of the same exposures (every granule the ring's light holds, counted
+//! by its share of the ring's width, and the detectable streaks at their
+//! true outlet states, [`ImageInputs::predict_detectable`]): the floor the
+//! exposures themselves set.
 //!
 //! - [`scenario_config`]: the scenario → the `spread::config::Resolved` an
 //!   operator of that run would write (material with its overrides, mass
 //!   flow per disc, `[field]`, `[trays]`, widths 12 to 36 m by 0.5 m).
 //! - [`ImageInputs`]: what each measured exposure gives the prediction
-//!   (and its detectable streaks, for the floor); [`count_shares`].
+//!   (and its detectable streaks and ring crossings, for the floor);
+//!   [`ring_share`], [`ring_shares`], [`count_shares`].
 //! - [`score`] → [`PatternScore`]: pattern correlation, normalised RMS
 //!   difference, ΔCV per width and mode, working widths and intervals.
 //! - [`spread_run`] → [`SpreadRun`]: the three patterns and the
@@ -27,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use model::field::Disc;
 use model::rig::Rig;
+use nalgebra::Point2;
 use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
 use pipeline::{GrayImage, Trajectory};
 use sim::field::{GROUND_STEP_S, Throw, outlet_states, throw};
@@ -140,6 +143,10 @@ pub struct ImageInputs {
     /// inside the ring, validate's own definition), with its true outlet
     /// state.
     pub detectable: Vec<MeasuredOutlet>,
+    /// Every granule streak crossing the ring: its true vane angle and its
+    /// share of the ring's width crossed during the exposure
+    /// ([`ring_share`]).
+    pub ring: Vec<(f64, f64)>,
 }
 
 impl ImageInputs {
@@ -180,13 +187,19 @@ impl ImageInputs {
     }
 
     /// The prediction a perfect measurement of these exposures would make:
-    /// every detectable streak, at its true outlet state, counted into the
-    /// 5° bins of the flow table ([`count_shares`]) and carried by
+    /// the angular flow the ring's light holds, every granule counted by
+    /// its share of the ring's width crossed ([`ring_shares`]; by count of
+    /// the detectable streaks without ring crossings), carried by the
+    /// detectable streaks at their true outlet states through
     /// `smooth_outlets` and `predict` exactly as the measured lines are.
-    /// What it misses is the exposures' own sampling: the granules they
-    /// happen to hold, in bursts of one vane passage.
+    /// What it misses is the exposures' own sampling: the few hundred
+    /// granules each one's ring holds.
     pub fn predict_detectable(&self, cfg: &Resolved, rig: &Rig) -> Option<Prediction> {
-        let shares = count_shares(&self.detectable, DEFAULT_FLOW_BIN_DEG);
+        let shares = if self.ring.is_empty() {
+            count_shares(&self.detectable, DEFAULT_FLOW_BIN_DEG)
+        } else {
+            ring_shares(&self.ring, DEFAULT_FLOW_BIN_DEG)
+        };
         let (states, _) = smooth_outlets(
             &self.detectable,
             &shares,
@@ -195,6 +208,55 @@ impl ImageInputs {
         );
         (!states.is_empty()).then(|| predict(&states, cfg))
     }
+}
+
+/// The share of the ring `(inner, outer)` (radii about `centre`) that the
+/// segment `a`–`b` crosses radially: the radii it covers inside the ring
+/// over the ring's width. 1 for a streak crossing the whole ring, the
+/// fraction of the width for one starting or ending inside it. The
+/// distance to the centre falls then rises along a segment, so it is
+/// split at the point nearest the centre into two monotone pieces.
+pub fn ring_share(
+    a: Point2<f64>,
+    b: Point2<f64>,
+    centre: Point2<f64>,
+    (r0, r1): (f64, f64),
+) -> f64 {
+    let d = b - a;
+    let len2 = d.norm_squared();
+    let s = if len2 > 0.0 {
+        ((centre - a).dot(&d) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let near = a + d * s;
+    let inside = |p: Point2<f64>, q: Point2<f64>| {
+        let (x, y) = ((p - centre).norm(), (q - centre).norm());
+        (x.max(y).min(r1) - x.min(y).max(r0)).max(0.0)
+    };
+    if r1 <= r0 {
+        return 0.0;
+    }
+    (inside(a, near) + inside(near, b)) / (r1 - r0)
+}
+
+/// Bins of `bin_deg` around the circle, each with its share of the
+/// weights of `(vane angle in degrees, weight)` pairs.
+pub fn ring_shares(weights: &[(f64, f64)], bin_deg: f64) -> Vec<FlowShare> {
+    let n = (360.0 / bin_deg).round() as usize;
+    let mut w = vec![0.0; n];
+    for &(theta, x) in weights {
+        let i = (theta.rem_euclid(360.0) / bin_deg) as usize;
+        w[i.min(n - 1)] += x;
+    }
+    let total: f64 = w.iter().sum();
+    (0..n)
+        .map(|i| FlowShare {
+            theta_vane_lo_deg: i as f64 * bin_deg,
+            theta_vane_hi_deg: (i + 1) as f64 * bin_deg,
+            mass_share: if total > 0.0 { w[i] / total } else { 0.0 },
+        })
+        .collect()
 }
 
 /// Bins of `bin_deg` around the circle, each with its share of `outlets`
@@ -361,7 +423,8 @@ pub struct SpreadBlock {
     /// Why there is no prediction from images.
     pub from_images_error: Option<String>,
     /// The prediction a perfect measurement of the same exposures would
-    /// make: every detectable streak at its true outlet state
+    /// make: the angular flow of every granule the ring holds, carried by
+    /// the detectable streaks at their true outlet states
     /// ([`ImageInputs::predict_detectable`]), the floor of the images'
     /// figures set by the granules the exposures hold.
     #[serde(default)]

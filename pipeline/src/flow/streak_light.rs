@@ -12,8 +12,16 @@
 //! same exposures: the integral of the line's cross-profile above its own
 //! local baseline, times its horizontal speed (the light estimator's
 //! weight), its median over the line's steps through the ring. Bins hold
-//! few isolated lines, so the brightness of a bin is the mean of the
-//! isolated lines within [`POOL_BINS`] bins of it.
+//! few isolated lines, so the brightness of a bin is taken over the
+//! isolated lines within [`POOL_BINS`] bins of it: their mean with the
+//! brightest and the dimmest [`TRIM_SHARE`] left out. Why trimmed: an
+//! "isolated" line in the crowded middle of the flow is now and then two
+//! coincident streaks fitted as one, twice as bright, and a line clipped
+//! by the ring's edge or a gap is dimmer; one such line among the dozen
+//! of an 8-exposure pool moves the plain mean by a tenth. Any statistic
+//! that is the same function of the brightness distribution in every bin
+//! keeps the shares unbiased (the shares are ratios), so trimming costs
+//! nothing where the granules' sizes do not vary with the vane angle.
 //!
 //! The light here is taken over the background *between* the streaks (a
 //! low quantile of each sector's pixels, plus the quantile of pure noise),
@@ -32,12 +40,19 @@ use super::{bin_count, crossings};
 use crate::gray::GrayImage;
 use crate::output::Trajectory;
 
-/// A bin's streak brightness is the mean over the isolated lines within
+/// A bin's streak brightness is taken over the isolated lines within
 /// this many bins of it (±20° at 5° bins): a bin holds a handful of them
 /// per exposure, and the brightness varies smoothly with the vane angle.
 pub const POOL_BINS: usize = 4;
 /// Fewest isolated lines in the pool for a bin to hold an estimate.
 pub const MIN_POOLED_LINES: usize = 3;
+/// Share of a pool's isolated lines left out at each end (the brightest,
+/// the dimmest) of its brightness mean. On the paper's field case the
+/// plain mean gave max |ΔCV| 2.77 points at 64 exposures, 2.87 and 4.14
+/// over the two halves; a tenth trimmed each side 1.26, 2.31 and 3.88
+/// (and the same 6.3 on average over eight sets of 8 exposures, where the
+/// granules the ring holds set the error).
+pub const TRIM_SHARE: f64 = 0.1;
 /// A line's cross-profile: the integral over ±[`PROFILE_HALF_PX`], its
 /// baseline the lower of the medians of its two sides from
 /// [`BASELINE_PX`] out to [`BASELINE_PX`]` + 3`, sampled every
@@ -142,50 +157,59 @@ pub(super) fn line_brightness(
     Some(*m * t.v_r.hypot(t.v_t))
 }
 
-/// Per bin, the isolated lines (no other line in their strip) with a
-/// brightness, and the sum of their brightness.
+/// Per bin, the brightness of each isolated line (no other line in its
+/// strip) that has one, ascending.
 pub(super) fn isolated_brightness(
     image: &GrayImage,
     rig: &Rig,
     frame: &DiscFrame,
     trajectories: &[Trajectory],
     bin_deg: f64,
-) -> Vec<(usize, f64)> {
+) -> Vec<Vec<f64>> {
     let n = bin_count(bin_deg);
-    let mut out = vec![(0, 0.0); n];
+    let mut out = vec![Vec::new(); n];
     for t in trajectories.iter().filter(|t| t.overlap == 0) {
         if let Some(b) = line_brightness(image, rig, frame, t) {
             let bin = ((t.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize).min(n - 1);
-            out[bin].0 += 1;
-            out[bin].1 += b;
+            out[bin].push(b);
         }
+    }
+    for v in &mut out {
+        v.sort_by(f64::total_cmp);
     }
     out
 }
 
-/// Each bin's share of the streaks: its streak light over the mean
-/// brightness of the isolated lines within [`POOL_BINS`] bins (around the
-/// circle), 0 with fewer than [`MIN_POOLED_LINES`] of them or no light;
-/// normalised. `(light, isolated lines, their mean brightness)` per bin.
-pub fn shares(bins: &[(f64, usize, Option<f64>)]) -> Vec<f64> {
+/// The mean of `sorted` (ascending) without its lowest and highest
+/// [`TRIM_SHARE`]: ⌊n · TRIM_SHARE⌋ values off each end.
+pub fn trimmed_mean(sorted: &[f64]) -> Option<f64> {
+    let cut = (sorted.len() as f64 * TRIM_SHARE) as usize;
+    let kept = sorted.get(cut..sorted.len() - cut)?;
+    (!kept.is_empty()).then(|| kept.iter().sum::<f64>() / kept.len() as f64)
+}
+
+/// Each bin's share of the streaks: its streak light over the trimmed mean
+/// brightness ([`trimmed_mean`]) of the isolated lines within
+/// [`POOL_BINS`] bins (around the circle), 0 with fewer than
+/// [`MIN_POOLED_LINES`] of them or no light; normalised. Per bin: its
+/// light and its isolated lines' brightness.
+pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
     let n = bins.len();
     // Never a bin twice in its own pool, however few the bins.
     let k = POOL_BINS.min(n.saturating_sub(1) / 2);
     let raw: Vec<f64> = (0..n)
         .map(|b| {
-            let (mut lines, mut sum) = (0usize, 0.0);
-            for d in 0..=2 * k {
-                let (_, c, mean) = bins[(b + n + d - k) % n];
-                if let Some(m) = mean {
-                    lines += c;
-                    sum += m * c as f64;
-                }
-            }
             let light = bins[b].0;
-            if lines >= MIN_POOLED_LINES && sum > 0.0 && light > 0.0 {
-                light / (sum / lines as f64)
-            } else {
-                0.0
+            let mut pool: Vec<f64> = (0..=2 * k)
+                .flat_map(|d| bins[(b + n + d - k) % n].1.iter().copied())
+                .collect();
+            if light <= 0.0 || pool.len() < MIN_POOLED_LINES {
+                return 0.0;
+            }
+            pool.sort_by(f64::total_cmp);
+            match trimmed_mean(&pool) {
+                Some(m) if m > 0.0 => light / m,
+                _ => 0.0,
             }
         })
         .collect();

@@ -161,10 +161,10 @@ fn csv_round_trip_and_combination() {
         &[],
     );
     let mut a = a;
-    (a.bins[1].streak_light, a.bins[1].isolated_lines) = (2.5, 3);
-    a.bins[1].isolated_brightness = Some(4.0);
-    (b.bins[1].streak_light, b.bins[1].isolated_lines) = (0.5, 1);
-    b.bins[1].isolated_brightness = Some(8.0);
+    a.bins[1].streak_light = 2.5;
+    a.bins[1].set_isolated(vec![3.0, 4.0, 5.0]);
+    b.bins[1].streak_light = 0.5;
+    b.bins[1].set_isolated(vec![8.0]);
     assert_eq!(a.bins[1].mass_share, 0.75);
     let back = FlowTable::from_csv(&a.to_csv(Some(2.0))).unwrap();
     assert_eq!(back.bins.len(), 4);
@@ -177,18 +177,50 @@ fn csv_round_trip_and_combination() {
         (2.5, 3)
     );
     assert_eq!(back.bins[1].isolated_brightness, Some(4.0));
+    assert_eq!(back.bins[1].isolated_values, vec![3.0, 4.0, 5.0]);
     assert_eq!(back.bins[0].isolated_brightness, None);
+    assert!(back.bins[0].isolated_values.is_empty());
     // Light adds: 1, 4, 0, −1 → shares 1/5, 4/5 (negative light is no flow).
     let c = FlowTable::combine(&[a.clone(), b]).unwrap();
     assert_eq!(c.bins[0].mass_share, 0.2);
     assert_eq!(c.bins[1].mass_share, 0.8);
     assert_eq!(c.bins[3].mass_share, 0.0);
-    // Streak light and isolated lines add; their brightness is the mean
-    // over the lines: (3 · 4 + 1 · 8) / 4.
+    // Streak light and isolated lines add; their brightness values are
+    // merged in order and their mean is over the lines: (3 · 4 + 1 · 8) / 4.
     assert_eq!((c.bins[1].streak_light, c.bins[1].isolated_lines), (3.0, 4));
     assert_eq!(c.bins[1].isolated_brightness, Some(5.0));
+    assert_eq!(c.bins[1].isolated_values, vec![3.0, 4.0, 5.0, 8.0]);
     // Crossings add too: 3, 1 → 3/4, 1/4.
     assert_eq!(c.crossing_shares(), vec![0.75, 0.25, 0.0, 0.0]);
+    // A flow.csv from before the values column holds the mean once per
+    // isolated line; a bad cell is an error naming the column.
+    let csv = a.to_csv(None);
+    let drop_col = |text: &str, col: usize| {
+        text.lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                f.remove(col);
+                f.join(",") + "\n"
+            })
+            .collect::<String>()
+    };
+    let col = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "isolated_brightness_values")
+        .unwrap();
+    let old = FlowTable::from_csv(&drop_col(&csv, col)).unwrap();
+    assert_eq!(old.bins[1].isolated_values, vec![4.0; 3]);
+    for (cell, why) in [
+        ("3 x 5", "isolated_brightness_values x"),
+        ("3 4", "holds 2 values"),
+    ] {
+        let bad = csv.replacen("3.000000000e0 4.000000000e0 5.000000000e0", cell, 1);
+        let e = FlowTable::from_csv(&bad).unwrap_err().to_string();
+        assert!(e.contains("flow.csv line 3") && e.contains(why), "{e}");
+    }
     // A flow.csv from before the crossings column reads with none.
     let old = a
         .to_csv(None)
@@ -391,29 +423,68 @@ fn streak_light_shares_of_a_literal_table() {
     // 10 streaks), 100 in bin 40 (3 of brightness 20: 5 streaks), 50 in
     // bin 12 (no line of its own; bin 10's, two bins away, are pooled:
     // 5 streaks), 80 in bin 60 (no isolated line within 4 bins: none).
-    let mut bins = vec![(0.0, 0, None); 72];
-    bins[10] = (100.0, 3, Some(10.0));
-    bins[12] = (50.0, 0, None);
-    bins[40] = (100.0, 3, Some(20.0));
-    bins[60] = (80.0, 0, None);
-    bins[66] = (0.0, 5, Some(7.0));
-    let s = streak_light::shares(&bins);
+    let mut light = vec![0.0; 72];
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); 72];
+    (light[10], values[10]) = (100.0, vec![10.0; 3]);
+    light[12] = 50.0;
+    (light[40], values[40]) = (100.0, vec![20.0; 3]);
+    light[60] = 80.0;
+    values[66] = vec![7.0; 5];
+    let shares = |light: &[f64], values: &[Vec<f64>]| {
+        let bins: Vec<(f64, &[f64])> = light
+            .iter()
+            .zip(values)
+            .map(|(l, v)| (*l, v.as_slice()))
+            .collect();
+        streak_light::shares(&bins)
+    };
+    let s = shares(&light, &values);
     let want = [(10, 0.5), (12, 0.25), (40, 0.25), (60, 0.0)];
     for (b, w) in want {
         assert!((s[b] - w).abs() < 1e-12, "bin {b}: {}", s[b]);
     }
     assert!((s.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-    // Pools mix brightness by line count: bin 14 sees bins 10 (3 × 10)
-    // and 18 (1 × 50): mean 20.
-    bins[14] = (40.0, 0, None);
-    bins[18] = (0.0, 1, Some(50.0));
-    let s = streak_light::shares(&bins);
+    // Pools mix the lines, whatever their bin: bin 14 sees bins 10
+    // (10, 10, 10) and 18 (50): four lines, none trimmed, mean 20.
+    light[14] = 40.0;
+    values[18] = vec![50.0];
+    let s = shares(&light, &values);
     // Bins 10, 12, 14 and 40 now hold 10, 5, 2 and 5 streaks.
     assert!((s[14] - 2.0 / 22.0).abs() < 1e-12, "{}", s[14]);
     assert!((s[10] - 10.0 / 22.0).abs() < 1e-12, "{}", s[10]);
     // Three bins: the pool is the bin and its neighbours, never a bin twice.
-    let s = streak_light::shares(&[(1.0, 3, Some(1.0)), (2.0, 0, None), (0.0, 0, None)]);
+    let s = shares(&[1.0, 2.0, 0.0], &[vec![1.0; 3], vec![], vec![]]);
     assert!((s[0] - 1.0 / 3.0).abs() < 1e-12 && (s[1] - 2.0 / 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_blend_among_the_isolated_lines_is_trimmed_away() {
+    // Two bins 180° apart, each with light 90 and a pool of ten isolated
+    // lines of brightness 9; in bin 0 one of them is two coincident
+    // streaks fitted as one (18). The tenth trimmed off each end drops it
+    // (and one 9): both bins hold 10 streaks, shares ½ and ½; the plain
+    // mean (9.9) would give bin 0 only 10 / 1.1 ≈ 9.09 of them.
+    let mut blend = vec![9.0; 9];
+    blend.push(18.0);
+    let plain = vec![9.0; 10];
+    let mut bins: Vec<(f64, &[f64])> = vec![(0.0, &[]); 72];
+    bins[0] = (90.0, &blend);
+    bins[36] = (90.0, &plain);
+    let s = streak_light::shares(&bins);
+    assert!(
+        (s[0] - 0.5).abs() < 1e-12 && (s[36] - 0.5).abs() < 1e-12,
+        "{} {}",
+        s[0],
+        s[36]
+    );
+    // The trimmed mean itself: ⌊n / 10⌋ off each end.
+    let one_to_ten: Vec<f64> = (1..=10).map(f64::from).collect();
+    assert_eq!(streak_light::trimmed_mean(&one_to_ten), Some(5.5));
+    assert_eq!(streak_light::trimmed_mean(&[1.0, 4.0]), Some(2.5));
+    let nineteen: Vec<f64> = (1..=19).map(f64::from).collect();
+    // 19 values: one off each end, 2..=18, mean 10.
+    assert_eq!(streak_light::trimmed_mean(&nineteen), Some(10.0));
+    assert_eq!(streak_light::trimmed_mean(&[]), None);
 }
 
 #[test]

@@ -159,3 +159,39 @@ fn the_floor_prediction_carries_the_whole_flow() {
     let per_m = p.total.mass_per_metre_kg();
     assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
 }
+
+#[test]
+fn ring_share_is_the_radial_extent_inside_the_ring() {
+    use nalgebra::Point2;
+    let c = Point2::new(100.0, 50.0);
+    let ring = (200.0, 300.0);
+    let at = |r: f64, deg: f64| {
+        let a = deg.to_radians();
+        c + nalgebra::Vector2::new(a.cos(), a.sin()) * r
+    };
+    let share = |a, b| ring_share(a, b, c, ring);
+    // Radial: across the whole ring, from a quarter in, wholly outside.
+    assert!((share(at(150.0, 30.0), at(350.0, 30.0)) - 1.0).abs() < 1e-12);
+    assert!((share(at(225.0, 30.0), at(350.0, 30.0)) - 0.75).abs() < 1e-12);
+    assert!((share(at(350.0, 30.0), at(225.0, 30.0)) - 0.75).abs() < 1e-12);
+    assert_eq!(share(at(310.0, 30.0), at(400.0, 30.0)), 0.0);
+    // A chord 250 px from the centre, ends 400 px out: each half crosses
+    // from 250 to 300, together the ring's whole width.
+    let h = (400.0_f64.powi(2) - 250.0_f64.powi(2)).sqrt();
+    let foot = at(250.0, 0.0);
+    let (a, b) = (
+        foot + nalgebra::Vector2::new(0.0, -h),
+        foot + nalgebra::Vector2::new(0.0, h),
+    );
+    assert!((share(a, b) - 1.0).abs() < 1e-9, "{}", share(a, b));
+    // A point, and a ring of no width, hold nothing.
+    assert_eq!(share(at(250.0, 0.0), at(250.0, 0.0)), 0.0);
+    assert_eq!(
+        ring_share(at(150.0, 0.0), at(350.0, 0.0), c, (250.0, 250.0)),
+        0.0
+    );
+    // Ring shares weigh each bin by its crossings' shares.
+    let s = ring_shares(&[(2.0, 1.0), (3.0, 0.5), (7.0, 0.5), (362.0, 2.0)], 5.0);
+    assert_eq!(s.len(), 72);
+    assert_eq!((s[0].mass_share, s[1].mass_share), (0.875, 0.125));
+}
