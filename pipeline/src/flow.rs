@@ -727,7 +727,16 @@ impl FlowTable {
             let isolated_brightness = bright_col.map(opt).transpose()?.flatten();
             let isolated_values = match values_col {
                 Some(i) => isolated_values(f[i], isolated_lines).map_err(|w| bad(k + 2, &w))?,
-                // Before the column: the mean for each line.
+                // Before the column: the mean for each line (as many as a
+                // bin of one exposure can hold, not what a file claims).
+                None if isolated_lines > MAX_ISOLATED_LINES => {
+                    return Err(model::Error::invalid(
+                        &format!("flow.csv line {} isolated_lines", k + 2),
+                        isolated_lines.to_string(),
+                        format!("0 to {MAX_ISOLATED_LINES}"),
+                    )
+                    .into());
+                }
                 None => vec![isolated_brightness.unwrap_or(0.0); isolated_lines],
             };
             bins.push(FlowBin {
@@ -756,6 +765,10 @@ impl FlowTable {
         Ok(t)
     }
 }
+
+/// Most isolated lines a bin of a flow.csv without
+/// `isolated_brightness_values` may claim (each becomes a value in memory).
+pub const MAX_ISOLATED_LINES: usize = 1_000_000;
 
 /// A flow.csv `isolated_brightness_values` cell: `count` finite numbers
 /// separated by spaces, ascending; the offending text otherwise.

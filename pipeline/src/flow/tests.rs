@@ -213,6 +213,17 @@ fn csv_round_trip_and_combination() {
         .unwrap();
     let old = FlowTable::from_csv(&drop_col(&csv, col)).unwrap();
     assert_eq!(old.bins[1].isolated_values, vec![4.0; 3]);
+    // Such a file claiming more lines than a bin can hold is refused, not
+    // allocated.
+    let mut huge = a.clone();
+    huge.bins[1].isolated_lines = usize::MAX / 2;
+    let e = FlowTable::from_csv(&drop_col(&huge.to_csv(None), col))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("isolated_lines") && e.contains("0 to 1000000"),
+        "{e}"
+    );
     for (cell, why) in [
         ("3 x 5", "isolated_brightness_values x"),
         ("3 4", "holds 2 values"),
