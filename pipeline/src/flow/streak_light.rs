@@ -12,16 +12,25 @@
 //! same exposures: the integral of the line's cross-profile above its own
 //! local baseline, times its horizontal speed (the light estimator's
 //! weight), its median over the line's steps through the ring. Bins hold
-//! few isolated lines, so the brightness of a bin is taken over the
-//! isolated lines within [`POOL_BINS`] bins of it: their mean with the
-//! brightest and the dimmest [`TRIM_SHARE`] left out. Why trimmed: an
-//! "isolated" line in the crowded middle of the flow is now and then two
-//! coincident streaks fitted as one, twice as bright, and a line clipped
-//! by the ring's edge or a gap is dimmer; one such line among the dozen
-//! of an 8-exposure pool moves the plain mean by a tenth. Any statistic
+//! few isolated lines, so the brightness of a bin is read off a line
+//! fitted through the bins within [`POOL_BINS`] of it: each bin's isolated
+//! lines give their mean with the brightest and the dimmest [`TRIM_SHARE`]
+//! left out ([`trimmed_mean`]), weighted by their count, and the fit is
+//! taken at the bin itself ([`pooled_brightness`]).
+//!
+//! Why trimmed: an "isolated" line in the crowded middle of the flow is
+//! now and then two coincident streaks fitted as one, twice as bright, and
+//! a line clipped by the ring's edge or a gap is dimmer. Any statistic
 //! that is the same function of the brightness distribution in every bin
 //! keeps the shares unbiased (the shares are ratios), so trimming costs
 //! nothing where the granules' sizes do not vary with the vane angle.
+//! Why a line and not the pool's mean: at the flow sector's edges the pool
+//! is one-sided (no lines beyond the flow) while the brightness halves
+//! over 20° there, so a mean borrows the middle's brightness and the
+//! edge's share falls (to 0.6–0.85 of the ring's own count at 145–155° on
+//! the paper's field case); a line through the pool follows a gradient to
+//! first order, and in a symmetric pool on a straight gradient it is the
+//! mean.
 //!
 //! The light here is taken over the background *between* the streaks (a
 //! low quantile of each sector's pixels, plus the quantile of pure noise),
@@ -40,19 +49,19 @@ use super::{bin_count, crossings};
 use crate::gray::GrayImage;
 use crate::output::Trajectory;
 
-/// A bin's streak brightness is taken over the isolated lines within
-/// this many bins of it (±20° at 5° bins): a bin holds a handful of them
+/// A bin's streak brightness is fitted over the isolated lines within
+/// this many bins of it (±30° at 5° bins): a bin holds a handful of them
 /// per exposure, and the brightness varies smoothly with the vane angle.
-pub const POOL_BINS: usize = 4;
+pub const POOL_BINS: usize = 6;
 /// Fewest isolated lines in the pool for a bin to hold an estimate.
 pub const MIN_POOLED_LINES: usize = 3;
-/// Share of a pool's isolated lines left out at each end (the brightest,
-/// the dimmest) of its brightness mean. On the paper's field case the
-/// plain mean gave max |ΔCV| 2.77 points at 64 exposures, 2.87 and 4.14
-/// over the two halves; a tenth trimmed each side 1.26, 2.31 and 3.88
-/// (and the same 6.3 on average over eight sets of 8 exposures, where the
-/// granules the ring holds set the error).
+/// Share of a bin's isolated lines left out at each end (the brightest,
+/// the dimmest) of its brightness mean.
 pub const TRIM_SHARE: f64 = 0.1;
+/// The fitted brightness is kept within this factor of the pool's
+/// weighted mean (a guard on the line's extrapolation at a pool's edge).
+pub const MAX_FIT_FACTOR: f64 = 2.0;
+
 /// A line's cross-profile: the integral over ±[`PROFILE_HALF_PX`], its
 /// baseline the lower of the medians of its two sides from
 /// [`BASELINE_PX`] out to [`BASELINE_PX`]` + 3`, sampled every
@@ -188,26 +197,55 @@ pub fn trimmed_mean(sorted: &[f64]) -> Option<f64> {
     (!kept.is_empty()).then(|| kept.iter().sum::<f64>() / kept.len() as f64)
 }
 
-/// Each bin's share of the streaks: its streak light over the trimmed mean
-/// brightness ([`trimmed_mean`]) of the isolated lines within
-/// [`POOL_BINS`] bins (around the circle), 0 with fewer than
-/// [`MIN_POOLED_LINES`] of them or no light; normalised. Per bin: its
-/// light and its isolated lines' brightness.
+/// The brightness of bin `b` of `values` (each bin's isolated lines'
+/// brightness, ascending; around the circle): a straight line in the bin
+/// offset fitted by least squares through the trimmed means
+/// ([`trimmed_mean`]) of the bins within `k` of it, each weighted by its
+/// lines, taken at offset 0 and kept within [`MAX_FIT_FACTOR`] of the
+/// pool's weighted mean; that mean when the pool's lines sit in one bin.
+/// `None` with fewer than [`MIN_POOLED_LINES`] lines in the pool.
+pub fn pooled_brightness(values: &[&[f64]], b: usize, k: usize) -> Option<f64> {
+    let n = values.len();
+    let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for d in 0..=2 * k {
+        let v = values[(b + n + d - k) % n];
+        let Some(y) = trimmed_mean(v) else { continue };
+        let (w, x) = (v.len() as f64, d as f64 - k as f64);
+        sw += w;
+        sx += w * x;
+        sy += w * y;
+        sxx += w * x * x;
+        sxy += w * x * y;
+    }
+    if sw < MIN_POOLED_LINES as f64 {
+        return None;
+    }
+    let mean = sy / sw;
+    let det = sw * sxx - sx * sx;
+    // One bin (det = 0), or all but rounding in one: the mean.
+    if det <= 1e-9 * sw * sw {
+        return Some(mean);
+    }
+    let at_zero = (sxx * sy - sx * sxy) / det;
+    Some(at_zero.clamp(mean / MAX_FIT_FACTOR, mean * MAX_FIT_FACTOR))
+}
+
+/// Each bin's share of the streaks: its streak light over its brightness
+/// ([`pooled_brightness`] within [`POOL_BINS`], fewer for a short table so
+/// that no bin is twice in its own pool), 0 without one or without light;
+/// normalised. Per bin: its light and its isolated lines' brightness
+/// (ascending).
 pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
     let n = bins.len();
-    // Never a bin twice in its own pool, however few the bins.
     let k = POOL_BINS.min(n.saturating_sub(1) / 2);
+    let values: Vec<&[f64]> = bins.iter().map(|b| b.1).collect();
     let raw: Vec<f64> = (0..n)
         .map(|b| {
             let light = bins[b].0;
-            let mut pool: Vec<f64> = (0..=2 * k)
-                .flat_map(|d| bins[(b + n + d - k) % n].1.iter().copied())
-                .collect();
-            if light <= 0.0 || pool.len() < MIN_POOLED_LINES {
+            if light <= 0.0 {
                 return 0.0;
             }
-            pool.sort_by(f64::total_cmp);
-            match trimmed_mean(&pool) {
+            match pooled_brightness(&values, b, k) {
                 Some(m) if m > 0.0 => light / m,
                 _ => 0.0,
             }

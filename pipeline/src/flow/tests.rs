@@ -428,44 +428,77 @@ fn streak_light_counts_granules_whatever_their_brightness() {
     );
 }
 
+fn literal_shares(light: &[f64], values: &[Vec<f64>]) -> Vec<f64> {
+    let bins: Vec<(f64, &[f64])> = light
+        .iter()
+        .zip(values)
+        .map(|(l, v)| (*l, v.as_slice()))
+        .collect();
+    streak_light::shares(&bins)
+}
+
 #[test]
 fn streak_light_shares_of_a_literal_table() {
     // 72 bins; light 100 in bin 10 (3 isolated lines of brightness 10:
     // 10 streaks), 100 in bin 40 (3 of brightness 20: 5 streaks), 50 in
-    // bin 12 (no line of its own; bin 10's, two bins away, are pooled:
-    // 5 streaks), 80 in bin 60 (no isolated line within 4 bins: none).
+    // bin 12 (no line of its own; bin 10's, two bins away, are its pool:
+    // 5 streaks), 80 in bin 60 (no isolated line within 6 bins: none).
     let mut light = vec![0.0; 72];
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); 72];
     (light[10], values[10]) = (100.0, vec![10.0; 3]);
     light[12] = 50.0;
     (light[40], values[40]) = (100.0, vec![20.0; 3]);
     light[60] = 80.0;
-    values[66] = vec![7.0; 5];
-    let shares = |light: &[f64], values: &[Vec<f64>]| {
-        let bins: Vec<(f64, &[f64])> = light
-            .iter()
-            .zip(values)
-            .map(|(l, v)| (*l, v.as_slice()))
-            .collect();
-        streak_light::shares(&bins)
-    };
-    let s = shares(&light, &values);
+    values[67] = vec![7.0; 5];
+    let s = literal_shares(&light, &values);
     let want = [(10, 0.5), (12, 0.25), (40, 0.25), (60, 0.0)];
     for (b, w) in want {
         assert!((s[b] - w).abs() < 1e-12, "bin {b}: {}", s[b]);
     }
     assert!((s.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-    // Pools mix the lines, whatever their bin: bin 14 sees bins 10
-    // (10, 10, 10) and 18 (50): four lines, none trimmed, mean 20.
-    light[14] = 40.0;
-    values[18] = vec![50.0];
-    let s = shares(&light, &values);
-    // Bins 10, 12, 14 and 40 now hold 10, 5, 2 and 5 streaks.
-    assert!((s[14] - 2.0 / 22.0).abs() < 1e-12, "{}", s[14]);
-    assert!((s[10] - 10.0 / 22.0).abs() < 1e-12, "{}", s[10]);
     // Three bins: the pool is the bin and its neighbours, never a bin twice.
-    let s = shares(&[1.0, 2.0, 0.0], &[vec![1.0; 3], vec![], vec![]]);
+    let s = literal_shares(&[1.0, 2.0, 0.0], &[vec![1.0; 3], vec![], vec![]]);
     assert!((s[0] - 1.0 / 3.0).abs() < 1e-12 && (s[1] - 2.0 / 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_one_sided_pool_follows_the_brightness_gradient() {
+    // The edge of a flow sector: bins 20 to 26 hold 3 isolated lines
+    // each, brightness 10 + 2 (b − 20), and the light of 5 streaks each;
+    // bin 19 the light of 5 streaks of brightness 8 and no line. Its pool
+    // (bins 13 to 25) is one-sided: the pool's mean (15) would give it
+    // 40 / 15 = 2.7 streaks, the fitted line gives 8 and 5 streaks, so
+    // all eight bins hold 1/8 of the flow.
+    let mut light = vec![0.0; 72];
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); 72];
+    for b in 20..=26 {
+        let bright = 10.0 + 2.0 * (b - 20) as f64;
+        (light[b], values[b]) = (5.0 * bright, vec![bright; 3]);
+    }
+    light[19] = 40.0;
+    let s = literal_shares(&light, &values);
+    for (b, x) in s.iter().enumerate() {
+        let want = if (19..=26).contains(&b) { 0.125 } else { 0.0 };
+        assert!((x - want).abs() < 1e-12, "bin {b}: {x}");
+    }
+    // Weighted by the bins' line counts: bins 30 (one line of 10), 31
+    // (one of 14) and 32 (two of 14), read at bin 31: Σw 4, Σwx 1, Σwy 52,
+    // Σwx² 3, Σwxy 18, so (3 · 52 − 1 · 18) / (4 · 3 − 1) = 138 / 11 (the
+    // unweighted line: 38 / 3).
+    let mut v: Vec<Vec<f64>> = vec![Vec::new(); 72];
+    (v[30], v[31], v[32]) = (vec![10.0], vec![14.0], vec![14.0; 2]);
+    let refs: Vec<&[f64]> = v.iter().map(Vec::as_slice).collect();
+    let at31 = streak_light::pooled_brightness(&refs, 31, 6).unwrap();
+    assert!((at31 - 138.0 / 11.0).abs() < 1e-12, "{at31}");
+    // Far from its pool the line is kept within twice the pool's mean:
+    // bins 30 (10) and 31 (30), three lines each, read at bin 36 give
+    // 10 + 20 · 6 = 130, kept at 2 × 20.
+    (v[30], v[31], v[32]) = (vec![10.0; 3], vec![30.0; 3], vec![]);
+    let refs: Vec<&[f64]> = v.iter().map(Vec::as_slice).collect();
+    let far = streak_light::pooled_brightness(&refs, 36, 6).unwrap();
+    assert!((far - 40.0).abs() < 1e-12, "{far}");
+    // Too few lines in the pool: none.
+    assert_eq!(streak_light::pooled_brightness(&refs, 50, 6), None);
 }
 
 #[test]
