@@ -358,51 +358,16 @@ pub fn angular_flow(
     let mut sectors = sector_values(&pixels);
     let between = streak_light::between_streaks(&sectors, noise);
     let background = backgrounds(&mut sectors);
-
-    // Each pixel's excess light, mapped to its streak's vane angle.
-    let r_v = rig.vane_radius_px();
-    let sense = frame.sense;
-    let bin_of_frame = |theta_frame: f64| {
-        let world = sense
-            .mirror_angle(theta_frame)
-            .to_degrees()
-            .rem_euclid(360.0);
-        ((world / bin_deg) as usize).min(n - 1)
-    };
-    let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
-    let mut light = vec![0.0; n];
-    let mut streak = vec![0.0; n];
-    let mut variance = vec![0.0; n];
-    for p in &pixels {
-        let (level, sigma) = background[sector_of(p.phi)];
-        let excess = p.value as f64 - level;
-        let (delta, _) = along(r_v, mean_th_o, p.r);
-        let mut b = bin_of_frame(p.phi - delta);
-        // Two rounds: the bin's own outlet angle moves the pixel's vane angle.
-        for _ in 0..2 {
-            let (delta, _) = along(r_v, shapes[b].theta_out_im, p.r);
-            b = bin_of_frame(p.phi - delta);
-        }
-        let (_, cos_a) = along(r_v, shapes[b].theta_out_im, p.r);
-        let weight = shapes[b].v_h * cos_a;
-        light[b] += excess * weight;
-        streak[b] += (p.value as f64 - between[sector_of(p.phi)]) * weight;
-        variance[b] += (sigma * weight).powi(2);
-    }
-    // A bin counts only with light well above its noise: clamping every
-    // noisy bin at zero would add the positive half of the noise of all
-    // the empty bins to the flow.
+    let binned = BinnedLight::of(
+        &pixels,
+        (&background, &between),
+        &shapes,
+        rig,
+        &frame,
+        bin_deg,
+    );
     let cover = coverage(rig, &frame, &shapes, bin_deg);
-    for l in [&mut light, &mut streak] {
-        for ((l, c), var) in l.iter_mut().zip(&cover).zip(&variance) {
-            let significant = *l > SIGNIFICANCE * var.sqrt();
-            *l = if *c >= MIN_COVERAGE && significant {
-                *l / c
-            } else {
-                0.0
-            };
-        }
-    }
+    let [light, streak] = binned.kept(&cover);
     let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg, noise);
     let isolated = streak_light::isolated_brightness(image, rig, &frame, trajectories, bin_deg);
     let mut table = FlowTable::from_light(bin_deg, [light, cover], crossed, trajectories);
@@ -411,6 +376,84 @@ pub fn angular_flow(
         bin.set_isolated(values);
     }
     Ok(table)
+}
+
+/// Each bin's light from the ring's pixels: the excess over the plain
+/// background and over the background between the streaks, each weighted
+/// by `v_h · cos α` (the streak's dwell per pixel undone), and the
+/// variance of the first from the sectors' noise.
+struct BinnedLight {
+    light: Vec<f64>,
+    streak: Vec<f64>,
+    variance: Vec<f64>,
+}
+
+impl BinnedLight {
+    /// Maps each pixel to its streak's vane angle and adds its light to
+    /// that bin; `background` per sector is `(level, σ)`, `between` the
+    /// between-streaks level.
+    fn of(
+        pixels: &[RingPixel],
+        (background, between): (&[(f64, f64)], &[f64]),
+        shapes: &[BinShape],
+        rig: &Rig,
+        frame: &DiscFrame,
+        bin_deg: f64,
+    ) -> BinnedLight {
+        let n = shapes.len();
+        let r_v = rig.vane_radius_px();
+        let sense = frame.sense;
+        let bin_of_frame = |theta_frame: f64| {
+            let world = sense
+                .mirror_angle(theta_frame)
+                .to_degrees()
+                .rem_euclid(360.0);
+            ((world / bin_deg) as usize).min(n - 1)
+        };
+        let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
+        let mut out = BinnedLight {
+            light: vec![0.0; n],
+            streak: vec![0.0; n],
+            variance: vec![0.0; n],
+        };
+        for p in pixels {
+            let (level, sigma) = background[sector_of(p.phi)];
+            let excess = p.value as f64 - level;
+            let (delta, _) = along(r_v, mean_th_o, p.r);
+            let mut b = bin_of_frame(p.phi - delta);
+            // Two rounds: the bin's own outlet angle moves the pixel's vane angle.
+            for _ in 0..2 {
+                let (delta, _) = along(r_v, shapes[b].theta_out_im, p.r);
+                b = bin_of_frame(p.phi - delta);
+            }
+            let (_, cos_a) = along(r_v, shapes[b].theta_out_im, p.r);
+            let weight = shapes[b].v_h * cos_a;
+            out.light[b] += excess * weight;
+            out.streak[b] += (p.value as f64 - between[sector_of(p.phi)]) * weight;
+            out.variance[b] += (sigma * weight).powi(2);
+        }
+        out
+    }
+
+    /// The light and the streak light over each bin's coverage, 0 where
+    /// the coverage is below [`MIN_COVERAGE`] or the light not
+    /// [`SIGNIFICANCE`] times its noise. Why not clamp at zero: clamping
+    /// every noisy bin would add the positive half of the noise of all the
+    /// empty bins to the flow.
+    fn kept(self, cover: &[f64]) -> [Vec<f64>; 2] {
+        let variance = self.variance;
+        [self.light, self.streak].map(|mut l| {
+            for ((l, c), var) in l.iter_mut().zip(cover).zip(&variance) {
+                let significant = *l > SIGNIFICANCE * var.sqrt();
+                *l = if *c >= MIN_COVERAGE && significant {
+                    *l / c
+                } else {
+                    0.0
+                };
+            }
+            l
+        })
+    }
 }
 
 impl FlowBin {
