@@ -161,7 +161,12 @@ fn shapes(trajectories: &[Trajectory], bin_deg: f64) -> Option<Vec<BinShape>> {
 /// With `s` the distance along the streak, `r² = R² + s² + 2 R s sin θ_o`
 /// and `δ = atan2(s cos θ_o, R + s sin θ_o)`.
 fn along(r_v: f64, th_o: f64, r: f64) -> (f64, f64) {
-    let (so, co) = th_o.sin_cos();
+    along_sc(r_v, th_o.sin_cos(), r)
+}
+
+/// [`along`] given the outlet angle's sine and cosine (once per bin, not
+/// once per pixel).
+fn along_sc(r_v: f64, (so, co): (f64, f64), r: f64) -> (f64, f64) {
     let s = -r_v * so + (r * r - r_v * r_v * co * co).max(0.0).sqrt();
     let delta = (s * co).atan2(r_v + s * so);
     (delta, (s + r_v * so) / r)
@@ -411,6 +416,8 @@ impl BinnedLight {
             ((world / bin_deg) as usize).min(n - 1)
         };
         let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
+        let mean_sc = mean_th_o.sin_cos();
+        let sc: Vec<(f64, f64)> = shapes.iter().map(|s| s.theta_out_im.sin_cos()).collect();
         let mut out = BinnedLight {
             light: vec![0.0; n],
             streak: vec![0.0; n],
@@ -419,14 +426,21 @@ impl BinnedLight {
         for p in pixels {
             let (level, sigma) = background[sector_of(p.phi)];
             let excess = p.value as f64 - level;
-            let (delta, _) = along(r_v, mean_th_o, p.r);
+            let (delta, _) = along_sc(r_v, mean_sc, p.r);
             let mut b = bin_of_frame(p.phi - delta);
-            // Two rounds: the bin's own outlet angle moves the pixel's vane angle.
+            // Two rounds: the bin's own outlet angle moves the pixel's vane
+            // angle. A round that keeps the bin would repeat itself, so the
+            // rounds stop there (the same bin and cos α, half the atan2s).
+            let mut at = along_sc(r_v, sc[b], p.r);
             for _ in 0..2 {
-                let (delta, _) = along(r_v, shapes[b].theta_out_im, p.r);
-                b = bin_of_frame(p.phi - delta);
+                let next = bin_of_frame(p.phi - at.0);
+                if next == b {
+                    break;
+                }
+                b = next;
+                at = along_sc(r_v, sc[b], p.r);
             }
-            let (_, cos_a) = along(r_v, shapes[b].theta_out_im, p.r);
+            let cos_a = at.1;
             let weight = shapes[b].v_h * cos_a;
             out.light[b] += excess * weight;
             out.streak[b] += (p.value as f64 - between[sector_of(p.phi)]) * weight;
