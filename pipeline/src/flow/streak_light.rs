@@ -222,8 +222,10 @@ pub fn pooled_brightness(values: &[&[f64]], b: usize, k: usize) -> Option<f64> {
     }
     let mean = sy / sw;
     let det = sw * sxx - sx * sx;
-    // One bin (det = 0), or all but rounding in one: the mean.
-    if det <= 1e-9 * sw * sw {
+    // One bin (det = 0), or all but rounding in one: the mean. So too for
+    // a pool whose mean is not positive (noise-level lines): no bound
+    // keeps a line within a factor of it, and no share comes of it.
+    if det <= 1e-9 * sw * sw || mean.is_nan() || mean <= 0.0 {
         return Some(mean);
     }
     let at_zero = (sxx * sy - sx * sxy) / det;

@@ -499,6 +499,15 @@ fn a_one_sided_pool_follows_the_brightness_gradient() {
     assert!((far - 40.0).abs() < 1e-12, "{far}");
     // Too few lines in the pool: none.
     assert_eq!(streak_light::pooled_brightness(&refs, 50, 6), None);
+    // Lines at the noise level, brightness ≤ 0 on average: the pool's mean,
+    // and no share from it (no bound to keep the line within).
+    let mut v: Vec<Vec<f64>> = vec![Vec::new(); 72];
+    (v[40], v[41]) = (vec![-3.0, -1.0, 1.0], vec![-2.0; 3]);
+    let refs: Vec<&[f64]> = v.iter().map(Vec::as_slice).collect();
+    let m = streak_light::pooled_brightness(&refs, 43, 6).unwrap();
+    assert!((m + 1.5).abs() < 1e-12, "{m}");
+    let s = streak_light::shares(&[(5.0, &[-1.0, -1.0, -1.0][..]), (0.0, &[]), (0.0, &[])]);
+    assert_eq!(s, vec![0.0; 3]);
 }
 
 #[test]
