@@ -527,13 +527,9 @@ impl FlowTable {
     }
 
     fn normalise(&mut self) {
-        let total: f64 = self.bins.iter().map(|b| b.light.max(0.0)).sum();
-        for b in &mut self.bins {
-            b.mass_share = if total > 0.0 {
-                b.light.max(0.0) / total
-            } else {
-                0.0
-            };
+        let shares = shares_of(self.bins.iter().map(|b| b.light.max(0.0)).collect());
+        for (b, s) in self.bins.iter_mut().zip(shares) {
+            b.mass_share = s;
         }
     }
 
@@ -588,38 +584,18 @@ impl FlowTable {
 
     /// Each bin's share of the table's lines (the count estimator).
     pub fn line_shares(&self) -> Vec<f64> {
-        let total: usize = self.bins.iter().map(|b| b.lines).sum();
-        self.bins
-            .iter()
-            .map(|b| {
-                if total > 0 {
-                    b.lines as f64 / total as f64
-                } else {
-                    0.0
-                }
-            })
-            .collect()
+        shares_of(self.bins.iter().map(|b| b.lines as f64).collect())
     }
 
     /// Each bin's share of the streaks crossing the ring (the crossing
     /// estimator).
     pub fn crossing_shares(&self) -> Vec<f64> {
-        let total: f64 = self.bins.iter().map(|b| b.crossings.max(0.0)).sum();
-        self.bins
-            .iter()
-            .map(|b| {
-                if total > 0.0 {
-                    b.crossings.max(0.0) / total
-                } else {
-                    0.0
-                }
-            })
-            .collect()
+        shares_of(self.bins.iter().map(|b| b.crossings.max(0.0)).collect())
     }
 
     /// Each bin's share of the streaks by their light ([`streak_light`]):
-    /// its streak light over the mean brightness of the isolated lines
-    /// near it.
+    /// its streak light over one streak's brightness, fitted through the
+    /// isolated lines near it.
     pub fn streak_light_shares(&self) -> Vec<f64> {
         let bins: Vec<(f64, &[f64])> = self
             .bins
@@ -663,15 +639,12 @@ impl FlowTable {
         let Some((a, b)) = self.efficiency_fit() else {
             return self.line_shares();
         };
-        let w: Vec<f64> = self
-            .bins
-            .iter()
-            .map(|x| x.lines as f64 / (a + b * x.lit_fraction).max(MIN_EFFICIENCY))
-            .collect();
-        let total: f64 = w.iter().sum();
-        w.iter()
-            .map(|v| if total > 0.0 { v / total } else { 0.0 })
-            .collect()
+        shares_of(
+            self.bins
+                .iter()
+                .map(|x| x.lines as f64 / (a + b * x.lit_fraction).max(MIN_EFFICIENCY))
+                .collect(),
+        )
     }
 
     /// flow.csv: one row per bin; with `mass_flow_kg_per_s` (the spread
@@ -856,10 +829,17 @@ pub fn count_shares(trajectories: &[Trajectory], bin_deg: f64) -> Vec<f64> {
     for t in trajectories {
         c[((t.theta_vane_deg / bin_deg) as usize).min(n - 1)] += 1.0;
     }
-    let total: f64 = c.iter().sum();
-    c.iter()
-        .map(|x| if total > 0.0 { x / total } else { 0.0 })
-        .collect()
+    shares_of(c)
+}
+
+/// Each of `weights` over their sum: the shares every estimator ends
+/// with; all 0 when the sum is not positive.
+pub(crate) fn shares_of(mut weights: Vec<f64>) -> Vec<f64> {
+    let total: f64 = weights.iter().sum();
+    for w in &mut weights {
+        *w = if total > 0.0 { *w / total } else { 0.0 };
+    }
+    weights
 }
 
 mod crossings;

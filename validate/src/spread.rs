@@ -260,22 +260,10 @@ pub fn ring_shares(weights: &[(f64, f64)], bin_deg: f64) -> Vec<FlowShare> {
 }
 
 /// Bins of `bin_deg` around the circle, each with its share of `outlets`
-/// by count.
+/// by count ([`ring_shares`], every weight 1).
 pub fn count_shares(outlets: &[MeasuredOutlet], bin_deg: f64) -> Vec<FlowShare> {
-    let n = (360.0 / bin_deg).round() as usize;
-    let mut count = vec![0usize; n];
-    for o in outlets {
-        let i = (o.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize;
-        count[i.min(n - 1)] += 1;
-    }
-    let total = outlets.len().max(1) as f64;
-    (0..n)
-        .map(|i| FlowShare {
-            theta_vane_lo_deg: i as f64 * bin_deg,
-            theta_vane_hi_deg: (i + 1) as f64 * bin_deg,
-            mass_share: count[i] as f64 / total,
-        })
-        .collect()
+    let ones: Vec<(f64, f64)> = outlets.iter().map(|o| (o.theta_vane_deg, 1.0)).collect();
+    ring_shares(&ones, bin_deg)
 }
 
 /// A figure for each driving mode.

@@ -55,6 +55,7 @@ pub(super) fn between_streaks_level(sorted: &[f64], sigma: f64) -> f64 {
     let k = ((sorted.len() as f64 * BACKGROUND_QUANTILE) as usize).min(sorted.len() - 1);
     sorted[k] + BACKGROUND_Z * sigma
 }
+
 /// The lit fraction is taken as at most this: past it the count of a
 /// nearly all-lit arc is noise (1 / (1 − f) ≥ 20).
 const MAX_LIT: f64 = 0.95;

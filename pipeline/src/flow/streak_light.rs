@@ -241,20 +241,18 @@ pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
     let n = bins.len();
     let k = POOL_BINS.min(n.saturating_sub(1) / 2);
     let values: Vec<&[f64]> = bins.iter().map(|b| b.1).collect();
-    let raw: Vec<f64> = (0..n)
-        .map(|b| {
-            let light = bins[b].0;
-            if light <= 0.0 {
-                return 0.0;
-            }
-            match pooled_brightness(&values, b, k) {
-                Some(m) if m > 0.0 => light / m,
-                _ => 0.0,
-            }
-        })
-        .collect();
-    let total: f64 = raw.iter().sum();
-    raw.iter()
-        .map(|x| if total > 0.0 { x / total } else { 0.0 })
-        .collect()
+    super::shares_of(
+        (0..n)
+            .map(|b| {
+                let light = bins[b].0;
+                if light <= 0.0 {
+                    return 0.0;
+                }
+                match pooled_brightness(&values, b, k) {
+                    Some(m) if m > 0.0 => light / m,
+                    _ => 0.0,
+                }
+            })
+            .collect(),
+    )
 }
