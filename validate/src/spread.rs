@@ -17,7 +17,7 @@
 //!   flow per disc, `[field]`, `[trays]`, widths 12 to 36 m by 0.5 m).
 //! - [`ImageInputs`]: what each measured exposure gives the prediction
 //!   (and its detectable streaks and ring crossings, for the floor);
-//!   [`ring_share`], [`ring_shares`], [`count_shares`].
+//!   [`ring_share`], [`ring_shares`].
 //! - [`score`] → [`PatternScore`]: pattern correlation, normalised RMS
 //!   difference, ΔCV per width and mode, working widths and intervals.
 //! - [`spread_run`] → [`SpreadRun`]: the three patterns and the
@@ -188,18 +188,13 @@ impl ImageInputs {
 
     /// The prediction a perfect measurement of these exposures would make:
     /// the angular flow the ring's light holds, every granule counted by
-    /// its share of the ring's width crossed ([`ring_shares`]; by count of
-    /// the detectable streaks without ring crossings), carried by the
+    /// its share of the ring's width crossed ([`ring_shares`]), carried by the
     /// detectable streaks at their true outlet states through
     /// `smooth_outlets` and `predict` exactly as the measured lines are.
     /// What it misses is the exposures' own sampling: the few hundred
     /// granules each one's ring holds.
     pub fn predict_detectable(&self, cfg: &Resolved, rig: &Rig) -> Option<Prediction> {
-        let shares = if self.ring.is_empty() {
-            count_shares(&self.detectable, DEFAULT_FLOW_BIN_DEG)
-        } else {
-            ring_shares(&self.ring, DEFAULT_FLOW_BIN_DEG)
-        };
+        let shares = ring_shares(&self.ring, DEFAULT_FLOW_BIN_DEG);
         let (states, _) = smooth_outlets(
             &self.detectable,
             &shares,
@@ -222,6 +217,9 @@ pub fn ring_share(
     centre: Point2<f64>,
     (r0, r1): (f64, f64),
 ) -> f64 {
+    if r1 <= r0 {
+        return 0.0;
+    }
     let d = b - a;
     let len2 = d.norm_squared();
     let s = if len2 > 0.0 {
@@ -234,9 +232,6 @@ pub fn ring_share(
         let (x, y) = ((p - centre).norm(), (q - centre).norm());
         (x.max(y).min(r1) - x.min(y).max(r0)).max(0.0)
     };
-    if r1 <= r0 {
-        return 0.0;
-    }
     (inside(a, near) + inside(near, b)) / (r1 - r0)
 }
 
@@ -257,13 +252,6 @@ pub fn ring_shares(weights: &[(f64, f64)], bin_deg: f64) -> Vec<FlowShare> {
             mass_share: if total > 0.0 { w[i] / total } else { 0.0 },
         })
         .collect()
-}
-
-/// Bins of `bin_deg` around the circle, each with its share of `outlets`
-/// by count ([`ring_shares`], every weight 1).
-pub fn count_shares(outlets: &[MeasuredOutlet], bin_deg: f64) -> Vec<FlowShare> {
-    let ones: Vec<(f64, f64)> = outlets.iter().map(|o| (o.theta_vane_deg, 1.0)).collect();
-    ring_shares(&ones, bin_deg)
 }
 
 /// A figure for each driving mode.

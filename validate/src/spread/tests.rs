@@ -127,14 +127,14 @@ fn outlet(theta_vane_deg: f64) -> MeasuredOutlet {
 }
 
 #[test]
-fn count_shares_bin_by_count_around_the_circle() {
-    // 2.5° in bin 0; 7.5° and 9.99° in bin 1; 359.9° and −0.1° (= 359.9°)
-    // in the last of 72 bins.
-    let o: Vec<MeasuredOutlet> = [2.5, 7.5, 9.99, 359.9, -0.1]
+fn ring_shares_bin_around_the_circle() {
+    // Weight 1 each: 2.5° in bin 0; 7.5° and 9.99° in bin 1; 359.9° and
+    // −0.1° (= 359.9°) in the last of 72 bins.
+    let o: Vec<(f64, f64)> = [2.5, 7.5, 9.99, 359.9, -0.1]
         .into_iter()
-        .map(outlet)
+        .map(|t| (t, 1.0))
         .collect();
-    let s = count_shares(&o, 5.0);
+    let s = ring_shares(&o, 5.0);
     assert_eq!(s.len(), 72);
     assert_eq!((s[0].theta_vane_lo_deg, s[0].theta_vane_hi_deg), (0.0, 5.0));
     assert_eq!(s[71].theta_vane_hi_deg, 360.0);
@@ -155,6 +155,7 @@ fn the_floor_prediction_carries_the_whole_flow() {
     let mut inputs = ImageInputs::default();
     assert!(inputs.predict_detectable(&cfg, &rig).is_none());
     inputs.detectable = (0..50).map(|k| outlet(150.0 + k as f64)).collect();
+    inputs.ring = (0..50).map(|k| (150.0 + k as f64, 1.0)).collect();
     let p = inputs.predict_detectable(&cfg, &rig).unwrap();
     let per_m = p.total.mass_per_metre_kg();
     assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
