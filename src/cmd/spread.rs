@@ -19,10 +19,8 @@ use model::kinematics::OutletVelocity;
 use model::rig::Rig;
 use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
 use spread::config::SpreadConfig;
-use spread::predict::{
-    FlowEstimates, FlowShare, MeasuredOutlet, MeasuredPrediction, predict_measured,
-};
-use validate::spread::{flow_shares, measured_outlet};
+use spread::predict::{FlowShare, MeasuredOutlet, MeasuredPrediction};
+use validate::spread::{measured_outlet, predict_from_flow};
 
 use crate::outset::{self, OutputSet};
 
@@ -179,31 +177,13 @@ pub fn run(
         .collect();
     // 2. Weighted outlet states, flown to the ground (as `validate` does);
     // the report.
-    let (light, counts, crossed, corrected, streak) = (
-        flow_shares(&flow),
-        flow.line_shares(),
-        flow.crossing_shares(),
-        flow.corrected_line_shares(),
-        flow.streak_light_shares(),
-    );
     let MeasuredPrediction {
         prediction,
         shares,
         states,
         unplaced,
-    } = predict_measured(
-        &lines,
-        &FlowEstimates {
-            light: &light,
-            lines: &counts,
-            crossings: &crossed,
-            corrected_lines: &corrected,
-            streak_light: &streak,
-        },
-        &cfg,
-        rig.disc.vane_radius_m,
-        rig.disc.sense,
-    )?;
+    } = predict_from_flow(&lines, &flow, &cfg, &rig)?;
+    let counts = flow.line_shares();
     let flow = written(flow, &shares);
     let inputs_json = serde_json::json!({
         "inputs": inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),

@@ -15,6 +15,8 @@
 //! - [`scenario_config`]: the scenario → the `spread::config::Resolved` an
 //!   operator of that run would write (material with its overrides, mass
 //!   flow per disc, `[field]`, `[trays]`, widths 12 to 36 m by 0.5 m).
+//! - [`predict_from_flow`]: measured lines and a combined flow table →
+//!   the prediction, the one path of `spreadcam spread` and validate.
 //! - [`ImageInputs`]: what each measured exposure gives the prediction
 //!   (and its detectable streaks and ring crossings, for the floor);
 //!   [`ring_share`], [`ring_shares`].
@@ -37,8 +39,8 @@ use sim::scenario::Scenario;
 use spread::config::{FlightConfig, MaterialConfig, Resolved, SpreadConfig, TraysConfig};
 use spread::overlap::{CvPoint, Mode, admissible_intervals, cv_curve, working_width};
 use spread::predict::{
-    FlowEstimates, FlowShare, MeasuredOutlet, OutletState, Prediction, predict, predict_measured,
-    smooth_outlets,
+    FlowEstimates, FlowShare, MeasuredOutlet, MeasuredPrediction, OutletState, Prediction, predict,
+    predict_measured, smooth_outlets,
 };
 use spread::summary::CV_LIMIT_PCT;
 use spread::trays::{Pattern, TrayRow};
@@ -132,6 +134,38 @@ pub fn flow_shares(flow: &FlowTable) -> Vec<FlowShare> {
         .collect()
 }
 
+/// The prediction from measured lines and their combined flow table, as
+/// `spreadcam spread` and the validation both make it: every estimator's
+/// shares of `flow` ([`FlowEstimates`]), `cfg`'s estimator chosen by
+/// `spread::predict::predict_measured`.
+pub fn predict_from_flow(
+    lines: &[MeasuredOutlet],
+    flow: &FlowTable,
+    cfg: &Resolved,
+    rig: &Rig,
+) -> Result<MeasuredPrediction, model::Error> {
+    let (light, counts, crossings, corrected, streak) = (
+        flow_shares(flow),
+        flow.line_shares(),
+        flow.crossing_shares(),
+        flow.corrected_line_shares(),
+        flow.streak_light_shares(),
+    );
+    predict_measured(
+        lines,
+        &FlowEstimates {
+            light: &light,
+            lines: &counts,
+            crossings: &crossings,
+            corrected_lines: &corrected,
+            streak_light: &streak,
+        },
+        cfg,
+        rig.disc.vane_radius_m,
+        rig.disc.sense,
+    )
+}
+
 /// What the measured exposures give the prediction from images: their
 /// lines and their angular flow tables; and, for the sampling floor, the
 /// true outlet states of their detectable streaks.
@@ -163,27 +197,7 @@ impl ImageInputs {
         let flow = FlowTable::combine(&self.flows).ok_or_else(|| {
             model::Error::invalid("flow tables", "none or different bins", "one bin layout")
         })?;
-        let (light, lines, crossings, corrected, streak) = (
-            flow_shares(&flow),
-            flow.line_shares(),
-            flow.crossing_shares(),
-            flow.corrected_line_shares(),
-            flow.streak_light_shares(),
-        );
-        let p = predict_measured(
-            &self.lines,
-            &FlowEstimates {
-                light: &light,
-                lines: &lines,
-                crossings: &crossings,
-                corrected_lines: &corrected,
-                streak_light: &streak,
-            },
-            cfg,
-            rig.disc.vane_radius_m,
-            rig.disc.sense,
-        )?;
-        Ok(p.prediction)
+        Ok(predict_from_flow(&self.lines, &flow, cfg, rig)?.prediction)
     }
 
     /// The prediction a perfect measurement of these exposures would make:
