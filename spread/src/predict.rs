@@ -135,19 +135,54 @@ pub fn outlet_state(
     }
 }
 
-/// Most outlet states [`smooth_outlets`] makes (the flight's cost grows
-/// with them; each line is spread over fewer sub-angles past this).
+/// The outlet states' budget of [`smooth_outlets`] (the flight's cost
+/// grows with them): past it each pooled line is spread over fewer
+/// sub-angles (down to one) and the deviation pool narrows
+/// ([`deviation_pool_bins`]), so the states stay under twice this, or
+/// the lines' count once that alone passes it.
 pub const MAX_STATES: usize = 12_000;
 /// Most sub-angles a line is spread over.
 pub const MAX_SUB_ANGLES: usize = 5;
 
+/// Bins either side of a bin whose lines lend it their velocity deviations
+/// in [`smooth_outlets`] (±10° at 5° bins), with few lines.
+pub const DEVIATION_POOL_BINS: usize = 2;
+
+/// The deviation pool's reach, in bins either side, for `lines` lines in
+/// a table of `bins` bins: [`DEVIATION_POOL_BINS`], fewer in a short table
+/// (no bin twice in a pool) and as the lines grow, so that the pooled
+/// lines (each line is in `2 p + 1` pools) stay within [`MAX_STATES`].
+/// Where the lines are that many, a bin holds enough of its own to sample
+/// its scatter.
+pub fn deviation_pool_bins(lines: usize, bins: usize) -> usize {
+    let mut p = DEVIATION_POOL_BINS.min(bins.saturating_sub(1) / 2);
+    while p > 0 && lines * (2 * p + 1) > MAX_STATES {
+        p -= 1;
+    }
+    p
+}
+
 /// The weighted outlet states of the measured flow: each bin's mass share
-/// is carried by its own lines, equally, each line's velocity kept as its
-/// deviation from the bin's mean on top of the mean's trend across the
-/// bin (linear between the bins' means, a bin's mean at its centre), and
-/// each line spread evenly over `K` sub-angles of the bin (`K` from
-/// [`MAX_SUB_ANGLES`] down to 1 as the lines grow past [`MAX_STATES`]).
-/// A bin with flow and no line takes the trend of its neighbours alone.
+/// is carried, equally, by the lines of the bins within
+/// [`deviation_pool_bins`] of it (by angle too, so that a table that does
+/// not go round the circle does not wrap), each line's velocity kept as its deviation from its
+/// own bin's mean on top of this bin's mean trend across the bin (linear
+/// between the bins' means, a bin's mean at its centre), and each line
+/// spread evenly over `K` sub-angles of the bin (`K` from
+/// [`MAX_SUB_ANGLES`] down to 1 as the pooled lines grow past
+/// [`MAX_STATES`]). A bin with flow and no line of its own takes the trend
+/// of its neighbours alone.
+///
+/// Why pool the deviations: a bin of one exposure holds a handful of
+/// lines, too few to sample the scatter that widens its landings; the
+/// scatter about the mean changes slowly with the vane angle, so the
+/// neighbours' lines sample it too (on the paper's field case, the mean of
+/// the largest |ΔCV| over eight sets of 8 exposures went 5.78 → 5.49,
+/// 4.27 → 3.92 and 6.20 → 6.01 on seeds 2026, 7 and 11 at 650 rpm; at 64
+/// exposures, where the pool now narrows to nothing, it gave 2.90 → 2.81,
+/// 0.61 → 0.67 and 2.59 → 2.33: nothing to pay for five times the states).
+/// Wider pools (±20°) blur the scatter's own trend: 0.61 → 1.23 on seed 7
+/// at 64.
 ///
 /// Why the lines themselves: their scatter in speed *and direction*
 /// against vane angle is what widens each bin's landings, and a bin's mean
@@ -163,9 +198,14 @@ pub fn smooth_outlets(
     sense: Sense,
 ) -> (Vec<OutletState>, f64) {
     let means = bin_stats(lines, bins);
+    let n = bins.len();
+    let pool = deviation_pool_bins(lines.len(), n);
     let k_sub = MAX_STATES
-        .div_ceil(lines.len().max(1))
+        .div_ceil((lines.len() * (2 * pool + 1)).max(1))
         .clamp(1, MAX_SUB_ANGLES);
+    let in_bin = |b: &FlowShare, l: &MeasuredOutlet| {
+        l.theta_vane_deg >= b.theta_vane_lo_deg && l.theta_vane_deg < b.theta_vane_hi_deg
+    };
     let mut states = Vec::new();
     let mut unplaced = 0.0;
     for (i, b) in bins.iter().enumerate() {
@@ -173,13 +213,7 @@ pub fn smooth_outlets(
             continue;
         }
         let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
-        let own: Vec<&MeasuredOutlet> = lines
-            .iter()
-            .filter(|l| {
-                l.theta_vane_deg >= b.theta_vane_lo_deg && l.theta_vane_deg < b.theta_vane_hi_deg
-            })
-            .collect();
-        let Some(mean) = means[i].map(|m| m.1) else {
+        let Some((centre, mean)) = means[i] else {
             // No line: the neighbours' trend at SUB_ANGLES angles.
             let w_sub = b.mass_share / SUB_ANGLES as f64;
             for k in 0..SUB_ANGLES {
@@ -197,8 +231,25 @@ pub fn smooth_outlets(
             }
             continue;
         };
-        let w = b.mass_share / (own.len() * k_sub) as f64;
-        for (j, l) in own.iter().enumerate() {
+        // The pool's lines, each with its own bin's mean (a bin in the
+        // pool without lines has neither). Around the circle only where the
+        // table goes round it: a neighbour by index is one by angle.
+        let reach = pool as f64 * width + 1e-9 * width;
+        let signed = |x: f64| (x + 180.0).rem_euclid(360.0) - 180.0;
+        let pooled: Vec<(&MeasuredOutlet, OutletVelocity)> = (0..=2 * pool)
+            .map(|d| (i + n + d - pool) % n)
+            .filter_map(|j| means[j].map(|m| (j, m)))
+            .filter(|&(_, (c, _))| signed(c - centre).abs() <= reach)
+            .map(|(j, m)| (j, m.1))
+            .flat_map(|(j, m)| {
+                lines
+                    .iter()
+                    .filter(move |l| in_bin(&bins[j], l))
+                    .map(move |l| (l, m))
+            })
+            .collect();
+        let w = b.mass_share / (pooled.len() * k_sub) as f64;
+        for (j, (l, own_mean)) in pooled.iter().enumerate() {
             // Each line's sub-angles start at its own phase (the golden
             // ratio's), so the bin's lines fill it evenly.
             let phase = (j as f64 * 0.618_033_988_749_895).fract();
@@ -206,9 +257,9 @@ pub fn smooth_outlets(
                 let theta = b.theta_vane_lo_deg + (k as f64 + phase) * width / k_sub as f64;
                 let trend = velocity_at(&means, i, theta).unwrap_or(mean);
                 let velocity = OutletVelocity {
-                    v_r: l.velocity.v_r - mean.v_r + trend.v_r,
-                    v_t: l.velocity.v_t - mean.v_t + trend.v_t,
-                    v_k: l.velocity.v_k - mean.v_k + trend.v_k,
+                    v_r: l.velocity.v_r - own_mean.v_r + trend.v_r,
+                    v_t: l.velocity.v_t - own_mean.v_t + trend.v_t,
+                    v_k: l.velocity.v_k - own_mean.v_k + trend.v_k,
                 };
                 let m = MeasuredOutlet {
                     theta_vane_deg: theta,
@@ -548,6 +599,84 @@ mod tests {
         // No line anywhere: the share is reported, not invented.
         let (none, lost) = smooth_outlets(&[], &bins, 1.0, Sense::Ccw);
         assert!(none.is_empty() && (lost - 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_deviation_pool_narrows_with_the_lines_and_a_short_table() {
+        // 12 000 states: 2 400 lines fit ±2 bins (× 5 pools), 4 000 ±1 (× 3).
+        assert_eq!(MAX_STATES, 12_000);
+        for (lines, bins, want) in [
+            (726, 72, 2),
+            (2_400, 72, 2),
+            (2_401, 72, 1),
+            (4_000, 72, 1),
+            (4_001, 72, 0),
+            (6_000, 72, 0),
+            (10, 5, 2),
+            (10, 4, 1),
+            (10, 3, 1),
+            (10, 2, 0),
+            (10, 1, 0),
+            (0, 0, 0),
+        ] {
+            assert_eq!(deviation_pool_bins(lines, bins), want, "{lines} {bins}");
+        }
+    }
+
+    #[test]
+    fn a_bin_borrows_its_neighbours_deviations() {
+        // Five 5° bins, the flow all in the middle one [10, 15). Its pool
+        // (DEVIATION_POOL_BINS = 2) holds the lines of bins 1–3: speeds 8
+        // and 12 (mean 10), 20 (mean 20), 30, 31, 32 (mean 31), all radial.
+        // Each of the six carries a sixth of the share and keeps its
+        // deviation from its own bin's mean (−2, +2, 0, −1, 0, +1) on top
+        // of the middle bin's trend: 20 at its centre 12.5°, linear to 10
+        // at 7.5° and to 31 at 17.5°.
+        assert_eq!(deviation_pool_bins(6, 5), 2);
+        let line = |t: f64, v_r: f64| MeasuredOutlet {
+            theta_vane_deg: t,
+            velocity: OutletVelocity {
+                v_r,
+                v_t: 0.0,
+                v_k: 0.0,
+            },
+        };
+        let bins: Vec<FlowShare> = (0..5)
+            .map(|b| FlowShare {
+                theta_vane_lo_deg: 5.0 * b as f64,
+                theta_vane_hi_deg: 5.0 * (b + 1) as f64,
+                mass_share: if b == 2 { 1.0 } else { 0.0 },
+            })
+            .collect();
+        let lines = [
+            line(6.0, 8.0),
+            line(12.0, 20.0),
+            line(16.0, 30.0),
+            line(9.0, 12.0),
+            line(17.0, 31.0),
+            line(19.0, 32.0),
+        ];
+        let (states, unplaced) = smooth_outlets(&lines, &bins, 1.0, Sense::Ccw);
+        let k = MAX_SUB_ANGLES;
+        assert_eq!((states.len(), unplaced), (6 * k, 0.0));
+        let trend = |t: f64| {
+            if t < 12.5 {
+                20.0 - 2.0 * (12.5 - t)
+            } else {
+                20.0 + 2.2 * (t - 12.5)
+            }
+        };
+        // Pool order: bin by bin, each bin's lines in input order.
+        let deviations = [-2.0, 2.0, 0.0, -1.0, 0.0, 1.0];
+        for (chunk, want) in states.chunks(k).zip(deviations) {
+            for s in chunk {
+                let t = s.point_m.y.atan2(s.point_m.x).to_degrees();
+                assert!((10.0..15.0).contains(&t), "{t}");
+                let speed = s.velocity_m_s.dot(&s.point_m.coords);
+                assert!((speed - trend(t) - want).abs() < 1e-9, "{t}: {speed}");
+                assert!((s.weight - 1.0 / (6 * k) as f64).abs() < 1e-15);
+            }
+        }
     }
 
     #[test]
