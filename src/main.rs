@@ -103,6 +103,12 @@ enum Command {
         /// Number of independent exposures.
         #[arg(long, default_value_t = 1)]
         images: usize,
+        /// Index of the first exposure (0 to 10⁹): `--first-image 8
+        /// --images 8` scores exposures 8–15, the set after the default
+        /// run's, so that disjoint sets show how much a figure varies from
+        /// one set of exposures to the next.
+        #[arg(long, default_value_t = 0)]
+        first_image: usize,
         /// Measure with this rig file instead of the one the scenario
         /// implies (the truth stays the scenario's).
         #[arg(long)]
@@ -248,13 +254,14 @@ fn main() -> ExitCode {
             scenario,
             out,
             images,
+            first_image,
             rig,
             rig_pose,
             joint_fit,
         } => cmd::validate::run(
             &scenario,
             &out,
-            images,
+            (first_image, images),
             rig.as_deref(),
             rig_pose.into(),
             joint_fit,

@@ -1,5 +1,6 @@
-//! `spreadcam validate SCENARIO --out DIR [--images N] [--rig RIG]
-//! [--rig-pose nominal|exact]`: renders, measures and matches N exposures
+//! `spreadcam validate SCENARIO --out DIR [--images N] [--first-image K]
+//! [--rig RIG] [--rig-pose nominal|exact]`: renders, measures and matches
+//! N exposures from index K (0 by default)
 //! (measured with RIG when given, as a user's own or a perturbed
 //! calibration would be; the truth stays the scenario's) and writes the
 //! report files into DIR, as one
@@ -16,7 +17,7 @@ use crate::outset::OutputSet;
 pub fn run(
     scenario: &Path,
     out: &Path,
-    images: usize,
+    (first_image, images): (usize, usize),
     rig: Option<&Path>,
     rig_pose: sim::render::camera::RigPose,
     joint_fit: Option<bool>,
@@ -28,6 +29,7 @@ pub fn run(
     let mut set = OutputSet::begin(out, "validate")?;
     let mut opts = validate::run::ValidateOptions {
         images,
+        first_image,
         rig_pose,
         ..Default::default()
     };

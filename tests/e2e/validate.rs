@@ -78,6 +78,69 @@ fn validate_writes_a_report_that_matches_the_truth() {
     assert!(r["errors"]["speed_pct"]["rms"].as_f64().unwrap() < 3.0);
 }
 
+/// `--first-image K` scores exposures K, K + 1, …: the same exposures,
+/// truth, lines and errors as those indices in a run from 0 (exposures are
+/// independent by index), and an index past the range is refused by name.
+#[test]
+fn validate_from_a_first_image_scores_those_exposures() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = small_kcl(dir.path(), "");
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args: Vec<&std::ffi::OsStr> =
+            vec!["validate".as_ref(), scenario.as_os_str(), "--out".as_ref()];
+        args.push(out.as_os_str());
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        let o = spreadcam(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_str::<serde_json::Value>(
+            &std::fs::read_to_string(out.join("report.json")).unwrap(),
+        )
+        .unwrap()
+    };
+    let all = run("all", &["--images", "3"]);
+    let last = run("last", &["--images", "1", "--first-image", "2"]);
+    assert_eq!(last["images"], 1);
+    let (a, b) = (&all["per_image"][2], &last["per_image"][0]);
+    assert_eq!(b["index"], 2);
+    for f in [
+        "truth_streaks",
+        "detectable",
+        "detected",
+        "trajectories",
+        "matched",
+        "false_detections",
+        "duplicates",
+    ] {
+        assert_eq!(a[f], b[f], "{f}");
+    }
+    let of_2: Vec<&serde_json::Value> = all["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| p["exposure"] == 2)
+        .collect();
+    let pairs: Vec<&serde_json::Value> = last["pairs"].as_array().unwrap().iter().collect();
+    assert!(!pairs.is_empty());
+    assert_eq!(of_2, pairs);
+
+    let o = spreadcam(&[
+        "validate".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        dir.path().join("bad").as_os_str(),
+        "--first-image".as_ref(),
+        "1000000001".as_ref(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("first_image") && err.contains("1000000000"),
+        "{err}"
+    );
+    assert!(!dir.path().join("bad").join("report.json").exists());
+}
+
 #[test]
 fn validate_rejects_a_bad_scenario_by_name() {
     let dir = tempfile::tempdir().unwrap();

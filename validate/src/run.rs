@@ -24,6 +24,9 @@ use crate::strict::{Angles, StrictOptions, StrictScore, strict_pairs};
 
 /// Most exposures one run may render.
 const MAX_IMAGES: usize = 10_000;
+/// The highest first exposure index (`--first-image`): far past any
+/// trial, and far from the index arithmetic's overflow.
+pub const MAX_FIRST_IMAGE: usize = 1_000_000_000;
 
 /// Options of a validation run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -686,6 +689,12 @@ fn measure_options_for(s: &Scenario, opts: &ValidateOptions) -> ValidateOptions 
 fn check_run(s: &Scenario, opts: &ValidateOptions) -> Result<(), Error> {
     s.validate()?;
     check_closed("images", opts.images as f64, 1.0, MAX_IMAGES as f64)?;
+    check_closed(
+        "first_image",
+        opts.first_image as f64,
+        0.0,
+        MAX_FIRST_IMAGE as f64,
+    )?;
     Ok(())
 }
 
