@@ -833,8 +833,9 @@ pub fn count_shares(trajectories: &[Trajectory], bin_deg: f64) -> Vec<f64> {
 }
 
 /// Each of `weights` over their sum: the shares every estimator ends
-/// with; all 0 when the sum is not positive.
-pub(crate) fn shares_of(mut weights: Vec<f64>) -> Vec<f64> {
+/// with (and validate's floor, from the ring's true crossings); all 0 when
+/// the sum is not positive.
+pub fn shares_of(mut weights: Vec<f64>) -> Vec<f64> {
     let total: f64 = weights.iter().sum();
     for w in &mut weights {
         *w = if total > 0.0 { *w / total } else { 0.0 };

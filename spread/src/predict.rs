@@ -197,15 +197,13 @@ pub fn smooth_outlets(
     vane_radius_m: f64,
     sense: Sense,
 ) -> (Vec<OutletState>, f64) {
-    let means = bin_stats(lines, bins);
+    let by_bin = lines_by_bin(lines, bins);
+    let means = bin_stats(&by_bin, bins);
     let n = bins.len();
     let pool = deviation_pool_bins(lines.len(), n);
     let k_sub = MAX_STATES
         .div_ceil((lines.len() * (2 * pool + 1)).max(1))
         .clamp(1, MAX_SUB_ANGLES);
-    let in_bin = |b: &FlowShare, l: &MeasuredOutlet| {
-        l.theta_vane_deg >= b.theta_vane_lo_deg && l.theta_vane_deg < b.theta_vane_hi_deg
-    };
     let mut states = Vec::new();
     let mut unplaced = 0.0;
     for (i, b) in bins.iter().enumerate() {
@@ -235,18 +233,11 @@ pub fn smooth_outlets(
         // pool without lines has neither). Around the circle only where the
         // table goes round it: a neighbour by index is one by angle.
         let reach = pool as f64 * width + 1e-9 * width;
-        let signed = |x: f64| (x + 180.0).rem_euclid(360.0) - 180.0;
         let pooled: Vec<(&MeasuredOutlet, OutletVelocity)> = (0..=2 * pool)
             .map(|d| (i + n + d - pool) % n)
             .filter_map(|j| means[j].map(|m| (j, m)))
-            .filter(|&(_, (c, _))| signed(c - centre).abs() <= reach)
-            .map(|(j, m)| (j, m.1))
-            .flat_map(|(j, m)| {
-                lines
-                    .iter()
-                    .filter(move |l| in_bin(&bins[j], l))
-                    .map(move |l| (l, m))
-            })
+            .filter(|&(_, (c, _))| signed_deg(c - centre).abs() <= reach)
+            .flat_map(|(j, (_, m))| by_bin[j].iter().map(move |&l| (l, m)))
             .collect();
         let w = b.mass_share / (pooled.len() * k_sub) as f64;
         for (j, (l, own_mean)) in pooled.iter().enumerate() {
@@ -275,15 +266,39 @@ pub fn smooth_outlets(
 /// Sub-angles of a bin with flow and no line in [`smooth_outlets`].
 pub const SUB_ANGLES: usize = 25;
 
-/// Per bin with lines: its centre and the mean velocity of its lines.
-fn bin_stats(lines: &[MeasuredOutlet], bins: &[FlowShare]) -> Vec<Option<(f64, OutletVelocity)>> {
-    let in_bin = |b: &FlowShare, t: f64| t >= b.theta_vane_lo_deg && t < b.theta_vane_hi_deg;
+/// Each bin's lines, in their input order (the order their golden-ratio
+/// phases follow).
+fn lines_by_bin<'a>(
+    lines: &'a [MeasuredOutlet],
+    bins: &[FlowShare],
+) -> Vec<Vec<&'a MeasuredOutlet>> {
     bins.iter()
         .map(|b| {
-            let m: Vec<&MeasuredOutlet> = lines
+            lines
                 .iter()
-                .filter(|l| in_bin(b, l.theta_vane_deg))
-                .collect();
+                .filter(|l| {
+                    l.theta_vane_deg >= b.theta_vane_lo_deg
+                        && l.theta_vane_deg < b.theta_vane_hi_deg
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// An angle difference in degrees, taken into [−180, 180).
+fn signed_deg(x: f64) -> f64 {
+    (x + 180.0).rem_euclid(360.0) - 180.0
+}
+
+/// Per bin with lines (`by_bin`, [`lines_by_bin`]): its centre and the
+/// mean velocity of its lines.
+fn bin_stats(
+    by_bin: &[Vec<&MeasuredOutlet>],
+    bins: &[FlowShare],
+) -> Vec<Option<(f64, OutletVelocity)>> {
+    bins.iter()
+        .zip(by_bin)
+        .map(|(b, m)| {
             (!m.is_empty()).then(|| {
                 let n = m.len() as f64;
                 let avg = |f: &dyn Fn(&OutletVelocity) -> f64| {
@@ -319,11 +334,10 @@ fn velocity_at(
     let j = (i as isize + step).rem_euclid(n as isize) as usize;
     // The neighbour on theta's side (its centre's signed angular distance
     // has the step's sign; a short table's wrap-around does not count).
-    let signed = |x: f64| (x + 180.0).rem_euclid(360.0) - 180.0;
-    match means[j].filter(|(cj, _)| signed(cj - c) * step as f64 > 0.0) {
+    match means[j].filter(|(cj, _)| signed_deg(cj - c) * step as f64 > 0.0) {
         None => Some(v),
         Some((cj, vj)) => {
-            let d = signed(cj - c).abs();
+            let d = signed_deg(cj - c).abs();
             let a = if d > 0.0 { (theta - c).abs() / d } else { 0.0 };
             let mix = |x: f64, y: f64| x + a * (y - x);
             Some(OutletVelocity {

@@ -32,7 +32,7 @@ use serde::{Deserialize, Serialize};
 use model::field::Disc;
 use model::rig::Rig;
 use nalgebra::Point2;
-use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
+use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow, shares_of};
 use pipeline::{GrayImage, Trajectory};
 use sim::field::{GROUND_STEP_S, Throw, outlet_states, throw};
 use sim::scenario::Scenario;
@@ -258,12 +258,13 @@ pub fn ring_shares(weights: &[(f64, f64)], bin_deg: f64) -> Vec<FlowShare> {
         let i = (theta.rem_euclid(360.0) / bin_deg) as usize;
         w[i.min(n - 1)] += x;
     }
-    let total: f64 = w.iter().sum();
-    (0..n)
-        .map(|i| FlowShare {
+    shares_of(w)
+        .into_iter()
+        .enumerate()
+        .map(|(i, mass_share)| FlowShare {
             theta_vane_lo_deg: i as f64 * bin_deg,
             theta_vane_hi_deg: (i + 1) as f64 * bin_deg,
-            mass_share: if total > 0.0 { w[i] / total } else { 0.0 },
+            mass_share,
         })
         .collect()
 }
