@@ -385,6 +385,11 @@ fn validate_scores_the_spread_pattern_with_a_field() {
     let c = img["correlation"].as_f64().unwrap();
     assert!(c > 0.5 && c <= 1.0, "{img}");
     assert!(img["normalised_rms"].as_f64().unwrap() >= 0.0);
+    // The same lines with the exposures' true flow: scored as the others.
+    let tf = &s["from_true_flow"];
+    let c = tf["correlation"].as_f64().unwrap();
+    assert!(c > 0.5 && c <= 1.0, "{tf}");
+    assert_eq!(tf["cv"].as_array().unwrap().len(), 49);
 
     // No field, no block.
     let plain = small_kcl(dir.path(), "");

@@ -143,6 +143,12 @@ pub fn spread_markdown(b: &crate::spread::SpreadBlock) -> String {
             p,
         );
     }
+    if let Some(p) = &b.from_true_flow {
+        row(
+            "from the images' lines with the true angular flow (the flow estimator's share of the error)".into(),
+            p,
+        );
+    }
     if let Some(e) = &b.from_images_error {
         s.push_str(&format!("\nNo prediction from the images: {e}\n"));
     }

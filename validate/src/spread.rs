@@ -10,7 +10,9 @@
 //! of the same exposures (every granule the ring's light holds, counted
 //! by its share of the ring's width, and the detectable streaks at their
 //! true outlet states, [`ImageInputs::predict_detectable`]): the floor the
-//! exposures themselves set.
+//! exposures themselves set; and a fourth, from the measured lines with
+//! that true flow ([`ImageInputs::predict_true_flow`]), which splits the
+//! images' error between the flow estimator and the measured velocities.
 //!
 //! - [`scenario_config`]: the scenario → the `spread::config::Resolved` an
 //!   operator of that run would write (material with its overrides, mass
@@ -208,13 +210,28 @@ impl ImageInputs {
     /// What it misses is the exposures' own sampling: the few hundred
     /// granules each one's ring holds.
     pub fn predict_detectable(&self, cfg: &Resolved, rig: &Rig) -> Option<Prediction> {
+        self.with_true_flow(&self.detectable, cfg, rig)
+    }
+
+    /// The prediction from the measured lines with the true angular flow
+    /// of these exposures (as [`ImageInputs::predict_detectable`] takes
+    /// it) in place of the flow estimated from their light: against the
+    /// images' figures, what the flow estimator costs; against the floor,
+    /// what the lines' measured outlet velocities cost.
+    pub fn predict_true_flow(&self, cfg: &Resolved, rig: &Rig) -> Option<Prediction> {
+        self.with_true_flow(&self.lines, cfg, rig)
+    }
+
+    /// `outlets` carried with the ring's true shares ([`ring_shares`])
+    /// through `smooth_outlets` and `predict`, as the measured lines are.
+    fn with_true_flow(
+        &self,
+        outlets: &[MeasuredOutlet],
+        cfg: &Resolved,
+        rig: &Rig,
+    ) -> Option<Prediction> {
         let shares = ring_shares(&self.ring, DEFAULT_FLOW_BIN_DEG);
-        let (states, _) = smooth_outlets(
-            &self.detectable,
-            &shares,
-            rig.disc.vane_radius_m,
-            rig.disc.sense,
-        );
+        let (states, _) = smooth_outlets(outlets, &shares, rig.disc.vane_radius_m, rig.disc.sense);
         (!states.is_empty()).then(|| predict(&states, cfg))
     }
 }
@@ -423,6 +440,13 @@ pub struct SpreadBlock {
     /// (0 in a record written before the floor was reported.)
     #[serde(default)]
     pub detectable_streaks: usize,
+    /// The prediction from the measured lines with the exposures' true
+    /// angular flow ([`ImageInputs::predict_true_flow`]): between it and
+    /// `from_images`, the flow estimator's error; between it and
+    /// `from_detectable_streaks`, the measured outlet velocities' (absent
+    /// in a record written before it was reported).
+    #[serde(default)]
+    pub from_true_flow: Option<PatternScore>,
     pub flow_estimator: String,
     pub trays_s: f64,
     pub true_states_s: f64,
@@ -502,6 +526,7 @@ pub fn spread_run(
     };
     let images_s = t2.elapsed().as_secs_f64();
     let from_detectable = images.predict_detectable(&cfg, rig).map(|p| p.total);
+    let from_true_flow = images.predict_true_flow(&cfg, rig).map(|p| p.total);
     let truth_cv = cv_curve(&truth, &cfg.widths_m)?;
     let block = SpreadBlock {
         discs: cfg.field.discs,
@@ -526,6 +551,10 @@ pub fn spread_run(
             .map(|p| score(&truth, p, &cfg.widths_m))
             .transpose()?,
         detectable_streaks: images.detectable.len(),
+        from_true_flow: from_true_flow
+            .as_ref()
+            .map(|p| score(&truth, p, &cfg.widths_m))
+            .transpose()?,
         flow_estimator: cfg.flow_estimator.name().to_string(),
         trays_s,
         true_states_s,

@@ -162,6 +162,24 @@ fn the_floor_prediction_carries_the_whole_flow() {
 }
 
 #[test]
+fn the_true_flow_prediction_carries_the_measured_lines() {
+    // The measured lines (no detectable streak: the floor has nothing to
+    // carry) with the ring's flow across 150–200° fly the whole mass flow
+    // of both discs onto the row without drag, as the floor does.
+    let s = Scenario::from_toml_str(SMALL).unwrap();
+    let cfg = scenario_config(&s).unwrap().unwrap();
+    let rig = sim::render::camera::rig_for_pose(&s, sim::render::camera::RigPose::Nominal).unwrap();
+    let mut inputs = ImageInputs::default();
+    assert!(inputs.predict_true_flow(&cfg, &rig).is_none());
+    inputs.lines = (0..50).map(|k| outlet(150.0 + k as f64)).collect();
+    inputs.ring = (0..50).map(|k| (150.0 + k as f64, 1.0)).collect();
+    assert!(inputs.predict_detectable(&cfg, &rig).is_none());
+    let p = inputs.predict_true_flow(&cfg, &rig).unwrap();
+    let per_m = p.total.mass_per_metre_kg();
+    assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
+}
+
+#[test]
 fn ring_share_is_the_radial_extent_inside_the_ring() {
     use nalgebra::Point2;
     let c = Point2::new(100.0, 50.0);

@@ -42,7 +42,8 @@ pub const STAT_COLUMNS: &[&str] = &[
 /// working widths from the trays, the images and the true outlet states;
 /// the images' largest |ΔCV| of both modes and their correlation; the
 /// same of the true states, and the largest |ΔCV| of the perfect
-/// measurement of the detectable streaks);
+/// measurement of the detectable streaks, and of the measured lines with
+/// the true angular flow);
 /// `sweep.csv` carries them only when some case has them.
 pub const SPREAD_COLUMNS: &[&str] = &[
     "working_width_trays_m",
@@ -53,6 +54,7 @@ pub const SPREAD_COLUMNS: &[&str] = &[
     "spread_true_states_max_abs_dcv_pts",
     "spread_true_states_correlation",
     "spread_detectable_max_abs_dcv_pts",
+    "spread_true_flow_max_abs_dcv_pts",
 ];
 
 /// The spread columns of one case (none without a `spread` block).
@@ -75,6 +77,10 @@ fn spread_stats(r: &crate::run::Report, m: &mut BTreeMap<String, f64>) {
         (
             "spread_detectable_max_abs_dcv_pts",
             b.from_detectable_streaks.as_ref().and_then(dcv),
+        ),
+        (
+            "spread_true_flow_max_abs_dcv_pts",
+            b.from_true_flow.as_ref().and_then(dcv),
         ),
     ] {
         if let Some(v) = v.filter(|v| v.is_finite()) {
