@@ -528,6 +528,7 @@ pub fn spread_run(
     let from_detectable = images.predict_detectable(&cfg, rig).map(|p| p.total);
     let from_true_flow = images.predict_true_flow(&cfg, rig).map(|p| p.total);
     let truth_cv = cv_curve(&truth, &cfg.widths_m)?;
+    let scored = |p: Option<&Pattern>| p.map(|p| score(&truth, p, &cfg.widths_m)).transpose();
     let block = SpreadBlock {
         discs: cfg.field.discs,
         cv_limit_pct: CV_LIMIT_PCT,
@@ -541,20 +542,11 @@ pub fn spread_run(
         },
         from_true_states: score(&truth, &states.total, &cfg.widths_m)?,
         true_states: n_states,
-        from_images: from_images
-            .as_ref()
-            .map(|p| score(&truth, p, &cfg.widths_m))
-            .transpose()?,
+        from_images: scored(from_images.as_ref())?,
         from_images_error,
-        from_detectable_streaks: from_detectable
-            .as_ref()
-            .map(|p| score(&truth, p, &cfg.widths_m))
-            .transpose()?,
+        from_detectable_streaks: scored(from_detectable.as_ref())?,
         detectable_streaks: images.detectable.len(),
-        from_true_flow: from_true_flow
-            .as_ref()
-            .map(|p| score(&truth, p, &cfg.widths_m))
-            .transpose()?,
+        from_true_flow: scored(from_true_flow.as_ref())?,
         flow_estimator: cfg.flow_estimator.name().to_string(),
         trays_s,
         true_states_s,

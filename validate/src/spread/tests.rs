@@ -144,21 +144,33 @@ fn ring_shares_bin_around_the_circle() {
     assert_eq!(shares.iter().sum::<f64>(), 1.0);
 }
 
+/// [`SMALL`]'s spread configuration and nominal rig.
+fn small_field() -> (Resolved, Rig) {
+    let s = Scenario::from_toml_str(SMALL).unwrap();
+    let cfg = scenario_config(&s).unwrap().unwrap();
+    let rig = sim::render::camera::rig_for_pose(&s, sim::render::camera::RigPose::Nominal).unwrap();
+    (cfg, rig)
+}
+
+/// Without drag, all of both discs' mass flow lands on the row: 2 × 0.8
+/// kg/s at 3 m/s per metre.
+fn assert_whole_flow(p: &Prediction) {
+    let per_m = p.total.mass_per_metre_kg();
+    assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
+}
+
 #[test]
 fn the_floor_prediction_carries_the_whole_flow() {
     // Outlets across 150–200° fly the mass flow of both discs: all of it
     // on the row without drag (2 × 0.8 kg/s at 3 m/s per metre), none
     // without outlets.
-    let s = Scenario::from_toml_str(SMALL).unwrap();
-    let cfg = scenario_config(&s).unwrap().unwrap();
-    let rig = sim::render::camera::rig_for_pose(&s, sim::render::camera::RigPose::Nominal).unwrap();
+    let (cfg, rig) = small_field();
     let mut inputs = ImageInputs::default();
     assert!(inputs.predict_detectable(&cfg, &rig).is_none());
     inputs.detectable = (0..50).map(|k| outlet(150.0 + k as f64)).collect();
     inputs.ring = (0..50).map(|k| (150.0 + k as f64, 1.0)).collect();
     let p = inputs.predict_detectable(&cfg, &rig).unwrap();
-    let per_m = p.total.mass_per_metre_kg();
-    assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
+    assert_whole_flow(&p);
 }
 
 #[test]
@@ -166,17 +178,14 @@ fn the_true_flow_prediction_carries_the_measured_lines() {
     // The measured lines (no detectable streak: the floor has nothing to
     // carry) with the ring's flow across 150–200° fly the whole mass flow
     // of both discs onto the row without drag, as the floor does.
-    let s = Scenario::from_toml_str(SMALL).unwrap();
-    let cfg = scenario_config(&s).unwrap().unwrap();
-    let rig = sim::render::camera::rig_for_pose(&s, sim::render::camera::RigPose::Nominal).unwrap();
+    let (cfg, rig) = small_field();
     let mut inputs = ImageInputs::default();
     assert!(inputs.predict_true_flow(&cfg, &rig).is_none());
     inputs.lines = (0..50).map(|k| outlet(150.0 + k as f64)).collect();
     inputs.ring = (0..50).map(|k| (150.0 + k as f64, 1.0)).collect();
     assert!(inputs.predict_detectable(&cfg, &rig).is_none());
     let p = inputs.predict_true_flow(&cfg, &rig).unwrap();
-    let per_m = p.total.mass_per_metre_kg();
-    assert!((per_m - 1.6 / 3.0).abs() < 1e-9, "{per_m}");
+    assert_whole_flow(&p);
 }
 
 #[test]
