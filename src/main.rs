@@ -54,6 +54,11 @@ enum Command {
         /// simulated camera's rvec/tvec).
         #[arg(long, value_enum, default_value_t = cmd::render::RigPoseArg::Nominal)]
         rig_pose: cmd::render::RigPoseArg,
+        /// Also write this many frames of the scene without flow (0 to
+        /// 64; no granules, no dust, their own noise):
+        /// `reference-000.png` …, for `measure` and `spread --background`.
+        #[arg(long, default_value_t = 0)]
+        reference_frames: usize,
     },
     /// Measure outlet velocities from one image and a rig file.
     Measure {
@@ -76,6 +81,11 @@ enum Command {
         /// `quality` column); the summary's statistics stay the `ok` ones'.
         #[arg(long)]
         all: bool,
+        /// A frame of the same scene without flow (same camera, lighting
+        /// and exposure; repeat to average several): flow.csv's light is
+        /// taken against it. Take one under even lighting (README).
+        #[arg(long = "background")]
+        backgrounds: Vec<PathBuf>,
     },
     /// Predict the spread pattern (tray test, CV, working width) from
     /// images or `measure` output directories.
@@ -92,6 +102,10 @@ enum Command {
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
+        /// A frame of the same scene without flow, for the images' angular
+        /// flow (as `measure --background`; repeat to average several).
+        #[arg(long = "background")]
+        backgrounds: Vec<PathBuf>,
     },
     /// Render, measure and compare with ground truth.
     Validate {
@@ -109,6 +123,11 @@ enum Command {
         /// one set of exposures to the next.
         #[arg(long, default_value_t = 0)]
         first_image: usize,
+        /// Render this many frames of the scene without flow (0 to 64; no
+        /// granules, no dust, their own noise) and measure the images'
+        /// angular flow against their mean, as `spread --background` does.
+        #[arg(long, default_value_t = 0)]
+        reference_frames: usize,
         /// Measure with this rig file instead of the one the scenario
         /// implies (the truth stays the scenario's).
         #[arg(long)]
@@ -235,7 +254,8 @@ fn main() -> ExitCode {
             out,
             images,
             rig_pose,
-        } => cmd::render::run(&scenario, &out, images, rig_pose.into()),
+            reference_frames,
+        } => cmd::render::run(&scenario, &out, (images, reference_frames), rig_pose.into()),
         Command::Measure {
             image,
             rig,
@@ -243,25 +263,28 @@ fn main() -> ExitCode {
             no_refine,
             straight,
             all,
-        } => cmd::measure::run(&image, &rig, &out, (no_refine, straight, all)),
+            backgrounds,
+        } => cmd::measure::run(&image, &rig, &out, &backgrounds, (no_refine, straight, all)),
         Command::Spread {
             inputs,
             rig,
             spread,
             out,
-        } => cmd::spread::run(&inputs, &rig, &spread, &out),
+            backgrounds,
+        } => cmd::spread::run(&inputs, &rig, &spread, &out, &backgrounds),
         Command::Validate {
             scenario,
             out,
             images,
             first_image,
+            reference_frames,
             rig,
             rig_pose,
             joint_fit,
         } => cmd::validate::run(
             &scenario,
             &out,
-            (first_image, images),
+            (first_image, images, reference_frames),
             rig.as_deref(),
             rig_pose.into(),
             joint_fit,

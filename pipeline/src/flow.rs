@@ -211,8 +211,14 @@ struct RingPixel {
     value: f32,
 }
 
-/// The ring's pixels (ideal positions inside the rig's examined ring).
-fn ring_pixels(image: &GrayImage, rig: &Rig, frame: &DiscFrame) -> Vec<RingPixel> {
+/// The ring's pixels (ideal positions inside the rig's examined ring),
+/// each less the reference frame's value there when there is one.
+fn ring_pixels(
+    image: &GrayImage,
+    reference: Option<&GrayImage>,
+    rig: &Rig,
+    frame: &DiscFrame,
+) -> Vec<RingPixel> {
     let lens = rig.lens();
     let (w, h) = (image.width as usize, image.height as usize);
     let map = UndistortMap::new(&lens, -0.5, -0.5, w as f64 - 0.5, h as f64 - 0.5, 32.0);
@@ -225,10 +231,11 @@ fn ring_pixels(image: &GrayImage, rig: &Rig, frame: &DiscFrame) -> Vec<RingPixel
             let p = frame.from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
             let r = p.coords.norm();
             if r >= r0 && r < r1 {
+                let i = v * w + u;
                 out.push(RingPixel {
                     r,
                     phi: p.y.atan2(p.x),
-                    value: image.data[v * w + u],
+                    value: image.data[i] - reference.map_or(0.0, |f| f.data[i]),
                 });
             }
         }
@@ -335,8 +342,20 @@ fn crossing_counts(
 /// trajectories measured in it (their bins' outlet angles and speeds
 /// shape the mapping). An image without trajectories gives an all-zero
 /// table (nothing to map the light with).
+///
+/// `reference` is a frame of the same scene without flow
+/// ([`reference_frame`]): the ring's light is then taken from the image
+/// less the reference, whose backgrounds (the sectors' levels) are what
+/// the scene left, such as the flow's dust. Why: a sector's low quantile
+/// is the background between the streaks only where the background is
+/// flat; under even lighting the ground's texture and gradients put light
+/// at vane angles no granule leaves from. The crossings and the isolated
+/// lines' brightness, with their own local baselines, use the image alone.
+/// A reference of another size than the image is an error naming
+/// `background`.
 pub fn angular_flow(
     image: &GrayImage,
+    reference: Option<&GrayImage>,
     rig: &Rig,
     trajectories: &[Trajectory],
     bin_deg: f64,
@@ -348,6 +367,9 @@ pub fn angular_flow(
             model::Error::invalid("flow_bin_deg", bin_deg, "[0.5, 90] dividing 360").into(),
         );
     }
+    if let Some(f) = reference {
+        check_same_size(image, f)?;
+    }
     let frame = DiscFrame::new(rig.lens().ideal_from_raw(rig.center_raw()), rig.disc.sense);
     let n = bin_count(bin_deg);
     let Some(shapes) = shapes(trajectories, bin_deg) else {
@@ -358,10 +380,15 @@ pub fn angular_flow(
             trajectories,
         ));
     };
-    let pixels = ring_pixels(image, rig, &frame);
+    let pixels = ring_pixels(image, reference, rig, &frame);
     let noise = crossings::pixel_noise(image);
+    // The difference's own noise (the reference's adds to the image's).
+    let light_noise = match reference {
+        Some(f) => crossings::pixel_noise(&difference(image, f)),
+        None => noise,
+    };
     let mut sectors = sector_values(&pixels);
-    let between = streak_light::between_streaks(&sectors, noise);
+    let between = streak_light::between_streaks(&sectors, light_noise);
     let background = backgrounds(&mut sectors);
     let binned = BinnedLight::of(
         &pixels,
@@ -381,6 +408,56 @@ pub fn angular_flow(
         bin.set_isolated(values);
     }
     Ok(table)
+}
+
+/// A reference frame (docs/model.md §16) from frames of the scene without
+/// flow, taken with the trial's camera and lighting: their pixel mean (so
+/// several frames lower its noise). No frames, or frames of different
+/// sizes, are an error naming `background`.
+pub fn reference_frame(frames: &[GrayImage]) -> Result<GrayImage, Error> {
+    let first = frames
+        .first()
+        .ok_or_else(|| model::Error::invalid("background", "no frames", "at least one frame"))?;
+    let mut sum = vec![0.0f64; first.data.len()];
+    for f in frames {
+        check_same_size(first, f)?;
+        for (s, &v) in sum.iter_mut().zip(&f.data) {
+            *s += v as f64;
+        }
+    }
+    let n = frames.len() as f64;
+    Ok(GrayImage {
+        width: first.width,
+        height: first.height,
+        data: sum.into_iter().map(|s| (s / n) as f32).collect(),
+    })
+}
+
+/// A reference frame must be the image's size.
+fn check_same_size(image: &GrayImage, reference: &GrayImage) -> Result<(), Error> {
+    if (reference.width, reference.height) == (image.width, image.height) {
+        return Ok(());
+    }
+    Err(model::Error::invalid(
+        "background",
+        format!("{} x {} px", reference.width, reference.height),
+        format!("the image's {} x {} px", image.width, image.height),
+    )
+    .into())
+}
+
+/// `image − reference`, pixel by pixel (same sizes).
+fn difference(image: &GrayImage, reference: &GrayImage) -> GrayImage {
+    GrayImage {
+        width: image.width,
+        height: image.height,
+        data: image
+            .data
+            .iter()
+            .zip(&reference.data)
+            .map(|(a, b)| a - b)
+            .collect(),
+    }
 }
 
 /// Each bin's light from the ring's pixels: the excess over the plain

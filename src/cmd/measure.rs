@@ -1,4 +1,5 @@
-//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine] [--straight] [--all]`: measures one
+//! `spreadcam measure IMAGE --rig RIG --out DIR [--no-refine] [--straight] [--all]
+//! [--background FRAME …]`: measures one
 //! exposure and writes `trajectories.csv`, `summary.json`, `overlay.png`,
 //! `binary.png`, `velocity.svg` and `flow.csv` (the angular flow) into DIR, as one whole set (`outputs.json`
 //! beside them; see `outset`).
@@ -30,10 +31,30 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// The reference frame of `--background` (their mean), if any; each file
+/// must be the rig's size.
+pub fn load_reference(
+    paths: &[PathBuf],
+    rig: &model::rig::Rig,
+) -> anyhow::Result<Option<pipeline::GrayImage>> {
+    if paths.is_empty() {
+        return Ok(None);
+    }
+    let frames = paths
+        .iter()
+        .map(|p| {
+            pipeline::load_image_for(p, rig.image.width_px, rig.image.height_px)
+                .with_context(|| format!("reading --background {}", p.display()))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(Some(pipeline::flow::reference_frame(&frames)?))
+}
+
 pub fn run(
     image: &Path,
     rig: &Path,
     out: &Path,
+    backgrounds: &[PathBuf],
     (no_refine, straight, all): (bool, bool, bool),
 ) -> anyhow::Result<ExitCode> {
     outset::check_listed(rig).context("--rig")?;
@@ -42,11 +63,15 @@ pub fn run(
     }
     outset::refuse_input_dir(out, &dir_of(rig), "the rig")?;
     outset::refuse_input_dir(out, &dir_of(image), "the image")?;
+    for b in backgrounds {
+        outset::refuse_input_dir(out, &dir_of(b), "the background")?;
+    }
     let mut set = OutputSet::begin(out, "measure")?;
     let rig = model::rig::Rig::load(rig).context("reading the rig file")?;
     // The rig's size bounds the image before it is decoded.
     let img = pipeline::load_image_for(image, rig.image.width_px, rig.image.height_px)
         .context("reading the image")?;
+    let reference = load_reference(backgrounds, &rig)?;
     // Every line is measured; the angular flow counts them all (an
     // ambiguous line still marks mass at its vane angle), and the table
     // keeps only the ok ones unless --all.
@@ -60,6 +85,7 @@ pub fn run(
     // The angular flow from the streak light, for `spreadcam spread`.
     let flow = pipeline::flow::angular_flow(
         &img,
+        reference.as_ref(),
         &rig,
         &m.trajectories,
         pipeline::flow::DEFAULT_FLOW_BIN_DEG,

@@ -1,8 +1,12 @@
-//! `spreadcam render SCENARIO --out DIR [--images N] [--rig-pose nominal|exact]`: renders N
+//! `spreadcam render SCENARIO --out DIR [--images N] [--rig-pose nominal|exact]
+//! [--reference-frames K]`: renders N
 //! motion-blurred exposures of a scenario and writes, as one whole set (with
 //! `DIR/outputs.json`, see `outset`):
 //! - `DIR/exposure-000.png`, …: 8-bit or 16-bit grayscale (a 12-bit sensor
 //!   is stored in 16 bits, scaled by 16);
+//! - `DIR/reference-000.png`, … (`--reference-frames K`): frames of the
+//!   scene without flow (`sim::render::render_reference`), the trial's
+//!   reference frames for `measure` and `spread --background`;
 //! - `DIR/rig.toml`: the calibration a user would write for the camera
 //!   (`--rig-pose nominal`, the default: the straight-down belief), or with
 //!   the camera's exact pose (`--rig-pose exact`: `[camera] rvec`, `tvec`);
@@ -24,6 +28,9 @@ use sim::scenario::{Kind, Scenario};
 
 use crate::outset::OutputSet;
 
+/// Most reference frames one render writes (as `validate` renders).
+const MAX_REFERENCE_FRAMES: usize = validate::run::MAX_REFERENCE_FRAMES;
+
 /// `--rig-pose`: what the written rig states about the camera's pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum RigPoseArg {
@@ -42,9 +49,20 @@ impl From<RigPoseArg> for RigPose {
     }
 }
 
-pub fn run(scenario: &Path, out: &Path, images: usize, rig_pose: RigPose) -> Result<ExitCode> {
+pub fn run(
+    scenario: &Path,
+    out: &Path,
+    (images, reference_frames): (usize, usize),
+    rig_pose: RigPose,
+) -> Result<ExitCode> {
     if images == 0 || images > 10_000 {
         bail!("--images = {images} is out of range: allowed 1 to 10000");
+    }
+    if reference_frames > MAX_REFERENCE_FRAMES {
+        bail!(
+            "--reference-frames = {reference_frames} is out of range: allowed 0 to \
+             {MAX_REFERENCE_FRAMES}"
+        );
     }
     let s = Scenario::load(scenario)?;
     let rig = rig_for_pose(&s, rig_pose)?;
@@ -73,6 +91,10 @@ pub fn run(scenario: &Path, out: &Path, images: usize, rig_pose: RigPose) -> Res
             }
         );
         exposures.push(r.truth);
+    }
+    for k in 0..reference_frames {
+        let frame = sim::render::render_reference(&s, k)?;
+        set.write(&format!("reference-{k:03}.png"), &frame.png_bytes()?)?;
     }
     set.write("rig.toml", rig.to_toml_string().as_bytes())?;
     if let Some(csv) = s.markers_csv() {

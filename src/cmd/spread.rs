@@ -1,4 +1,4 @@
-//! `spreadcam spread INPUT… --rig RIG --spread SPREAD.toml --out DIR`: the
+//! `spreadcam spread INPUT… --rig RIG --spread SPREAD.toml --out DIR [--background FRAME …]`: the
 //! spread pattern predicted from images (measured here, in parallel) or
 //! from `measure` output directories (their trajectories.csv and
 //! flow.csv): the angular flow from the streak light, each measured outlet
@@ -42,6 +42,7 @@ fn outlet(theta_vane_deg: f64, v_r: f64, v_t: f64, v_k: f64) -> MeasuredOutlet {
 fn measure_images(
     images: &[PathBuf],
     rig: &Rig,
+    reference: Option<&pipeline::GrayImage>,
     bar: &ProgressBar,
 ) -> anyhow::Result<Vec<Measured>> {
     // Every line: the flow and the outlet states need the ambiguous lines
@@ -57,7 +58,7 @@ fn measure_images(
                 .with_context(|| format!("reading {}", path.display()))?;
             let m = pipeline::measure_with(scratch, &img, rig, &opts)
                 .with_context(|| format!("measuring {}", path.display()))?;
-            let flow = angular_flow(&img, rig, &m.trajectories, DEFAULT_FLOW_BIN_DEG)?;
+            let flow = angular_flow(&img, reference, rig, &m.trajectories, DEFAULT_FLOW_BIN_DEG)?;
             bar.inc(1);
             Ok(Measured {
                 lines: m.trajectories.iter().map(measured_outlet).collect(),
@@ -134,6 +135,7 @@ pub fn run(
     rig_path: &Path,
     spread_path: &Path,
     out: &Path,
+    backgrounds: &[PathBuf],
 ) -> anyhow::Result<ExitCode> {
     let t0 = std::time::Instant::now();
     outset::check_listed(rig_path).context("--rig")?;
@@ -154,17 +156,27 @@ pub fn run(
             "an input",
         )?;
     }
+    for b in backgrounds {
+        outset::refuse_input_dir(out, b.parent().unwrap_or(Path::new(".")), "the background")?;
+    }
+    let (dirs, images): (Vec<PathBuf>, Vec<PathBuf>) =
+        inputs.iter().cloned().partition(|p| p.is_dir());
+    if !backgrounds.is_empty() && images.is_empty() {
+        bail!(
+            "--background is for image inputs; a measure directory's flow.csv was \
+             measured with its own (measure --background)"
+        );
+    }
+    let reference = super::measure::load_reference(backgrounds, &rig)?;
     let mut set = OutputSet::begin(out, "spread")?;
 
     // 1. Lines and flow of every input (images measured in parallel).
-    let (dirs, images): (Vec<PathBuf>, Vec<PathBuf>) =
-        inputs.iter().cloned().partition(|p| p.is_dir());
     let bar = ProgressBar::new(images.len() as u64).with_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} images")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_message("measuring");
-    let mut measured = measure_images(&images, &rig, &bar)?;
+    let mut measured = measure_images(&images, &rig, reference.as_ref(), &bar)?;
     bar.finish_and_clear();
     for d in &dirs {
         measured.push(read_measure_dir(d)?);
@@ -189,6 +201,7 @@ pub fn run(
         "inputs": inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         "images_measured": images.len(),
         "measure_dirs": dirs.len(),
+        "background_frames": backgrounds.len(),
         "lines": lines.len(),
         "outlet_states": states,
         "flow_bins_with_flow": flow.bins.iter().filter(|b| b.mass_share > 0.0).count(),

@@ -17,7 +17,7 @@ use crate::outset::OutputSet;
 pub fn run(
     scenario: &Path,
     out: &Path,
-    (first_image, images): (usize, usize),
+    (first_image, images, reference_frames): (usize, usize, usize),
     rig: Option<&Path>,
     rig_pose: sim::render::camera::RigPose,
     joint_fit: Option<bool>,
@@ -31,6 +31,7 @@ pub fn run(
         images,
         first_image,
         rig_pose,
+        reference_frames,
         ..Default::default()
     };
     if let Some(j) = joint_fit {

@@ -66,6 +66,47 @@ fn check_outputs(out: &Path) {
     assert!(cv.starts_with("working_width_m,cv_racetrack_pct,cv_to_and_fro_pct\n"));
 }
 
+/// Two spread outputs hold the same total single pass, to the rounding of
+/// the files in between (6 decimals, 7 digits of light).
+fn assert_same_pattern(a: &Path, b: &Path) {
+    let rates = |d: &Path| -> Vec<f64> {
+        let text = std::fs::read_to_string(d.join("pattern.csv")).unwrap();
+        text.lines()
+            .skip(1)
+            .map(|r| r.split(',').nth(3).unwrap().parse().unwrap())
+            .collect()
+    };
+    let (x, y) = (rates(a), rates(b));
+    assert_eq!(x.len(), y.len());
+    let peak = x.iter().fold(0.0f64, |m, v| m.max(*v));
+    assert!(peak > 0.0);
+    for (p, q) in x.iter().zip(&y) {
+        assert!((p - q).abs() <= 1e-5 * peak, "{p} vs {q}");
+    }
+}
+
+/// `spreadcam spread INPUT --rig RIG --spread SPREAD --out OUT` and `extra`.
+fn spread_cmd(
+    input: &Path,
+    rig: &Path,
+    spread: &Path,
+    out: &Path,
+    extra: &[&dyn AsRef<std::ffi::OsStr>],
+) -> Output {
+    let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![
+        &"spread",
+        &input,
+        &"--rig",
+        &rig,
+        &"--spread",
+        &spread,
+        &"--out",
+        &out,
+    ];
+    args.extend_from_slice(extra);
+    spreadcam(&args)
+}
+
 #[test]
 fn spread_from_an_image_and_from_a_measure_directory() {
     let dir = tempfile::tempdir().unwrap();
@@ -78,16 +119,7 @@ fn spread_from_an_image_and_from_a_measure_directory() {
     let rig = render.join("rig.toml");
 
     let out = dir.path().join("from-image");
-    ok(&spreadcam(&[
-        &"spread",
-        &image,
-        &"--rig",
-        &rig,
-        &"--spread",
-        &spread,
-        &"--out",
-        &out,
-    ]));
+    ok(&spread_cmd(&image, &rig, &spread, &out, &[]));
     check_outputs(&out);
 
     let measured = dir.path().join("measured");
@@ -95,47 +127,101 @@ fn spread_from_an_image_and_from_a_measure_directory() {
         &"measure", &image, &"--rig", &rig, &"--out", &measured, &"--all",
     ]));
     let out2 = dir.path().join("from-dir");
-    ok(&spreadcam(&[
-        &"spread",
-        &measured,
-        &"--rig",
-        &rig,
-        &"--spread",
-        &spread,
-        &"--out",
-        &out2,
-    ]));
+    ok(&spread_cmd(&measured, &rig, &spread, &out2, &[]));
     check_outputs(&out2);
     // The same lines (`--all`: spread keeps the ambiguous ones too) and the
-    // same light give the same pattern, to the
-    // rounding of the files in between (6 decimals, 7 digits of light).
-    let rates = |d: &Path| -> Vec<f64> {
-        let text = std::fs::read_to_string(d.join("pattern.csv")).unwrap();
-        text.lines()
-            .skip(1)
-            .map(|r| r.split(',').nth(3).unwrap().parse().unwrap())
-            .collect()
-    };
-    let (a, b) = (rates(&out), rates(&out2));
-    assert_eq!(a.len(), b.len());
-    let peak = a.iter().fold(0.0f64, |m, x| m.max(*x));
-    assert!(peak > 0.0);
-    for (x, y) in a.iter().zip(&b) {
-        assert!((x - y).abs() <= 1e-5 * peak, "{x} vs {y}");
-    }
+    // same light give the same pattern.
+    assert_same_pattern(&out, &out2);
 
     // A bad value names its field and fails.
     std::fs::write(&spread, SPREAD.replace("discs = 2", "discs = 3")).unwrap();
-    let bad = spreadcam(&[
-        &"spread",
+    let bad = spread_cmd(&image, &rig, &spread, &dir.path().join("bad"), &[]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("field.discs"));
+}
+
+#[test]
+fn spread_and_measure_take_the_light_against_a_reference_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 320, &[]);
+    let render = dir.path().join("render");
+    ok(&spreadcam(&[
+        &"render",
+        &scenario,
+        &"--out",
+        &render,
+        &"--reference-frames",
+        &"2",
+    ]));
+    let spread = dir.path().join("spread.toml");
+    std::fs::write(&spread, SPREAD).unwrap();
+    let (image, rig) = (render.join("exposure-000.png"), render.join("rig.toml"));
+    let (ref0, ref1) = (
+        render.join("reference-000.png"),
+        render.join("reference-001.png"),
+    );
+    // Two frames of the same scene: the same ground, their own noise.
+    let (a, b) = (
+        image::open(&ref0).unwrap().to_luma16(),
+        image::open(&ref1).unwrap().to_luma16(),
+    );
+    assert_eq!(a.dimensions(), b.dimensions());
+    assert_ne!(a.as_raw(), b.as_raw());
+
+    let out = dir.path().join("from-image");
+    ok(&spread_cmd(
+        &image,
+        &rig,
+        &spread,
+        &out,
+        &[&"--background", &ref0, &"--background", &ref1],
+    ));
+    check_outputs(&out);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("spread.json")).unwrap()).unwrap();
+    assert_eq!(report["inputs"]["background_frames"], 2);
+
+    // measure with the same frames writes the same light to flow.csv, so
+    // spread from its directory predicts the same pattern.
+    let measured = dir.path().join("measured");
+    ok(&spreadcam(&[
+        &"measure",
         &image,
         &"--rig",
         &rig,
-        &"--spread",
-        &spread,
         &"--out",
+        &measured,
+        &"--all",
+        &"--background",
+        &ref0,
+        &"--background",
+        &ref1,
+    ]));
+    let out2 = dir.path().join("from-dir");
+    ok(&spread_cmd(&measured, &rig, &spread, &out2, &[]));
+    assert_same_pattern(&out, &out2);
+
+    // A frame of another size, and a frame for measure directories (whose
+    // flow.csv is already measured), are refused by name.
+    let small = dir.path().join("small.png");
+    image::GrayImage::new(8, 8).save(&small).unwrap();
+    let bad = spread_cmd(
+        &image,
+        &rig,
+        &spread,
         &dir.path().join("bad"),
-    ]);
+        &[&"--background", &small],
+    );
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("field.discs"));
+    let e = String::from_utf8_lossy(&bad.stderr);
+    assert!(e.contains("--background") && e.contains("small.png"), "{e}");
+    let bad = spread_cmd(
+        &measured,
+        &rig,
+        &spread,
+        &dir.path().join("bad2"),
+        &[&"--background", &ref0],
+    );
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--background"));
 }

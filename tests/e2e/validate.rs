@@ -390,6 +390,38 @@ fn validate_scores_the_spread_pattern_with_a_field() {
     let c = tf["correlation"].as_f64().unwrap();
     assert!(c > 0.5 && c <= 1.0, "{tf}");
     assert_eq!(tf["cv"].as_array().unwrap().len(), 49);
+    assert_eq!(s["reference_frames"], 0);
+
+    // Against a reference frame: recorded, and scored as the others; more
+    // frames than the bound are refused by name before anything renders.
+    let run = |name: &str, frames: &str| {
+        let out = dir.path().join(name);
+        let o = spreadcam(&[
+            "validate".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--reference-frames".as_ref(),
+            frames.as_ref(),
+        ]);
+        (o, out)
+    };
+    let (o, with_ref) = run("with-reference", "1");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(with_ref.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(r["spread"]["reference_frames"], 1);
+    let c = r["spread"]["from_images"]["correlation"].as_f64().unwrap();
+    assert!(c > 0.5 && c <= 1.0, "{c}");
+    let (o, too_many) = run("too-many", "65");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("reference_frames") && err.contains("64"),
+        "{err}"
+    );
+    assert!(!too_many.join("report.json").exists());
 
     // No field, no block.
     let plain = small_kcl(dir.path(), "");

@@ -27,6 +27,9 @@ const MAX_IMAGES: usize = 10_000;
 /// The highest first exposure index (`--first-image`): far past any
 /// trial, and far from the index arithmetic's overflow.
 pub const MAX_FIRST_IMAGE: usize = 1_000_000_000;
+/// Most reference frames (`validate --reference-frames`): each is a full
+/// frame held while they are averaged.
+pub const MAX_REFERENCE_FRAMES: usize = 64;
 
 /// Options of a validation run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,6 +45,10 @@ pub struct ValidateOptions {
     /// What the rig states about the camera's pose: the nominal
     /// straight-down belief (default) or the exact simulated pose.
     pub rig_pose: RigPose,
+    /// Frames of the scene without flow ([`render::render_reference`]) the
+    /// images' angular flow is measured against, averaged; 0 for none (the
+    /// default). Only a scenario with a `[field]` uses them.
+    pub reference_frames: usize,
 }
 
 impl Default for ValidateOptions {
@@ -52,6 +59,7 @@ impl Default for ValidateOptions {
             measure: MeasureOptions::default(),
             matching: MatchOptions::default(),
             rig_pose: RigPose::Nominal,
+            reference_frames: 0,
         }
     }
 }
@@ -652,6 +660,10 @@ pub fn validate_scenario_with_rig(
     // One set of buffers for every exposure: no fresh pages per image.
     let mut scratch = Scratch::default();
     let mut spread_inputs = crate::spread::ImageInputs::default();
+    if s.field.is_some() && opts.reference_frames > 0 {
+        spread_inputs.reference = Some(reference_frame(s, opts.reference_frames)?);
+        spread_inputs.reference_frames = opts.reference_frames;
+    }
     for k in 0..opts.images {
         let x = render_image(s, opts.first_image + k)?;
         let measured = measure_image(&x, &rig, &opts.measure, &mut scratch)?;
@@ -675,6 +687,17 @@ pub fn validate_scenario_with_rig(
     })
 }
 
+/// The mean of `n` frames of `s` without flow, as the measurement reads
+/// them.
+fn reference_frame(s: &Scenario, n: usize) -> Result<GrayImage, Error> {
+    let frames = (0..n)
+        .map(|k| {
+            GrayImage::from_dynamic(&render::render_reference(s, k)?.image).map_err(Error::from)
+        })
+        .collect::<Result<Vec<_>, Error>>()?;
+    Ok(pipeline::flow::reference_frame(&frames)?)
+}
+
 /// The options a scenario is measured with: a rope is straight, so its
 /// lines get no correction for gravity's bend (`measure --straight`).
 fn measure_options_for(s: &Scenario, opts: &ValidateOptions) -> ValidateOptions {
@@ -694,6 +717,12 @@ fn check_run(s: &Scenario, opts: &ValidateOptions) -> Result<(), Error> {
         opts.first_image as f64,
         0.0,
         MAX_FIRST_IMAGE as f64,
+    )?;
+    check_closed(
+        "reference_frames",
+        opts.reference_frames as f64,
+        0.0,
+        MAX_REFERENCE_FRAMES as f64,
     )?;
     Ok(())
 }

@@ -183,13 +183,23 @@ pub struct ImageInputs {
     /// share of the ring's width crossed during the exposure
     /// ([`ring_share`]).
     pub ring: Vec<(f64, f64)>,
+    /// The reference frame the angular flow is measured against (the
+    /// scene without flow, `spreadcam spread --background`), and how many
+    /// frames it averages (0: none).
+    pub reference: Option<GrayImage>,
+    pub reference_frames: usize,
 }
 
 impl ImageInputs {
     /// Adds one measured exposure (as `spreadcam spread` measures it).
     pub fn add(&mut self, image: &GrayImage, rig: &Rig, lines: &[Trajectory]) -> Result<(), Error> {
-        self.flows
-            .push(angular_flow(image, rig, lines, DEFAULT_FLOW_BIN_DEG)?);
+        self.flows.push(angular_flow(
+            image,
+            self.reference.as_ref(),
+            rig,
+            lines,
+            DEFAULT_FLOW_BIN_DEG,
+        )?);
         self.lines.extend(lines.iter().map(measured_outlet));
         Ok(())
     }
@@ -448,6 +458,11 @@ pub struct SpreadBlock {
     #[serde(default)]
     pub from_true_flow: Option<PatternScore>,
     pub flow_estimator: String,
+    /// Frames of the scene without flow the images' angular flow was
+    /// measured against (`validate --reference-frames`; 0: none, as in a
+    /// record written before the option).
+    #[serde(default)]
+    pub reference_frames: usize,
     pub trays_s: f64,
     pub true_states_s: f64,
     pub images_s: f64,
@@ -548,6 +563,7 @@ pub fn spread_run(
         detectable_streaks: images.detectable.len(),
         from_true_flow: scored(from_true_flow.as_ref())?,
         flow_estimator: cfg.flow_estimator.name().to_string(),
+        reference_frames: images.reference_frames,
         trays_s,
         true_states_s,
         images_s,

@@ -100,7 +100,7 @@ fn check_two_overlapping_streaks(sense: Sense) {
     streak(&mut img, &rig, 222.5, 50.0, 40.0, 3.0);
     add_noise(&mut img, 0.5, 7);
     let lines = [trajectory(102.5, 30.0, 20.0), trajectory(222.5, 50.0, 40.0)];
-    let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+    let flow = angular_flow(&img, None, &rig, &lines, 5.0).unwrap();
     let share = |deg: f64| flow.bins[(deg / 5.0) as usize].mass_share;
     assert!(
         (share(102.5) - 0.25).abs() < 0.01,
@@ -119,6 +119,95 @@ fn check_two_overlapping_streaks(sense: Sense) {
     // The count estimator sees one line each: 1/2, 1/2.
     let counts = count_shares(&lines, 5.0);
     assert_eq!((counts[20], counts[44]), (0.5, 0.5));
+}
+
+/// The shares of [`check_two_overlapping_streaks`]'s streaks on a ground
+/// whose brightness rises by 12 levels across the ring (inner edge to
+/// outer), the light's share elsewhere and the streak light's (over the
+/// background between the streaks): against a reference frame of the same
+/// ground (its own noise) when `with_reference`.
+fn on_a_graded_ground(with_reference: bool) -> (f64, f64, f64, f64) {
+    let rig = rig(Sense::Ccw);
+    let (w, h) = (rig.image.width_px, rig.image.height_px);
+    let c = rig.disc.center_px;
+    let mut ground = GrayImage::filled(w, h, 0.0);
+    for (i, v) in ground.data.iter_mut().enumerate() {
+        let (u, y) = ((i % w as usize) as f64, (i / w as usize) as f64);
+        let r = (u - c[0]).hypot(y - c[1]);
+        *v = (10.0 + 12.0 * ((r - 380.0) / 80.0).clamp(0.0, 1.0)) as f32;
+    }
+    let mut img = ground.clone();
+    streak(&mut img, &rig, 102.5, 30.0, 20.0, 1.0);
+    streak(&mut img, &rig, 222.5, 50.0, 40.0, 3.0);
+    add_noise(&mut img, 0.5, 7);
+    let mut reference = ground;
+    add_noise(&mut reference, 0.5, 8);
+    let lines = [trajectory(102.5, 30.0, 20.0), trajectory(222.5, 50.0, 40.0)];
+    let flow = angular_flow(
+        &img,
+        with_reference.then_some(&reference),
+        &rig,
+        &lines,
+        5.0,
+    )
+    .unwrap();
+    let share = |deg: f64| flow.bins[(deg / 5.0) as usize].mass_share;
+    let total: f64 = flow.bins.iter().map(|b| b.mass_share).sum();
+    let streak: Vec<f64> = flow.bins.iter().map(|b| b.streak_light.max(0.0)).collect();
+    let streak_total: f64 = streak.iter().sum();
+    let streak_in = streak[20] + streak[44];
+    (
+        share(102.5),
+        share(222.5),
+        total - share(102.5) - share(222.5),
+        1.0 - streak_in / streak_total,
+    )
+}
+
+#[test]
+fn a_reference_frame_takes_the_ground_out_of_the_light() {
+    // True shares 1/4 and 3/4, nothing elsewhere. Against the reference
+    // they come back as on a flat ground.
+    let (a, b, elsewhere, streak_elsewhere) = on_a_graded_ground(true);
+    assert!(
+        (a - 0.25).abs() < 0.01 && (b - 0.75).abs() < 0.01,
+        "{a} {b}"
+    );
+    assert!(elsewhere < 0.005, "{elsewhere}");
+    assert!(streak_elsewhere < 0.005, "{streak_elsewhere}");
+    // Without it, the graded ground lights every vane angle: the sectors'
+    // clipped means leave a tenth of the light where no granule is, and
+    // their low quantiles, at the ring's dark inner edge, most of it.
+    let (_, _, elsewhere, streak_elsewhere) = on_a_graded_ground(false);
+    assert!(elsewhere > 0.1, "{elsewhere}");
+    assert!(streak_elsewhere > 0.5, "{streak_elsewhere}");
+}
+
+#[test]
+fn a_reference_frame_is_the_mean_of_frames_of_the_image_size() {
+    let f = |v: [f32; 2]| GrayImage {
+        width: 2,
+        height: 1,
+        data: v.to_vec(),
+    };
+    let mean = reference_frame(&[f([1.0, 4.0]), f([3.0, 8.0])]).unwrap();
+    assert_eq!((mean.width, mean.height, mean.data), (2, 1, vec![2.0, 6.0]));
+    let e = reference_frame(&[]).unwrap_err().to_string();
+    assert!(e.contains("background"), "{e}");
+    let tall = GrayImage::filled(1, 2, 0.0);
+    let e = reference_frame(&[f([1.0, 4.0]), tall])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("background") && e.contains("1 x 2"), "{e}");
+    // The measurement refuses a reference of another size than its image.
+    let rig = rig(Sense::Ccw);
+    let img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
+    let small = GrayImage::filled(4, 4, 10.0);
+    let lines = [trajectory(102.5, 30.0, 20.0)];
+    let e = angular_flow(&img, Some(&small), &rig, &lines, 5.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("background") && e.contains("4 x 4"), "{e}");
 }
 
 #[test]
@@ -297,7 +386,7 @@ fn crossings_per_streak_do_not_depend_on_the_density() {
         let mut est = 0.0;
         for seed in 0..8 {
             let img = random_bundle(&rig, count, 90.0, 130.0, 30.0, 100 + seed);
-            let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+            let flow = angular_flow(&img, None, &rig, &lines, 5.0).unwrap();
             let (inside, outside) = bundle_crossings(&flow);
             est += inside;
             assert!(outside < 0.5, "{count}: {outside}");
@@ -321,7 +410,7 @@ fn a_crossing_count_depends_little_on_brightness() {
     for seed in 0..6 {
         for (peak, out) in [(15.0, &mut dim), (300.0, &mut bright)] {
             let img = random_bundle(&rig, 24, 90.0, 130.0, peak, 200 + seed);
-            let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+            let flow = angular_flow(&img, None, &rig, &lines, 5.0).unwrap();
             *out += bundle_crossings(&flow).0;
         }
     }
@@ -405,7 +494,7 @@ fn streak_light_counts_granules_whatever_their_brightness() {
         lines.push(t);
     }
     add_noise(&mut img, 0.5, 11);
-    let flow = angular_flow(&img, &rig, &lines, 5.0).unwrap();
+    let flow = angular_flow(&img, None, &rig, &lines, 5.0).unwrap();
     let group = |shares: &[f64], lo: usize, hi: usize| shares[lo..hi].iter().sum::<f64>();
     let streak = flow.streak_light_shares();
     let light: Vec<f64> = flow.bins.iter().map(|b| b.mass_share).collect();

@@ -160,6 +160,23 @@ pub fn render_granules(s: &Scenario, index: usize, granules: &[Granule]) -> Rend
     render_scene(s, index, granules, &[], derive_seed(si.seed, 0x5E45))
 }
 
+/// Frame `k` of the scene without flow, as a trial's reference frame is
+/// taken (a `--background` of `measure` and `spread`): no granules, no
+/// dust haze (the dust comes with the flow), the exposure's duration and
+/// lighting, and sensor noise of its own (frame `k` of a stream no
+/// exposure draws from). The vanes stand where exposure 0 has them, on
+/// the disc, inside the ring the flow is measured in.
+pub fn render_reference(s: &Scenario, k: usize) -> Result<RenderedExposure, Error> {
+    s.validate()?;
+    let mut still = s.clone();
+    still.lighting.haze = 0.0;
+    let seed = derive_seed(derive_seed(s.seed, REFERENCE_SALT), k as u64);
+    Ok(render_scene(&still, 0, &[], &[], seed))
+}
+
+/// The stream of the reference frames' sensor noise.
+const REFERENCE_SALT: u64 = 0x0BAC_F4A3;
+
 /// Granules rendered per parallel batch: bounds the memory of the sample
 /// lists while keeping both cores busy.
 const BATCH: usize = 128;

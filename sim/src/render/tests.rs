@@ -330,3 +330,38 @@ fn a_start_spread_opens_each_exposure_at_its_own_time() {
     .to_string();
     assert!(err.contains("exposure.start_spread_ms"), "{err}");
 }
+
+#[test]
+fn a_reference_frame_is_the_scene_without_flow_or_dust() {
+    let mut s = small_scenario();
+    s.lighting.haze = 0.5;
+    let mean = |e: &RenderedExposure| {
+        let v = e.image.to_luma32f();
+        v.as_raw().iter().map(|&x| x as f64).sum::<f64>() / v.as_raw().len() as f64
+    };
+    let r0 = render_reference(&s, 0).unwrap();
+    let r1 = render_reference(&s, 1).unwrap();
+    assert!(r0.truth.granules.is_empty());
+    // Frame k repeats; frames differ by their own noise.
+    assert_eq!(
+        render_reference(&s, 0).unwrap().png_bytes().unwrap(),
+        r0.png_bytes().unwrap()
+    );
+    assert_ne!(r0.png_bytes().unwrap(), r1.png_bytes().unwrap());
+    // The scene rendered without granules and without haze, whatever the
+    // noise; the dust would brighten it.
+    let mut clear = s.clone();
+    clear.lighting.haze = 0.0;
+    let (still, dusty) = (
+        mean(&render_granules(&clear, 0, &[])),
+        mean(&render_granules(&s, 0, &[])),
+    );
+    for r in [&r0, &r1] {
+        assert!(
+            (mean(r) - still).abs() < 1e-3 * still,
+            "{} {still}",
+            mean(r)
+        );
+    }
+    assert!(dusty > still * 1.01, "{dusty} {still}");
+}
