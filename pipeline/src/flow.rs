@@ -351,8 +351,8 @@ fn crossing_counts(
 /// flat; under even lighting the ground's texture and gradients put light
 /// at vane angles no granule leaves from. The crossings and the isolated
 /// lines' brightness, with their own local baselines, use the image alone.
-/// A reference of another size than the image is an error naming
-/// `background`.
+/// A reference of another size than the image, or of another level
+/// ([`MAX_REFERENCE_LEVEL_RATIO`]), is an error naming `background`.
 pub fn angular_flow(
     image: &GrayImage,
     reference: Option<&GrayImage>,
@@ -368,7 +368,7 @@ pub fn angular_flow(
         );
     }
     if let Some(f) = reference {
-        check_same_size(image, f)?;
+        check_reference(image, f)?;
     }
     let frame = DiscFrame::new(rig.lens().ideal_from_raw(rig.center_raw()), rig.disc.sense);
     let n = bin_count(bin_deg);
@@ -431,6 +431,39 @@ pub fn reference_frame(frames: &[GrayImage]) -> Result<GrayImage, Error> {
         height: first.height,
         data: sum.into_iter().map(|s| (s / n) as f32).collect(),
     })
+}
+
+/// The widest ratio of a reference frame's median level to its image's
+/// that is taken as the same camera settings: the flow brightens an image,
+/// a frame of other settings (8 bits against 16, another gain) is off by
+/// far more (16 and 256 between 8 and 12 or 16 bits).
+pub const MAX_REFERENCE_LEVEL_RATIO: f64 = 4.0;
+
+/// A reference frame must be the image's size, and its level the image's
+/// within [`MAX_REFERENCE_LEVEL_RATIO`] (their medians, floored at one
+/// level).
+fn check_reference(image: &GrayImage, reference: &GrayImage) -> Result<(), Error> {
+    check_same_size(image, reference)?;
+    let median = |g: &GrayImage| {
+        let mut v = g.data.clone();
+        let mid = v.len() / 2;
+        let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+        (*m as f64).max(1.0)
+    };
+    let (a, b) = (median(image), median(reference));
+    let ratio = b / a;
+    if (1.0 / MAX_REFERENCE_LEVEL_RATIO..=MAX_REFERENCE_LEVEL_RATIO).contains(&ratio) {
+        return Ok(());
+    }
+    Err(model::Error::invalid(
+        "background",
+        format!("a median level of {b} against the image's {a}"),
+        format!(
+            "within {MAX_REFERENCE_LEVEL_RATIO}x of the image's (a frame of the same camera \
+             settings and bit depth)"
+        ),
+    )
+    .into())
 }
 
 /// A reference frame must be the image's size.

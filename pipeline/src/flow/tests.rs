@@ -208,6 +208,15 @@ fn a_reference_frame_is_the_mean_of_frames_of_the_image_size() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("background") && e.contains("4 x 4"), "{e}");
+    // A frame of other settings: 16 bits against the image's 8 (×16).
+    let sixteen = GrayImage::filled(rig.image.width_px, rig.image.height_px, 160.0);
+    let e = angular_flow(&img, Some(&sixteen), &rig, &lines, 5.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("background") && e.contains("160"), "{e}");
+    // Within the bound it is taken (a level 3× the image's, here).
+    let bright = GrayImage::filled(rig.image.width_px, rig.image.height_px, 30.0);
+    assert!(angular_flow(&img, Some(&bright), &rig, &lines, 5.0).is_ok());
 }
 
 #[test]

@@ -62,6 +62,11 @@ pub struct SweepSpec {
     /// Seed from which every case's seed is derived.
     #[serde(default)]
     pub seed: u64,
+    /// Frames of the scene without flow each case's angular flow is
+    /// measured against (as `validate --reference-frames`; 0, the default,
+    /// for none).
+    #[serde(default)]
+    pub reference_frames: usize,
     /// The grid's axes, in order.
     #[serde(rename = "axis")]
     pub axes: Vec<Axis>,
@@ -133,6 +138,12 @@ impl Sweep {
     /// Builds a sweep from a spec and the base scenario's text.
     pub fn from_parts(spec: SweepSpec, base_text: &str) -> Result<Sweep, Error> {
         check_closed("images", spec.images as f64, 1.0, MAX_IMAGES as f64)?;
+        check_closed(
+            "reference_frames",
+            spec.reference_frames as f64,
+            0.0,
+            crate::run::MAX_REFERENCE_FRAMES as f64,
+        )?;
         if spec.axes.is_empty() {
             return Err(Error::Sweep("a sweep needs at least one [[axis]]".into()));
         }
@@ -347,5 +358,11 @@ linspace = [0.0, 20.0, 3]
         sp.images = 0;
         let e = Sweep::from_parts(sp, BASE).unwrap_err().to_string();
         assert_eq!(e, "images = 0 is out of range: allowed [1, 1000]");
+        // No reference frames unless asked; more than validate's bound refused.
+        assert_eq!(spec().reference_frames, 0);
+        let mut sp = spec();
+        sp.reference_frames = 65;
+        let e = Sweep::from_parts(sp, BASE).unwrap_err().to_string();
+        assert_eq!(e, "reference_frames = 65 is out of range: allowed [0, 64]");
     }
 }

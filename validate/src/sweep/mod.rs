@@ -7,6 +7,7 @@
 //! base = "paper-concave-kcl.toml"   # relative to the sweep file
 //! images = 3                         # exposures per case
 //! seed = 7                           # per-case seeds derive from it
+//! reference_frames = 0               # frames without flow per case (optional)
 //!
 //! [[axis]]
 //! field = "disc.speed_rpm"

@@ -32,6 +32,7 @@ fn case_result(sweep: &Sweep, case: &Case) -> Result<BTreeMap<String, f64>, Erro
     let s = sim::scenario::Scenario::from_toml_str(&text)?;
     let opts = crate::run::ValidateOptions {
         images: sweep.spec.images,
+        reference_frames: sweep.spec.reference_frames,
         ..Default::default()
     };
     let run = crate::run::validate_scenario(&s, &opts, &|_| {})?;
