@@ -415,22 +415,52 @@ pub fn angular_flow(
 /// several frames lower its noise). No frames, or frames of different
 /// sizes, are an error naming `background`.
 pub fn reference_frame(frames: &[GrayImage]) -> Result<GrayImage, Error> {
-    let first = frames
-        .first()
-        .ok_or_else(|| model::Error::invalid("background", "no frames", "at least one frame"))?;
-    let mut sum = vec![0.0f64; first.data.len()];
+    let mut mean = FrameMean::default();
     for f in frames {
-        check_same_size(first, f)?;
-        for (s, &v) in sum.iter_mut().zip(&f.data) {
+        mean.add(f)?;
+    }
+    mean.mean()
+}
+
+/// The running pixel mean of frames of one size, added one at a time (so
+/// that however many frames a user names, one is held at once).
+#[derive(Debug, Clone, Default)]
+pub struct FrameMean {
+    size: (u32, u32),
+    sum: Vec<f64>,
+    frames: usize,
+}
+
+impl FrameMean {
+    /// Adds a frame; one of another size than the first is an error
+    /// naming `background`.
+    pub fn add(&mut self, frame: &GrayImage) -> Result<(), Error> {
+        if self.frames == 0 {
+            self.size = (frame.width, frame.height);
+            self.sum = vec![0.0; frame.data.len()];
+        }
+        check_same_size(self.size, frame)?;
+        for (s, &v) in self.sum.iter_mut().zip(&frame.data) {
             *s += v as f64;
         }
+        self.frames += 1;
+        Ok(())
     }
-    let n = frames.len() as f64;
-    Ok(GrayImage {
-        width: first.width,
-        height: first.height,
-        data: sum.into_iter().map(|s| (s / n) as f32).collect(),
-    })
+
+    /// The mean of the frames added; none is an error naming `background`.
+    pub fn mean(&self) -> Result<GrayImage, Error> {
+        if self.frames == 0 {
+            return Err(
+                model::Error::invalid("background", "no frames", "at least one frame").into(),
+            );
+        }
+        let n = self.frames as f64;
+        Ok(GrayImage {
+            width: self.size.0,
+            height: self.size.1,
+            data: self.sum.iter().map(|s| (s / n) as f32).collect(),
+        })
+    }
 }
 
 /// The widest ratio of a reference frame's median level to its image's
@@ -443,7 +473,7 @@ pub const MAX_REFERENCE_LEVEL_RATIO: f64 = 4.0;
 /// within [`MAX_REFERENCE_LEVEL_RATIO`] (their medians, floored at one
 /// level).
 fn check_reference(image: &GrayImage, reference: &GrayImage) -> Result<(), Error> {
-    check_same_size(image, reference)?;
+    check_same_size((image.width, image.height), reference)?;
     let median = |g: &GrayImage| {
         let mut v = g.data.clone();
         let mid = v.len() / 2;
@@ -466,15 +496,15 @@ fn check_reference(image: &GrayImage, reference: &GrayImage) -> Result<(), Error
     .into())
 }
 
-/// A reference frame must be the image's size.
-fn check_same_size(image: &GrayImage, reference: &GrayImage) -> Result<(), Error> {
-    if (reference.width, reference.height) == (image.width, image.height) {
+/// A reference frame must be the image's size (`width`, `height`).
+fn check_same_size((width, height): (u32, u32), reference: &GrayImage) -> Result<(), Error> {
+    if (reference.width, reference.height) == (width, height) {
         return Ok(());
     }
     Err(model::Error::invalid(
         "background",
         format!("{} x {} px", reference.width, reference.height),
-        format!("the image's {} x {} px", image.width, image.height),
+        format!("the image's {width} x {height} px"),
     )
     .into())
 }

@@ -31,8 +31,8 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// The reference frame of `--background` (their mean), if any; each file
-/// must be the rig's size.
+/// The reference frame of `--background` (their mean, one frame held at
+/// a time), if any; each file must be the rig's size.
 pub fn load_reference(
     paths: &[PathBuf],
     rig: &model::rig::Rig,
@@ -40,14 +40,13 @@ pub fn load_reference(
     if paths.is_empty() {
         return Ok(None);
     }
-    let frames = paths
-        .iter()
-        .map(|p| {
-            pipeline::load_image_for(p, rig.image.width_px, rig.image.height_px)
-                .with_context(|| format!("reading --background {}", p.display()))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    Ok(Some(pipeline::flow::reference_frame(&frames)?))
+    let mut mean = pipeline::flow::FrameMean::default();
+    for p in paths {
+        let frame = pipeline::load_image_for(p, rig.image.width_px, rig.image.height_px)
+            .with_context(|| format!("reading --background {}", p.display()))?;
+        mean.add(&frame)?;
+    }
+    Ok(Some(mean.mean()?))
 }
 
 pub fn run(

@@ -688,14 +688,15 @@ pub fn validate_scenario_with_rig(
 }
 
 /// The mean of `n` frames of `s` without flow, as the measurement reads
-/// them.
+/// them (one rendered frame held at a time).
 fn reference_frame(s: &Scenario, n: usize) -> Result<GrayImage, Error> {
-    let frames = (0..n)
-        .map(|k| {
-            GrayImage::from_dynamic(&render::render_reference(s, k)?.image).map_err(Error::from)
-        })
-        .collect::<Result<Vec<_>, Error>>()?;
-    Ok(pipeline::flow::reference_frame(&frames)?)
+    let mut mean = pipeline::flow::FrameMean::default();
+    for k in 0..n {
+        mean.add(&GrayImage::from_dynamic(
+            &render::render_reference(s, k)?.image,
+        )?)?;
+    }
+    Ok(mean.mean()?)
 }
 
 /// The options a scenario is measured with: a rope is straight, so its
