@@ -165,7 +165,7 @@ pub fn render_granules(s: &Scenario, index: usize, granules: &[Granule]) -> Rend
 /// dust haze (the dust comes with the flow), the exposure's duration and
 /// lighting, and sensor noise of its own (frame `k` of a stream no
 /// exposure draws from). The vanes stand where exposure 0 has them, on
-/// the disc, inside the ring the flow is measured in.
+/// the disc, within the inner edge of the ring the flow is measured in.
 pub fn render_reference(s: &Scenario, k: usize) -> Result<RenderedExposure, Error> {
     s.validate()?;
     let mut still = s.clone();
