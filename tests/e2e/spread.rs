@@ -167,6 +167,21 @@ fn spread_and_measure_take_the_light_against_a_reference_frame() {
     );
     assert_eq!(a.dimensions(), b.dimensions());
     assert_ne!(a.as_raw(), b.as_raw());
+    // More frames than validate's bound are refused by name.
+    let bad = spreadcam(&[
+        &"render",
+        &scenario,
+        &"--out",
+        &dir.path().join("too-many"),
+        &"--reference-frames",
+        &"65",
+    ]);
+    assert!(!bad.status.success());
+    let e = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        e.contains("--reference-frames = 65") && e.contains("0 to 64"),
+        "{e}"
+    );
 
     let out = dir.path().join("from-image");
     ok(&spread_cmd(
