@@ -74,7 +74,9 @@ fn staging_prefix(target: &Path) -> String {
     format!(".{name}.staging-")
 }
 
-fn parent_of(target: &Path) -> PathBuf {
+/// The directory a file lies in (`.` for a bare file name, whose
+/// `parent()` is the empty path).
+pub fn parent_of(target: &Path) -> PathBuf {
     match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),

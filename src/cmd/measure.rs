@@ -15,17 +15,12 @@ use anyhow::Context;
 
 use crate::outset::{self, OutputSet};
 
-/// The directory a file lies in.
-fn dir_of(p: &Path) -> PathBuf {
-    match p.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
-}
-
 /// Whether two paths lie in the same directory.
 fn same_dir(a: &Path, b: &Path) -> bool {
-    match (dir_of(a).canonicalize(), dir_of(b).canonicalize()) {
+    match (
+        outset::parent_of(a).canonicalize(),
+        outset::parent_of(b).canonicalize(),
+    ) {
         (Ok(x), Ok(y)) => x == y,
         _ => false,
     }
@@ -60,10 +55,10 @@ pub fn run(
     if same_dir(image, rig) {
         outset::check_listed(image).context("the image")?;
     }
-    outset::refuse_input_dir(out, &dir_of(rig), "the rig")?;
-    outset::refuse_input_dir(out, &dir_of(image), "the image")?;
+    outset::refuse_input_dir(out, &outset::parent_of(rig), "the rig")?;
+    outset::refuse_input_dir(out, &outset::parent_of(image), "the image")?;
     for b in backgrounds {
-        outset::refuse_input_dir(out, &dir_of(b), "the background")?;
+        outset::refuse_input_dir(out, &outset::parent_of(b), "the background")?;
     }
     let mut set = OutputSet::begin(out, "measure")?;
     let rig = model::rig::Rig::load(rig).context("reading the rig file")?;

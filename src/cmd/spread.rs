@@ -146,18 +146,15 @@ pub fn run(
         .with_context(|| format!("{}", spread_path.display()))?;
     let rig = Rig::load(rig_path).context("reading the rig file")?;
     for i in inputs {
-        outset::refuse_input_dir(
-            out,
-            if i.is_dir() {
-                i
-            } else {
-                i.parent().unwrap_or(Path::new("."))
-            },
-            "an input",
-        )?;
+        let dir = if i.is_dir() {
+            i.clone()
+        } else {
+            outset::parent_of(i)
+        };
+        outset::refuse_input_dir(out, &dir, "an input")?;
     }
     for b in backgrounds {
-        outset::refuse_input_dir(out, b.parent().unwrap_or(Path::new(".")), "the background")?;
+        outset::refuse_input_dir(out, &outset::parent_of(b), "the background")?;
     }
     let (dirs, images): (Vec<PathBuf>, Vec<PathBuf>) =
         inputs.iter().cloned().partition(|p| p.is_dir());

@@ -27,8 +27,9 @@ const MAX_IMAGES: usize = 10_000;
 /// The highest first exposure index (`--first-image`): far past any
 /// trial, and far from the index arithmetic's overflow.
 pub const MAX_FIRST_IMAGE: usize = 1_000_000_000;
-/// Most reference frames (`validate --reference-frames`): each is a full
-/// frame held while they are averaged.
+/// Most reference frames (`validate --reference-frames`, sweep files,
+/// `render`): each is a whole rendered exposure, so the bound keeps a run's
+/// rendering within a few dozen of them.
 pub const MAX_REFERENCE_FRAMES: usize = 64;
 
 /// Options of a validation run.
