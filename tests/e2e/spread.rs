@@ -14,6 +14,16 @@ fn spreadcam(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Output {
     c.output().unwrap()
 }
 
+/// `spreadcam` run from `cwd`, so that inputs can be named bare.
+fn spreadcam_in(cwd: &Path, args: &[&dyn AsRef<std::ffi::OsStr>]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_spreadcam"));
+    c.current_dir(cwd);
+    for a in args {
+        c.arg(a);
+    }
+    c.output().unwrap()
+}
+
 fn ok(o: &Output) {
     assert!(
         o.status.success(),
@@ -133,6 +143,30 @@ fn spread_from_an_image_and_from_a_measure_directory() {
     // same light give the same pattern.
     assert_same_pattern(&out, &out2);
 
+    // An --out that is the directory of an input named bare (from inside
+    // it) would replace the input: refused by name, the set left whole.
+    // The rig is a copy outside the set, so that only the input's
+    // directory is the --out's.
+    let rig_copy = dir.path().join("rig-copy.toml");
+    std::fs::copy(&rig, &rig_copy).unwrap();
+    let bad = spreadcam_in(
+        &render,
+        &[
+            &"spread",
+            &"exposure-000.png",
+            &"--rig",
+            &rig_copy,
+            &"--spread",
+            &spread,
+            &"--out",
+            &".",
+        ],
+    );
+    assert_eq!(bad.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&bad.stderr);
+    assert!(e.contains("is the directory of an input"), "{e}");
+    assert!(image.is_file() && render.join("truth.json").is_file());
+
     // A bad value names its field and fails.
     std::fs::write(&spread, SPREAD.replace("discs = 2", "discs = 3")).unwrap();
     let bad = spread_cmd(&image, &rig, &spread, &dir.path().join("bad"), &[]);
@@ -239,4 +273,29 @@ fn spread_and_measure_take_the_light_against_a_reference_frame() {
     );
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--background"));
+
+    // Nor may --out be the directory of a background frame named bare:
+    // the image and the rig are copies outside the set.
+    let (image_copy, rig_copy) = (dir.path().join("image.png"), dir.path().join("rig.toml"));
+    std::fs::copy(&image, &image_copy).unwrap();
+    std::fs::copy(&rig, &rig_copy).unwrap();
+    let bad = spreadcam_in(
+        &render,
+        &[
+            &"spread",
+            &image_copy,
+            &"--rig",
+            &rig_copy,
+            &"--spread",
+            &spread,
+            &"--out",
+            &".",
+            &"--background",
+            &"reference-000.png",
+        ],
+    );
+    assert_eq!(bad.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&bad.stderr);
+    assert!(e.contains("is the directory of the background"), "{e}");
+    assert!(ref0.is_file() && render.join("truth.json").is_file());
 }
