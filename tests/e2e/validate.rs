@@ -391,6 +391,18 @@ fn validate_scores_the_spread_pattern_with_a_field() {
     assert!(c > 0.5 && c <= 1.0, "{tf}");
     assert_eq!(tf["cv"].as_array().unwrap().len(), 49);
     assert_eq!(s["reference_frames"], 0);
+    // The angular flow bin by bin: 5° bins, the bins with no share of any
+    // kind left out, so each kind of share still sums to one.
+    let bins = s["flow_bins"].as_array().unwrap();
+    assert!(bins.len() >= 10, "{}", bins.len());
+    for k in ["true_share", "ring_share", "estimated_share"] {
+        let sum: f64 = bins.iter().map(|b| b[k].as_f64().unwrap()).sum();
+        assert!((sum - 1.0).abs() < 1e-9, "{k}: {sum}");
+    }
+    for b in bins {
+        let lo = b["theta_vane_lo_deg"].as_f64().unwrap();
+        assert_eq!(b["theta_vane_hi_deg"].as_f64().unwrap() - lo, 5.0);
+    }
 
     // Against a reference frame: recorded, and scored as the others; more
     // frames than the bound are refused by name before anything renders.

@@ -204,12 +204,13 @@ impl ImageInputs {
         Ok(())
     }
 
-    /// The prediction from these exposures with `cfg` (its estimator).
-    pub fn predict(&self, cfg: &Resolved, rig: &Rig) -> Result<Prediction, Error> {
+    /// The prediction from these exposures with `cfg` (its estimator),
+    /// with the shares that weighted it.
+    pub fn predict(&self, cfg: &Resolved, rig: &Rig) -> Result<MeasuredPrediction, Error> {
         let flow = FlowTable::combine(&self.flows).ok_or_else(|| {
             model::Error::invalid("flow tables", "none or different bins", "one bin layout")
         })?;
-        Ok(predict_from_flow(&self.lines, &flow, cfg, rig)?.prediction)
+        Ok(predict_from_flow(&self.lines, &flow, cfg, rig)?)
     }
 
     /// The prediction a perfect measurement of these exposures would make:
@@ -463,9 +464,55 @@ pub struct SpreadBlock {
     /// record written before the option).
     #[serde(default)]
     pub reference_frames: usize,
+    /// The angular flow bin by bin ([`flow_bins`]; empty in a record
+    /// written before it was reported).
+    #[serde(default)]
+    pub flow_bins: Vec<FlowBinScore>,
     pub trays_s: f64,
     pub true_states_s: f64,
     pub images_s: f64,
+}
+
+/// One vane-angle bin of the angular flow: the images' estimate beside
+/// the flow itself and beside what the exposures held, so that a bias of
+/// the estimator shows bin by bin (the max |ΔCV| folds every bin's error
+/// into one figure, which moves by points between sets of exposures).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlowBinScore {
+    pub theta_vane_lo_deg: f64,
+    pub theta_vane_hi_deg: f64,
+    /// Mass share of the true outlet states the `from_true_states`
+    /// prediction flies (the flow itself, ±1–2 % of sampling per bin).
+    pub true_share: f64,
+    /// Share of the granules crossing the ring during the exposures, each
+    /// counted by the share of the ring's width it crosses (the floor's
+    /// flow: what these exposures hold).
+    pub ring_share: f64,
+    /// The images' estimate: the chosen estimator's share, the one
+    /// `spread` writes to flow.csv (absent without a prediction from
+    /// images).
+    pub estimated_share: Option<f64>,
+}
+
+/// The bins where any of the three shares is positive, in order.
+pub fn flow_bins(
+    true_shares: &[FlowShare],
+    ring: &[FlowShare],
+    estimated: Option<&[FlowShare]>,
+) -> Vec<FlowBinScore> {
+    true_shares
+        .iter()
+        .zip(ring)
+        .enumerate()
+        .map(|(i, (t, r))| FlowBinScore {
+            theta_vane_lo_deg: t.theta_vane_lo_deg,
+            theta_vane_hi_deg: t.theta_vane_hi_deg,
+            true_share: t.mass_share,
+            ring_share: r.mass_share,
+            estimated_share: estimated.and_then(|e| e.get(i)).map(|e| e.mass_share),
+        })
+        .filter(|b| b.true_share > 0.0 || b.ring_share > 0.0 || b.estimated_share > Some(0.0))
+        .collect()
 }
 
 /// The three single passes and the block.
@@ -502,7 +549,7 @@ pub fn true_state_prediction(
     cfg: &Resolved,
     count: usize,
     seed: u64,
-) -> Result<(Prediction, usize), Error> {
+) -> Result<(Prediction, usize, Vec<FlowShare>), Error> {
     let o = outlet_states(s, count, seed)?;
     let states: Vec<OutletState> = o
         .states
@@ -513,7 +560,12 @@ pub fn true_state_prediction(
             weight: x.mass_kg,
         })
         .collect();
-    Ok((predict(&states, cfg), states.len()))
+    let by_angle: Vec<(f64, f64)> = states
+        .iter()
+        .map(|x| (x.point_m.y.atan2(x.point_m.x).to_degrees(), x.weight))
+        .collect();
+    let shares = ring_shares(&by_angle, DEFAULT_FLOW_BIN_DEG);
+    Ok((predict(&states, cfg), states.len(), shares))
 }
 
 /// Scores both predictions of a `[field]` scenario against its trays;
@@ -531,13 +583,13 @@ pub fn spread_run(
     let truth = tray_truth(s, &cfg, granules, s.seed)?;
     let trays_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let (states, n_states) =
+    let (states, n_states, true_shares) =
         true_state_prediction(s, &cfg, granules.min(MAX_PREDICTED_STATES), s.seed)?;
     let true_states_s = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
-    let (from_images, from_images_error) = match images.predict(&cfg, rig) {
-        Ok(p) => (Some(p.total), None),
-        Err(e) => (None, Some(e.to_string())),
+    let (from_images, estimated, from_images_error) = match images.predict(&cfg, rig) {
+        Ok(p) => (Some(p.prediction.total), Some(p.shares), None),
+        Err(e) => (None, None, Some(e.to_string())),
     };
     let images_s = t2.elapsed().as_secs_f64();
     let from_detectable = images.predict_detectable(&cfg, rig).map(|p| p.total);
@@ -564,6 +616,11 @@ pub fn spread_run(
         from_true_flow: scored(from_true_flow.as_ref())?,
         flow_estimator: cfg.flow_estimator.name().to_string(),
         reference_frames: images.reference_frames,
+        flow_bins: flow_bins(
+            &true_shares,
+            &ring_shares(&images.ring, DEFAULT_FLOW_BIN_DEG),
+            estimated.as_deref(),
+        ),
         trays_s,
         true_states_s,
         images_s,

@@ -95,8 +95,31 @@ fn true_states_land_where_the_trays_do_without_drag() {
     assert_eq!(cfg.field.discs, 2);
     assert_eq!(cfg.mass_flow_per_disc_kg_per_s, 0.8);
     let truth = tray_truth(&s, &cfg, 3000, 9).unwrap();
-    let (p, n) = true_state_prediction(&s, &cfg, 3000, 9).unwrap();
+    let (p, n, shares) = true_state_prediction(&s, &cfg, 3000, 9).unwrap();
     assert!(n > 2900, "{n}");
+    // Its flow: the states' mass by the polar angle of their ejection
+    // point, in 5° bins from 0°.
+    let o = outlet_states(&s, 3000, 9).unwrap();
+    let total: f64 = o.states.iter().map(|x| x.mass_kg).sum();
+    assert_eq!(shares.len(), 72);
+    for (i, b) in shares.iter().enumerate() {
+        let mass: f64 = o
+            .states
+            .iter()
+            .filter(|x| {
+                let a = x
+                    .point_m
+                    .y
+                    .atan2(x.point_m.x)
+                    .to_degrees()
+                    .rem_euclid(360.0);
+                (a / 5.0).floor() as usize == i
+            })
+            .map(|x| x.mass_kg)
+            .sum();
+        assert!((b.mass_share - mass / total).abs() < 1e-12, "bin {i}");
+        assert_eq!(b.theta_vane_lo_deg, 5.0 * i as f64);
+    }
     for (a, b) in truth.rate_kg_per_m2.iter().zip(&p.total.rate_kg_per_m2) {
         assert!((a - b).abs() <= 1e-9 * a.abs().max(1e-6), "{a} vs {b}");
     }
@@ -124,6 +147,35 @@ fn outlet(theta_vane_deg: f64) -> MeasuredOutlet {
             v_k: 2.0,
         },
     }
+}
+
+#[test]
+fn flow_bins_keep_the_bins_with_any_share() {
+    let bin = |i: usize, s: f64| FlowShare {
+        theta_vane_lo_deg: 5.0 * i as f64,
+        theta_vane_hi_deg: 5.0 * (i + 1) as f64,
+        mass_share: s,
+    };
+    let of =
+        |v: &[f64]| -> Vec<FlowShare> { v.iter().enumerate().map(|(i, &s)| bin(i, s)).collect() };
+    let (t, r, e) = (
+        of(&[0.0, 0.5, 0.5, 0.0, 0.0]),
+        of(&[0.0, 0.25, 0.75, 0.0, 0.0]),
+        of(&[0.0, 0.0, 0.6, 0.4, 0.0]),
+    );
+    let b = flow_bins(&t, &r, Some(&e));
+    let lo: Vec<f64> = b.iter().map(|x| x.theta_vane_lo_deg).collect();
+    assert_eq!(lo, [5.0, 10.0, 15.0]);
+    assert_eq!(
+        (b[0].true_share, b[0].ring_share, b[0].estimated_share),
+        (0.5, 0.25, Some(0.0))
+    );
+    assert_eq!(b[2].estimated_share, Some(0.4));
+    assert_eq!(b[2].theta_vane_hi_deg, 20.0);
+    // Without an estimate: the truth's bins, the estimate absent.
+    let b = flow_bins(&t, &r, None);
+    assert_eq!(b.len(), 2);
+    assert!(b.iter().all(|x| x.estimated_share.is_none()));
 }
 
 #[test]
