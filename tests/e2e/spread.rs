@@ -7,11 +7,7 @@ use std::process::{Command, Output};
 use crate::small_scenario;
 
 fn spreadcam(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_spreadcam"));
-    for a in args {
-        c.arg(a);
-    }
-    c.output().unwrap()
+    spreadcam_in(Path::new("."), args)
 }
 
 /// `spreadcam` run from `cwd`, so that inputs can be named bare.
@@ -22,6 +18,13 @@ fn spreadcam_in(cwd: &Path, args: &[&dyn AsRef<std::ffi::OsStr>]) -> Output {
         c.arg(a);
     }
     c.output().unwrap()
+}
+
+/// A refusal: exit code 1 and `message` on stderr.
+fn assert_refused(o: &Output, message: &str) {
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains(message), "{e}");
 }
 
 fn ok(o: &Output) {
@@ -162,9 +165,7 @@ fn spread_from_an_image_and_from_a_measure_directory() {
             &".",
         ],
     );
-    assert_eq!(bad.status.code(), Some(1));
-    let e = String::from_utf8_lossy(&bad.stderr);
-    assert!(e.contains("is the directory of an input"), "{e}");
+    assert_refused(&bad, "is the directory of an input");
     assert!(image.is_file() && render.join("truth.json").is_file());
 
     // A bad value names its field and fails.
@@ -294,8 +295,6 @@ fn spread_and_measure_take_the_light_against_a_reference_frame() {
             &"reference-000.png",
         ],
     );
-    assert_eq!(bad.status.code(), Some(1));
-    let e = String::from_utf8_lossy(&bad.stderr);
-    assert!(e.contains("is the directory of the background"), "{e}");
+    assert_refused(&bad, "is the directory of the background");
     assert!(ref0.is_file() && render.join("truth.json").is_file());
 }

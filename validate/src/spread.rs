@@ -233,15 +233,22 @@ impl ImageInputs {
         self.with_true_flow(&self.lines, cfg, rig)
     }
 
-    /// `outlets` carried with the ring's true shares ([`ring_shares`])
-    /// through `smooth_outlets` and `predict`, as the measured lines are.
+    /// The exposures' true angular flow: the ring's shares
+    /// ([`ring_shares`] of [`ImageInputs::ring`] in the flow's bins).
+    pub fn true_flow(&self) -> Vec<FlowShare> {
+        ring_shares(&self.ring, DEFAULT_FLOW_BIN_DEG)
+    }
+
+    /// `outlets` carried with the exposures' true flow
+    /// ([`ImageInputs::true_flow`]) through `smooth_outlets` and `predict`,
+    /// as the measured lines are.
     fn with_true_flow(
         &self,
         outlets: &[MeasuredOutlet],
         cfg: &Resolved,
         rig: &Rig,
     ) -> Option<Prediction> {
-        let shares = ring_shares(&self.ring, DEFAULT_FLOW_BIN_DEG);
+        let shares = self.true_flow();
         let (states, _) = smooth_outlets(outlets, &shares, rig.disc.vane_radius_m, rig.disc.sense);
         (!states.is_empty()).then(|| predict(&states, cfg))
     }
@@ -511,7 +518,9 @@ pub fn flow_bins(
             ring_share: r.mass_share,
             estimated_share: estimated.and_then(|e| e.get(i)).map(|e| e.mass_share),
         })
-        .filter(|b| b.true_share > 0.0 || b.ring_share > 0.0 || b.estimated_share > Some(0.0))
+        .filter(|b| {
+            b.true_share > 0.0 || b.ring_share > 0.0 || b.estimated_share.is_some_and(|e| e > 0.0)
+        })
         .collect()
 }
 
@@ -616,11 +625,7 @@ pub fn spread_run(
         from_true_flow: scored(from_true_flow.as_ref())?,
         flow_estimator: cfg.flow_estimator.name().to_string(),
         reference_frames: images.reference_frames,
-        flow_bins: flow_bins(
-            &true_shares,
-            &ring_shares(&images.ring, DEFAULT_FLOW_BIN_DEG),
-            estimated.as_deref(),
-        ),
+        flow_bins: flow_bins(&true_shares, &images.true_flow(), estimated.as_deref()),
         trays_s,
         true_states_s,
         images_s,
