@@ -106,6 +106,13 @@ enum Command {
         /// flow (as `measure --background`; repeat to average several).
         #[arg(long = "background")]
         backgrounds: Vec<PathBuf>,
+        /// Also predict from N draws of the inputs with replacement (0 to
+        /// 1000; each about as long as the prediction itself) and write the
+        /// CV's and the working width's 90 % intervals over them
+        /// (bootstrap.csv, spread.json `bootstrap`): how much the
+        /// prediction owes to which exposures were taken.
+        #[arg(long, default_value_t = 0)]
+        bootstrap: usize,
     },
     /// Render, measure and compare with ground truth.
     Validate {
@@ -128,6 +135,11 @@ enum Command {
         /// angular flow against their mean, as `spread --background` does.
         #[arg(long, default_value_t = 0)]
         reference_frames: usize,
+        /// Also bootstrap the prediction from images over N draws of the
+        /// exposures (0 to 1000, as `spread --bootstrap`) and score its 90 %
+        /// intervals against the trays (report.json `spread.bootstrap`).
+        #[arg(long, default_value_t = 0)]
+        bootstrap: usize,
         /// Measure with this rig file instead of the one the scenario
         /// implies (the truth stays the scenario's).
         #[arg(long)]
@@ -271,20 +283,22 @@ fn main() -> ExitCode {
             spread,
             out,
             backgrounds,
-        } => cmd::spread::run(&inputs, &rig, &spread, &out, &backgrounds),
+            bootstrap,
+        } => cmd::spread::run(&inputs, &rig, &spread, &out, &backgrounds, bootstrap),
         Command::Validate {
             scenario,
             out,
             images,
             first_image,
             reference_frames,
+            bootstrap,
             rig,
             rig_pose,
             joint_fit,
         } => cmd::validate::run(
             &scenario,
             &out,
-            (first_image, images, reference_frames),
+            (first_image, images, reference_frames, bootstrap),
             rig.as_deref(),
             rig_pose.into(),
             joint_fit,

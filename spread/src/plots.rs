@@ -168,6 +168,13 @@ fn overlapped_chart(
 
 /// cv.svg: CV against working width, both modes, with the 15 % limit.
 pub fn cv_svg(curve: &[CvPoint]) -> Result<String, Error> {
+    cv_svg_with_band(curve, &[])
+}
+
+/// [`cv_svg`] with a shaded band behind the racetrack curve: `band` is
+/// `(working_width_m, low_pct, high_pct)` per width (`spread --bootstrap`'s
+/// 90 % interval); empty for none.
+pub fn cv_svg_with_band(curve: &[CvPoint], band: &[(f64, f64, f64)]) -> Result<String, Error> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 500)).into_drawing_area();
@@ -197,6 +204,22 @@ pub fn cv_svg(curve: &[CvPoint]) -> Result<String, Error> {
             .y_desc("CV (%)")
             .draw()
             .map_err(plot_err)?;
+        if band.len() >= 2 {
+            // Up the low edge and back down the high one.
+            let outline: Vec<(f64, f64)> = band
+                .iter()
+                .map(|&(w, lo, _)| (w, lo.min(y1)))
+                .chain(band.iter().rev().map(|&(w, _, hi)| (w, hi.min(y1))))
+                .collect();
+            let shade = DISC_COLOURS[0].mix(0.2);
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, shade.filled())))
+                .map_err(plot_err)?
+                .label("racetrack, bootstrap 90 %")
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 4), (x + 12, y + 4)], shade.filled())
+                });
+        }
         for (colour, name, f) in [
             (
                 DISC_COLOURS[0],

@@ -65,6 +65,10 @@ pub struct SpreadReport {
     pub forward_speed_m_s: f64,
     /// What the prediction was made from (filled in by the caller).
     pub inputs: serde_json::Value,
+    /// The bootstrap over the inputs (`spread --bootstrap`; filled in by
+    /// the caller, left out without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bootstrap: Option<serde_json::Value>,
 }
 
 /// The CV curve over the configured widths and the report.
@@ -93,6 +97,7 @@ pub fn report(
         mass_flow_total_kg_per_s: m,
         forward_speed_m_s: v,
         inputs,
+        bootstrap: None,
     };
     Ok((curve, report))
 }

@@ -1,4 +1,5 @@
-//! `spreadcam spread INPUT… --rig RIG --spread SPREAD.toml --out DIR [--background FRAME …]`: the
+//! `spreadcam spread INPUT… --rig RIG --spread SPREAD.toml --out DIR [--background FRAME …]
+//! [--bootstrap N]`: the
 //! spread pattern predicted from images (measured here, in parallel) or
 //! from `measure` output directories (their trajectories.csv and
 //! flow.csv): the angular flow from the streak light, each measured outlet
@@ -20,6 +21,9 @@ use model::rig::Rig;
 use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
 use spread::config::SpreadConfig;
 use spread::predict::{FlowShare, MeasuredOutlet, MeasuredPrediction};
+use validate::spread::bootstrap::{
+    Bootstrap, DEFAULT_SEED, Exposure, MAX_REPLICATES, bootstrap, bootstrap_csv,
+};
 use validate::spread::{measured_outlet, predict_from_flow};
 
 use crate::outset::{self, OutputSet};
@@ -122,6 +126,37 @@ fn read_measure_dir(dir: &Path) -> anyhow::Result<Measured> {
     Ok(Measured { lines, flow })
 }
 
+/// The bootstrap over the inputs ([`validate::spread::bootstrap`]), with
+/// a progress bar; `None` for 0 replicates.
+fn bootstrapped(
+    measured: &[Measured],
+    cfg: &spread::config::Resolved,
+    rig: &Rig,
+    replicates: usize,
+) -> anyhow::Result<Option<Bootstrap>> {
+    if replicates == 0 {
+        return Ok(None);
+    }
+    let exposures: Vec<Exposure> = measured
+        .iter()
+        .map(|m| Exposure {
+            lines: m.lines.clone(),
+            flow: m.flow.clone(),
+        })
+        .collect();
+    let bar = ProgressBar::new(replicates as u64).with_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} replicates, ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message("bootstrap");
+    let b = bootstrap(&exposures, cfg, rig, replicates, DEFAULT_SEED, &|| {
+        bar.inc(1)
+    })
+    .context("--bootstrap")?;
+    bar.finish_and_clear();
+    Ok(Some(b))
+}
+
 /// The flow table as written: its `mass_share` the chosen estimator's.
 fn written(mut flow: FlowTable, shares: &[FlowShare]) -> FlowTable {
     for (b, s) in flow.bins.iter_mut().zip(shares) {
@@ -136,8 +171,12 @@ pub fn run(
     spread_path: &Path,
     out: &Path,
     backgrounds: &[PathBuf],
+    replicates: usize,
 ) -> anyhow::Result<ExitCode> {
     let t0 = std::time::Instant::now();
+    if replicates > MAX_REPLICATES {
+        bail!("--bootstrap: {replicates} replicates; allowed 0 to {MAX_REPLICATES}");
+    }
     outset::check_listed(rig_path).context("--rig")?;
     let text = std::fs::read_to_string(spread_path)
         .with_context(|| format!("reading {}", spread_path.display()))?;
@@ -184,6 +223,7 @@ pub fn run(
         .iter()
         .flat_map(|m| m.lines.iter().copied())
         .collect();
+    let boot = bootstrapped(&measured, &cfg, &rig, replicates)?;
     // 2. Weighted outlet states, flown to the ground (as `validate` does);
     // the report.
     let MeasuredPrediction {
@@ -206,7 +246,8 @@ pub fn run(
         "size_classes": cfg.granules.sizes.len(),
         "flow_estimator": cfg.flow_estimator.name().to_string(),
     });
-    let (curve, report) = spread::report::report(&prediction, &cfg, inputs_json)?;
+    let (curve, mut report) = spread::report::report(&prediction, &cfg, inputs_json)?;
+    report.bootstrap = boot.as_ref().map(serde_json::to_value).transpose()?;
 
     // 3. The files.
     set.write(
@@ -228,7 +269,21 @@ pub fn run(
         "pattern.svg",
         spread::plots::pattern_svg(&prediction.per_disc, &prediction.total, w)?.as_bytes(),
     )?;
-    set.write("cv.svg", spread::plots::cv_svg(&curve)?.as_bytes())?;
+    let band: Vec<(f64, f64, f64)> = boot
+        .iter()
+        .flat_map(|b| &b.cv)
+        .filter_map(|c| {
+            c.cv_racetrack_pct
+                .map(|q| (c.working_width_m, q.p05, q.p95))
+        })
+        .collect();
+    set.write(
+        "cv.svg",
+        spread::plots::cv_svg_with_band(&curve, &band)?.as_bytes(),
+    )?;
+    if let Some(b) = &boot {
+        set.write("bootstrap.csv", bootstrap_csv(b).as_bytes())?;
+    }
     set.write(
         "flow.svg",
         spread::plots::flow_svg(&shares, &counts)?.as_bytes(),

@@ -1,5 +1,5 @@
 //! `spreadcam validate SCENARIO --out DIR [--images N] [--first-image K]
-//! [--rig RIG] [--rig-pose nominal|exact]`: renders, measures and matches
+//! [--reference-frames F] [--bootstrap B] [--rig RIG] [--rig-pose nominal|exact]`: renders, measures and matches
 //! N exposures from index K (0 by default)
 //! (measured with RIG when given, as a user's own or a perturbed
 //! calibration would be; the truth stays the scenario's) and writes the
@@ -17,7 +17,7 @@ use crate::outset::OutputSet;
 pub fn run(
     scenario: &Path,
     out: &Path,
-    (first_image, images, reference_frames): (usize, usize, usize),
+    (first_image, images, reference_frames, bootstrap): (usize, usize, usize, usize),
     rig: Option<&Path>,
     rig_pose: sim::render::camera::RigPose,
     joint_fit: Option<bool>,
@@ -32,6 +32,7 @@ pub fn run(
         first_image,
         rig_pose,
         reference_frames,
+        bootstrap,
         ..Default::default()
     };
     if let Some(j) = joint_fit {

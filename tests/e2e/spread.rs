@@ -298,3 +298,89 @@ fn spread_and_measure_take_the_light_against_a_reference_frame() {
     assert_refused(&bad, "is the directory of the background");
     assert!(ref0.is_file() && render.join("truth.json").is_file());
 }
+
+/// `spread --bootstrap`: two copies of one image make every draw the whole
+/// set, so each width's quantiles are the prediction's own CV; the draws
+/// are seeded (the same bytes at 1 and 2 threads); bad counts are refused
+/// by name.
+#[test]
+fn spread_bootstraps_over_its_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 320, &[]);
+    let render = dir.path().join("render");
+    ok(&spreadcam(&[&"render", &scenario, &"--out", &render]));
+    let spread = dir.path().join("spread.toml");
+    std::fs::write(&spread, SPREAD).unwrap();
+    let image = render.join("exposure-000.png");
+    let rig = render.join("rig.toml");
+    let run = |out: &Path, threads: &str, replicates: &str| {
+        Command::new(env!("CARGO_BIN_EXE_spreadcam"))
+            .env("RAYON_NUM_THREADS", threads)
+            .args([&"spread" as &dyn AsRef<std::ffi::OsStr>, &image, &image])
+            .args([
+                &"--rig" as &dyn AsRef<std::ffi::OsStr>,
+                &rig,
+                &"--spread",
+                &spread,
+            ])
+            .args([
+                &"--out" as &dyn AsRef<std::ffi::OsStr>,
+                &out,
+                &"--bootstrap",
+                &replicates,
+            ])
+            .output()
+            .unwrap()
+    };
+    let out = dir.path().join("boot");
+    ok(&run(&out, "2", "5"));
+    check_outputs(&out);
+    let cv = std::fs::read_to_string(out.join("cv.csv")).unwrap();
+    let boot = std::fs::read_to_string(out.join("bootstrap.csv")).unwrap();
+    let mut rows = boot.lines();
+    assert_eq!(
+        rows.next().unwrap(),
+        "working_width_m,cv_racetrack_p05_pct,cv_racetrack_p50_pct,cv_racetrack_p95_pct,\
+         cv_to_and_fro_p05_pct,cv_to_and_fro_p50_pct,cv_to_and_fro_p95_pct"
+    );
+    let mut widths = 0;
+    for (b, c) in rows.zip(cv.lines().skip(1)) {
+        let b: Vec<f64> = b.split(',').map(|x| x.parse().unwrap()).collect();
+        let c: Vec<f64> = c.split(',').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(b[0], c[0]);
+        for (q, truth) in [(&b[1..4], c[1]), (&b[4..7], c[2])] {
+            for v in q {
+                assert!((v - truth).abs() < 1e-3, "{v} vs {truth}");
+            }
+        }
+        widths += 1;
+    }
+    assert_eq!(widths, 3);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("spread.json")).unwrap()).unwrap();
+    let b = &report["bootstrap"];
+    assert_eq!(b["replicates"], 5);
+    assert_eq!(b["exposures"], 2);
+    assert_eq!(b["failed"], 0);
+    assert_eq!(b["cv"].as_array().unwrap().len(), 3);
+
+    let one = dir.path().join("boot-1");
+    ok(&run(&one, "1", "5"));
+    assert_eq!(
+        std::fs::read(out.join("bootstrap.csv")).unwrap(),
+        std::fs::read(one.join("bootstrap.csv")).unwrap()
+    );
+
+    let bad = run(&dir.path().join("bad"), "2", "1001");
+    assert_refused(&bad, "--bootstrap: 1001 replicates; allowed 0 to 1000");
+    // One input has nothing to draw from.
+    let single = spread_cmd(
+        &image,
+        &rig,
+        &spread,
+        &dir.path().join("single"),
+        &[&"--bootstrap", &"3"],
+    );
+    assert_refused(&single, "at least 2 exposures");
+    assert!(!dir.path().join("single").join("spread.json").exists());
+}

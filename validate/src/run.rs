@@ -50,6 +50,10 @@ pub struct ValidateOptions {
     /// images' angular flow is measured against, averaged; 0 for none (the
     /// default). Only a scenario with a `[field]` uses them.
     pub reference_frames: usize,
+    /// Replicates of the bootstrap over exposures of the prediction from
+    /// images ([`crate::spread::bootstrap`]), scored against the trays; 0
+    /// for none (the default). Only a scenario with a `[field]` uses it.
+    pub bootstrap: usize,
 }
 
 impl Default for ValidateOptions {
@@ -61,6 +65,7 @@ impl Default for ValidateOptions {
             matching: MatchOptions::default(),
             rig_pose: RigPose::Nominal,
             reference_frames: 0,
+            bootstrap: 0,
         }
     }
 }
@@ -660,7 +665,10 @@ pub fn validate_scenario_with_rig(
     let mut gathered = Gathered::default();
     // One set of buffers for every exposure: no fresh pages per image.
     let mut scratch = Scratch::default();
-    let mut spread_inputs = crate::spread::ImageInputs::default();
+    let mut spread_inputs = crate::spread::ImageInputs {
+        bootstrap_replicates: opts.bootstrap,
+        ..Default::default()
+    };
     if s.field.is_some() && opts.reference_frames > 0 {
         spread_inputs.reference = Some(reference_frame(s, opts.reference_frames)?);
         spread_inputs.reference_frames = opts.reference_frames;
@@ -725,6 +733,12 @@ fn check_run(s: &Scenario, opts: &ValidateOptions) -> Result<(), Error> {
         opts.reference_frames as f64,
         0.0,
         MAX_REFERENCE_FRAMES as f64,
+    )?;
+    check_closed(
+        "bootstrap",
+        opts.bootstrap as f64,
+        0.0,
+        crate::spread::bootstrap::MAX_REPLICATES as f64,
     )?;
     Ok(())
 }

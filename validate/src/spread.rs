@@ -188,6 +188,11 @@ pub struct ImageInputs {
     /// frames it averages (0: none).
     pub reference: Option<GrayImage>,
     pub reference_frames: usize,
+    /// The lines of each exposure in turn (their counts, in `lines`'
+    /// order), for the bootstrap over exposures.
+    pub lines_per_exposure: Vec<usize>,
+    /// Replicates of the bootstrap over exposures to score (0: none).
+    pub bootstrap_replicates: usize,
 }
 
 impl ImageInputs {
@@ -201,7 +206,25 @@ impl ImageInputs {
             DEFAULT_FLOW_BIN_DEG,
         )?);
         self.lines.extend(lines.iter().map(measured_outlet));
+        self.lines_per_exposure.push(lines.len());
         Ok(())
+    }
+
+    /// Each exposure's lines and flow, for [`bootstrap::bootstrap`].
+    pub fn exposures(&self) -> Vec<bootstrap::Exposure> {
+        let mut at = 0;
+        self.lines_per_exposure
+            .iter()
+            .zip(&self.flows)
+            .map(|(&n, flow)| {
+                let lines = self.lines[at..at + n].to_vec();
+                at += n;
+                bootstrap::Exposure {
+                    lines,
+                    flow: flow.clone(),
+                }
+            })
+            .collect()
     }
 
     /// The prediction from these exposures with `cfg` (its estimator),
@@ -475,6 +498,11 @@ pub struct SpreadBlock {
     /// written before it was reported).
     #[serde(default)]
     pub flow_bins: Vec<FlowBinScore>,
+    /// The bootstrap over exposures of the prediction from images, against
+    /// the trays (`validate --bootstrap`; absent without it, as in a record
+    /// written before the option).
+    #[serde(default)]
+    pub bootstrap: Option<bootstrap::BootstrapScore>,
     pub trays_s: f64,
     pub true_states_s: f64,
     pub images_s: f64,
@@ -604,6 +632,20 @@ pub fn spread_run(
     let from_detectable = images.predict_detectable(&cfg, rig).map(|p| p.total);
     let from_true_flow = images.predict_true_flow(&cfg, rig).map(|p| p.total);
     let truth_cv = cv_curve(&truth, &cfg.widths_m)?;
+    let boot = match images.bootstrap_replicates {
+        0 => None,
+        k => {
+            let b = bootstrap::bootstrap(
+                &images.exposures(),
+                &cfg,
+                rig,
+                k,
+                bootstrap::DEFAULT_SEED,
+                &|| {},
+            )?;
+            Some(bootstrap::score(&b, &truth_cv))
+        }
+    };
     let scored = |p: Option<&Pattern>| p.map(|p| score(&truth, p, &cfg.widths_m)).transpose();
     let block = SpreadBlock {
         discs: cfg.field.discs,
@@ -626,6 +668,7 @@ pub fn spread_run(
         flow_estimator: cfg.flow_estimator.name().to_string(),
         reference_frames: images.reference_frames,
         flow_bins: flow_bins(&true_shares, &images.true_flow(), estimated.as_deref()),
+        bootstrap: boot,
         trays_s,
         true_states_s,
         images_s,
@@ -637,6 +680,8 @@ pub fn spread_run(
         block,
     }))
 }
+
+pub mod bootstrap;
 
 #[cfg(test)]
 mod tests;

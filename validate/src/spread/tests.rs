@@ -275,3 +275,35 @@ fn ring_share_is_the_radial_extent_inside_the_ring() {
     assert_eq!(s.len(), 72);
     assert_eq!((s[0].mass_share, s[1].mass_share), (0.875, 0.125));
 }
+
+#[test]
+fn exposures_split_the_lines_in_the_order_they_were_added() {
+    let line = |theta: f64| MeasuredOutlet {
+        theta_vane_deg: theta,
+        velocity: model::kinematics::OutletVelocity {
+            v_r: 1.0,
+            v_t: 2.0,
+            v_k: 0.0,
+        },
+    };
+    let table = |bin_deg: f64| FlowTable {
+        bin_deg,
+        bins: Vec::new(),
+    };
+    let inputs = ImageInputs {
+        lines: [10.0, 11.0, 30.0, 31.0, 32.0].map(line).to_vec(),
+        flows: vec![table(1.0), table(2.0), table(3.0)],
+        lines_per_exposure: vec![2, 0, 3],
+        ..Default::default()
+    };
+    let e = inputs.exposures();
+    assert_eq!(e.len(), 3);
+    let angles = |k: usize| -> Vec<f64> { e[k].lines.iter().map(|l| l.theta_vane_deg).collect() };
+    assert_eq!(angles(0), [10.0, 11.0]);
+    assert!(angles(1).is_empty());
+    assert_eq!(angles(2), [30.0, 31.0, 32.0]);
+    assert_eq!(
+        e.iter().map(|x| x.flow.bin_deg).collect::<Vec<_>>(),
+        [1.0, 2.0, 3.0]
+    );
+}
