@@ -18,6 +18,18 @@
 //! left out ([`trimmed_mean`]), weighted by their count, and the fit is
 //! taken at the bin itself ([`pooled_brightness`]).
 //!
+//! Why corrected: a share is the bin's light *over* its brightness, and
+//! the mean of 1 / B̂ for a noisy estimate B̂ of B is not 1 / B but about
+//! (1 / B)(1 + var B̂ / B²) (the delta method to second order). Where the
+//! pool holds few lines, at the flow's edges and in few exposures, the
+//! share is inflated by that much more than in the middle. So each share
+//! is multiplied by 1 − var B̂ / B̂² ([`pooled_variance`], at least
+//! [`MIN_RATIO_CORRECTION`]). On eight disjoint sets of 8 exposures of the
+//! paper's field case the mean largest |ΔCV| went 5.49 → 5.33 points and
+//! the error common to the sets (its RMS over the widths) 1.39 → 1.12
+//! (seed 7: 3.92 → 3.87 and 0.95 → 1.05; 650 rpm: 6.01 → 5.83 and
+//! 1.09 → 0.98).
+//!
 //! Why trimmed: an "isolated" line in the crowded middle of the flow is
 //! now and then two coincident streaks fitted as one, twice as bright, and
 //! a line clipped by the ring's edge or a gap is dimmer. Any statistic
@@ -61,6 +73,10 @@ pub const TRIM_SHARE: f64 = 0.1;
 /// The fitted brightness is kept within this factor of the pool's
 /// weighted mean (a guard on the line's extrapolation at a pool's edge).
 pub const MAX_FIT_FACTOR: f64 = 2.0;
+/// The smallest factor the second-order correction of a share takes
+/// (1 − var B̂ / B̂², see the module's notes): past it the expansion is no
+/// longer small and the correction no longer meaningful.
+pub const MIN_RATIO_CORRECTION: f64 = 0.5;
 
 /// A line's cross-profile: the integral over ±[`PROFILE_HALF_PX`], its
 /// baseline the lower of the medians of its two sides from
@@ -192,9 +208,36 @@ pub(super) fn isolated_brightness(
 /// The mean of `sorted` (ascending) without its lowest and highest
 /// [`TRIM_SHARE`]: ⌊n · TRIM_SHARE⌋ values off each end.
 pub fn trimmed_mean(sorted: &[f64]) -> Option<f64> {
-    let cut = (sorted.len() as f64 * TRIM_SHARE) as usize;
-    let kept = sorted.get(cut..sorted.len() - cut)?;
+    let kept = trimmed(sorted);
     (!kept.is_empty()).then(|| kept.iter().sum::<f64>() / kept.len() as f64)
+}
+
+/// The values of `sorted` (ascending) [`trimmed_mean`] keeps.
+fn trimmed(sorted: &[f64]) -> &[f64] {
+    let cut = (sorted.len() as f64 * TRIM_SHARE) as usize;
+    &sorted[cut..sorted.len() - cut]
+}
+
+/// The sum of squares behind the variance of [`trimmed_mean`] of `sorted`
+/// (ascending), Tukey and McLaughlin's: the values winsorized (the ones
+/// trimmed off each end set to the nearest kept one) about their mean,
+/// over (1 − 2γ)², γ the share trimmed off each end; over n − 1 it is n
+/// times the trimmed mean's variance. A blend the trim drops does not
+/// widen it; with nothing trimmed it is the plain sum of squares.
+pub fn trimmed_mean_spread(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let cut = (n as f64 * TRIM_SHARE) as usize;
+    let (lo, hi) = (sorted[cut], sorted[n - 1 - cut]);
+    let mean = sorted.iter().map(|z| z.clamp(lo, hi)).sum::<f64>() / n as f64;
+    let kept = 1.0 - 2.0 * cut as f64 / n as f64;
+    sorted
+        .iter()
+        .map(|z| (z.clamp(lo, hi) - mean).powi(2))
+        .sum::<f64>()
+        / (kept * kept)
 }
 
 /// The brightness of bin `b` of `values` (each bin's isolated lines'
@@ -232,11 +275,49 @@ pub fn pooled_brightness(values: &[&[f64]], b: usize, k: usize) -> Option<f64> {
     Some(at_zero.clamp(mean / MAX_FIT_FACTOR, mean * MAX_FIT_FACTOR))
 }
 
+/// The variance of [`pooled_brightness`]'s estimate for bin `b` (the same
+/// pool and weights): s² · Σwx² / (Σw Σwx² − (Σwx)²), the intercept's
+/// variance of the weighted line, with s² the lines' variance as each
+/// bin's trimmed mean sees it ([`trimmed_mean_spread`]) pooled over the
+/// bins (s² / Σw when the pool's lines sit in one bin); 0 when no bin
+/// holds two lines.
+pub fn pooled_variance(values: &[&[f64]], b: usize, k: usize) -> f64 {
+    let n = values.len();
+    let (mut sw, mut sx, mut sxx, mut ss, mut dof) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for d in 0..=2 * k {
+        let v = values[(b + n + d - k) % n];
+        if v.is_empty() {
+            continue;
+        }
+        let (w, x) = (v.len() as f64, d as f64 - k as f64);
+        sw += w;
+        sx += w * x;
+        sxx += w * x * x;
+        ss += trimmed_mean_spread(v);
+        dof += w - 1.0;
+    }
+    if dof <= 0.0 {
+        return 0.0;
+    }
+    let s2 = ss / dof;
+    let det = sw * sxx - sx * sx;
+    if det <= 1e-9 * sw * sw {
+        return s2 / sw;
+    }
+    s2 * sxx / det
+}
+
+/// The factor that undoes the inflation of light / B̂ by B̂'s noise to
+/// second order: 1 − var / B̂², kept within [[`MIN_RATIO_CORRECTION`], 1].
+pub fn ratio_correction(brightness: f64, variance: f64) -> f64 {
+    (1.0 - variance / (brightness * brightness)).clamp(MIN_RATIO_CORRECTION, 1.0)
+}
+
 /// Each bin's share of the streaks: its streak light over its brightness
 /// ([`pooled_brightness`] within [`POOL_BINS`], fewer for a short table so
-/// that no bin is twice in its own pool), 0 without one or without light;
-/// normalised. Per bin: its light and its isolated lines' brightness
-/// (ascending).
+/// that no bin is twice in its own pool) times [`ratio_correction`], 0
+/// without a brightness or without light; normalised. Per bin: its light
+/// and its isolated lines' brightness (ascending).
 pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
     let n = bins.len();
     let k = POOL_BINS.min(n.saturating_sub(1) / 2);
@@ -249,7 +330,9 @@ pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
                     return 0.0;
                 }
                 match pooled_brightness(&values, b, k) {
-                    Some(m) if m > 0.0 => light / m,
+                    Some(m) if m > 0.0 => {
+                        light / m * ratio_correction(m, pooled_variance(&values, b, k))
+                    }
                     _ => 0.0,
                 }
             })

@@ -659,3 +659,90 @@ fn cross_integral_of_a_gaussian_ridge_beside_a_neighbour() {
     // Over a flat cut it is 0.
     assert_eq!(streak_light::cross_integral(&vec![10.0; cut.len()]), 0.0);
 }
+
+#[test]
+fn pooled_variance_of_a_literal_pool() {
+    // Bins 30 ([8, 12]), 31 ([14]) and 32 ([13, 15]) read at 31: bin means
+    // 10, 14, 14; within-bin squares 8 + 0 + 2 over 1 + 0 + 1 degrees of
+    // freedom, s² = 5; weights 2, 1, 2 at x = −1, 0, 1: Σw 5, Σwx 0,
+    // Σwx² 4, so var = 5 · 4 / (5 · 4 − 0) = 1.
+    let mut v: Vec<Vec<f64>> = vec![Vec::new(); 72];
+    (v[30], v[31], v[32]) = (vec![8.0, 12.0], vec![14.0], vec![13.0, 15.0]);
+    let refs: Vec<&[f64]> = v.iter().map(Vec::as_slice).collect();
+    let var = streak_light::pooled_variance(&refs, 31, 6);
+    assert!((var - 1.0).abs() < 1e-12, "{var}");
+    // All in one bin, [8, 12] alone at bin 30: s² = 8 / 1, over Σw = 2.
+    (v[31], v[32]) = (vec![], vec![]);
+    let refs: Vec<&[f64]> = v.iter().map(Vec::as_slice).collect();
+    assert!((streak_light::pooled_variance(&refs, 30, 6) - 4.0).abs() < 1e-12);
+    // No bin with two lines: no variance to estimate.
+    v[30] = vec![8.0];
+    let refs: Vec<&[f64]> = v.iter().map(Vec::as_slice).collect();
+    assert_eq!(streak_light::pooled_variance(&refs, 30, 6), 0.0);
+    // With ten lines or more the trim's winsorized spread: 1..=9 and a
+    // blend of 100, one trimmed off each end, winsorized to
+    // [2, 2, 3, …, 9, 9] (mean 5.5, squares 66.5), over (1 − 0.2)².
+    let mut blend: Vec<f64> = (1..=9).map(f64::from).collect();
+    blend.push(100.0);
+    let spread = streak_light::trimmed_mean_spread(&blend);
+    assert!((spread - 66.5 / 0.64).abs() < 1e-9, "{spread}");
+    // Nothing trimmed below ten: the plain squares ([1, 2, 6]: 14).
+    assert!((streak_light::trimmed_mean_spread(&[1.0, 2.0, 6.0]) - 14.0).abs() < 1e-12);
+    // The correction: 1 − var / B², within [0.5, 1].
+    assert!((streak_light::ratio_correction(10.0, 4.0) - 0.96).abs() < 1e-12);
+    assert_eq!(streak_light::ratio_correction(1.0, 4.0), 0.5);
+    assert_eq!(streak_light::ratio_correction(3.0, 0.0), 1.0);
+}
+
+#[test]
+fn the_ratio_correction_undoes_the_inflation_of_few_lines() {
+    // 21 bins of equal flow (light 10, brightness 1 everywhere): the middle
+    // bins hold 3 isolated lines each, the three at each edge 2 each, all
+    // of brightness 1 ± 0.5 (normal), as a few exposures give. Over 4000 draws the plain light / B̂
+    // inflates the edges' mean share (E[1 / B̂] > 1 / E[B̂], B̂ noisier where
+    // the one-sided pool has few lines: +2.0 % here); the corrected shares
+    // must remove at least half of it (they leave −0.7 %: the expansion
+    // is to second order only).
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2026);
+    let noise = Normal::new(1.0, 0.5).unwrap();
+    let (lo, hi) = (20usize, 40usize);
+    let edge = |b: usize| b < lo + 3 || b > hi - 3;
+    let (mut plain_edge, mut corrected_edge, draws) = (0.0, 0.0, 4000);
+    for _ in 0..draws {
+        let mut values: Vec<Vec<f64>> = vec![Vec::new(); 72];
+        for (b, v) in values.iter_mut().enumerate().take(hi + 1).skip(lo) {
+            let n = if edge(b) { 2 } else { 3 };
+            *v = (0..n).map(|_| noise.sample(&mut rng)).collect();
+            v.sort_by(f64::total_cmp);
+        }
+        let refs: Vec<&[f64]> = values.iter().map(Vec::as_slice).collect();
+        let light: Vec<f64> = (0..72)
+            .map(|b| if (lo..=hi).contains(&b) { 10.0 } else { 0.0 })
+            .collect();
+        let corrected = literal_shares(&light, &values);
+        // The plain ratio, by hand: light over the pooled brightness.
+        let raw: Vec<f64> = (0..72)
+            .map(
+                |b| match streak_light::pooled_brightness(&refs, b, streak_light::POOL_BINS) {
+                    Some(m) if m > 0.0 && light[b] > 0.0 => light[b] / m,
+                    _ => 0.0,
+                },
+            )
+            .collect();
+        let total: f64 = raw.iter().sum();
+        for b in (lo..=hi).filter(|&b| edge(b)) {
+            plain_edge += raw[b] / total / 6.0;
+            corrected_edge += corrected[b] / 6.0;
+        }
+    }
+    let truth = 1.0 / 21.0;
+    let plain = plain_edge / draws as f64 / truth - 1.0;
+    let corrected = corrected_edge / draws as f64 / truth - 1.0;
+    assert!(plain > 0.02, "plain inflation {plain}");
+    assert!(
+        corrected.abs() < plain / 2.0,
+        "corrected {corrected}, plain {plain}"
+    );
+}
