@@ -1,7 +1,7 @@
 //! End-to-end tests of `spreadcam spread`: from a rendered image, and from
 //! a `measure` output directory, to the tray-test files.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use crate::small_scenario;
@@ -120,16 +120,43 @@ fn spread_cmd(
     spreadcam(&args)
 }
 
+/// A small rendered exposure of the paper's concave case (rendered with
+/// `extra` arguments) and SPREAD beside it.
+struct Rendered {
+    scenario: PathBuf,
+    render: PathBuf,
+    image: PathBuf,
+    rig: PathBuf,
+    spread: PathBuf,
+}
+
+fn rendered(dir: &Path, extra: &[&dyn AsRef<std::ffi::OsStr>]) -> Rendered {
+    let scenario = small_scenario(dir, "paper-concave-kcl.toml", 320, &[]);
+    let render = dir.join("render");
+    let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"render", &scenario, &"--out", &render];
+    args.extend_from_slice(extra);
+    ok(&spreadcam(&args));
+    let spread = dir.join("spread.toml");
+    std::fs::write(&spread, SPREAD).unwrap();
+    Rendered {
+        image: render.join("exposure-000.png"),
+        rig: render.join("rig.toml"),
+        scenario,
+        render,
+        spread,
+    }
+}
+
 #[test]
 fn spread_from_an_image_and_from_a_measure_directory() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 320, &[]);
-    let render = dir.path().join("render");
-    ok(&spreadcam(&[&"render", &scenario, &"--out", &render]));
-    let spread = dir.path().join("spread.toml");
-    std::fs::write(&spread, SPREAD).unwrap();
-    let image = render.join("exposure-000.png");
-    let rig = render.join("rig.toml");
+    let Rendered {
+        render,
+        image,
+        rig,
+        spread,
+        ..
+    } = rendered(dir.path(), &[]);
 
     let out = dir.path().join("from-image");
     ok(&spread_cmd(&image, &rig, &spread, &out, &[]));
@@ -178,19 +205,13 @@ fn spread_from_an_image_and_from_a_measure_directory() {
 #[test]
 fn spread_and_measure_take_the_light_against_a_reference_frame() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 320, &[]);
-    let render = dir.path().join("render");
-    ok(&spreadcam(&[
-        &"render",
-        &scenario,
-        &"--out",
-        &render,
-        &"--reference-frames",
-        &"2",
-    ]));
-    let spread = dir.path().join("spread.toml");
-    std::fs::write(&spread, SPREAD).unwrap();
-    let (image, rig) = (render.join("exposure-000.png"), render.join("rig.toml"));
+    let Rendered {
+        scenario,
+        render,
+        image,
+        rig,
+        spread,
+    } = rendered(dir.path(), &[&"--reference-frames", &"2"]);
     let (ref0, ref1) = (
         render.join("reference-000.png"),
         render.join("reference-001.png"),
@@ -306,13 +327,9 @@ fn spread_and_measure_take_the_light_against_a_reference_frame() {
 #[test]
 fn spread_bootstraps_over_its_inputs() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = small_scenario(dir.path(), "paper-concave-kcl.toml", 320, &[]);
-    let render = dir.path().join("render");
-    ok(&spreadcam(&[&"render", &scenario, &"--out", &render]));
-    let spread = dir.path().join("spread.toml");
-    std::fs::write(&spread, SPREAD).unwrap();
-    let image = render.join("exposure-000.png");
-    let rig = render.join("rig.toml");
+    let Rendered {
+        image, rig, spread, ..
+    } = rendered(dir.path(), &[]);
     let run = |out: &Path, threads: &str, replicates: &str| {
         Command::new(env!("CARGO_BIN_EXE_spreadcam"))
             .env("RAYON_NUM_THREADS", threads)
