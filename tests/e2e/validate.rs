@@ -139,6 +139,28 @@ fn validate_from_a_first_image_scores_those_exposures() {
         "{err}"
     );
     assert!(!dir.path().join("bad").join("report.json").exists());
+
+    // A bootstrap past its bound, or over one image, is refused by name
+    // before anything renders.
+    for (images, replicates, message) in [
+        ("2", "1001", "bootstrap = 1001"),
+        ("1", "5", "at least 2 images"),
+    ] {
+        let o = spreadcam(&[
+            "validate".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            dir.path().join("bad-boot").as_os_str(),
+            "--images".as_ref(),
+            images.as_ref(),
+            "--bootstrap".as_ref(),
+            replicates.as_ref(),
+        ]);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(message), "{err}");
+        assert!(!dir.path().join("bad-boot").join("report.json").exists());
+    }
 }
 
 #[test]

@@ -740,6 +740,15 @@ fn check_run(s: &Scenario, opts: &ValidateOptions) -> Result<(), Error> {
         0.0,
         crate::spread::bootstrap::MAX_REPLICATES as f64,
     )?;
+    // Refused before anything renders: a draw needs two exposures.
+    if opts.bootstrap > 0 && opts.images < 2 {
+        return Err(model::Error::invalid(
+            "bootstrap",
+            format!("{} replicates over {} image", opts.bootstrap, opts.images),
+            "at least 2 images (--images) to draw from",
+        )
+        .into());
+    }
     Ok(())
 }
 
