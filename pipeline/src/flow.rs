@@ -16,6 +16,8 @@
 //! count ([`crossings`]), and the light over the background between the
 //! streaks with the isolated lines' brightness ([`streak_light`]).
 
+use std::borrow::Borrow;
+
 use model::camera::IdealPixel;
 use model::frame::DiscFrame;
 use model::rig::Rig;
@@ -676,8 +678,9 @@ impl FlowTable {
     /// Several exposures together: light and lines add (so an exposure
     /// weighs by the light it caught), means weighted by line count, the
     /// coverage is the largest. `None` for no table or different bins.
-    pub fn combine(tables: &[FlowTable]) -> Option<FlowTable> {
-        let first = tables.first()?;
+    pub fn combine<T: std::borrow::Borrow<FlowTable>>(tables: &[T]) -> Option<FlowTable> {
+        let tables: Vec<&FlowTable> = tables.iter().map(Borrow::borrow).collect();
+        let first = *tables.first()?;
         if tables
             .iter()
             .any(|t| t.bins.len() != first.bins.len() || t.bin_deg != first.bin_deg)

@@ -22,17 +22,14 @@ use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow};
 use spread::config::SpreadConfig;
 use spread::predict::{FlowShare, MeasuredOutlet, MeasuredPrediction};
 use validate::spread::bootstrap::{
-    Bootstrap, DEFAULT_SEED, Exposure, MAX_REPLICATES, bootstrap, bootstrap_csv,
+    Bootstrap, DEFAULT_SEED, Exposure, MAX_REPLICATES, bootstrap, bootstrap_csv, pooled,
 };
 use validate::spread::{measured_outlet, predict_from_flow};
 
 use crate::outset::{self, OutputSet};
 
 /// One input's lines and flow.
-struct Measured {
-    lines: Vec<MeasuredOutlet>,
-    flow: FlowTable,
-}
+type Measured = Exposure;
 
 /// A line read back from trajectories.csv.
 fn outlet(theta_vane_deg: f64, v_r: f64, v_t: f64, v_k: f64) -> MeasuredOutlet {
@@ -137,22 +134,13 @@ fn bootstrapped(
     if replicates == 0 {
         return Ok(None);
     }
-    let exposures: Vec<Exposure> = measured
-        .iter()
-        .map(|m| Exposure {
-            lines: m.lines.clone(),
-            flow: m.flow.clone(),
-        })
-        .collect();
     let bar = ProgressBar::new(replicates as u64).with_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} replicates, ETA {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_message("bootstrap");
-    let b = bootstrap(&exposures, cfg, rig, replicates, DEFAULT_SEED, &|| {
-        bar.inc(1)
-    })
-    .context("--bootstrap")?;
+    let b = bootstrap(measured, cfg, rig, replicates, DEFAULT_SEED, &|| bar.inc(1))
+        .context("--bootstrap")?;
     bar.finish_and_clear();
     Ok(Some(b))
 }
@@ -217,12 +205,7 @@ pub fn run(
     for d in &dirs {
         measured.push(read_measure_dir(d)?);
     }
-    let tables: Vec<FlowTable> = measured.iter().map(|m| m.flow.clone()).collect();
-    let flow = FlowTable::combine(&tables).context("flow tables with different bins")?;
-    let lines: Vec<MeasuredOutlet> = measured
-        .iter()
-        .flat_map(|m| m.lines.iter().copied())
-        .collect();
+    let (lines, flow) = pooled(&measured).context("flow tables with different bins")?;
     let boot = bootstrapped(&measured, &cfg, &rig, replicates)?;
     // 2. Weighted outlet states, flown to the ground (as `validate` does);
     // the report.

@@ -106,6 +106,18 @@ fn spread_cmd(
     out: &Path,
     extra: &[&dyn AsRef<std::ffi::OsStr>],
 ) -> Output {
+    spread_cmd_in(Path::new("."), input, rig, spread, out, extra)
+}
+
+/// [`spread_cmd`] run from `cwd`, so that paths can be named bare.
+fn spread_cmd_in(
+    cwd: &Path,
+    input: &Path,
+    rig: &Path,
+    spread: &Path,
+    out: &Path,
+    extra: &[&dyn AsRef<std::ffi::OsStr>],
+) -> Output {
     let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![
         &"spread",
         &input,
@@ -117,7 +129,7 @@ fn spread_cmd(
         &out,
     ];
     args.extend_from_slice(extra);
-    spreadcam(&args)
+    spreadcam_in(cwd, &args)
 }
 
 /// A small rendered exposure of the paper's concave case (rendered with
@@ -179,18 +191,13 @@ fn spread_from_an_image_and_from_a_measure_directory() {
     // directory is the --out's.
     let rig_copy = dir.path().join("rig-copy.toml");
     std::fs::copy(&rig, &rig_copy).unwrap();
-    let bad = spreadcam_in(
+    let bad = spread_cmd_in(
         &render,
-        &[
-            &"spread",
-            &"exposure-000.png",
-            &"--rig",
-            &rig_copy,
-            &"--spread",
-            &spread,
-            &"--out",
-            &".",
-        ],
+        Path::new("exposure-000.png"),
+        &rig_copy,
+        &spread,
+        Path::new("."),
+        &[],
     );
     assert_refused(&bad, "is the directory of an input");
     assert!(image.is_file() && render.join("truth.json").is_file());
@@ -301,20 +308,13 @@ fn spread_and_measure_take_the_light_against_a_reference_frame() {
     let (image_copy, rig_copy) = (dir.path().join("image.png"), dir.path().join("rig.toml"));
     std::fs::copy(&image, &image_copy).unwrap();
     std::fs::copy(&rig, &rig_copy).unwrap();
-    let bad = spreadcam_in(
+    let bad = spread_cmd_in(
         &render,
-        &[
-            &"spread",
-            &image_copy,
-            &"--rig",
-            &rig_copy,
-            &"--spread",
-            &spread,
-            &"--out",
-            &".",
-            &"--background",
-            &"reference-000.png",
-        ],
+        &image_copy,
+        &rig_copy,
+        &spread,
+        Path::new("."),
+        &[&"--background", &"reference-000.png"],
     );
     assert_refused(&bad, "is the directory of the background");
     assert!(ref0.is_file() && render.join("truth.json").is_file());

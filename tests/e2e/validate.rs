@@ -124,42 +124,33 @@ fn validate_from_a_first_image_scores_those_exposures() {
     assert!(!pairs.is_empty());
     assert_eq!(of_2, pairs);
 
-    let o = spreadcam(&[
-        "validate".as_ref(),
-        scenario.as_os_str(),
-        "--out".as_ref(),
-        dir.path().join("bad").as_os_str(),
-        "--first-image".as_ref(),
-        "1000000001".as_ref(),
-    ]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("first_image") && err.contains("1000000000"),
-        "{err}"
-    );
-    assert!(!dir.path().join("bad").join("report.json").exists());
-
-    // A bootstrap past its bound, or over one image, is refused by name
-    // before anything renders.
-    for (images, replicates, message) in [
-        ("2", "1001", "bootstrap = 1001"),
-        ("1", "5", "at least 2 images"),
-    ] {
-        let o = spreadcam(&[
-            "validate".as_ref(),
-            scenario.as_os_str(),
-            "--out".as_ref(),
-            dir.path().join("bad-boot").as_os_str(),
-            "--images".as_ref(),
-            images.as_ref(),
-            "--bootstrap".as_ref(),
-            replicates.as_ref(),
-        ]);
+    // A first image past the range, a bootstrap past its bound, or one
+    // over one image: refused by name before anything renders.
+    let refused: [(&[&str], &[&str]); 3] = [
+        (
+            &["--first-image", "1000000001"],
+            &["first_image", "1000000000"],
+        ),
+        (
+            &["--images", "2", "--bootstrap", "1001"],
+            &["bootstrap = 1001"],
+        ),
+        (
+            &["--images", "1", "--bootstrap", "5"],
+            &["at least 2 images"],
+        ),
+    ];
+    for (extra, messages) in refused {
+        let bad = dir.path().join("bad");
+        let mut args: Vec<&std::ffi::OsStr> =
+            vec!["validate".as_ref(), scenario.as_os_str(), "--out".as_ref()];
+        args.push(bad.as_os_str());
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        let o = spreadcam(&args);
         assert!(!o.status.success());
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(err.contains(message), "{err}");
-        assert!(!dir.path().join("bad-boot").join("report.json").exists());
+        assert!(messages.iter().all(|m| err.contains(m)), "{err}");
+        assert!(!bad.join("report.json").exists());
     }
 }
 

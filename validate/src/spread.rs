@@ -168,13 +168,13 @@ pub fn predict_from_flow(
     )
 }
 
-/// What the measured exposures give the prediction from images: their
-/// lines and their angular flow tables; and, for the sampling floor, the
+/// What the measured exposures give the prediction from images: each
+/// one's lines and angular flow table; and, for the sampling floor, the
 /// true outlet states of their detectable streaks.
 #[derive(Debug, Clone, Default)]
 pub struct ImageInputs {
-    pub lines: Vec<MeasuredOutlet>,
-    pub flows: Vec<FlowTable>,
+    /// Each exposure's lines and angular flow table, in order.
+    pub exposures: Vec<bootstrap::Exposure>,
     /// Every detectable granule streak of the exposures (long enough
     /// inside the ring, validate's own definition), with its true outlet
     /// state.
@@ -188,9 +188,6 @@ pub struct ImageInputs {
     /// frames it averages (0: none).
     pub reference: Option<GrayImage>,
     pub reference_frames: usize,
-    /// The lines of each exposure in turn (their counts, in `lines`'
-    /// order), for the bootstrap over exposures.
-    pub lines_per_exposure: Vec<usize>,
     /// Replicates of the bootstrap over exposures to score (0: none).
     pub bootstrap_replicates: usize,
 }
@@ -198,42 +195,27 @@ pub struct ImageInputs {
 impl ImageInputs {
     /// Adds one measured exposure (as `spreadcam spread` measures it).
     pub fn add(&mut self, image: &GrayImage, rig: &Rig, lines: &[Trajectory]) -> Result<(), Error> {
-        self.flows.push(angular_flow(
+        let flow = angular_flow(
             image,
             self.reference.as_ref(),
             rig,
             lines,
             DEFAULT_FLOW_BIN_DEG,
-        )?);
-        self.lines.extend(lines.iter().map(measured_outlet));
-        self.lines_per_exposure.push(lines.len());
+        )?;
+        self.exposures.push(bootstrap::Exposure {
+            lines: lines.iter().map(measured_outlet).collect(),
+            flow,
+        });
         Ok(())
-    }
-
-    /// Each exposure's lines and flow, for [`bootstrap::bootstrap`].
-    pub fn exposures(&self) -> Vec<bootstrap::Exposure> {
-        let mut at = 0;
-        self.lines_per_exposure
-            .iter()
-            .zip(&self.flows)
-            .map(|(&n, flow)| {
-                let lines = self.lines[at..at + n].to_vec();
-                at += n;
-                bootstrap::Exposure {
-                    lines,
-                    flow: flow.clone(),
-                }
-            })
-            .collect()
     }
 
     /// The prediction from these exposures with `cfg` (its estimator),
     /// with the shares that weighted it.
     pub fn predict(&self, cfg: &Resolved, rig: &Rig) -> Result<MeasuredPrediction, Error> {
-        let flow = FlowTable::combine(&self.flows).ok_or_else(|| {
+        let (lines, flow) = bootstrap::pooled(&self.exposures).ok_or_else(|| {
             model::Error::invalid("flow tables", "none or different bins", "one bin layout")
         })?;
-        Ok(predict_from_flow(&self.lines, &flow, cfg, rig)?)
+        Ok(predict_from_flow(&lines, &flow, cfg, rig)?)
     }
 
     /// The prediction a perfect measurement of these exposures would make:
@@ -253,7 +235,12 @@ impl ImageInputs {
     /// images' figures, what the flow estimator costs; against the floor,
     /// what the lines' measured outlet velocities cost.
     pub fn predict_true_flow(&self, cfg: &Resolved, rig: &Rig) -> Option<Prediction> {
-        self.with_true_flow(&self.lines, cfg, rig)
+        let lines: Vec<MeasuredOutlet> = self
+            .exposures
+            .iter()
+            .flat_map(|e| e.lines.iter().copied())
+            .collect();
+        self.with_true_flow(&lines, cfg, rig)
     }
 
     /// The exposures' true angular flow: the ring's shares
@@ -636,7 +623,7 @@ pub fn spread_run(
         0 => None,
         k => {
             let b = bootstrap::bootstrap(
-                &images.exposures(),
+                &images.exposures,
                 &cfg,
                 rig,
                 k,

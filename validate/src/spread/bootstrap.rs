@@ -114,6 +114,21 @@ pub fn draw(n: usize, seed: u64, k: usize) -> Vec<usize> {
     (0..n).map(|_| rng.random_range(0..n)).collect()
 }
 
+/// Several exposures as one: their lines in order and their flow tables
+/// combined ([`FlowTable::combine`]); `None` for none or different bins.
+pub fn pooled<'a>(
+    exposures: impl IntoIterator<Item = &'a Exposure>,
+) -> Option<(Vec<MeasuredOutlet>, FlowTable)> {
+    let exposures: Vec<&Exposure> = exposures.into_iter().collect();
+    let tables: Vec<&FlowTable> = exposures.iter().map(|e| &e.flow).collect();
+    let flow = FlowTable::combine(&tables)?;
+    let lines = exposures
+        .iter()
+        .flat_map(|e| e.lines.iter().copied())
+        .collect();
+    Some((lines, flow))
+}
+
 /// One replicate's CV curve, or `None` when its draw predicts nothing.
 fn replicate(
     exposures: &[Exposure],
@@ -121,8 +136,7 @@ fn replicate(
     cfg: &Resolved,
     rig: &Rig,
 ) -> Result<Option<Vec<CvPoint>>, Error> {
-    let tables: Vec<FlowTable> = picks.iter().map(|&i| exposures[i].flow.clone()).collect();
-    let Some(flow) = FlowTable::combine(&tables) else {
+    let Some((lines, flow)) = pooled(picks.iter().map(|&i| &exposures[i])) else {
         return Err(model::Error::invalid(
             "flow tables",
             "different bins",
@@ -130,10 +144,6 @@ fn replicate(
         )
         .into());
     };
-    let lines: Vec<MeasuredOutlet> = picks
-        .iter()
-        .flat_map(|&i| exposures[i].lines.iter().copied())
-        .collect();
     match predict_from_flow(&lines, &flow, cfg, rig) {
         Ok(p) => Ok(Some(cv_curve(&p.prediction.total, &cfg.widths_m)?)),
         // No line or no flow in this draw: a replicate without a pattern.

@@ -233,7 +233,13 @@ fn the_true_flow_prediction_carries_the_measured_lines() {
     let (cfg, rig) = small_field();
     let mut inputs = ImageInputs::default();
     assert!(inputs.predict_true_flow(&cfg, &rig).is_none());
-    inputs.lines = (0..50).map(|k| outlet(150.0 + k as f64)).collect();
+    inputs.exposures = vec![bootstrap::Exposure {
+        lines: (0..50).map(|k| outlet(150.0 + k as f64)).collect(),
+        flow: FlowTable {
+            bin_deg: DEFAULT_FLOW_BIN_DEG,
+            bins: Vec::new(),
+        },
+    }];
     inputs.ring = (0..50).map(|k| (150.0 + k as f64, 1.0)).collect();
     assert!(inputs.predict_detectable(&cfg, &rig).is_none());
     let p = inputs.predict_true_flow(&cfg, &rig).unwrap();
@@ -277,7 +283,7 @@ fn ring_share_is_the_radial_extent_inside_the_ring() {
 }
 
 #[test]
-fn exposures_split_the_lines_in_the_order_they_were_added() {
+fn pooled_exposures_keep_their_lines_in_order_and_combine_their_flow() {
     let line = |theta: f64| MeasuredOutlet {
         theta_vane_deg: theta,
         velocity: model::kinematics::OutletVelocity {
@@ -286,24 +292,27 @@ fn exposures_split_the_lines_in_the_order_they_were_added() {
             v_k: 0.0,
         },
     };
-    let table = |bin_deg: f64| FlowTable {
-        bin_deg,
-        bins: Vec::new(),
+    let exposure = |angles: &[f64], bin_deg: f64| bootstrap::Exposure {
+        lines: angles.iter().map(|&a| line(a)).collect(),
+        flow: FlowTable {
+            bin_deg,
+            bins: Vec::new(),
+        },
     };
-    let inputs = ImageInputs {
-        lines: [10.0, 11.0, 30.0, 31.0, 32.0].map(line).to_vec(),
-        flows: vec![table(1.0), table(2.0), table(3.0)],
-        lines_per_exposure: vec![2, 0, 3],
-        ..Default::default()
-    };
-    let e = inputs.exposures();
-    assert_eq!(e.len(), 3);
-    let angles = |k: usize| -> Vec<f64> { e[k].lines.iter().map(|l| l.theta_vane_deg).collect() };
-    assert_eq!(angles(0), [10.0, 11.0]);
-    assert!(angles(1).is_empty());
-    assert_eq!(angles(2), [30.0, 31.0, 32.0]);
-    assert_eq!(
-        e.iter().map(|x| x.flow.bin_deg).collect::<Vec<_>>(),
-        [1.0, 2.0, 3.0]
-    );
+    let e = [
+        exposure(&[10.0, 11.0], 5.0),
+        exposure(&[], 5.0),
+        exposure(&[30.0, 31.0, 32.0], 5.0),
+    ];
+    let (lines, flow) = bootstrap::pooled(&e).unwrap();
+    let angles: Vec<f64> = lines.iter().map(|l| l.theta_vane_deg).collect();
+    assert_eq!(angles, [10.0, 11.0, 30.0, 31.0, 32.0]);
+    assert_eq!(flow.bin_deg, 5.0);
+    // A draw takes any of them, repeats included, in its own order.
+    let (lines, _) = bootstrap::pooled([&e[2], &e[0], &e[2]]).unwrap();
+    let angles: Vec<f64> = lines.iter().map(|l| l.theta_vane_deg).collect();
+    assert_eq!(angles, [30.0, 31.0, 32.0, 10.0, 11.0, 30.0, 31.0, 32.0]);
+    // Tables of other bins do not combine, and nothing pools to nothing.
+    assert!(bootstrap::pooled([&e[0], &exposure(&[1.0], 10.0)]).is_none());
+    assert!(bootstrap::pooled(&[]).is_none());
 }
