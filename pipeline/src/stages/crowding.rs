@@ -56,6 +56,19 @@ pub(crate) fn segment(l: &FittedLine) -> Segment {
 /// of its own (in the frame's pixels).
 pub fn neighbours(lines: &[FittedLine], radius_px: f64) -> Vec<Neighbours> {
     let segs: Vec<Segment> = lines.iter().map(segment).collect();
+    neighbour_indices(lines, radius_px)
+        .into_iter()
+        .map(|near| Neighbours {
+            segments: near.into_iter().map(|j| segs[j]).collect(),
+            radius_px,
+        })
+        .collect()
+}
+
+/// For each line, the indices of the other lines whose segments come
+/// within `radius_px` of its own (in the frame's pixels), in order.
+pub fn neighbour_indices(lines: &[FittedLine], radius_px: f64) -> Vec<Vec<usize>> {
+    let segs: Vec<Segment> = lines.iter().map(segment).collect();
     // Two segments whose bounding boxes, grown by the radius, are apart
     // cannot come within it: most pairs of an image are rejected so,
     // before the sampled distances (the same result, without their cost).
@@ -79,9 +92,8 @@ pub fn neighbours(lines: &[FittedLine], radius_px: f64) -> Vec<Neighbours> {
     };
     segs.iter()
         .enumerate()
-        .map(|(i, &(a, b))| Neighbours {
-            segments: segs
-                .iter()
+        .map(|(i, &(a, b))| {
+            segs.iter()
                 .enumerate()
                 .filter(|&(j, &(c, d))| {
                     j != i
@@ -92,9 +104,8 @@ pub fn neighbours(lines: &[FittedLine], radius_px: f64) -> Vec<Neighbours> {
                             to_segment(p, c, d) <= radius_px
                         })
                 })
-                .map(|(_, s)| *s)
-                .collect(),
-            radius_px,
+                .map(|(j, _)| j)
+                .collect()
         })
         .collect()
 }

@@ -16,6 +16,13 @@
 //! then the weighted principal axis ([`principal_axis`], the refinement's
 //! own fit) of the slice centres, weighted by their precision.
 //!
+//! A line with exactly one other line within [`PARTNER_RADIUS_PX`] (its
+//! partner: two granules thrown side by side) has the partner's ridge
+//! fitted with it ([`fit_ridge_pair`]) in the slices the partner's flank
+//! reaches into, which a lone Gaussian would lean toward. With more
+//! neighbours the streaks no line stands for make the pair a worse model
+//! than the lone ridge, and the slices stay lone.
+//!
 //! [`profile_line`] does one line and returns the new line with the slice
 //! centres (which the ballistic correction samples); [`profile_lines`] all.
 
@@ -24,7 +31,7 @@ use nalgebra::Point2;
 use model::camera::{IdealPixel, Lens, RawPixel};
 use model::frame::{DiscFrame, DiscPoint};
 
-use super::crowding::{Neighbours, neighbours};
+use super::crowding::{Neighbours, Segment, neighbour_indices, neighbours, segment};
 use super::extract::{FittedLine, Refinement, principal_axis};
 use super::rectify::Plane;
 use super::{FramePoint, PolarLine};
@@ -33,7 +40,7 @@ use crate::gray::GrayImage;
 mod ridge;
 #[cfg(test)]
 pub use ridge::fit_ridge;
-pub use ridge::{RidgeFit, fit_ridge_unit};
+pub use ridge::{RidgeFit, fit_ridge_pair, fit_ridge_unit};
 
 /// Half-width of a slice, pixels: ±4 px covers ±3σ of the rendered
 /// streaks (σ ≈ 1.1–1.4 px) and little of a neighbour.
@@ -111,7 +118,9 @@ impl PlanePixels {
 /// clear of it: [`profile_line`] would drop them, and a crowded slice is
 /// where the fit takes longest (a second ridge in the window), so they are
 /// not fitted. `others: None` fits every slice (the plain path, which
-/// the tests hold this one to).
+/// the tests hold this one to). `partner`, a neighbour's seed as a raw
+/// polyline, is fitted with the slices its ridge reaches into
+/// ([`fit_beside`]).
 fn slices(
     image: &GrayImage,
     px: &PlanePixels,
@@ -119,6 +128,7 @@ fn slices(
     line: &PolarLine,
     lam: (f64, f64),
     others: Option<&Neighbours>,
+    partner: Option<&[Point2<f64>]>,
 ) -> Vec<Slice> {
     let raw = |l: f64| px.raw(frame.to_ideal(line.line.point_at(l))).0;
     let n = ((lam.1 - lam.0).ceil() as usize).max(1);
@@ -190,37 +200,19 @@ fn slices(
                 continue;
             }
         }
-        let mid = seed.round() as i64;
-        // The slice's raw pixels (all inside the image, else no slice).
-        let x0 = mid - HALF_WIDTH_PX;
-        let mut ok = true;
-        for (o, y) in ys.iter_mut().enumerate() {
-            let (u, v) = if by_column {
-                (k, x0 + o as i64)
-            } else {
-                (x0 + o as i64, k)
-            };
-            match pixel(image, u, v) {
-                Some(val) => *y = val,
-                None => {
-                    ok = false;
-                    break;
-                }
-            }
-        }
-        if !ok {
-            continue;
-        }
-        // From the reference's start: a start from the neighbouring
-        // slice's fit saves two iterations but carries that slice's offset
-        // into crowded ones (concave × 1: strict bias −0.0067° against
-        // −0.0007°).
-        let Some(fit) = fit_ridge_unit(x0 as f64, &ys, seed, 1.2) else {
+        let lone = lone_fit(image, by_column, k, seed, &mut ys);
+        // Where the partner's ridge reaches into the window it is fitted
+        // with the slice: its flank would pull a lone Gaussian toward it.
+        let beside = partner
+            .and_then(|poly| crossing(poly, kf, along, across))
+            .filter(|c| (c - seed).abs() <= reach_px(lone.map_or(START_WIDTH_PX, |f| f.width)));
+        let fit = match beside {
+            Some(c) => fit_beside(image, by_column, k, seed, lone, c).or(lone),
+            None => lone,
+        };
+        let Some(fit) = fit else {
             continue;
         };
-        if (fit.centre - seed).abs() > MAX_SHIFT_PX {
-            continue;
-        }
         let c = if by_column {
             Point2::new(kf, fit.centre)
         } else {
@@ -230,6 +222,109 @@ fn slices(
         out.push(Slice { pos, fit });
     }
     out
+}
+
+/// The lone Gaussian of slice `k` about `seed` ([`HALF_WIDTH_PX`] either
+/// side, into `ys`), `None` when the window leaves the image, the fit
+/// fails or its centre moves more than [`MAX_SHIFT_PX`].
+fn lone_fit(
+    image: &GrayImage,
+    by_column: bool,
+    k: i64,
+    seed: f64,
+    ys: &mut [f64; SLICE_LEN],
+) -> Option<RidgeFit> {
+    let x0 = seed.round() as i64 - HALF_WIDTH_PX;
+    for (o, y) in ys.iter_mut().enumerate() {
+        let (u, v) = if by_column {
+            (k, x0 + o as i64)
+        } else {
+            (x0 + o as i64, k)
+        };
+        *y = pixel(image, u, v)?;
+    }
+    // From the reference's start: a start from the neighbouring slice's
+    // fit saves two iterations but carries that slice's offset into
+    // crowded ones (concave × 1: strict bias −0.0067° against −0.0007°).
+    let fit = fit_ridge_unit(x0 as f64, ys, seed, START_WIDTH_PX)?;
+    ((fit.centre - seed).abs() <= MAX_SHIFT_PX).then_some(fit)
+}
+
+/// The start width of every slice's fit, raw pixels.
+const START_WIDTH_PX: f64 = 1.2;
+
+/// A neighbour at most this far from a line (frame pixels) may be its
+/// partner ([`profile_lines`]).
+pub const PARTNER_RADIUS_PX: f64 = 10.0;
+
+/// How far from the seed a neighbour's ridge of about the streak's width
+/// `s` still lifts the window's far end: past its [`HALF_WIDTH_PX`] by
+/// 2.5 s, where a Gaussian is 4 % of its peak (σ ≈ 1.1 px on the concave
+/// disc's KCl: 6.8 px; 1.7 px on the flat disc's spheres: 8.3 px).
+fn reach_px(s: f64) -> f64 {
+    (HALF_WIDTH_PX as f64 + 2.5 * s).min(PARTNER_RADIUS_PX)
+}
+
+/// Where the polyline `poly` crosses slice `k`: its across-coordinate at
+/// along-coordinate `k`, on the first of its segments that spans it.
+fn crossing(
+    poly: &[Point2<f64>],
+    k: f64,
+    along: fn(Point2<f64>) -> f64,
+    across: fn(Point2<f64>) -> f64,
+) -> Option<f64> {
+    poly.windows(2).find_map(|w| {
+        let (p, q) = (along(w[0]), along(w[1]));
+        let spans = (p - k) * (q - k) <= 0.0 && p != q;
+        spans.then(|| across(w[0]) + (k - p) / (q - p) * (across(w[1]) - across(w[0])))
+    })
+}
+
+/// The partner's side of the window reaches this far past its seed:
+/// its near flank and peak fix its ridge, and its far flank would bring
+/// in whatever lies beyond.
+const PARTNER_REACH_PX: f64 = 2.0;
+
+/// Slice `k` at `seed` fitted with the partner's ridge at `beside`
+/// ([`fit_ridge_pair`], from the lone fit's centre and width where there
+/// is one) over the streak's ± [`HALF_WIDTH_PX`] and the partner's side
+/// up to [`PARTNER_REACH_PX`] past it. The result is the streak's own
+/// ridge, its residual scaled to a lone slice's degrees of freedom so
+/// that [`profile_line`]'s pooled noise and bad-fit test read it as they
+/// read the others. `None` when the window leaves the image, the fit
+/// fails, or either ridge moves more than [`MAX_SHIFT_PX`] from its seed.
+fn fit_beside(
+    image: &GrayImage,
+    by_column: bool,
+    k: i64,
+    seed: f64,
+    lone: Option<RidgeFit>,
+    beside: f64,
+) -> Option<RidgeFit> {
+    let half = HALF_WIDTH_PX as f64;
+    let (lo, hi) = if beside < seed {
+        ((beside - PARTNER_REACH_PX).min(seed - half), seed + half)
+    } else {
+        (seed - half, (beside + PARTNER_REACH_PX).max(seed + half))
+    };
+    let (lo, hi) = (lo.round() as i64, hi.round() as i64);
+    let ys = (lo..=hi)
+        .map(|o| {
+            let (u, v) = if by_column { (k, o) } else { (o, k) };
+            pixel(image, u, v)
+        })
+        .collect::<Option<Vec<f64>>>()?;
+    let (c0, s0) = lone.map_or((seed, START_WIDTH_PX), |f| (f.centre, f.width));
+    let fit = fit_ridge_pair(lo as f64, &ys, [c0, beside], [s0, s0])?;
+    let [own, other] = fit.ridges;
+    if (own.centre - seed).abs() > MAX_SHIFT_PX || (other.centre - beside).abs() > MAX_SHIFT_PX {
+        return None;
+    }
+    let lone_dof = (SLICE_LEN - 4) as f64;
+    Some(RidgeFit {
+        ssr: own.ssr * lone_dof / fit.dof as f64,
+        ..own
+    })
 }
 
 /// The weighted least-squares quadratic `y ≈ c₀ + c₁ x + c₂ x²` of the
@@ -314,19 +409,31 @@ pub fn amplitude_step(mut amps: Vec<(f64, f64)>) -> f64 {
 
 /// The profiled line of `fitted`, its accepted slice centres (weighted
 /// by their precision, in the frame) and its [`RidgeShape`], or `None`
-/// when fewer than [`MIN_SLICES`] remain.
+/// when fewer than [`MIN_SLICES`] remain. The slices near `others` are
+/// skipped; `partner`, a neighbour's segment (in the frame), is fitted
+/// with the slices its ridge reaches into.
 pub fn profile_line(
     image: &GrayImage,
     px: &PlanePixels,
     frame: &DiscFrame,
     fitted: &FittedLine,
     others: &Neighbours,
+    partner: Option<&Segment>,
 ) -> Option<(PolarLine, Vec<FramePoint>, RidgeShape)> {
     let lam = (fitted.lam_min + END_TRIM_PX, fitted.lam_max - END_TRIM_PX);
     if lam.1 <= lam.0 {
         return None;
     }
-    let mut all = slices(image, px, frame, &fitted.line, lam, Some(others));
+    let track = partner.map(|s| raw_track(px, frame, s));
+    let mut all = slices(
+        image,
+        px,
+        frame,
+        &fitted.line,
+        lam,
+        Some(others),
+        track.as_deref(),
+    );
     all.retain(|s| others.clear([s.pos.0.x, s.pos.0.y]));
     if all.len() < MIN_SLICES {
         return None;
@@ -421,19 +528,43 @@ pub fn profile_lines(
     lines: &mut [FittedLine],
 ) -> (Vec<Vec<FramePoint>>, Vec<Option<RidgeShape>>) {
     let near = neighbours(lines, CROWD_RADIUS_PX);
+    let wide = neighbour_indices(lines, PARTNER_RADIUS_PX);
+    let segs: Vec<Segment> = lines.iter().map(segment).collect();
     lines
         .iter_mut()
-        .zip(&near)
-        .map(
-            |(l, others)| match profile_line(image, px, frame, l, others) {
+        .enumerate()
+        .map(|(i, l)| {
+            // One neighbour within reach is a partner; in a crowd (two or
+            // more) the slices stay lone (see the module's overview).
+            let partner = match wide[i][..] {
+                [j] => Some(&segs[j]),
+                _ => None,
+            };
+            match profile_line(image, px, frame, l, &near[i], partner) {
                 Some((line, pts, shape)) => {
                     l.line = line;
                     (pts, Some(shape))
                 }
                 None => (member_points(points, l), None),
-            },
-        )
+            }
+        })
         .unzip()
+}
+
+/// Nodes this far apart (frame pixels) along a neighbour's segment make
+/// its raw polyline: the lens bends it by well under a pixel between them.
+const TRACK_STEP_PX: f64 = 16.0;
+
+/// A frame segment's image in the raw pixels, as a polyline.
+fn raw_track(px: &PlanePixels, frame: &DiscFrame, s: &Segment) -> Vec<Point2<f64>> {
+    let (a, b) = (Point2::from(s.0), Point2::from(s.1));
+    let n = (((b - a).norm() / TRACK_STEP_PX).ceil() as usize).max(1);
+    (0..=n)
+        .map(|k| {
+            let p = a + (b - a) * (k as f64 / n as f64);
+            px.raw(frame.to_ideal(DiscPoint(p))).0
+        })
+        .collect()
 }
 
 /// The member pixels of a line, as its samples.

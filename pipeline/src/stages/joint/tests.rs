@@ -190,8 +190,15 @@ fn single_ridge_equals_the_profile_fit() {
     let r = ridge(23.37, 11.0);
     let img = image(&[r], 0.0, 0);
     let seed = seeded(frame_line(&Ridge { v0: 23.6, ..r }), (2.0, W as f64 - 3.0));
-    let (single, _, _) =
-        profile_line(&img, &pixels(), &frame(), &seed, &Neighbours::default()).unwrap();
+    let (single, _, _) = profile_line(
+        &img,
+        &pixels(),
+        &frame(),
+        &seed,
+        &Neighbours::default(),
+        None,
+    )
+    .unwrap();
     let out = resolve_on(&img, &[seed.line]);
     assert_eq!(out.len(), 1);
     let j = out[0].line.line;
@@ -314,7 +321,7 @@ proptest! {
         let img = image(&[r], 1.0, seed);
         let seed_line = seeded(frame_line(&r), (2.0, W as f64 - 3.0));
         let (single, _, _) =
-            profile_line(&img, &pixels(), &frame(), &seed_line, &Neighbours::default()).unwrap();
+            profile_line(&img, &pixels(), &frame(), &seed_line, &Neighbours::default(), None).unwrap();
         let out = resolve_on(&img, &[seed_line.line]);
         prop_assert_eq!(out.len(), 1);
         let sd = out[0].cov[(0, 0)].sqrt().to_degrees();

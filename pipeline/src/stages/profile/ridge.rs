@@ -358,5 +358,121 @@ fn descends(x0: f64, y: &[f64], q: &[f64; 4], bufs: &mut [Pass; 2], c: usize) ->
     next.ss.is_finite() && next.ss <= cur.ss
 }
 
+/// [`fit_ridge_pair`]'s result: the two ridges' fits (with the common
+/// offset and the window's residual) and the residual's degrees of freedom.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RidgePair {
+    pub ridges: [RidgeFit; 2],
+    pub dof: usize,
+}
+
+/// A pair's fit has converged once a step moves its centres and widths
+/// by less than this (pixels): a thousandth of the strict tolerance's
+/// 0.35 px of ρ.
+const PAIR_STEP_TOL: f64 = 1e-5;
+
+/// Most iterations of a pair's fit: one that has not converged by then
+/// is a neighbour without a ridge where its seed is (its amplitude and
+/// width trading along a flat direction), and the slice keeps its lone fit.
+const PAIR_ITERATIONS: usize = 25;
+
+/// Parameters of a pair: `(b, a₁, c₁, s₁, a₂, c₂, s₂)`.
+type P7 = nalgebra::SVector<f64, 7>;
+type M7 = nalgebra::SMatrix<f64, 7, 7>;
+
+/// Two Gaussian ridges on one offset, `b + Σ a_j exp(−(x − c_j)² / 2 s_j²)`,
+/// fitted together to `y[k]` at `x0 + k` by Levenberg–Marquardt (as
+/// [`fit_ridge`]) from centres `c0` and width `s0`: a slice of one streak
+/// with a neighbour's ridge beside it, whose flank a lone Gaussian would
+/// lean toward. Each ridge's `centre_var_unit` is its centre's entry of
+/// (JᵀJ)⁻¹. `None` unless both converge to positive ridges of accepted
+/// width, with at least two samples more than parameters.
+pub fn fit_ridge_pair(x0: f64, y: &[f64], c0: [f64; 2], s0: [f64; 2]) -> Option<RidgePair> {
+    let n = y.len();
+    if n < 9 {
+        return None;
+    }
+    // The offset from the window's darkest sample (an end may lie on the
+    // neighbour's flank), each amplitude from the sample nearest its centre.
+    let b0 = y.iter().copied().fold(f64::INFINITY, f64::min);
+    let amp = |c: f64| {
+        let at = ((c - x0).round().max(0.0) as usize).min(n - 1);
+        (y[at] - b0).max(1e-3)
+    };
+    let mut p = P7::from([b0, amp(c0[0]), c0[0], s0[0], amp(c0[1]), c0[1], s0[1]]);
+    let eval = |p: &P7| -> (M7, P7, f64) {
+        let (mut jtj, mut jtr, mut ss) = (M7::zeros(), P7::zeros(), 0.0);
+        for (i, &yi) in y.iter().enumerate() {
+            let x = x0 + i as f64;
+            let mut f = p[0];
+            let mut j = P7::zeros();
+            j[0] = 1.0;
+            for r in 0..2 {
+                let (a, c, s) = (p[1 + 3 * r], p[2 + 3 * r], p[3 + 3 * r]);
+                let (d, s2) = (x - c, s * s);
+                let e = (-0.5 * d * d / s2).exp();
+                f += a * e;
+                j[1 + 3 * r] = e;
+                j[2 + 3 * r] = a * e * d / s2;
+                j[3 + 3 * r] = a * e * d * d / (s2 * s);
+            }
+            let res = yi - f;
+            jtj += j * j.transpose();
+            jtr += j * res;
+            ss += res * res;
+        }
+        (jtj, jtr, ss)
+    };
+    let (mut jtj, mut jtr, mut ss) = eval(&p);
+    // Nearly Gauss–Newton from the start: the start is the lone fit's
+    // centre and width and the partner's seed, close to the minimum.
+    let mut mu = 1e-6;
+    let mut converged = false;
+    for _ in 0..PAIR_ITERATIONS {
+        let mut a = jtj;
+        for d in 0..7 {
+            a[(d, d)] *= 1.0 + mu;
+        }
+        let step = a.cholesky()?.solve(&jtr);
+        let q = p + step;
+        let (jtj_q, jtr_q, ss_q) = eval(&q);
+        let small = [2, 3, 5, 6].iter().all(|&d| step[d].abs() < PAIR_STEP_TOL);
+        if ss_q.is_finite() && ss_q <= ss && q[3] > 0.0 && q[6] > 0.0 {
+            (p, jtj, jtr, ss) = (q, jtj_q, jtr_q, ss_q);
+            mu = (mu * 0.3).max(1e-9);
+            if p[3] > WIDTH_GIVE_UP || p[6] > WIDTH_GIVE_UP {
+                return None;
+            }
+            if small {
+                converged = true;
+                break;
+            }
+        } else {
+            // A step this small that does not descend is at the minimum
+            // to rounding: raising the damping would only shrink it.
+            mu *= 10.0;
+            if mu > 1e8 || small {
+                converged = true;
+                break;
+            }
+        }
+    }
+    if !converged {
+        return None;
+    }
+    let cov = jtj.try_inverse()?;
+    let ridge = |r: usize| {
+        accepted(
+            [p[0], p[1 + 3 * r], p[2 + 3 * r], p[3 + 3 * r]],
+            cov[(2 + 3 * r, 2 + 3 * r)],
+            ss,
+        )
+    };
+    Some(RidgePair {
+        ridges: [ridge(0)?, ridge(1)?],
+        dof: n - 7,
+    })
+}
+
 #[cfg(test)]
 mod tests;

@@ -41,13 +41,18 @@ fn frame() -> DiscFrame {
 /// An image whose pixel (u, v) is `10 + Σ 50 exp(−d_k² / 2)`, d_k the
 /// distance from the k-th ridge given as a function of (u, v).
 fn image(ridges: &[&dyn Fn(f64, f64) -> f64]) -> GrayImage {
+    image_of_width(ridges, 1.0)
+}
+
+/// [`image`] with ridges of width σ: `10 + Σ 50 exp(−d_k² / 2σ²)`.
+fn image_of_width(ridges: &[&dyn Fn(f64, f64) -> f64], sigma: f64) -> GrayImage {
     let mut img = GrayImage::filled(W, H, 10.0);
     for v in 0..H {
         for u in 0..W {
             let (uf, vf) = (u as f64, v as f64);
             let add: f64 = ridges
                 .iter()
-                .map(|d| 50.0 * (-0.5 * d(uf, vf).powi(2)).exp())
+                .map(|d| 50.0 * (-0.5 * (d(uf, vf) / sigma).powi(2)).exp())
                 .sum();
             img.data[(v * W + u) as usize] += add as f32;
         }
@@ -87,6 +92,24 @@ fn seeded(seed: PolarLine) -> FittedLine {
     }
 }
 
+/// [`profile_line`] of `seed` on `img` with the test lens and frame, no
+/// crowding neighbours, and `partner`; the test fails when it fits none.
+fn profiled(
+    img: &GrayImage,
+    seed: &FittedLine,
+    partner: Option<&Segment>,
+) -> (PolarLine, Vec<FramePoint>, RidgeShape) {
+    profile_line(
+        img,
+        &pixels(),
+        &frame(),
+        seed,
+        &Neighbours::default(),
+        partner,
+    )
+    .unwrap()
+}
+
 #[test]
 fn ridge_fit_recovers_exact_gaussian() {
     let x: Vec<f64> = (0..9).map(|k| 20.0 + k as f64).collect();
@@ -117,14 +140,7 @@ fn straight_ridge_at_a_sub_pixel_line() {
     let img = image(&[&|u, v| (v - v0 - m * (u - u0)) * c]);
     let truth = frame_line(u0, v0, m);
     let seed = frame_line(u0, v0 + 0.4, (0.21f64.atan() + 0.3f64.to_radians()).tan());
-    let (line, pts, _) = profile_line(
-        &img,
-        &pixels(),
-        &frame(),
-        &seeded(seed),
-        &Neighbours::default(),
-    )
-    .unwrap();
+    let (line, pts, _) = profiled(&img, &seeded(seed), None);
     assert!(pts.len() > 60, "{} slices", pts.len());
     let dt = (line.theta_t - truth.theta_t).to_degrees();
     let dr = line.rho() - truth.rho();
@@ -147,14 +163,7 @@ fn gravity_curved_ridge() {
     let slope = |u: f64| 0.3 + 0.0006 * (u - 4.0);
     let img = image(&[&|u, v| (v - curve(u)) / (1.0 + slope(u).powi(2)).sqrt()]);
     let seed = frame_line(4.0, 20.0, (curve(91.0) - 20.0) / 87.0);
-    let (line, pts, _) = profile_line(
-        &img,
-        &pixels(),
-        &frame(),
-        &seeded(seed),
-        &Neighbours::default(),
-    )
-    .unwrap();
+    let (line, pts, _) = profiled(&img, &seeded(seed), None);
     let f = frame();
     let mut on_curve = Vec::new();
     for p in &pts {
@@ -194,14 +203,7 @@ fn ridge_with_a_crossing_one() {
         (v - 31.0 - m2 * (u - 60.0)) * c2
     }]);
     let truth = frame_line(u0, v0, m);
-    let (line, pts, _) = profile_line(
-        &img,
-        &pixels(),
-        &frame(),
-        &seeded(truth),
-        &Neighbours::default(),
-    )
-    .unwrap();
+    let (line, pts, _) = profiled(&img, &seeded(truth), None);
     let dt = (line.theta_t - truth.theta_t).to_degrees();
     let dr = line.rho() - truth.rho();
     assert!(
@@ -253,8 +255,8 @@ fn crowded_slices_left_unfitted_are_the_dropped_ones() {
             .map(|s| (s.pos.0.x, s.pos.0.y, s.fit))
             .collect()
     };
-    let plain = slices(&img, &px, &f, &line.line, lam, None);
-    let fast = slices(&img, &px, &f, &line.line, lam, Some(near));
+    let plain = slices(&img, &px, &f, &line.line, lam, None, None);
+    let fast = slices(&img, &px, &f, &line.line, lam, Some(near), None);
     assert_eq!(kept(&fast), kept(&plain));
     assert!(
         fast.len() + 10 < plain.len(),
@@ -262,6 +264,89 @@ fn crowded_slices_left_unfitted_are_the_dropped_ones() {
         fast.len(),
         plain.len()
     );
+}
+
+/// Two parallel ridges 6 px apart, σ = 1.6 px, as the flat disc's 6 mm
+/// spheres throw them side by side: seeded on its true line, the first
+/// is pulled 0.05 px and more toward the other by its flank in the ± 4 px
+/// slices, and recovered to ~1e-3 px when the other is its partner. A
+/// partner whose ridge is not in the image changes nothing.
+#[test]
+fn a_partner_ridge_beside_no_longer_pulls_the_line() {
+    let (u0, v0, m): (f64, f64, f64) = (48.0, 28.37, 0.21);
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let gap = 6.0 / c;
+    let img = image_of_width(
+        &[&|u, v| (v - v0 - m * (u - u0)) * c, &|u, v| {
+            (v - v0 - gap - m * (u - u0)) * c
+        }],
+        1.6,
+    );
+    let truth = frame_line(u0, v0, m);
+    let other = seeded(frame_line(u0, v0 + gap, m));
+    let partner = crate::stages::crowding::segment(&other);
+    let fit = |img: &GrayImage, p: Option<&Segment>| {
+        let (line, _, _) = profiled(img, &seeded(truth), p);
+        (
+            (line.theta_t - truth.theta_t).to_degrees(),
+            line.rho() - truth.rho(),
+        )
+    };
+    let (_, dr_lone) = fit(&img, None);
+    assert!(dr_lone.abs() > 0.05, "lone: dρ {dr_lone:e} px");
+    let (dt, dr) = fit(&img, Some(&partner));
+    assert!(
+        dt.abs() < 2e-3 && dr.abs() < 2e-3,
+        "with the partner: dθ {dt:e}°, dρ {dr:e} px"
+    );
+    let alone = image_of_width(&[&|u, v| (v - v0 - m * (u - u0)) * c], 1.6);
+    let (dt, dr) = fit(&alone, Some(&partner));
+    assert!(
+        dt.abs() < 2e-3 && dr.abs() < 2e-3,
+        "no ridge at the partner: dθ {dt:e}°, dρ {dr:e} px"
+    );
+}
+
+/// `profile_lines` fits a line with its neighbour only when that is its
+/// one neighbour within [`PARTNER_RADIUS_PX`]. Two parallel ridges 6 px
+/// apart (σ = 1.6 px): both recovered to ~1e-3 px. Three: the middle one
+/// has two neighbours and is profiled alone, to the bit as
+/// [`profile_line`] without a partner profiles it; the outer two have one
+/// each and come within 0.01 px, where alone they are 0.05 px and more
+/// off.
+#[test]
+fn only_a_lone_neighbour_is_a_partner() {
+    let (u0, v0, m): (f64, f64, f64) = (48.0, 22.37, 0.21);
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let gap = 6.0 / c;
+    let d = move |k: f64| move |u: f64, v: f64| (v - v0 - k * gap - m * (u - u0)) * c;
+    let (d0, d1, d2) = (d(0.0), d(1.0), d(2.0));
+    let truth = |k: usize| frame_line(u0, v0 + k as f64 * gap, m);
+    let run = |img: &GrayImage, n: usize| -> Vec<PolarLine> {
+        let mut lines: Vec<FittedLine> = (0..n).map(|k| seeded(truth(k))).collect();
+        let (_, shapes) = profile_lines(img, &pixels(), &frame(), &[], &mut lines);
+        assert!(shapes.iter().all(Option::is_some));
+        lines.iter().map(|l| l.line).collect()
+    };
+    let dr = |l: &PolarLine, k: usize| l.rho() - truth(k).rho();
+    let two = run(&image_of_width(&[&d0, &d1], 1.6), 2);
+    assert!(dr(&two[0], 0).abs() < 2e-3 && dr(&two[1], 1).abs() < 2e-3);
+    let img = image_of_width(&[&d0, &d1, &d2], 1.6);
+    let three = run(&img, 3);
+    let alone = |k: usize| {
+        let seed = seeded(truth(k));
+        profiled(&img, &seed, None).0
+    };
+    assert_eq!(three[1], alone(1));
+    // The outer ones: the third ridge, 12 px off, still lifts the far end
+    // of the pair's window a little.
+    for k in [0, 2] {
+        let (with, without) = (dr(&three[k], k), dr(&alone(k), k));
+        assert!(
+            with.abs() < 0.01 && without.abs() > 0.05,
+            "{k}: {with} against {without} alone"
+        );
+    }
 }
 
 /// The amplitude step: zero for a brightness that is a quadratic in λ,
@@ -316,11 +401,7 @@ fn a_coincident_streak_joining_steps_the_brightness() {
     let one = image(&[&d]);
     let two = image(&[&d, &move |u, v| if u >= 62.0 { d(u, v) } else { 1e3 }]);
     let seed = seeded(frame_line(u0, v0, m));
-    let shape = |img: &GrayImage| {
-        profile_line(img, &pixels(), &frame(), &seed, &Neighbours::default())
-            .unwrap()
-            .2
-    };
+    let shape = |img: &GrayImage| profiled(img, &seed, None).2;
     let (a, b) = (shape(&one), shape(&two));
     assert!(a.amplitude_step < 1e-3, "{a:?}");
     assert!(

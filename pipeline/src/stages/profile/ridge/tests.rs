@@ -102,3 +102,75 @@ proptest! {
         }
     }
 }
+
+/// `b + Σ a_j exp(−(x − c_j)² / 2 s_j²)` at `x0 + k`, k < n, plus `noise`.
+fn pair_slice(x0: f64, b: f64, ridges: [(f64, f64, f64); 2], noise: &[f64]) -> Vec<f64> {
+    noise
+        .iter()
+        .enumerate()
+        .map(|(k, e)| {
+            let x = x0 + k as f64;
+            let g: f64 = ridges
+                .iter()
+                .map(|&(a, c, s)| a * (-0.5 * (x - c) * (x - c) / (s * s)).exp())
+                .sum();
+            b + g + e
+        })
+        .collect()
+}
+
+/// Two exact ridges 5.6 px apart, as the flat disc's 6 mm spheres throw
+/// them side by side: the pair is recovered to rounding from seeds 0.3 px
+/// off, where a lone Gaussian on the first one's ± 4 px leans 0.1 px and
+/// more toward the second.
+#[test]
+fn pair_of_exact_ridges_recovered() {
+    let (x0, b) = (100.0, 12.0);
+    let ridges = [(40.0, 104.3, 1.6), (30.0, 109.9, 1.5)];
+    let y = pair_slice(x0, b, ridges, &[0.0; 12]);
+    let f = fit_ridge_pair(x0, &y, [104.0, 110.2], [1.2, 1.2]).unwrap();
+    assert_eq!(f.dof, 12 - 7);
+    for (r, &(a, c, s)) in f.ridges.iter().zip(&ridges) {
+        assert!(
+            (r.centre - c).abs() < 1e-6 && (r.width - s).abs() < 1e-6,
+            "{r:?}"
+        );
+        assert!((r.amplitude - a).abs() < 1e-5 && (r.offset - b).abs() < 1e-5);
+        assert!(r.centre_var_unit > 0.0 && r.ssr < 1e-12);
+    }
+    let lone = fit_ridge_unit(x0, &y[..9], 104.3, 1.2).unwrap();
+    assert!(lone.centre - 104.3 > 0.1, "{lone:?}");
+}
+
+/// The pair's centre variances are the fit's own: over 400 noisy slices
+/// (a fixed seed; noise sd 1.5 grey levels, amplitudes 20–45, widths
+/// 1.1–1.8 px, 4.5–8 px apart) the first ridge's centre errors over their
+/// sd √(σ² var_unit) have an sd within [0.8, 1.25] and a mean under 0.15,
+/// and no fit fails.
+#[test]
+fn pair_centre_sd_is_honest() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal, Uniform};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(10);
+    let noise = Normal::new(0.0, 1.5).unwrap();
+    let u = Uniform::new(0.0, 1.0).unwrap();
+    let mut z = Vec::new();
+    for _ in 0..400 {
+        let mut draw = |lo: f64, hi: f64| lo + (hi - lo) * u.sample(&mut rng);
+        let (a1, a2) = (draw(20.0, 45.0), draw(20.0, 45.0));
+        let (s1, s2) = (draw(1.1, 1.8), draw(1.1, 1.8));
+        let (c1, gap) = (draw(103.5, 104.5), draw(4.5, 8.0));
+        let n = (4.0 + gap + 2.0).round() as usize + 5;
+        let e: Vec<f64> = (0..n).map(|_| noise.sample(&mut rng)).collect();
+        let y = pair_slice(100.0, 15.0, [(a1, c1, s1), (a2, c1 + gap, s2)], &e);
+        let f = fit_ridge_pair(100.0, &y, [c1.round(), c1 + gap], [1.2, 1.2]).unwrap();
+        let r = f.ridges[0];
+        z.push((r.centre - c1) / (1.5f64.powi(2) * r.centre_var_unit).sqrt());
+    }
+    let mean = z.iter().sum::<f64>() / z.len() as f64;
+    let sd = (z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (z.len() - 1) as f64).sqrt();
+    assert!(
+        (0.8..=1.25).contains(&sd) && mean.abs() < 0.15,
+        "z mean {mean}, sd {sd}"
+    );
+}
