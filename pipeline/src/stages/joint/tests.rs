@@ -312,22 +312,92 @@ proptest! {
 
     /// On a single noisy ridge the joint fit (K = 1) and the profile fit
     /// agree within a fifth of the line's sd (the two weigh the slices
-    /// slightly differently) plus 1e-4°.
+    /// slightly differently) plus 1e-4°, on the same columns; where one
+    /// kept a slice the other dropped (at most two), plus what each such
+    /// slice can move the line ([`one_slice_sd`];
+    /// `single_ridge_with_a_slice_kept_by_one_fit` is the case that needs
+    /// it). Over 120 random cases the RMS of the difference is 0.05 sd;
+    /// of 300 others, 7 have a column kept by one fit only and 2 of those
+    /// fail the bound without its one-slice term, none with it.
     #[test]
     fn single_ridge_matches_profile_fit(
         v0 in 20.0f64..28.0, slope in -20.0f64..20.0, seed in 0u64..1000,
     ) {
-        let r = ridge(v0, slope);
-        let img = image(&[r], 1.0, seed);
-        let seed_line = seeded(frame_line(&r), (2.0, W as f64 - 3.0));
-        let (single, _, _) =
-            profile_line(&img, &pixels(), &frame(), &seed_line, &Neighbours::default(), None).unwrap();
-        let out = resolve_on(&img, &[seed_line.line]);
-        prop_assert_eq!(out.len(), 1);
-        let sd = out[0].cov[(0, 0)].sqrt().to_degrees();
-        let dt = (out[0].line.line.theta_t - single.theta_t).to_degrees();
-        prop_assert!(dt.abs() < 0.2 * sd + 1e-4, "dθ {dt}°, sd {sd}°");
+        let d = single_ridge_difference(v0, slope, seed);
+        prop_assert!(d.differ <= 2, "{} columns kept by one fit only", d.differ);
+        prop_assert!(d.dt.abs() < d.tol, "{:?}", d);
     }
+}
+
+/// The joint fit (K = 1) against the profile fit on one noisy ridge:
+/// their θ difference, its tolerance and how many columns one kept alone.
+#[derive(Debug)]
+struct SingleRidge {
+    dt: f64,
+    sd: f64,
+    tol: f64,
+    differ: usize,
+}
+
+fn single_ridge_difference(v0: f64, slope: f64, seed: u64) -> SingleRidge {
+    let r = ridge(v0, slope);
+    let img = image(&[r], 1.0, seed);
+    let seed_line = seeded(frame_line(&r), (2.0, W as f64 - 3.0));
+    let (single, pts, _) = profile_line(
+        &img,
+        &pixels(),
+        &frame(),
+        &seed_line,
+        &Neighbours::default(),
+        None,
+    )
+    .unwrap();
+    let out = resolve_on(&img, &[seed_line.line]);
+    assert_eq!(out.len(), 1);
+    let sd = out[0].cov[(0, 0)].sqrt().to_degrees();
+    let dt = (out[0].line.line.theta_t - single.theta_t).to_degrees();
+    // The columns each fit kept: their bad-fit tests differ (the whole
+    // slice's residual against the ridge's neighbourhood's), so now and
+    // then one drops a noisy slice the other keeps.
+    let (a, b) = (kept_columns(&pts), kept_columns(&out[0].samples));
+    let differ = a.symmetric_difference(&b).count();
+    let tol = (0.2 + differ as f64 * one_slice_sd(a.len())) * sd + 1e-4;
+    SingleRidge {
+        dt,
+        sd,
+        tol,
+        differ,
+    }
+}
+
+/// The case that failed the bound without its one-slice term: the joint
+/// fit drops column 149, whose profile centre is 0.051 px off, and the
+/// lines differ by 0.35 of their sd.
+#[test]
+fn single_ridge_with_a_slice_kept_by_one_fit() {
+    let d = single_ridge_difference(24.35, 10.59, 632);
+    assert_eq!(d.differ, 1, "{d:?}");
+    assert!(
+        d.dt.abs() > 0.2 * d.sd + 1e-4 && d.dt.abs() < d.tol,
+        "{d:?}"
+    );
+}
+
+/// The image columns of a line's samples, rounded.
+fn kept_columns(samples: &[FramePoint]) -> std::collections::BTreeSet<i64> {
+    samples
+        .iter()
+        .map(|p| frame().to_ideal(p.pos).0.x.round() as i64)
+        .collect()
+}
+
+/// How far one slice that one fit keeps and the other drops can move a
+/// line, in the line's θ sd: a centre 4 of its sd off (the most the
+/// profile's outlier test keeps) at the end of n evenly spread, evenly
+/// weighted slices moves the slope by 4 x w / Σ w x² with x = L / 2 and
+/// Σ w x² = n w L² / 12, i.e. by 4 √(3 / n) of its sd.
+fn one_slice_sd(n: usize) -> f64 {
+    4.0 * (3.0 / n as f64).sqrt()
 }
 
 /// The image columns a resolved line's samples span.
