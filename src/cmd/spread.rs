@@ -165,6 +165,13 @@ pub fn run(
     if replicates > MAX_REPLICATES {
         bail!("--bootstrap: {replicates} replicates; allowed 0 to {MAX_REPLICATES}");
     }
+    // Refused before anything is measured (the library refuses it too).
+    if replicates > 0 && inputs.len() < 2 {
+        bail!(
+            "--bootstrap: {} input; at least 2 exposures to draw from",
+            inputs.len()
+        );
+    }
     outset::check_listed(rig_path).context("--rig")?;
     let text = std::fs::read_to_string(spread_path)
         .with_context(|| format!("reading {}", spread_path.display()))?;

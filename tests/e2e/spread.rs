@@ -322,8 +322,8 @@ fn spread_and_measure_take_the_light_against_a_reference_frame() {
 
 /// `spread --bootstrap`: two copies of one image make every draw the whole
 /// set, so each width's quantiles are the prediction's own CV; the draws
-/// are seeded (the same bytes at 1 and 2 threads); bad counts are refused
-/// by name.
+/// are seeded (the same bytes at 1 and 2 threads); bad counts, and a
+/// single input, are refused by name before anything is measured.
 #[test]
 fn spread_bootstraps_over_its_inputs() {
     let dir = tempfile::tempdir().unwrap();
@@ -398,6 +398,23 @@ fn spread_bootstraps_over_its_inputs() {
         &dir.path().join("single"),
         &[&"--bootstrap", &"3"],
     );
-    assert_refused(&single, "at least 2 exposures");
+    assert_refused(
+        &single,
+        "--bootstrap: 1 input; at least 2 exposures to draw from",
+    );
     assert!(!dir.path().join("single").join("spread.json").exists());
+    // Before anything is measured: an input that is no image is not read.
+    let junk = dir.path().join("not-an-image.png");
+    std::fs::write(&junk, "not a PNG").unwrap();
+    let early = spread_cmd(
+        &junk,
+        &rig,
+        &spread,
+        &dir.path().join("early"),
+        &[&"--bootstrap", &"3"],
+    );
+    assert_refused(
+        &early,
+        "--bootstrap: 1 input; at least 2 exposures to draw from",
+    );
 }
