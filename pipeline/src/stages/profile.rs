@@ -365,6 +365,9 @@ pub struct RidgeShape {
     /// brightness along the line ([`amplitude_step`]), as a fraction of
     /// their median.
     pub amplitude_step: f64,
+    /// How much the slices' widths grow (or shrink) along the line, as a
+    /// fraction of their median ([`width_trend`]).
+    pub width_trend: f64,
 }
 
 /// Slices per window of [`amplitude_step`]: an eighth of the line's,
@@ -405,6 +408,34 @@ pub fn amplitude_step(mut amps: Vec<(f64, f64)>) -> f64 {
     } else {
         0.0
     }
+}
+
+/// How much the widths `(λ, s)` of a line's slices change along it: the
+/// least-squares slope of s in λ times the λ range the slices span, over
+/// their median width. One streak's width stays put (within ±0.02 on the
+/// rendered ones); two streaks leaving one point nearly together, as the
+/// next vane's does 18.75 ms later, diverge along the ring, and their sum's
+/// width grows with their separation (+0.096 for two spheres' streaks
+/// 0.3° of θ_out apart, whose line is 0.149° off with a fit sd of
+/// 0.002°), or shrinks where they converge. 0 for fewer than three slices.
+pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
+    let n = widths.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let (ml, mw) = widths.iter().fold((0.0, 0.0), |(a, b), &(l, w)| {
+        (a + l / n as f64, b + w / n as f64)
+    });
+    let sxx: f64 = widths.iter().map(|&(l, _)| (l - ml).powi(2)).sum();
+    let sxy: f64 = widths.iter().map(|&(l, w)| (l - ml) * (w - mw)).sum();
+    let (lo, hi) = widths
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(l, _)| {
+            (lo.min(l), hi.max(l))
+        });
+    let med = median(widths.iter().map(|&(_, w)| w).collect());
+    let t = sxy / sxx * (hi - lo) / med;
+    if t.is_finite() { t } else { 0.0 }
 }
 
 /// The profiled line of `fitted`, its accepted slice centres (weighted
@@ -454,14 +485,16 @@ pub fn profile_line(
             && (WIDTH_RANGE.0 * width..=WIDTH_RANGE.1 * width).contains(&f.width)
             && (AMPLITUDE_RANGE.0 * amp..=AMPLITUDE_RANGE.1 * amp).contains(&f.amplitude)
     };
+    let along = |f: fn(&RidgeFit) -> f64| -> Vec<(f64, f64)> {
+        all.iter()
+            .filter(|s| good(s))
+            .map(|s| (fitted.line.line.along(s.pos), f(&s.fit)))
+            .collect()
+    };
     let shape = RidgeShape {
         width_px: width,
-        amplitude_step: amplitude_step(
-            all.iter()
-                .filter(|s| good(s))
-                .map(|s| (fitted.line.line.along(s.pos), s.fit.amplitude))
-                .collect(),
-        ),
+        amplitude_step: amplitude_step(along(|f| f.amplitude)),
+        width_trend: width_trend(&along(|f| f.width)),
     };
     let mut pts: Vec<FramePoint> = all
         .iter()

@@ -76,6 +76,17 @@ pub const K_IMAGE_DEG_PER_PX: f64 = 0.326;
 /// sd too large for the crowded lines.
 pub const MAX_AMPLITUDE_STEP: f64 = 0.03;
 
+/// A line whose slices' width grows or shrinks along it by more than this
+/// fraction of their median ([`super::profile::width_trend`]) is
+/// ambiguous: two streaks leaving one point nearly together diverge along
+/// it, with no step in the brightness where both span the ring. Over
+/// validate's `ok` lines (2026-12-23): flat disc × 0.05, 32 exposures, 2
+/// of 262 are past it, one 0.149° off with an sd of 0.002° (z = −64), one
+/// 0.398° off; concave KCl × 1, 8 exposures, 9 of 73, 4 of them wrong (the
+/// `ok` lines' precision 91.8 → 96.9 %). One streak's width stays within
+/// ±0.02.
+pub const MAX_WIDTH_TREND: f64 = 0.05;
+
 /// The ridge width assumed for a line without one when no line of the
 /// image has one either (the profile fit not run), pixels: about the
 /// concave disc's KCl, on which the constants above were fitted.
@@ -249,6 +260,7 @@ impl Assessment {
         let shape = |k: usize| shapes.get(k).copied().flatten();
         let width = |k: usize| shape(k).map_or(typical, |r| r.width_px);
         let step = |k: usize| shape(k).map_or(0.0, |r| r.amplitude_step);
+        let trend = |k: usize| shape(k).map_or(0.0, |r| r.width_trend);
         lines
             .iter()
             .zip(samples)
@@ -277,7 +289,7 @@ impl Assessment {
                 let overlap = nb.segments.len();
                 let crossed =
                     joint.is_none() && overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
-                let blend = step(k) > MAX_AMPLITUDE_STEP;
+                let blend = step(k) > MAX_AMPLITUDE_STEP || trend(k).abs() > MAX_WIDTH_TREND;
                 let quality =
                     if prof == Some(false) || crossed || blend || sd.is_nan() || sd > MAX_SD_DEG {
                         Quality::Ambiguous

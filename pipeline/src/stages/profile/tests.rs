@@ -349,6 +349,58 @@ fn only_a_lone_neighbour_is_a_partner() {
     }
 }
 
+/// The width trend by hand: constant widths give 0; widths rising from
+/// 1.6 to 1.76 px evenly over the slices give 0.16 / 1.68 (the median);
+/// the same falling, the negative; shuffled, the same; too few slices, 0.
+#[test]
+fn width_trend_of_literal_widths() {
+    let lam: Vec<f64> = (0..101).map(|k| 40.0 + 2.0 * k as f64).collect();
+    let flat: Vec<(f64, f64)> = lam.iter().map(|&l| (l, 1.6)).collect();
+    assert!(width_trend(&flat).abs() < 1e-12);
+    let rising: Vec<(f64, f64)> = lam
+        .iter()
+        .map(|&l| (l, 1.6 + 0.16 * (l - 40.0) / 200.0))
+        .collect();
+    let want = 0.16 / 1.68;
+    assert!(
+        (width_trend(&rising) - want).abs() < 1e-12,
+        "{}",
+        width_trend(&rising)
+    );
+    let falling: Vec<(f64, f64)> = rising.iter().map(|&(l, w)| (480.0 - l, w)).collect();
+    assert!((width_trend(&falling) + want).abs() < 1e-12);
+    let mut shuffled = rising.clone();
+    shuffled.reverse();
+    shuffled.swap(3, 70);
+    assert!((width_trend(&shuffled) - want).abs() < 1e-12);
+    assert_eq!(width_trend(&rising[..2]), 0.0);
+}
+
+/// On literal images (σ = 1.6 px): one straight ridge keeps its width
+/// along it; two leaving one point 1.5° apart (2 px apart at the far
+/// end of the slices, as the rendered pair is across the ring), their sum fitted as one
+/// ridge, widen along it past [`crate::stages::uncertainty::MAX_WIDTH_TREND`]
+/// though their brightness does not step.
+#[test]
+fn two_ridges_leaving_one_point_widen_their_line() {
+    let (u0, v0, m): (f64, f64, f64) = (4.0, 30.37, 0.05);
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let m2 = (m.atan() + 1.5f64.to_radians()).tan();
+    let c2 = 1.0 / (1.0 + m2 * m2).sqrt();
+    let one = |u: f64, v: f64| (v - v0 - m * (u - u0)) * c;
+    let other = |u: f64, v: f64| (v - v0 - m2 * (u - u0)) * c2;
+    let mid = frame_line(u0, v0, 0.5 * (m + m2));
+    let shape = |img: &GrayImage| profiled(img, &seeded(mid), None).2;
+    let single = shape(&image_of_width(&[&one], 1.6));
+    assert!(single.width_trend.abs() < 0.01, "{single:?}");
+    let pair = shape(&image_of_width(&[&one, &other], 1.6));
+    assert!(
+        pair.width_trend > crate::stages::uncertainty::MAX_WIDTH_TREND
+            && pair.amplitude_step < crate::stages::uncertainty::MAX_AMPLITUDE_STEP,
+        "{pair:?}"
+    );
+}
+
 /// The amplitude step: zero for a brightness that is a quadratic in λ,
 /// small for a smooth one with 1 % pseudo-noise, large for a step, growing
 /// with the step, and blind to the scale of the amplitudes.

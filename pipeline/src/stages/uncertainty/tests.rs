@@ -170,6 +170,7 @@ fn confusion_scales_with_the_ridge_width() {
         Some(RidgeShape {
             width_px: w,
             amplitude_step: 0.0,
+            width_trend: 0.0,
         })
     };
     let sd = |widths: &[Option<RidgeShape>], b: &BinaryImage| {
@@ -320,7 +321,8 @@ fn flat_disc_propagation_is_the_closed_form() {
 }
 
 /// An isolated profiled line is ambiguous once its brightness steps past
-/// [`MAX_AMPLITUDE_STEP`], ok below; the step leaves its sd alone.
+/// [`MAX_AMPLITUDE_STEP`], or its width grows or shrinks along it past
+/// [`MAX_WIDTH_TREND`], ok below; neither moves its sd.
 #[test]
 fn a_stepped_brightness_makes_a_line_ambiguous() {
     let rig = rig();
@@ -330,7 +332,7 @@ fn a_stepped_brightness_makes_a_line_ambiguous() {
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let lam = (300.0, 500.0);
     let s = samples(&line, lam, 100.0, || 0.0);
-    let with = |step: f64| {
+    let shaped = |step: f64, trend: f64| {
         Assessment::of(
             &kin,
             &[fitted(line, lam)],
@@ -340,10 +342,12 @@ fn a_stepped_brightness_makes_a_line_ambiguous() {
             &[Some(RidgeShape {
                 width_px: 1.0,
                 amplitude_step: step,
+                width_trend: trend,
             })],
             &empty(&rig),
         )[0]
     };
+    let with = |step: f64| shaped(step, 0.0);
     let (below, above) = (
         with(0.99 * MAX_AMPLITUDE_STEP),
         with(1.01 * MAX_AMPLITUDE_STEP),
@@ -353,4 +357,15 @@ fn a_stepped_brightness_makes_a_line_ambiguous() {
         (Quality::Ok, Quality::Ambiguous)
     );
     assert_eq!(below.theta_out_sd_deg, above.theta_out_sd_deg);
+    for sign in [1.0, -1.0] {
+        let (below, above) = (
+            shaped(0.0, sign * 0.99 * MAX_WIDTH_TREND),
+            shaped(0.0, sign * 1.01 * MAX_WIDTH_TREND),
+        );
+        assert_eq!(
+            (below.quality, above.quality),
+            (Quality::Ok, Quality::Ambiguous)
+        );
+        assert_eq!(below.theta_out_sd_deg, above.theta_out_sd_deg);
+    }
 }
