@@ -390,31 +390,17 @@ fn spread_bootstraps_over_its_inputs() {
 
     let bad = run(&dir.path().join("bad"), "2", "1001");
     assert_refused(&bad, "--bootstrap: 1001 replicates; allowed 0 to 1000");
-    // One input has nothing to draw from.
-    let single = spread_cmd(
-        &image,
-        &rig,
-        &spread,
-        &dir.path().join("single"),
-        &[&"--bootstrap", &"3"],
-    );
-    assert_refused(
-        &single,
-        "--bootstrap: 1 input; at least 2 exposures to draw from",
-    );
-    assert!(!dir.path().join("single").join("spread.json").exists());
-    // Before anything is measured: an input that is no image is not read.
+    // One input has nothing to draw from; it is refused before anything
+    // is measured, so an input that is no image is not even read.
     let junk = dir.path().join("not-an-image.png");
     std::fs::write(&junk, "not a PNG").unwrap();
-    let early = spread_cmd(
-        &junk,
-        &rig,
-        &spread,
-        &dir.path().join("early"),
-        &[&"--bootstrap", &"3"],
-    );
-    assert_refused(
-        &early,
-        "--bootstrap: 1 input; at least 2 exposures to draw from",
-    );
+    for (input, name) in [(&image, "single"), (&junk, "early")] {
+        let out = dir.path().join(name);
+        let o = spread_cmd(input, &rig, &spread, &out, &[&"--bootstrap", &"3"]);
+        assert_refused(
+            &o,
+            "--bootstrap: 1 input; at least 2 exposures to draw from",
+        );
+        assert!(!out.join("spread.json").exists());
+    }
 }

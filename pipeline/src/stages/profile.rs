@@ -224,6 +224,16 @@ fn slices(
     out
 }
 
+/// Sample `o` of slice `k`: the raw pixel at column `k`, row `o` for a
+/// slice by column, else at row `k`, column `o`; `None` outside.
+fn slice_pixel(image: &GrayImage, by_column: bool, k: i64, o: i64) -> Option<f64> {
+    if by_column {
+        pixel(image, k, o)
+    } else {
+        pixel(image, o, k)
+    }
+}
+
 /// The lone Gaussian of slice `k` about `seed` ([`HALF_WIDTH_PX`] either
 /// side, into `ys`), `None` when the window leaves the image, the fit
 /// fails or its centre moves more than [`MAX_SHIFT_PX`].
@@ -236,12 +246,7 @@ fn lone_fit(
 ) -> Option<RidgeFit> {
     let x0 = seed.round() as i64 - HALF_WIDTH_PX;
     for (o, y) in ys.iter_mut().enumerate() {
-        let (u, v) = if by_column {
-            (k, x0 + o as i64)
-        } else {
-            (x0 + o as i64, k)
-        };
-        *y = pixel(image, u, v)?;
+        *y = slice_pixel(image, by_column, k, x0 + o as i64)?;
     }
     // From the reference's start: a start from the neighbouring slice's
     // fit saves two iterations but carries that slice's offset into
@@ -309,10 +314,7 @@ fn fit_beside(
     };
     let (lo, hi) = (lo.round() as i64, hi.round() as i64);
     let ys = (lo..=hi)
-        .map(|o| {
-            let (u, v) = if by_column { (k, o) } else { (o, k) };
-            pixel(image, u, v)
-        })
+        .map(|o| slice_pixel(image, by_column, k, o))
         .collect::<Option<Vec<f64>>>()?;
     let (c0, s0) = lone.map_or((seed, START_WIDTH_PX), |f| (f.centre, f.width));
     let fit = fit_ridge_pair(lo as f64, &ys, [c0, beside], [s0, s0])?;

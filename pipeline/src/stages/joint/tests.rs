@@ -190,15 +190,7 @@ fn single_ridge_equals_the_profile_fit() {
     let r = ridge(23.37, 11.0);
     let img = image(&[r], 0.0, 0);
     let seed = seeded(frame_line(&Ridge { v0: 23.6, ..r }), (2.0, W as f64 - 3.0));
-    let (single, _, _) = profile_line(
-        &img,
-        &pixels(),
-        &frame(),
-        &seed,
-        &Neighbours::default(),
-        None,
-    )
-    .unwrap();
+    let (single, _, _) = profiled(&img, &seed);
     let out = resolve_on(&img, &[seed.line]);
     assert_eq!(out.len(), 1);
     let j = out[0].line.line;
@@ -343,15 +335,7 @@ fn single_ridge_difference(v0: f64, slope: f64, seed: u64) -> SingleRidge {
     let r = ridge(v0, slope);
     let img = image(&[r], 1.0, seed);
     let seed_line = seeded(frame_line(&r), (2.0, W as f64 - 3.0));
-    let (single, pts, _) = profile_line(
-        &img,
-        &pixels(),
-        &frame(),
-        &seed_line,
-        &Neighbours::default(),
-        None,
-    )
-    .unwrap();
+    let (single, pts, _) = profiled(&img, &seed_line);
     let out = resolve_on(&img, &[seed_line.line]);
     assert_eq!(out.len(), 1);
     let sd = out[0].cov[(0, 0)].sqrt().to_degrees();
@@ -381,6 +365,12 @@ fn single_ridge_with_a_slice_kept_by_one_fit() {
         d.dt.abs() > 0.2 * d.sd + 1e-4 && d.dt.abs() < d.tol,
         "{d:?}"
     );
+}
+
+/// The profile fit of `seed` alone on `img` (no neighbours, no partner);
+/// the test fails when it fits none.
+fn profiled(img: &GrayImage, seed: &FittedLine) -> (PolarLine, Vec<FramePoint>, RidgeShape) {
+    profile_line(img, &pixels(), &frame(), seed, &Neighbours::default(), None).unwrap()
 }
 
 /// The image columns of a line's samples, rounded.
