@@ -35,10 +35,11 @@ use crate::stages::extract::extract;
 use crate::stages::filter::ZiouFilter;
 use crate::stages::geometry::Kinematics;
 use crate::stages::joint::{JointLines, joint_lines};
-use crate::stages::profile::{PlanePixels, member_points, profile_lines};
+use crate::stages::profile::{PlanePixels, member_points, profile_lines_full};
 use crate::stages::rectify::Plane;
 use crate::stages::ridges::{detect_lines, strength};
 use crate::stages::ring::Ring;
+use crate::stages::split::split_lines;
 use crate::stages::uncertainty::Assessment;
 use crate::stages::undistort::{UndistortMap, frame_points};
 
@@ -175,7 +176,12 @@ fn fit_lines(
 ) -> (JointLines, bool) {
     let profile = opts.refine && opts.profile_fit;
     let mut fits = if profile {
-        let (samples, shapes) = profile_lines(image, px, frame, points, &mut lines);
+        let p = profile_lines_full(image, px, frame, points, &mut lines);
+        let (lines, samples, shapes) = if opts.split_blends {
+            split_lines(points, lines, p.samples, p.shapes, p.ridges)
+        } else {
+            (lines, p.samples, p.shapes)
+        };
         if opts.joint_fit {
             joint_lines(image, px, frame, points, lines, samples, shapes)
         } else {

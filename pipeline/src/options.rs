@@ -43,6 +43,10 @@ pub struct MeasureOptions {
     /// 97.6 / 95.3 % → 88.9 / 93.0 %: it splits single streaks whose
     /// cross profile is not a Gaussian).
     pub joint_fit: bool,
+    /// Split a profiled line whose brightness steps or whose centres
+    /// kink into its streaks (docs/model.md §18, issue 10 item 1;
+    /// `stages::split`; needs `profile_fit`).
+    pub split_blends: bool,
     /// Hough θ_T cell, degrees.
     pub theta_cell_deg: f64,
     /// Hough ρ cell, pixels.
@@ -86,6 +90,7 @@ impl Default for MeasureOptions {
             ballistic: true,
             profile_fit: true,
             joint_fit: false,
+            split_blends: true,
             theta_cell_deg: 0.5,
             rho_cell_px: 1.5,
             peak_k: 5.0,

@@ -27,6 +27,7 @@ pub mod profile;
 pub mod rectify;
 pub mod ridges;
 pub mod ring;
+pub mod split;
 pub mod uncertainty;
 pub mod undistort;
 

@@ -445,6 +445,7 @@ pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
 /// when fewer than [`MIN_SLICES`] remain. The slices near `others` are
 /// skipped; `partner`, a neighbour's segment (in the frame), is fitted
 /// with the slices its ridge reaches into.
+#[cfg(test)]
 pub fn profile_line(
     image: &GrayImage,
     px: &PlanePixels,
@@ -453,6 +454,28 @@ pub fn profile_line(
     others: &Neighbours,
     partner: Option<&Segment>,
 ) -> Option<(PolarLine, Vec<FramePoint>, RidgeShape)> {
+    profile_line_full(image, px, frame, fitted, others, partner).map(|p| (p.line, p.pts, p.shape))
+}
+
+/// A profiled line: its line, its accepted slice centres, its
+/// [`RidgeShape`] and each centre's slice (amplitude, width).
+#[derive(Debug, Clone)]
+pub struct Profiled {
+    pub line: PolarLine,
+    pub pts: Vec<FramePoint>,
+    pub shape: RidgeShape,
+    pub ridges: Vec<(f64, f64)>,
+}
+
+/// [`profile_line`], with each accepted centre's slice amplitude and width.
+pub fn profile_line_full(
+    image: &GrayImage,
+    px: &PlanePixels,
+    frame: &DiscFrame,
+    fitted: &FittedLine,
+    others: &Neighbours,
+    partner: Option<&Segment>,
+) -> Option<Profiled> {
     let lam = (fitted.lam_min + END_TRIM_PX, fitted.lam_max - END_TRIM_PX);
     if lam.1 <= lam.0 {
         return None;
@@ -498,15 +521,20 @@ pub fn profile_line(
         amplitude_step: amplitude_step(along(|f| f.amplitude)),
         width_trend: width_trend(&along(|f| f.width)),
     };
-    let mut pts: Vec<FramePoint> = all
+    let (mut pts, mut ridges): (Vec<FramePoint>, Vec<(f64, f64)>) = all
         .iter()
         .filter(|s| good(s))
-        .map(|s| FramePoint {
-            pos: s.pos,
-            w: 1.0 / (noise_var * s.fit.centre_var_unit),
-            normal: None,
+        .map(|s| {
+            (
+                FramePoint {
+                    pos: s.pos,
+                    w: 1.0 / (noise_var * s.fit.centre_var_unit),
+                    normal: None,
+                },
+                (s.fit.amplitude, s.fit.width),
+            )
         })
-        .collect();
+        .unzip();
     let mut line = fitted.line;
     // Fit, drop the centres far off the streak, fit again. "Off" is
     // measured from a quadratic in λ through the centres' offsets, not from
@@ -528,18 +556,34 @@ pub fn profile_line(
         let w: Vec<f64> = pts.iter().map(|p| p.w).collect();
         let q = quadratic(&lam_e, &w)?;
         let before = pts.len();
+        let keep: Vec<bool> = pts
+            .iter()
+            .zip(&lam_e)
+            .map(|(p, &(l, e))| {
+                let r = e - (q[0] + q[1] * l + q[2] * l * l);
+                r.abs() <= MIN_OUTLIER_PX.max(OUTLIER_SD / p.w.sqrt())
+            })
+            .collect();
         let mut k = 0;
-        pts.retain(|p| {
-            let (l, e) = lam_e[k];
+        pts.retain(|_| {
             k += 1;
-            let r = e - (q[0] + q[1] * l + q[2] * l * l);
-            r.abs() <= MIN_OUTLIER_PX.max(OUTLIER_SD / p.w.sqrt())
+            keep[k - 1]
+        });
+        let mut k = 0;
+        ridges.retain(|_| {
+            k += 1;
+            keep[k - 1]
         });
         if pts.len() == before {
             break;
         }
     }
-    (pts.len() >= MIN_SLICES).then_some((line, pts, shape))
+    (pts.len() >= MIN_SLICES).then_some(Profiled {
+        line,
+        pts,
+        shape,
+        ridges,
+    })
 }
 
 /// Slices within this distance of another line (the slice half width) are
@@ -555,6 +599,7 @@ pub const CROWD_RADIUS_PX: f64 = 4.0;
 /// ballistic correction — the slice centres, or the member pixels of a line
 /// the profile could not fit — and, where the profile fitted it, its
 /// [`RidgeShape`].
+#[cfg(test)]
 pub fn profile_lines(
     image: &GrayImage,
     px: &PlanePixels,
@@ -562,28 +607,52 @@ pub fn profile_lines(
     points: &[FramePoint],
     lines: &mut [FittedLine],
 ) -> (Vec<Vec<FramePoint>>, Vec<Option<RidgeShape>>) {
+    let p = profile_lines_full(image, px, frame, points, lines);
+    (p.samples, p.shapes)
+}
+
+/// Every line's profile, per line: its samples, its [`RidgeShape`] where
+/// the profile fitted it, and each sample's slice (amplitude, width)
+/// (empty for a line the profile could not fit).
+#[derive(Debug, Clone, Default)]
+pub struct ProfiledLines {
+    pub samples: Vec<Vec<FramePoint>>,
+    pub shapes: Vec<Option<RidgeShape>>,
+    pub ridges: Vec<Vec<(f64, f64)>>,
+}
+
+/// [`profile_lines`], with each sample's slice (the split of blends,
+/// `stages::split`, reads their amplitudes).
+pub fn profile_lines_full(
+    image: &GrayImage,
+    px: &PlanePixels,
+    frame: &DiscFrame,
+    points: &[FramePoint],
+    lines: &mut [FittedLine],
+) -> ProfiledLines {
     let near = neighbours(lines, CROWD_RADIUS_PX);
     let wide = neighbour_indices(lines, PARTNER_RADIUS_PX);
     let segs: Vec<Segment> = lines.iter().map(segment).collect();
-    lines
-        .iter_mut()
-        .enumerate()
-        .map(|(i, l)| {
-            // One neighbour within reach is a partner; in a crowd (two or
-            // more) the slices stay lone (see the module's overview).
-            let partner = match wide[i][..] {
-                [j] => Some(&segs[j]),
-                _ => None,
-            };
-            match profile_line(image, px, frame, l, &near[i], partner) {
-                Some((line, pts, shape)) => {
-                    l.line = line;
-                    (pts, Some(shape))
-                }
-                None => (member_points(points, l), None),
+    let mut out = ProfiledLines::default();
+    for (i, l) in lines.iter_mut().enumerate() {
+        // One neighbour within reach is a partner; in a crowd (two or
+        // more) the slices stay lone (see the module's overview).
+        let partner = match wide[i][..] {
+            [j] => Some(&segs[j]),
+            _ => None,
+        };
+        let (pts, shape, ridges) = match profile_line_full(image, px, frame, l, &near[i], partner) {
+            Some(p) => {
+                l.line = p.line;
+                (p.pts, Some(p.shape), p.ridges)
             }
-        })
-        .unzip()
+            None => (member_points(points, l), None, Vec::new()),
+        };
+        out.samples.push(pts);
+        out.shapes.push(shape);
+        out.ridges.push(ridges);
+    }
+    out
 }
 
 /// Nodes this far apart (frame pixels) along a neighbour's segment make

@@ -1,0 +1,736 @@
+//! A blend split into its streaks (issue 10 item 1: "split a ridge where
+//! its brightness jumps").
+//!
+//! A line whose profile says it is two streaks (its brightness steps, or
+//! its width trends: [`super::uncertainty::MAX_AMPLITUDE_STEP`],
+//! [`super::uncertainty::MAX_WIDTH_TREND`]) is cut along its length
+//! where the slices say so, from the slices' own centres, amplitudes and
+//! weights:
+//!
+//! - **A step** ([`step_split`]). One streak's brightness varies
+//!   smoothly; a second one running with it over part of the line adds
+//!   its amplitude there. The slices' amplitudes are fitted piecewise
+//!   linearly with one or two change points (the fewest that explain
+//!   them, [`STEP_PENALTY`]); where the pieces are dim–bright (or
+//!   bright–dim), the dim part is streak A alone, the bright part A and
+//!   B. Where they are dim–bright–dim, the two dim parts are one streak
+//!   (a line fits both) or two (staggered streaks, each its own end).
+//!   Streak A is the line of its dim slices. B is what the bright slices
+//!   hold besides A: a single Gaussian fitted to two ridges much closer
+//!   than their width sits at their amplitude-weighted mean, so
+//!   `c_B = (a c − a_A c_A) / (a − a_A)`, with A's centre and amplitude
+//!   carried over from its dim slices (a line through each), and the
+//!   variance of both terms.
+//! - **A kink** ([`kink_split`]). Two streaks end to end, of nearly one
+//!   brightness, crossing at a small angle: the centres follow one line,
+//!   then another. Split where two lines fit the centres better than one
+//!   quadratic by more than [`KINK_GAIN`] (weighted residuals, in units
+//!   of their variance).
+//!
+//! A piece shorter than [`MIN_PIECE_PX`] gives no line (the matcher's
+//! own rule for a detectable streak: 60 px); when no piece is left the
+//! line stays as the profile left it.
+
+use super::crowding::{Segment, segment, to_segment};
+use super::extract::{FittedLine, Refinement, principal_axis};
+use super::profile::{END_TRIM_PX, MIN_SLICES, RidgeShape, amplitude_step, median, width_trend};
+use super::uncertainty::{MAX_AMPLITUDE_STEP, MAX_WIDTH_TREND};
+use super::{FramePoint, PolarLine};
+use model::frame::DiscPoint;
+
+/// Shortest piece that gives a line, frame pixels along it.
+pub const MIN_PIECE_PX: f64 = 60.0;
+
+/// A step: the bright part's amplitude over the dim part's, at their
+/// junction, at least this.
+pub const STEP_RATIO: f64 = 1.3;
+
+/// The price of a change point in the amplitude fit, in units of the
+/// amplitudes' noise variance per slice count's log (BIC-like: 3
+/// parameters a change point).
+pub const STEP_PENALTY: f64 = 3.0;
+
+/// Two lines must fit the centres better than one quadratic by this much
+/// (weighted residual sum, noise-variance units) to split at a kink.
+pub const KINK_GAIN: f64 = 300.0;
+
+/// The most B's amplitude may be below the bright slice's, as a share:
+/// below it the slice says nothing of B.
+const MIN_B_SHARE: f64 = 0.2;
+
+/// One slice of a line, in the line's own (λ, e) coordinates.
+#[derive(Debug, Clone, Copy)]
+struct Sl {
+    lam: f64,
+    e: f64,
+    w: f64,
+    a: f64,
+    s: f64,
+}
+
+/// Weighted sums over a run of samples, for a straight-line fit of y on x.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    w: f64,
+    x: f64,
+    xx: f64,
+    y: f64,
+    xy: f64,
+    yy: f64,
+}
+
+impl Sums {
+    fn add(&mut self, w: f64, x: f64, y: f64) {
+        self.w += w;
+        self.x += w * x;
+        self.xx += w * x * x;
+        self.y += w * y;
+        self.xy += w * x * y;
+        self.yy += w * y * y;
+    }
+    fn minus(&self, o: &Sums) -> Sums {
+        Sums {
+            w: self.w - o.w,
+            x: self.x - o.x,
+            xx: self.xx - o.xx,
+            y: self.y - o.y,
+            xy: self.xy - o.xy,
+            yy: self.yy - o.yy,
+        }
+    }
+    /// The line `y = p + q (x − x̄)`: `(x̄, p, q)`, or `None` if degenerate.
+    fn line(&self) -> Option<(f64, f64, f64)> {
+        let xb = self.x / self.w;
+        let sxx = self.xx - self.x * xb;
+        let sxy = self.xy - self.x * self.y / self.w;
+        (self.w > 0.0 && sxx > 1e-12 * self.xx.abs().max(1.0))
+            .then(|| (xb, self.y / self.w, sxy / sxx))
+    }
+    /// The straight line's weighted residual sum.
+    fn ssr(&self) -> f64 {
+        if self.w <= 0.0 {
+            return 0.0;
+        }
+        let sxx = self.xx - self.x * self.x / self.w;
+        let syy = self.yy - self.y * self.y / self.w;
+        let sxy = self.xy - self.x * self.y / self.w;
+        if sxx <= 1e-12 * self.xx.abs().max(1.0) {
+            return syy.max(0.0);
+        }
+        (syy - sxy * sxy / sxx).max(0.0)
+    }
+    /// Variance of the line's value at `x` per unit weight.
+    fn var_at(&self, x: f64) -> f64 {
+        let xb = self.x / self.w;
+        let sxx = self.xx - self.x * xb;
+        1.0 / self.w + (x - xb).powi(2) / sxx
+    }
+}
+
+/// Prefix sums: `p[k]` over samples `0..k`.
+fn prefix(sl: &[Sl], f: impl Fn(&Sl) -> (f64, f64, f64)) -> Vec<Sums> {
+    let mut p = vec![Sums::default(); sl.len() + 1];
+    for (k, s) in sl.iter().enumerate() {
+        let (w, x, y) = f(s);
+        p[k + 1] = p[k];
+        p[k + 1].add(w, x, y);
+    }
+    p
+}
+
+/// One streak the split found: its samples and their slices' (amplitude,
+/// width), in the frame.
+#[derive(Debug, Clone)]
+pub struct Piece {
+    pub pts: Vec<FramePoint>,
+    pub ridges: Vec<(f64, f64)>,
+}
+
+/// Is the line's profile that of a blend?
+pub fn flagged(shape: &RidgeShape) -> bool {
+    shape.amplitude_step > MAX_AMPLITUDE_STEP || shape.width_trend.abs() > MAX_WIDTH_TREND
+}
+
+/// The slices of a profiled line in its (λ, e) coordinates, by λ.
+fn slices_of(line: &PolarLine, pts: &[FramePoint], ridges: &[(f64, f64)]) -> Vec<Sl> {
+    let mut sl: Vec<Sl> = pts
+        .iter()
+        .zip(ridges)
+        .map(|(p, &(a, s))| Sl {
+            lam: line.line.along(p.pos),
+            e: line.line.distance(p.pos),
+            w: p.w,
+            a,
+            s,
+        })
+        .collect();
+    sl.sort_by(|a, b| a.lam.total_cmp(&b.lam));
+    sl
+}
+
+/// The frame point at (λ, e) of `line`.
+fn at(line: &PolarLine, lam: f64, e: f64) -> DiscPoint {
+    DiscPoint(line.line.point_at(lam).0 + line.line.normal.into_inner() * e)
+}
+
+/// The pieces of a run of slices as it is (one streak's).
+fn piece_of(line: &PolarLine, sl: &[Sl]) -> Piece {
+    Piece {
+        pts: sl
+            .iter()
+            .map(|s| FramePoint {
+                pos: at(line, s.lam, s.e),
+                w: s.w,
+                normal: None,
+            })
+            .collect(),
+        ridges: sl.iter().map(|s| (s.a, s.s)).collect(),
+    }
+}
+
+fn span(sl: &[Sl]) -> f64 {
+    match (sl.first(), sl.last()) {
+        (Some(a), Some(b)) => b.lam - a.lam,
+        _ => 0.0,
+    }
+}
+
+/// The amplitudes' noise variance: half the median squared difference of
+/// neighbouring slices (robust to the steps themselves).
+fn amplitude_noise(sl: &[Sl]) -> f64 {
+    let d: Vec<f64> = sl
+        .windows(2)
+        .map(|w| (w[1].a - w[0].a).powi(2) / 2.0)
+        .collect();
+    // The median of a χ²₁ is 0.455 of its mean.
+    median(d) / 0.455
+}
+
+/// The change points of the amplitudes' piecewise-linear fit: none, one
+/// or two, whichever is cheapest with [`STEP_PENALTY`].
+fn amplitude_changes(sl: &[Sl], min_n: usize) -> Vec<usize> {
+    amplitude_changes_up_to(sl, min_n, 2)
+}
+
+/// [`amplitude_changes`] with at most `most` change points.
+fn amplitude_changes_up_to(sl: &[Sl], min_n: usize, most: usize) -> Vec<usize> {
+    let n = sl.len();
+    let p = prefix(sl, |s| (1.0, s.lam, s.a));
+    let ssr = |i: usize, j: usize| p[j].minus(&p[i]).ssr();
+    let var = amplitude_noise(sl).max(1e-12);
+    let pen = STEP_PENALTY * (n as f64).ln() * var;
+    let mut best = (ssr(0, n), Vec::new());
+    for c in min_n..=n.saturating_sub(min_n) {
+        let v = ssr(0, c) + ssr(c, n) + pen;
+        if v < best.0 {
+            best = (v, vec![c]);
+        }
+    }
+    for c1 in (min_n..n).filter(|_| most >= 2) {
+        for c2 in c1 + min_n..=n.saturating_sub(min_n) {
+            let v = ssr(0, c1) + ssr(c1, c2) + ssr(c2, n) + 2.0 * pen;
+            if v < best.0 {
+                best = (v, vec![c1, c2]);
+            }
+        }
+    }
+    best.1
+}
+
+/// The amplitude of run `sl` extrapolated to λ by its straight line.
+fn amplitude_line(sl: &[Sl]) -> Option<(f64, f64, f64)> {
+    let mut s = Sums::default();
+    sl.iter().for_each(|x| s.add(1.0, x.lam, x.a));
+    s.line()
+}
+
+/// Streak B from the bright slices, A being the line and brightness of
+/// `dim`.
+fn beside(line: &PolarLine, dim: &[Sl], bright: &[Sl]) -> Option<Piece> {
+    let mut c = Sums::default();
+    dim.iter().for_each(|s| c.add(s.w, s.lam, s.e));
+    let (xb, pe, qe) = c.line()?;
+    let (xa, pa, qa) = amplitude_line(dim)?;
+    let b: Vec<Sl> = bright
+        .iter()
+        .filter_map(|s| {
+            let a_a = pa + qa * (s.lam - xa);
+            let a_b = s.a - a_a;
+            if a_a <= 0.0 || a_b < MIN_B_SHARE * s.a {
+                return None;
+            }
+            let e_a = pe + qe * (s.lam - xb);
+            let e = (s.a * s.e - a_a * e_a) / a_b;
+            let var = (s.a / a_b).powi(2) / s.w + (a_a / a_b).powi(2) * c.var_at(s.lam);
+            Some(Sl {
+                lam: s.lam,
+                e,
+                w: 1.0 / var,
+                a: a_b,
+                s: s.s,
+            })
+        })
+        .collect();
+    Some(piece_of(line, &b))
+}
+
+/// Do the two runs' centres follow one line, within the noise? (Two lines
+/// beat one by less than [`KINK_GAIN`].)
+fn one_line(l: &[Sl], r: &[Sl]) -> bool {
+    let sums = |x: &[Sl]| {
+        let mut s = Sums::default();
+        x.iter().for_each(|v| s.add(v.w, v.lam, v.e));
+        s
+    };
+    let (a, b) = (sums(l), sums(r));
+    let mut both = a;
+    r.iter().for_each(|v| both.add(v.w, v.lam, v.e));
+    both.ssr() - a.ssr() - b.ssr() < KINK_GAIN
+}
+
+/// The split at the amplitude's steps, or `None` when it does not step.
+fn step_split(line: &PolarLine, sl: &[Sl], min_n: usize) -> Option<Vec<Piece>> {
+    step_split_with(line, sl, min_n, amplitude_changes(sl, min_n))
+        .or_else(|| step_split_with(line, sl, min_n, amplitude_changes_up_to(sl, min_n, 1)))
+}
+
+fn step_split_with(
+    line: &PolarLine,
+    sl: &[Sl],
+    _min_n: usize,
+    ch: Vec<usize>,
+) -> Option<Vec<Piece>> {
+    let level = |x: &[Sl]| median(x.iter().map(|s| s.a).collect());
+    let stepped = |lo: &[Sl], hi: &[Sl]| level(hi) >= STEP_RATIO * level(lo);
+    match ch[..] {
+        [c] => {
+            let (l, r) = sl.split_at(c);
+            let (dim, bright) = if level(l) < level(r) { (l, r) } else { (r, l) };
+            if !stepped(dim, bright) {
+                return None;
+            }
+            Some(vec![piece_of(line, dim), beside(line, dim, bright)?])
+        }
+        [c1, c2] => {
+            let (l, m, r) = (&sl[..c1], &sl[c1..c2], &sl[c2..]);
+            if !(stepped(l, m) && stepped(r, m)) {
+                return None;
+            }
+            if one_line(l, r) {
+                // Nested: A spans the line, B its bright middle.
+                let ends: Vec<Sl> = l.iter().chain(r).copied().collect();
+                Some(vec![piece_of(line, &ends), beside(line, &ends, m)?])
+            } else {
+                // Staggered: each dim end its own streak.
+                Some(vec![piece_of(line, l), piece_of(line, r)])
+            }
+        }
+        _ => None,
+    }
+}
+
+/// The split at a kink of the centres, or `None`.
+fn kink_split(line: &PolarLine, sl: &[Sl], min_n: usize) -> Option<Vec<Piece>> {
+    let n = sl.len();
+    let p = prefix(sl, |s| (s.w, s.lam, s.e));
+    let xy: Vec<(f64, f64)> = sl.iter().map(|s| (s.lam, s.e)).collect();
+    let w: Vec<f64> = sl.iter().map(|s| s.w).collect();
+    let q = super::profile::quadratic(&xy, &w)?;
+    let ssr0: f64 = sl
+        .iter()
+        .map(|s| s.w * (s.e - (q[0] + q[1] * s.lam + q[2] * s.lam * s.lam)).powi(2))
+        .sum();
+    let (gain, c) = (min_n..=n.saturating_sub(min_n))
+        .map(|c| (ssr0 - p[c].ssr() - p[n].minus(&p[c]).ssr(), c))
+        .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
+    (gain >= KINK_GAIN).then(|| vec![piece_of(line, &sl[..c]), piece_of(line, &sl[c..])])
+}
+
+/// The streaks of a profiled line that is a blend: its pieces, or `None`
+/// to keep it as it is.
+pub fn split(line: &PolarLine, pts: &[FramePoint], ridges: &[(f64, f64)]) -> Option<Vec<Piece>> {
+    let sl = slices_of(line, pts, ridges);
+    if sl.len() < 2 * MIN_SLICES || span(&sl) < 2.0 * MIN_PIECE_PX {
+        return None;
+    }
+    // A piece needs MIN_PIECE_PX of the line: about that many slices on
+    // an even spacing.
+    let min_n = ((MIN_PIECE_PX / span(&sl) * sl.len() as f64) as usize).max(MIN_SLICES);
+    let pieces = step_split(line, &sl, min_n).or_else(|| kink_split(line, &sl, min_n))?;
+    let kept: Vec<Piece> = pieces
+        .into_iter()
+        .filter(|p| p.pts.len() >= MIN_SLICES && piece_span(line, p) >= MIN_PIECE_PX)
+        .collect();
+    (!kept.is_empty()).then_some(kept)
+}
+
+fn piece_span(line: &PolarLine, p: &Piece) -> f64 {
+    let lam = p.pts.iter().map(|q| line.line.along(q.pos));
+    lam.clone().fold(f64::NEG_INFINITY, f64::max) - lam.fold(f64::INFINITY, f64::min)
+}
+
+/// The line of a piece and its shape: `None` if its axis is degenerate.
+pub fn piece_line(
+    piece: &Piece,
+    parent: &FittedLine,
+    points: &[FramePoint],
+) -> Option<(FittedLine, RidgeShape)> {
+    let idx: Vec<usize> = (0..piece.pts.len()).collect();
+    let Refinement::Refined(line) = principal_axis(&piece.pts, &idx) else {
+        return None;
+    };
+    let lam: Vec<f64> = piece.pts.iter().map(|p| line.line.along(p.pos)).collect();
+    let lo = lam.iter().copied().fold(f64::INFINITY, f64::min) - END_TRIM_PX;
+    let hi = lam.iter().copied().fold(f64::NEG_INFINITY, f64::max) + END_TRIM_PX;
+    let members = parent
+        .members
+        .iter()
+        .copied()
+        .filter(|&k| {
+            let p = points[k].pos;
+            let l = line.line.along(p);
+            (lo..=hi).contains(&l) && line.line.distance(p).abs() <= 1.5
+        })
+        .collect();
+    let along = |f: fn(&(f64, f64)) -> f64| -> Vec<(f64, f64)> {
+        lam.iter()
+            .zip(&piece.ridges)
+            .map(|(&l, r)| (l, f(r)))
+            .collect()
+    };
+    let shape = RidgeShape {
+        width_px: median(piece.ridges.iter().map(|r| r.1).collect()),
+        amplitude_step: amplitude_step(along(|r| r.0)),
+        width_trend: width_trend(&along(|r| r.1)),
+    };
+    Some((
+        FittedLine {
+            line,
+            members,
+            lam_min: lo,
+            lam_max: hi,
+            rms_px: parent.rms_px,
+        },
+        shape,
+    ))
+}
+
+/// A piece this close to another line (median distance of its centres,
+/// pixels) is that line's streak, already measured.
+pub const DUPLICATE_PX: f64 = 1.0;
+
+/// Does piece `p` lie along segment `s` (another line's streak)?
+fn along_segment(p: &Piece, s: &Segment) -> bool {
+    let d: Vec<f64> = p
+        .pts
+        .iter()
+        .map(|q| to_segment([q.pos.0.x, q.pos.0.y], s.0, s.1))
+        .collect();
+    median(d) <= DUPLICATE_PX
+}
+
+/// Every blend of `lines` split into its streaks, in place of the line.
+pub fn split_lines(
+    points: &[FramePoint],
+    lines: Vec<FittedLine>,
+    samples: Vec<Vec<FramePoint>>,
+    shapes: Vec<Option<RidgeShape>>,
+    ridges: Vec<Vec<(f64, f64)>>,
+) -> (
+    Vec<FittedLine>,
+    Vec<Vec<FramePoint>>,
+    Vec<Option<RidgeShape>>,
+) {
+    let segs: Vec<Segment> = lines.iter().map(segment).collect();
+    let mut out = (Vec::new(), Vec::new(), Vec::new());
+    for (i, (((l, s), sh), r)) in lines
+        .into_iter()
+        .zip(samples)
+        .zip(shapes)
+        .zip(ridges)
+        .enumerate()
+    {
+        let others = |p: &Piece| {
+            !segs
+                .iter()
+                .enumerate()
+                .any(|(j, sg)| j != i && along_segment(p, sg))
+        };
+        let pieces = sh
+            .filter(flagged)
+            .and_then(|_| split(&l.line, &s, &r))
+            .map(|ps| ps.into_iter().filter(others).collect::<Vec<_>>())
+            .map(|ps| {
+                ps.iter()
+                    .filter_map(|p| {
+                        piece_line(p, &l, points).map(|(fl, shape)| (fl, p.pts.clone(), shape))
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .filter(|v| !v.is_empty());
+        match pieces {
+            Some(v) => {
+                for (fl, pts, shape) in v {
+                    out.0.push(fl);
+                    out.1.push(pts);
+                    out.2.push(Some(shape));
+                }
+            }
+            None => {
+                out.0.push(l);
+                out.1.push(s);
+                out.2.push(sh);
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    //! Literal slices with known answers: centres and amplitudes drawn
+    //! from the test's own streaks (no image, no fit), so that each
+    //! piece's centres can be checked against the streak it stands for.
+    use super::*;
+
+    /// The seed line all slices are given along.
+    fn seed() -> PolarLine {
+        PolarLine::new(0.3, 50.0)
+    }
+
+    /// Slices at λ = 0, 1, …, 399 of `seed`, centre `e(λ)`, amplitude
+    /// `a(λ)`, width 1.1 px and a centre sd of 0.05 px.
+    fn slices(
+        e: impl Fn(f64) -> f64,
+        a: impl Fn(f64) -> f64,
+    ) -> (Vec<FramePoint>, Vec<(f64, f64)>) {
+        (0..400)
+            .map(|k| {
+                let lam = k as f64;
+                (
+                    FramePoint {
+                        pos: at(&seed(), lam, e(lam)),
+                        w: 400.0,
+                        normal: None,
+                    },
+                    (a(lam), 1.1),
+                )
+            })
+            .unzip()
+    }
+
+    /// A piece's (λ, e) on the seed, by λ.
+    fn le(p: &Piece) -> Vec<(f64, f64)> {
+        let l = seed();
+        let mut v: Vec<(f64, f64)> = p
+            .pts
+            .iter()
+            .map(|q| (l.line.along(q.pos), l.line.distance(q.pos)))
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v
+    }
+
+    #[test]
+    fn sums_fit_a_literal_line() {
+        let mut s = Sums::default();
+        for (w, x) in [(1.0, 0.0), (2.0, 1.0), (1.0, 3.0)] {
+            s.add(w, x, 2.0 - 0.5 * x);
+        }
+        // x̄ = (0 + 2 + 3) / 4 = 1.25, y(x̄) = 1.375, slope −0.5, exact.
+        let (xb, p, q) = s.line().unwrap();
+        assert!((xb - 1.25).abs() < 1e-12 && (p - 1.375).abs() < 1e-12 && (q + 0.5).abs() < 1e-12);
+        assert!(s.ssr() < 1e-12);
+        // Sxx = 1·1.5625 + 2·0.0625 + 1·3.0625 = 4.75: var(x = 3) = 1/4 + 1.75²/4.75.
+        assert!((s.var_at(3.0) - (0.25 + 1.75f64.powi(2) / 4.75)).abs() < 1e-12);
+        // One point off by 1 (weight 2) of three: the residual by hand.
+        let mut t = Sums::default();
+        for (w, x, y) in [(1.0, 0.0, 0.0), (2.0, 1.0, 1.0), (1.0, 2.0, 0.0)] {
+            t.add(w, x, y);
+        }
+        // Slope 0 by symmetry, mean 0.5: Σ w r² = 0.25 + 2·0.25 + 0.25 = 1.
+        assert!((t.ssr() - 1.0).abs() < 1e-12);
+    }
+
+    /// Streak A spans the line; B, 0.5 px off and 0.11° across it, runs
+    /// with it over its first 150 px, as bright: the bright slices hold
+    /// their amplitude-weighted mean. The split gives A's centres from its
+    /// dim slices and B's, recovered from the bright ones, to 1e-9 px.
+    #[test]
+    fn a_step_gives_both_streaks() {
+        let ea = |l: f64| 0.2 + 0.001 * l;
+        let eb = |l: f64| -0.3 + 0.003 * l;
+        let (aa, ab) = (70.0, 60.0);
+        let (pts, ridges) = slices(
+            |l| {
+                if l < 150.0 {
+                    (aa * ea(l) + ab * eb(l)) / (aa + ab)
+                } else {
+                    ea(l)
+                }
+            },
+            |l| if l < 150.0 { aa + ab } else { aa },
+        );
+        let p = split(&seed(), &pts, &ridges).expect("a split");
+        assert_eq!(p.len(), 2);
+        let (a, b) = (le(&p[0]), le(&p[1]));
+        assert!(
+            a.iter()
+                .all(|&(l, e)| l >= 150.0 && (e - ea(l)).abs() < 1e-9)
+        );
+        assert!(a.len() >= 240, "{}", a.len());
+        assert!(
+            b.iter()
+                .all(|&(l, e)| l < 150.0 && (e - eb(l)).abs() < 1e-9)
+        );
+        assert!(b.len() >= 140, "{}", b.len());
+        // B's centres are less sure than the slices': a_B / a of them.
+        assert!(
+            p[1].pts
+                .iter()
+                .all(|q| q.w < 400.0 * (ab / (aa + ab)).powi(2))
+        );
+        // B's amplitude is what the slice held besides A's.
+        assert!(p[1].ridges.iter().all(|r| (r.0 - ab).abs() < 1e-9));
+    }
+
+    /// Two streaks staggered along the line: A alone, both, B alone. Not
+    /// on one line (0.23° apart), so each dim end is its own streak.
+    #[test]
+    fn staggered_streaks_give_their_own_ends() {
+        let ea = |l: f64| 0.5 + 0.0 * l;
+        let eb = |l: f64| -0.5 + 0.004 * l;
+        let (pts, ridges) = slices(
+            |l| match l {
+                l if l < 150.0 => ea(l),
+                l if l < 250.0 => 0.5 * (ea(l) + eb(l)),
+                l => eb(l),
+            },
+            |l| {
+                if (150.0..250.0).contains(&l) {
+                    120.0
+                } else {
+                    60.0
+                }
+            },
+        );
+        let p = split(&seed(), &pts, &ridges).expect("a split");
+        assert_eq!(p.len(), 2);
+        let (a, b) = (le(&p[0]), le(&p[1]));
+        assert!(
+            a.iter()
+                .all(|&(l, e)| l < 150.0 && (e - ea(l)).abs() < 1e-12)
+        );
+        assert!(
+            b.iter()
+                .all(|&(l, e)| l >= 250.0 && (e - eb(l)).abs() < 1e-12)
+        );
+        assert_eq!((a.len(), b.len()), (150, 150));
+    }
+
+    /// A second streak in the middle of one that spans the line: the two
+    /// dim ends are on one line, which is A; B is what the middle holds.
+    #[test]
+    fn a_nested_streak_is_taken_out_of_the_middle() {
+        let ea = |l: f64| 0.1 + 0.0005 * l;
+        let eb = |l: f64| 0.9 - 0.002 * l;
+        let (pts, ridges) = slices(
+            |l| {
+                if (120.0..280.0).contains(&l) {
+                    0.5 * (ea(l) + eb(l))
+                } else {
+                    ea(l)
+                }
+            },
+            |l| {
+                if (120.0..280.0).contains(&l) {
+                    100.0
+                } else {
+                    50.0
+                }
+            },
+        );
+        let p = split(&seed(), &pts, &ridges).expect("a split");
+        assert_eq!(p.len(), 2);
+        let (a, b) = (le(&p[0]), le(&p[1]));
+        let middle = |l: f64| (119.5..279.5).contains(&l);
+        assert!(
+            a.iter()
+                .all(|&(l, e)| !middle(l) && (e - ea(l)).abs() < 1e-9)
+        );
+        assert_eq!(a.len(), 240);
+        assert!(
+            b.iter()
+                .all(|&(l, e)| middle(l) && (e - eb(l)).abs() < 1e-9)
+        );
+        assert_eq!(b.len(), 160);
+    }
+
+    /// Two streaks end to end at 0.57° of one brightness: split at the
+    /// kink, each piece its own streak's centres.
+    #[test]
+    fn a_kink_splits_end_to_end_streaks() {
+        let e = |l: f64| if l < 200.0 { 0.0 } else { 0.01 * (l - 200.0) };
+        let (pts, ridges) = slices(e, |_| 80.0);
+        let p = split(&seed(), &pts, &ridges).expect("a split");
+        assert_eq!(p.len(), 2);
+        let (a, b) = (le(&p[0]), le(&p[1]));
+        // The junction is where the centres bend, to within a few slices.
+        let (ea, sb) = (a.last().unwrap().0, b[0].0);
+        assert!(
+            (ea - 199.0).abs() <= 3.0 && (sb - 200.0).abs() <= 3.0,
+            "{ea} {sb}"
+        );
+        assert!(a.iter().chain(&b).all(|&(l, x)| (x - e(l)).abs() < 1e-12));
+    }
+
+    /// One streak, bent by gravity (a quadratic, 0.5 px over the line),
+    /// its brightness halving smoothly along it: no split. So is a kink
+    /// below the gain (0.02° over 200 px).
+    #[test]
+    fn one_streak_is_not_split() {
+        let bent = |l: f64| 0.5 * (l / 400.0).powi(2) - 0.1;
+        let (pts, ridges) = slices(bent, |l| 80.0 * (1.0 - l / 800.0));
+        assert!(split(&seed(), &pts, &ridges).is_none());
+        let slight = |l: f64| if l < 200.0 { 0.0 } else { 0.0004 * (l - 200.0) };
+        let (pts, ridges) = slices(slight, |_| 80.0);
+        assert!(split(&seed(), &pts, &ridges).is_none());
+    }
+
+    /// `split_lines` leaves a line whose shape is no blend's as it is,
+    /// however its slices step, and replaces a blend by its pieces.
+    #[test]
+    fn only_blends_are_split() {
+        let (pts, ridges) = slices(|_| 0.0, |l| if l < 150.0 { 130.0 } else { 70.0 });
+        let line = FittedLine {
+            line: seed(),
+            members: Vec::new(),
+            lam_min: -7.0,
+            lam_max: 406.0,
+            rms_px: 0.1,
+        };
+        let shape = |step| RidgeShape {
+            width_px: 1.1,
+            amplitude_step: step,
+            width_trend: 0.0,
+        };
+        let run = |step| {
+            split_lines(
+                &[],
+                vec![line.clone()],
+                vec![pts.clone()],
+                vec![Some(shape(step))],
+                vec![ridges.clone()],
+            )
+        };
+        let (kept, s, _) = run(0.01);
+        assert_eq!(kept.len(), 1);
+        assert_eq!(kept[0], line);
+        assert_eq!(s[0].len(), 400);
+        let (two, s, shapes) = run(0.2);
+        assert_eq!(two.len(), 2);
+        assert_eq!(s[0].len() + s[1].len(), 400);
+        // Each piece is one streak: no step left in its brightness.
+        assert!(shapes.iter().all(|x| x.unwrap().amplitude_step < 1e-9));
+    }
+}
