@@ -54,6 +54,10 @@ pub const STEP_PENALTY: f64 = 3.0;
 /// (weighted residual sum, noise-variance units) to split at a kink.
 pub const KINK_GAIN: f64 = 300.0;
 
+/// A piece whose centres scatter about their quadratic by more than this
+/// many times their variance (reduced χ², [`scatter`]) is no one streak's.
+pub const MAX_PIECE_SCATTER: f64 = 5.0;
+
 /// The most B's amplitude may be below the bright slice's, as a share:
 /// below it the slice says nothing of B.
 const MIN_B_SHARE: f64 = 0.2;
@@ -360,8 +364,33 @@ pub fn split(line: &PolarLine, pts: &[FramePoint], ridges: &[(f64, f64)]) -> Opt
     let kept: Vec<Piece> = pieces
         .into_iter()
         .filter(|p| p.pts.len() >= MIN_SLICES && piece_span(line, p) >= MIN_PIECE_PX)
+        .filter(|p| scatter(line, p) <= MAX_PIECE_SCATTER)
         .collect();
     (!kept.is_empty()).then_some(kept)
+}
+
+/// A piece's reduced χ²: its centres' weighted squared residuals about
+/// their least-squares quadratic in λ (the profile's own model of a
+/// streak bent by gravity), over n − 3. One streak's centres scatter by
+/// their own variance, about 1; B taken out of a bright part where the
+/// model does not hold (its two ridges not close, a third streak), or a
+/// piece of a crossing's fragments, scatters more.
+fn scatter(line: &PolarLine, p: &Piece) -> f64 {
+    let xy: Vec<(f64, f64)> = p
+        .pts
+        .iter()
+        .map(|q| (line.line.along(q.pos), line.line.distance(q.pos)))
+        .collect();
+    let w: Vec<f64> = p.pts.iter().map(|q| q.w).collect();
+    let Some(c) = super::profile::quadratic(&xy, &w) else {
+        return f64::INFINITY;
+    };
+    let chi2: f64 = xy
+        .iter()
+        .zip(&w)
+        .map(|(&(x, e), w)| w * (e - (c[0] + c[1] * x + c[2] * x * x)).powi(2))
+        .sum();
+    chi2 / (xy.len() as f64 - 3.0).max(1.0)
 }
 
 fn piece_span(line: &PolarLine, p: &Piece) -> f64 {
@@ -465,6 +494,9 @@ pub fn split_lines(
                     .filter_map(|p| {
                         piece_line(p, &l, points).map(|(fl, shape)| (fl, p.pts.clone(), shape))
                     })
+                    // A piece that is a blend itself stands for no one
+                    // streak (in a crowd most are): it is dropped.
+                    .filter(|x| !flagged(&x.2))
                     .collect::<Vec<_>>()
             })
             .filter(|v| !v.is_empty());
@@ -504,6 +536,15 @@ mod tests {
         e: impl Fn(f64) -> f64,
         a: impl Fn(f64) -> f64,
     ) -> (Vec<FramePoint>, Vec<(f64, f64)>) {
+        slices_of_width(e, a, |_| 1.1)
+    }
+
+    /// [`slices`] with a width `s(λ)`.
+    fn slices_of_width(
+        e: impl Fn(f64) -> f64,
+        a: impl Fn(f64) -> f64,
+        s: impl Fn(f64) -> f64,
+    ) -> (Vec<FramePoint>, Vec<(f64, f64)>) {
         (0..400)
             .map(|k| {
                 let lam = k as f64;
@@ -513,10 +554,29 @@ mod tests {
                         w: 400.0,
                         normal: None,
                     },
-                    (a(lam), 1.1),
+                    (a(lam), s(lam)),
                 )
             })
             .unzip()
+    }
+
+    /// A blend of `pts` along the seed, as the profile leaves it.
+    fn blend_line() -> FittedLine {
+        FittedLine {
+            line: seed(),
+            members: Vec::new(),
+            lam_min: -7.0,
+            lam_max: 406.0,
+            rms_px: 0.1,
+        }
+    }
+
+    fn blend_shape() -> RidgeShape {
+        RidgeShape {
+            width_px: 1.1,
+            amplitude_step: 0.2,
+            width_trend: 0.0,
+        }
     }
 
     /// A piece's (λ, e) on the seed, by λ.
@@ -695,6 +755,63 @@ mod tests {
         let slight = |l: f64| if l < 200.0 { 0.0 } else { 0.0004 * (l - 200.0) };
         let (pts, ridges) = slices(slight, |_| 80.0);
         assert!(split(&seed(), &pts, &ridges).is_none());
+    }
+
+    /// The reduced χ² of a piece whose centres alternate ±0.1 px about a
+    /// straight line: 1 at a centre sd of 0.1 px (their own variance), 9
+    /// at 1/30 px, past the limit.
+    #[test]
+    fn scatter_is_the_centres_reduced_chi2() {
+        let piece = |w: f64| Piece {
+            pts: (0..100)
+                .map(|k| FramePoint {
+                    pos: at(
+                        &seed(),
+                        k as f64,
+                        0.3 + 0.002 * k as f64 + 0.1 * (-1f64).powi(k),
+                    ),
+                    w,
+                    normal: None,
+                })
+                .collect(),
+            ridges: vec![(80.0, 1.1); 100],
+        };
+        let one = scatter(&seed(), &piece(100.0));
+        // The quadratic takes out almost nothing of an alternation: the
+        // residual sum is within 1 % of n · 1, over n − 3.
+        assert!((one - 100.0 / 97.0).abs() < 0.02, "{one}");
+        let nine = scatter(&seed(), &piece(900.0));
+        assert!((nine / one - 9.0).abs() < 1e-9, "{nine} {one}");
+        assert!(nine > MAX_PIECE_SCATTER && one < MAX_PIECE_SCATTER);
+    }
+
+    /// A piece that is a blend itself is dropped: two streaks end to end
+    /// (a kink) of which the second widens by 27 % along it (its own width
+    /// trend, as two streaks diverging would): only the first is left.
+    #[test]
+    fn a_piece_that_is_a_blend_is_dropped() {
+        let e = |l: f64| if l < 200.0 { 0.0 } else { 0.01 * (l - 200.0) };
+        let s = |l: f64| {
+            if l < 200.0 {
+                1.1
+            } else {
+                1.0 + 0.3 * (l - 200.0) / 200.0
+            }
+        };
+        let (pts, ridges) = slices_of_width(e, |_| 80.0, s);
+        let p = split(&seed(), &pts, &ridges).expect("a split");
+        assert_eq!(p.len(), 2);
+        let (lines, samples, shapes) = split_lines(
+            &[],
+            vec![blend_line()],
+            vec![pts],
+            vec![Some(blend_shape())],
+            vec![ridges],
+        );
+        assert_eq!(lines.len(), 1);
+        let l = seed();
+        assert!(samples[0].iter().all(|q| l.line.along(q.pos) < 203.0));
+        assert!(shapes[0].unwrap().width_trend.abs() < 1e-9);
     }
 
     /// `split_lines` leaves a line whose shape is no blend's as it is,
