@@ -28,8 +28,17 @@
 //!   of their variance).
 //!
 //! A piece shorter than [`MIN_PIECE_PX`] gives no line (the matcher's
-//! own rule for a detectable streak: 60 px); when no piece is left the
-//! line stays as the profile left it.
+//! own rule for a detectable streak: 60 px), nor does one whose centres
+//! scatter about their quadratic by more than [`MAX_PIECE_SCATTER`] times
+//! their variance ([`scatter`]), one lying along another line
+//! ([`DUPLICATE_PX`]: that line's streak), or one that is a blend itself
+//! by the same two flags (in a crowd, a piece of a blend of several
+//! streaks is still several). When no piece is left the line stays as the
+//! profile left it.
+//!
+//! Main items: [`split_lines`] (every line of a measurement), [`split`]
+//! (one line's slices into [`Piece`]s) and [`piece_line`] (a piece's
+//! line and shape).
 
 use super::crowding::{Segment, segment, to_segment};
 use super::extract::{FittedLine, Refinement, principal_axis};
@@ -58,7 +67,7 @@ pub const KINK_GAIN: f64 = 300.0;
 /// many times their variance (reduced χ², [`scatter`]) is no one streak's.
 pub const MAX_PIECE_SCATTER: f64 = 5.0;
 
-/// The most B's amplitude may be below the bright slice's, as a share:
+/// B's smallest amplitude in a bright slice, as a share of the slice's:
 /// below it the slice says nothing of B.
 const MIN_B_SHARE: f64 = 0.2;
 
@@ -177,7 +186,7 @@ fn at(line: &PolarLine, lam: f64, e: f64) -> DiscPoint {
     DiscPoint(line.line.point_at(lam).0 + line.line.normal.into_inner() * e)
 }
 
-/// The pieces of a run of slices as it is (one streak's).
+/// A run of slices as a piece, as it is (one streak's).
 fn piece_of(line: &PolarLine, sl: &[Sl]) -> Piece {
     Piece {
         pts: sl
@@ -216,6 +225,11 @@ fn amplitude_changes(sl: &[Sl], min_n: usize) -> Vec<usize> {
     amplitude_changes_up_to(sl, min_n, 2)
 }
 
+/// Change points are searched on a grid of at most this many, then
+/// refined to the slice about the best: a long line's slices (a thousand)
+/// would make the pairs of change points too many.
+const CHANGE_GRID: usize = 64;
+
 /// [`amplitude_changes`] with at most `most` change points.
 fn amplitude_changes_up_to(sl: &[Sl], min_n: usize, most: usize) -> Vec<usize> {
     let n = sl.len();
@@ -223,18 +237,40 @@ fn amplitude_changes_up_to(sl: &[Sl], min_n: usize, most: usize) -> Vec<usize> {
     let ssr = |i: usize, j: usize| p[j].minus(&p[i]).ssr();
     let var = amplitude_noise(sl).max(1e-12);
     let pen = STEP_PENALTY * (n as f64).ln() * var;
-    let mut best = (ssr(0, n), Vec::new());
-    for c in min_n..=n.saturating_sub(min_n) {
-        let v = ssr(0, c) + ssr(c, n) + pen;
-        if v < best.0 {
-            best = (v, vec![c]);
-        }
+    let (lo, hi) = (min_n, n.saturating_sub(min_n));
+    if lo > hi {
+        return Vec::new();
     }
-    for c1 in (min_n..n).filter(|_| most >= 2) {
-        for c2 in c1 + min_n..=n.saturating_sub(min_n) {
-            let v = ssr(0, c1) + ssr(c1, c2) + ssr(c2, n) + 2.0 * pen;
-            if v < best.0 {
-                best = (v, vec![c1, c2]);
+    let step = (n / CHANGE_GRID).max(1);
+    // The range about `c` the refinement searches, within the bounds.
+    let near = |c: usize, lo: usize, hi: usize| c.saturating_sub(step).max(lo)..=(c + step).min(hi);
+    let one = |cs: &mut dyn Iterator<Item = usize>| {
+        cs.map(|c| (ssr(0, c) + ssr(c, n), c))
+            .fold((f64::INFINITY, lo), |a, b| if b.0 < a.0 { b } else { a })
+    };
+    let (_, c) = one(&mut (lo..=hi).step_by(step));
+    let (v1, c) = one(&mut near(c, lo, hi));
+    let mut best = (ssr(0, n), Vec::new());
+    if v1 + pen < best.0 {
+        best = (v1 + pen, vec![c]);
+    }
+    if most >= 2 {
+        let two = |pairs: &mut dyn Iterator<Item = (usize, usize)>| {
+            pairs
+                .filter(|&(a, b)| b >= a + min_n && b <= hi)
+                .map(|(a, b)| (ssr(0, a) + ssr(a, b) + ssr(b, n), (a, b)))
+                .fold(
+                    (f64::INFINITY, (0, 0)),
+                    |a, b| if b.0 < a.0 { b } else { a },
+                )
+        };
+        let grid: Vec<usize> = (lo..=hi).step_by(step).collect();
+        let (v, (a, b)) = two(&mut grid.iter().flat_map(|&a| grid.iter().map(move |&b| (a, b))));
+        if v.is_finite() {
+            let (ra, rb) = (near(a, lo, hi), near(b, lo, hi));
+            let (v2, (a, b)) = two(&mut ra.flat_map(|a| rb.clone().map(move |b| (a, b))));
+            if v2 + 2.0 * pen < best.0 {
+                best = (v2 + 2.0 * pen, vec![a, b]);
             }
         }
     }
@@ -292,18 +328,16 @@ fn one_line(l: &[Sl], r: &[Sl]) -> bool {
     both.ssr() - a.ssr() - b.ssr() < KINK_GAIN
 }
 
-/// The split at the amplitude's steps, or `None` when it does not step.
+/// The split at the amplitude's steps, or `None` when it does not step:
+/// the cheapest of none, one or two change points, or, when two are not
+/// dim–bright–dim, the best one.
 fn step_split(line: &PolarLine, sl: &[Sl], min_n: usize) -> Option<Vec<Piece>> {
-    step_split_with(line, sl, min_n, amplitude_changes(sl, min_n))
-        .or_else(|| step_split_with(line, sl, min_n, amplitude_changes_up_to(sl, min_n, 1)))
+    step_split_with(line, sl, amplitude_changes(sl, min_n))
+        .or_else(|| step_split_with(line, sl, amplitude_changes_up_to(sl, min_n, 1)))
 }
 
-fn step_split_with(
-    line: &PolarLine,
-    sl: &[Sl],
-    _min_n: usize,
-    ch: Vec<usize>,
-) -> Option<Vec<Piece>> {
+/// The pieces of the amplitude's change points `ch`, when they are a step.
+fn step_split_with(line: &PolarLine, sl: &[Sl], ch: Vec<usize>) -> Option<Vec<Piece>> {
     let level = |x: &[Sl]| median(x.iter().map(|s| s.a).collect());
     let stepped = |lo: &[Sl], hi: &[Sl]| level(hi) >= STEP_RATIO * level(lo);
     match ch[..] {
