@@ -23,8 +23,12 @@
 //! neighbours the streaks no line stands for make the pair a worse model
 //! than the lone ridge, and the slices stay lone.
 //!
-//! [`profile_line`] does one line and returns the new line with the slice
-//! centres (which the ballistic correction samples); [`profile_lines`] all.
+//! [`profile_line_full`] does one line and returns a [`Profiled`]: the new
+//! line with the slice centres (which the ballistic correction samples)
+//! and each centre's slice amplitude and width (which the split of blends,
+//! `stages::split`, reads); [`profile_lines_full`] does them all
+//! ([`ProfiledLines`]). `profile_line` and `profile_lines`, the same
+//! without the slices, serve the tests.
 
 use nalgebra::Point2;
 
@@ -259,7 +263,7 @@ fn lone_fit(
 const START_WIDTH_PX: f64 = 1.2;
 
 /// A neighbour at most this far from a line (frame pixels) may be its
-/// partner ([`profile_lines`]).
+/// partner ([`profile_lines_full`]).
 pub const PARTNER_RADIUS_PX: f64 = 10.0;
 
 /// How far from the seed a neighbour's ridge of about the streak's width
@@ -440,11 +444,8 @@ pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
     if t.is_finite() { t } else { 0.0 }
 }
 
-/// The profiled line of `fitted`, its accepted slice centres (weighted
-/// by their precision, in the frame) and its [`RidgeShape`], or `None`
-/// when fewer than [`MIN_SLICES`] remain. The slices near `others` are
-/// skipped; `partner`, a neighbour's segment (in the frame), is fitted
-/// with the slices its ridge reaches into.
+/// [`profile_line_full`] without the centres' slices: the line, its
+/// centres and its [`RidgeShape`] (for the tests).
 #[cfg(test)]
 pub fn profile_line(
     image: &GrayImage,
@@ -467,7 +468,12 @@ pub struct Profiled {
     pub ridges: Vec<(f64, f64)>,
 }
 
-/// [`profile_line`], with each accepted centre's slice amplitude and width.
+/// The profiled line of `fitted` ([`Profiled`]: its line, its accepted
+/// slice centres, weighted by their precision, in the frame, its
+/// [`RidgeShape`] and the centres' slices), or `None` when fewer than
+/// [`MIN_SLICES`] remain. The slices near `others` are skipped;
+/// `partner`, a neighbour's segment (in the frame), is fitted with the
+/// slices its ridge reaches into.
 pub fn profile_line_full(
     image: &GrayImage,
     px: &PlanePixels,
@@ -564,16 +570,10 @@ pub fn profile_line_full(
                 r.abs() <= MIN_OUTLIER_PX.max(OUTLIER_SD / p.w.sqrt())
             })
             .collect();
-        let mut k = 0;
-        pts.retain(|_| {
-            k += 1;
-            keep[k - 1]
-        });
-        let mut k = 0;
-        ridges.retain(|_| {
-            k += 1;
-            keep[k - 1]
-        });
+        let mut kept = keep.iter();
+        pts.retain(|_| *kept.next().unwrap_or(&false));
+        let mut kept = keep.iter();
+        ridges.retain(|_| *kept.next().unwrap_or(&false));
         if pts.len() == before {
             break;
         }
@@ -621,7 +621,7 @@ pub struct ProfiledLines {
     pub ridges: Vec<Vec<(f64, f64)>>,
 }
 
-/// [`profile_lines`], with each sample's slice (the split of blends,
+/// Every line profiled, with each sample's slice (the split of blends,
 /// `stages::split`, reads their amplitudes).
 pub fn profile_lines_full(
     image: &GrayImage,
