@@ -352,6 +352,18 @@ pub(crate) fn quadratic(xy: &[(f64, f64)], w: &[f64]) -> Option<[f64; 3]> {
     Some([c[0] - c[1] * m + c[2] * m * m, c[1] - 2.0 * c[2] * m, c[2]])
 }
 
+/// The weighted residual sum `Σ w (y − q(x))²` of the points about their
+/// [`quadratic`] q; `None` when it is degenerate.
+pub(crate) fn quadratic_chi2(xy: &[(f64, f64)], w: &[f64]) -> Option<f64> {
+    let q = quadratic(xy, w)?;
+    Some(
+        xy.iter()
+            .zip(w)
+            .map(|(&(x, e), w)| w * (e - (q[0] + q[1] * x + q[2] * x * x)).powi(2))
+            .sum(),
+    )
+}
+
 /// The upper median of a list (NaN when empty).
 pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {

@@ -2,10 +2,9 @@
 //! its brightness jumps").
 //!
 //! A line whose profile says it is two streaks (its brightness steps, or
-//! its width trends: [`super::uncertainty::MAX_AMPLITUDE_STEP`],
-//! [`super::uncertainty::MAX_WIDTH_TREND`]) is cut along its length
-//! where the slices say so, from the slices' own centres, amplitudes and
-//! weights:
+//! its width trends: [`super::uncertainty::is_blend`]) is cut along its
+//! length where the slices say so, from the slices' own centres,
+//! amplitudes and weights:
 //!
 //! - **A step** ([`step_split`]). One streak's brightness varies
 //!   smoothly; a second one running with it over part of the line adds
@@ -42,8 +41,10 @@
 
 use super::crowding::{Segment, segment, to_segment};
 use super::extract::{FittedLine, Refinement, principal_axis};
-use super::profile::{END_TRIM_PX, MIN_SLICES, RidgeShape, amplitude_step, median, width_trend};
-use super::uncertainty::{MAX_AMPLITUDE_STEP, MAX_WIDTH_TREND};
+use super::profile::{
+    END_TRIM_PX, MIN_SLICES, RidgeShape, amplitude_step, median, quadratic_chi2, width_trend,
+};
+use super::uncertainty::is_blend;
 use super::{FramePoint, PolarLine};
 use model::frame::DiscPoint;
 
@@ -157,11 +158,6 @@ fn prefix(sl: &[Sl], f: impl Fn(&Sl) -> (f64, f64, f64)) -> Vec<Sums> {
 pub struct Piece {
     pub pts: Vec<FramePoint>,
     pub ridges: Vec<(f64, f64)>,
-}
-
-/// Is the line's profile that of a blend?
-pub fn flagged(shape: &RidgeShape) -> bool {
-    shape.amplitude_step > MAX_AMPLITUDE_STEP || shape.width_trend.abs() > MAX_WIDTH_TREND
 }
 
 /// The slices of a profiled line in its (λ, e) coordinates, by λ.
@@ -373,11 +369,7 @@ fn kink_split(line: &PolarLine, sl: &[Sl], min_n: usize) -> Option<Vec<Piece>> {
     let p = prefix(sl, |s| (s.w, s.lam, s.e));
     let xy: Vec<(f64, f64)> = sl.iter().map(|s| (s.lam, s.e)).collect();
     let w: Vec<f64> = sl.iter().map(|s| s.w).collect();
-    let q = super::profile::quadratic(&xy, &w)?;
-    let ssr0: f64 = sl
-        .iter()
-        .map(|s| s.w * (s.e - (q[0] + q[1] * s.lam + q[2] * s.lam * s.lam)).powi(2))
-        .sum();
+    let ssr0 = quadratic_chi2(&xy, &w)?;
     let (gain, c) = (min_n..=n.saturating_sub(min_n))
         .map(|c| (ssr0 - p[c].ssr() - p[n].minus(&p[c]).ssr(), c))
         .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
@@ -416,15 +408,9 @@ fn scatter(line: &PolarLine, p: &Piece) -> f64 {
         .map(|q| (line.line.along(q.pos), line.line.distance(q.pos)))
         .collect();
     let w: Vec<f64> = p.pts.iter().map(|q| q.w).collect();
-    let Some(c) = super::profile::quadratic(&xy, &w) else {
-        return f64::INFINITY;
-    };
-    let chi2: f64 = xy
-        .iter()
-        .zip(&w)
-        .map(|(&(x, e), w)| w * (e - (c[0] + c[1] * x + c[2] * x * x)).powi(2))
-        .sum();
-    chi2 / (xy.len() as f64 - 3.0).max(1.0)
+    quadratic_chi2(&xy, &w).map_or(f64::INFINITY, |chi2| {
+        chi2 / (xy.len() as f64 - 3.0).max(1.0)
+    })
 }
 
 fn piece_span(line: &PolarLine, p: &Piece) -> f64 {
@@ -520,7 +506,7 @@ pub fn split_lines(
                 .any(|(j, sg)| j != i && along_segment(p, sg))
         };
         let pieces = sh
-            .filter(flagged)
+            .filter(is_blend)
             .and_then(|_| split(&l.line, &s, &r))
             .map(|ps| ps.into_iter().filter(others).collect::<Vec<_>>())
             .map(|ps| {
@@ -530,7 +516,7 @@ pub fn split_lines(
                     })
                     // A piece that is a blend itself stands for no one
                     // streak (in a crowd most are): it is dropped.
-                    .filter(|x| !flagged(&x.2))
+                    .filter(|x| !is_blend(&x.2))
                     .collect::<Vec<_>>()
             })
             .filter(|v| !v.is_empty());

@@ -25,7 +25,7 @@ use nalgebra::{Matrix2, Vector2};
 use super::crowding::neighbours;
 use super::extract::FittedLine;
 use super::geometry::Kinematics;
-use super::profile::{CROWD_RADIUS_PX, RidgeShape, median, quadratic};
+use super::profile::{CROWD_RADIUS_PX, RidgeShape, median, quadratic_chi2};
 use super::{FramePoint, PolarLine};
 use crate::gray::BinaryImage;
 use crate::output::Quality;
@@ -87,6 +87,14 @@ pub const MAX_AMPLITUDE_STEP: f64 = 0.03;
 /// ±0.02.
 pub const MAX_WIDTH_TREND: f64 = 0.05;
 
+/// Is a line's profile that of a blend: its brightness steps past
+/// [`MAX_AMPLITUDE_STEP`] or its width trends past [`MAX_WIDTH_TREND`]?
+/// Such a line is ambiguous, and the split of blends (`stages::split`)
+/// cuts it into its streaks.
+pub fn is_blend(shape: &RidgeShape) -> bool {
+    shape.amplitude_step > MAX_AMPLITUDE_STEP || shape.width_trend.abs() > MAX_WIDTH_TREND
+}
+
 /// The ridge width assumed for a line without one when no line of the
 /// image has one either (the profile fit not run), pixels: about the
 /// concave disc's KCl, on which the constants above were fitted.
@@ -122,12 +130,7 @@ pub fn line_covariance(
         .zip(&w)
         .map(|((x, _), w)| w * (x - lam_bar).powi(2))
         .sum();
-    let q = quadratic(&le, &w)?;
-    let chi2: f64 = le
-        .iter()
-        .zip(&w)
-        .map(|(&(x, e), w)| w * (e - (q[0] + q[1] * x + q[2] * x * x)).powi(2))
-        .sum();
+    let chi2 = quadratic_chi2(&le, &w)?;
     let s2 = chi2 / (n - 3) as f64;
     let scale = if calibrated { s2.max(1.0) } else { s2 };
     if !(sw > 0.0 && sll > 0.0 && scale.is_finite()) {
@@ -259,8 +262,6 @@ impl Assessment {
         };
         let shape = |k: usize| shapes.get(k).copied().flatten();
         let width = |k: usize| shape(k).map_or(typical, |r| r.width_px);
-        let step = |k: usize| shape(k).map_or(0.0, |r| r.amplitude_step);
-        let trend = |k: usize| shape(k).map_or(0.0, |r| r.width_trend);
         lines
             .iter()
             .zip(samples)
@@ -289,7 +290,7 @@ impl Assessment {
                 let overlap = nb.segments.len();
                 let crossed =
                     joint.is_none() && overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
-                let blend = step(k) > MAX_AMPLITUDE_STEP || trend(k).abs() > MAX_WIDTH_TREND;
+                let blend = shape(k).is_some_and(|r| is_blend(&r));
                 let quality =
                     if prof == Some(false) || crossed || blend || sd.is_nan() || sd > MAX_SD_DEG {
                         Quality::Ambiguous
