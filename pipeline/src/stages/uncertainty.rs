@@ -31,11 +31,6 @@ use crate::gray::BinaryImage;
 use crate::output::Quality;
 use model::frame::DiscPoint;
 
-/// A line whose neighbour crosses it at less than this angle (degrees) is
-/// ambiguous: the two ridges run together over tens of pixels, so either
-/// line may be a blend of both.
-pub const SMALL_CROSSING_DEG: f64 = 2.0;
-
 /// A line whose θ_out sd passes this (degrees) is ambiguous: a fragment or
 /// a line the profile fit could not follow.
 pub const MAX_SD_DEG: f64 = 0.05;
@@ -200,8 +195,6 @@ pub struct Assessment {
     pub theta_out_sd_deg: f64,
     /// Other lines within [`CROWD_RADIUS_PX`] of the segment.
     pub overlap: usize,
-    /// Smallest angle at which one of them crosses, degrees (90 alone).
-    pub min_crossing_deg: f64,
     pub quality: Quality,
 }
 
@@ -232,13 +225,11 @@ impl Assessment {
     /// `None` when the profile fit was not run (`--no-refine`, or the
     /// options turn it off), which then flags no line. `joint[k]`, where
     /// given, is line k's (θ_T, ρ) covariance from the joint fit of its
-    /// bundle (docs/model.md §18), used instead of its samples' and
-    /// clearing the small-crossing flag: the bundle's ridges were fitted
-    /// together, so a neighbour is in the model rather than in the line.
+    /// bundle (docs/model.md §18), used instead of its samples'.
     /// `shapes[k]`, where given, is line k's ridge (the profile's): its
     /// width scales the confusion terms (a line without one takes the
-    /// median of the others', or [`REFERENCE_WIDTH_PX`]); its amplitude
-    /// step past [`MAX_AMPLITUDE_STEP`] makes the line ambiguous.
+    /// median of the others', or [`REFERENCE_WIDTH_PX`]); a blend's shape
+    /// ([`is_blend`]) makes the line ambiguous.
     pub fn of(
         kin: &Kinematics,
         lines: &[FittedLine],
@@ -277,30 +268,20 @@ impl Assessment {
                     .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c))
                     .hypot(K_STRIP_DEG_PER_PX * width(k) * occ)
                     .hypot(K_IMAGE_DEG_PER_PX * width(k) * image);
-                let d = l.line.line.direction();
-                let min_crossing_deg = nb
-                    .segments
-                    .iter()
-                    .map(|&(a, b)| {
-                        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-                        let c = (d.x * dx + d.y * dy).abs() / dx.hypot(dy);
-                        c.min(1.0).acos().to_degrees()
-                    })
-                    .fold(90.0, f64::min);
-                let overlap = nb.segments.len();
-                let crossed =
-                    joint.is_none() && overlap > 0 && min_crossing_deg < SMALL_CROSSING_DEG;
+                // A neighbour crossing at a small angle is no flag of its
+                // own: the blend it may make is what the profile's two
+                // blend flags test, and the lines it flagged alone were
+                // nearly as often right as the `ok` ones (96 against
+                // 97.5 %, docs/model.md §18).
                 let blend = shape(k).is_some_and(|r| is_blend(&r));
-                let quality =
-                    if prof == Some(false) || crossed || blend || sd.is_nan() || sd > MAX_SD_DEG {
-                        Quality::Ambiguous
-                    } else {
-                        Quality::Ok
-                    };
+                let quality = if prof == Some(false) || blend || sd.is_nan() || sd > MAX_SD_DEG {
+                    Quality::Ambiguous
+                } else {
+                    Quality::Ok
+                };
                 Assessment {
                     theta_out_sd_deg: sd,
-                    overlap,
-                    min_crossing_deg,
+                    overlap: nb.segments.len(),
                     quality,
                 }
             })

@@ -231,10 +231,12 @@ fn fitted(line: PolarLine, lam: (f64, f64)) -> FittedLine {
     }
 }
 
-/// A literal crossing pair: two lines crossing in the middle of their
-/// segments at 1° are both ambiguous, with overlap 1; at 20° (the other way, so both meet the vane circle) both are ok
-/// (overlap 1); a line whose profile failed is ambiguous whatever its
-/// neighbours; an isolated profiled line is ok, its sd ∝ the slices' σ.
+/// A literal crossing pair: two profiled lines crossing in the middle of
+/// their segments count each other (overlap 1) and are ok, at 1° as at 20°
+/// (the other way, so both meet the vane circle): a crossing is no flag of
+/// its own, only a blend's profile is; a line whose profile failed is
+/// ambiguous whatever its neighbours; an isolated profiled line is ok, its
+/// sd ∝ the slices' σ.
 #[test]
 fn quality_of_a_crossing_pair() {
     let rig = rig();
@@ -262,20 +264,16 @@ fn quality_of_a_crossing_pair() {
         ];
         Assessment::of(&kin, &lines, &s, Some(&profiled), None, &[], &empty(&rig))
     };
-    let close = run(1.0, [true, true]);
-    assert_eq!(close.len(), 2);
-    for x in &close {
-        assert_eq!((x.overlap, x.quality), (1, Quality::Ambiguous));
-        assert!((x.min_crossing_deg - 1.0).abs() < 1e-6);
+    for deg in [1.0, -20.0] {
+        let pair = run(deg, [true, true]);
+        assert_eq!(pair.len(), 2);
+        for x in &pair {
+            assert_eq!((x.overlap, x.quality), (1, Quality::Ok), "{deg}°");
+        }
+        let failed = run(deg, [false, true]);
+        assert_eq!(failed[0].quality, Quality::Ambiguous, "{deg}°");
+        assert_eq!(failed[1].quality, Quality::Ok, "{deg}°");
     }
-    let wide = run(-20.0, [true, true]);
-    for x in &wide {
-        assert_eq!((x.overlap, x.quality), (1, Quality::Ok));
-        assert!((x.min_crossing_deg - 20.0).abs() < 1e-6);
-    }
-    let failed = run(-20.0, [false, true]);
-    assert_eq!(failed[0].quality, Quality::Ambiguous);
-    assert_eq!(failed[1].quality, Quality::Ok);
     let alone = |w: f64| {
         Assessment::of(
             &kin,
