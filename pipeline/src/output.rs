@@ -55,8 +55,9 @@ pub enum Quality {
     /// Fitted to its own streak's profile, within the precision bound.
     #[default]
     Ok,
-    /// A neighbour crosses at a small angle, the profile fit failed or the
-    /// sd is large: the line may be a blend or a fragment.
+    /// The profile fit failed, the sd is large, or the profile is a
+    /// blend's (its brightness steps or its width trends): the line may be
+    /// a blend or a fragment.
     Ambiguous,
 }
 
