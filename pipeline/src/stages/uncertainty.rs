@@ -22,7 +22,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 
-use super::crowding::neighbours;
+use super::crowding::neighbour_indices;
 use super::extract::FittedLine;
 use super::geometry::Kinematics;
 use super::profile::{CROWD_RADIUS_PX, RidgeShape, median, quadratic_chi2};
@@ -239,7 +239,9 @@ impl Assessment {
         shapes: &[Option<RidgeShape>],
         binary: &BinaryImage,
     ) -> Vec<Assessment> {
-        let near = neighbours(lines, CROWD_RADIUS_PX);
+        // Only the count of neighbours is needed (the overlap): their
+        // indices, not copies of their segments.
+        let near = neighbour_indices(lines, CROWD_RADIUS_PX);
         let occupancy: Vec<f64> = lines
             .iter()
             .map(|l| strip_occupancy(binary, kin, l))
@@ -281,7 +283,7 @@ impl Assessment {
                 };
                 Assessment {
                     theta_out_sd_deg: sd,
-                    overlap: nb.segments.len(),
+                    overlap: nb.len(),
                     quality,
                 }
             })
