@@ -915,4 +915,20 @@ mod tests {
         // The rope check's own bound (its largest |Δθ_out| is 0.011°).
         assert!(st.theta_out_max_deg < 0.05, "{st:?}");
     }
+
+    #[test]
+    fn a_streak_is_detectable_in_the_ring_the_scenario_examines() {
+        // The scenario's [measurement] is its rig's, and the truth is
+        // counted in that ring: a ring 30 px wide just outside the tips
+        // holds under 60 px of each rope, which leaves them at 55° from
+        // the radius (30 px / cos 55° = 52 px), so none is detectable,
+        // where the default ring holds all five.
+        let text = format!(
+            "{}\n[measurement]\nring_width_px = 30.0\n",
+            crate::checks::ROPE_CONCAVE
+        );
+        let s = Scenario::from_toml_str(&text).unwrap();
+        let run = validate_scenario(&s, &ValidateOptions::default(), &|_| {}).unwrap();
+        assert_eq!(run.report.strict.detectable, 0, "{:?}", run.report.strict);
+    }
 }

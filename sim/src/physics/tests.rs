@@ -54,6 +54,7 @@ fn scenario(rpm: f64, cone_deg: f64, offset: f64, mu_v: f64, mu_d: f64) -> Scena
         field: None,
         trays: None,
         markers: None,
+        measurement: Default::default(),
     }
 }
 

@@ -136,7 +136,7 @@ pub fn rig_from_parts_with(
 /// The rig file for the scenario's camera and disc, stating the pose as
 /// `pose` asks; [`super::rig_for`] is its nominal case.
 pub fn rig_for_pose(s: &Scenario, pose: RigPose) -> Result<Rig, Error> {
-    rig_from_parts_with(
+    let rig = rig_from_parts_with(
         &s.camera,
         &DiscFacts {
             geometry: s.vane_geometry(),
@@ -145,7 +145,29 @@ pub fn rig_for_pose(s: &Scenario, pose: RigPose) -> Result<Rig, Error> {
         },
         pose,
     )
-    .map_err(|p| scenario_error(p, s))
+    .map_err(|p| scenario_error(p, s))?;
+    with_measurement(rig, s)
+}
+
+/// `rig` with the scenario's `[measurement]` (the examined ring, the
+/// outlet-angle bounds), validated again: the settings a user would write
+/// in the rig file, as the scenario writes them.
+fn with_measurement(mut rig: Rig, s: &Scenario) -> Result<Rig, Error> {
+    rig.measurement = s.measurement;
+    rig.validate()
+        .map_err(|e| scenario_error(RigProblem::Invalid(e), s))?;
+    Ok(rig)
+}
+
+/// Does the scenario's `[measurement]` set rig field `field` itself?
+fn scenario_sets(m: &MeasurementSection, field: &str) -> bool {
+    match field {
+        "measurement.theta_out_min_deg" => m.theta_out_min_deg.is_some(),
+        "measurement.theta_out_max_deg" => m.theta_out_max_deg.is_some(),
+        "measurement.ring_inner_px" => m.ring_inner_px.is_some(),
+        "measurement.ring_width_px" => m.ring_width_px.is_some(),
+        _ => false,
+    }
 }
 
 /// The pose fields that place the disc centre's image.
@@ -185,6 +207,8 @@ pub fn scenario_error(problem: RigProblem, s: &Scenario) -> Error {
         "camera.focal_length_m" => ("camera.focal_length_m", ""),
         "camera.height_above_ejection_plane_m" => ("camera.height_m", ""),
         "disc.speed_rpm" => ("disc.speed_rpm", ""),
+        // Set in the scenario's own [measurement]: named alike in both files.
+        f if scenario_sets(&s.measurement, f) => (f, ""),
         "disc.vane_radius_m" | "measurement.ring_inner_px" => (
             "disc.vane_radius_m, camera.height_m",
             "; the vane tips (and the examined ring just outside them) must image \

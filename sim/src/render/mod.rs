@@ -59,7 +59,7 @@ use crate::references::rope::{Rope, ropes_for};
 use crate::scenario::{Kind, Scenario};
 /// The truth types live in [`crate::truth`]; `TruthFile` is render's file.
 pub use crate::truth::{ExposureTruth, GranuleRecord, RenderTruth as TruthFile, StreakTruth};
-use camera::{DiscFacts, camera_from_config, rig_from_parts, scenario_error};
+use camera::{RigPose, camera_from_config, rig_for_pose};
 use lighting::Lights;
 use scene::{Background, DiscShape, RayGrid, VaneSweep};
 use splat::{Accumulator, Footprint, sample_path};
@@ -95,15 +95,7 @@ pub fn camera_for(s: &Scenario) -> Camera {
 /// validated; a failure names the scenario fields behind it (so
 /// `Scenario::validate`, which calls this, guarantees a valid rig).
 pub fn rig_for(s: &Scenario) -> Result<Rig, Error> {
-    rig_from_parts(
-        &s.camera,
-        &DiscFacts {
-            geometry: s.vane_geometry(),
-            speed_rpm: s.disc.speed_rpm,
-            sense: s.disc.sense,
-        },
-    )
-    .map_err(|p| scenario_error(p, s))
+    rig_for_pose(s, RigPose::Nominal)
 }
 
 /// The scenario whose granules exposure `index` shows.

@@ -53,6 +53,10 @@
 //!
 //! [field]                    # optional: landings in truth.json (see [`field`])
 //! [trays]                    # optional: `spreadcam trays` (see [`field`])
+//!
+//! [measurement]              # optional: the rig file's [measurement], as written
+//! ring_inner_px = 600.0      # the examined ring (default 1.05 × the vane radius)
+//! ring_width_px = 300.0
 //! ```
 //!
 //! # Conventions
@@ -72,6 +76,7 @@ use std::path::Path;
 
 use model::frame::Sense;
 use model::kinematics::VaneGeometry;
+use model::rig::MeasurementSection;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
@@ -135,6 +140,16 @@ pub struct Scenario {
     /// Disc-frame points whose exact pixels `render` writes (`markers.csv`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub markers: Option<markers::MarkersConfig>,
+    /// The measurement settings of the rig file the scenario implies (the
+    /// rig's own `[measurement]`, copied as written: the examined ring,
+    /// the outlet-angle bounds). Validate counts a streak detectable in
+    /// that ring, so its placement can be swept.
+    #[serde(default, skip_serializing_if = "is_default_measurement")]
+    pub measurement: MeasurementSection,
+}
+
+fn is_default_measurement(m: &MeasurementSection) -> bool {
+    *m == MeasurementSection::default()
 }
 
 /// `[disc]`: the spinner and its straight vanes (docs/model.md §2).

@@ -559,3 +559,63 @@ fn issue_11_a_rope_reaching_the_camera_is_refused() {
     );
     Scenario::from_toml_str(&rope.replace("length_m = 0.8", "length_m = 2.0")).unwrap();
 }
+
+#[test]
+fn the_scenarios_measurement_section_is_the_rigs() {
+    // Absent, the rig keeps every default (and the scenario writes none).
+    let plain = Scenario::from_toml_str(BASE).unwrap();
+    assert_eq!(
+        crate::render::rig_for(&plain).unwrap().measurement,
+        model::rig::MeasurementSection::default()
+    );
+    assert!(!plain.to_toml_string().unwrap().contains("[measurement]"));
+    // Written, it is the rig's as written, whatever pose the rig states.
+    let text = format!(
+        "{BASE}\n[measurement]\nring_inner_px = 600.0\nring_width_px = 250.0\ntheta_out_min_deg = 7.0\n"
+    );
+    let s = Scenario::from_toml_str(&text).unwrap();
+    for pose in [
+        crate::render::camera::RigPose::Nominal,
+        crate::render::camera::RigPose::Exact,
+    ] {
+        let rig = crate::render::camera::rig_for_pose(&s, pose).unwrap();
+        assert_eq!(rig.ring_px(), (600.0, 850.0), "{pose:?}");
+        assert_eq!(rig.measurement.theta_out_min_deg, Some(7.0), "{pose:?}");
+    }
+    // It survives the round trip a sweep makes of its cases.
+    let again = Scenario::from_toml_str(&s.to_toml_string().unwrap()).unwrap();
+    assert_eq!(again.measurement, s.measurement);
+}
+
+#[test]
+fn a_bad_measurement_setting_names_its_own_field() {
+    let cases = [
+        (
+            "ring_width_px = -1.0",
+            "measurement.ring_width_px",
+            "(0, 100000)",
+        ),
+        // Past the farthest image corner the ring holds nothing.
+        (
+            "ring_inner_px = 5000.0",
+            "measurement.ring_inner_px",
+            "farthest image corner",
+        ),
+        (
+            "theta_out_min_deg = 95.0",
+            "measurement.theta_out_min_deg",
+            "(0, 90)",
+        ),
+    ];
+    for (line, field, allowed) in cases {
+        let text = format!("{BASE}\n[measurement]\n{line}\n");
+        let err = Scenario::from_toml_str(&text).unwrap_err();
+        assert_eq!(named_fields(&err), [field], "{err}");
+        assert!(err.to_string().contains(allowed), "{err}");
+        let s: Scenario = toml::from_str(&text).unwrap();
+        assert!(is_scenario_field(&s, field), "{err}");
+    }
+    let unknown = format!("{BASE}\n[measurement]\nring_outer_px = 5.0\n");
+    let err = Scenario::from_toml_str(&unknown).unwrap_err().to_string();
+    assert!(err.contains("ring_outer_px"), "{err}");
+}

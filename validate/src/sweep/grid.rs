@@ -347,6 +347,14 @@ linspace = [0.0, 20.0, 3]
         assert_eq!(s.cases.len(), 2);
         // So is a field absent from the base file but known to the scenario.
         Sweep::from_parts(with_field("flight.max_radius_m", "[1.2]"), base).unwrap();
+        // A whole section absent from it too: the examined ring, which
+        // the case's scenario then gives its rig.
+        let s =
+            Sweep::from_parts(with_field("measurement.ring_inner_px", "[600.0]"), base).unwrap();
+        let case =
+            sim::scenario::Scenario::from_toml_str(&s.case_scenario(&s.cases[0]).unwrap()).unwrap();
+        let rig = sim::render::rig_for(&case).unwrap();
+        assert_eq!(rig.measurement.ring_inner_px, Some(600.0));
     }
 
     #[test]
