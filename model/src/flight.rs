@@ -13,6 +13,11 @@ use nalgebra::{Point3, Vector3};
 
 use crate::frame::Sense;
 
+/// Air density at sea level and 15 °C, kg/m³: the default of every file
+/// that flies granules (the scenario's `[flight]`, SPREAD.toml, the rig's
+/// drag).
+pub const STANDARD_AIR_DENSITY_KG_PER_M3: f64 = 1.2;
+
 /// The constants of the flight equation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightParams {

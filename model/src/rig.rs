@@ -33,6 +33,8 @@
 //! theta_out_max_deg = 75.0
 //! ring_inner_px = 390.0
 //! ring_width_px = 300.0
+//! granule = "kcl"                        # the ballistic correction flies it with drag
+//! granule_diameter_mm = 3.0              # default the preset's mean
 //! ```
 
 use std::path::Path;
@@ -42,9 +44,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::{Distortion, Intrinsics, Lens, RawPixel};
 use crate::error::Error;
+use crate::flight::{FlightParams, STANDARD_AIR_DENSITY_KG_PER_M3};
 use crate::frame::Sense;
 use crate::kinematics::VaneGeometry;
 use crate::limits::{self, check_closed, check_open};
+use crate::material::MaterialPreset;
 use crate::pose::{Pose, Rectification};
 
 /// `[image]`: the sensor size the calibration belongs to.
@@ -123,6 +127,14 @@ pub struct MeasurementSection {
     /// Width of the examined ring, pixels (default 300).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ring_width_px: Option<f64>,
+    /// The granules' material, a preset: the ballistic correction flies
+    /// its granule with drag (default: none, a drag-free flight).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub granule: Option<MaterialPreset>,
+    /// That granule's diameter, mm (default: the preset's mean); needs
+    /// `granule`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub granule_diameter_mm: Option<f64>,
 }
 
 /// A whole rig file. Construct with [`Rig::from_toml_str`] or [`Rig::load`],
@@ -433,6 +445,16 @@ impl Rig {
         if let Some(r) = m.ring_width_px {
             check_open("measurement.ring_width_px", r, 0.0, 1e5)?;
         }
+        if let Some(d) = m.granule_diameter_mm {
+            if m.granule.is_none() {
+                return Err(Error::invalid(
+                    "measurement.granule_diameter_mm",
+                    d,
+                    "only with measurement.granule (the material whose granule it sizes)",
+                ));
+            }
+            limits::check_left_open("measurement.granule_diameter_mm", d, 0.0, 100.0)?;
+        }
         self.check_pixel_sizes()
     }
 
@@ -538,6 +560,23 @@ impl Rig {
     /// mean of fx and fy; square pixels are assumed, as in the paper).
     pub fn f_over_dp(&self) -> f64 {
         0.5 * (self.camera.fx_px + self.camera.fy_px)
+    }
+
+    /// The drag constant K (1/m) of the granule `[measurement]` names, in
+    /// still air of standard density (docs/model.md §5); 0 when it names
+    /// none.
+    pub fn drag_k_per_m(&self) -> f64 {
+        let m = &self.measurement;
+        m.granule.map_or(0.0, |g| {
+            let mat = g.material();
+            let d_mm = m.granule_diameter_mm.unwrap_or(mat.diameter_mean_mm);
+            FlightParams::drag_k(
+                STANDARD_AIR_DENSITY_KG_PER_M3,
+                mat.drag_coefficient,
+                mat.density_kg_per_m3,
+                d_mm * 1e-3,
+            )
+        })
     }
 
     /// The vane radius in ideal pixels: `r_vane · f / (Δp · H)` (docs/model.md §6).
@@ -670,6 +709,36 @@ mod tests {
         }
         let err = Rig::from_toml_str(&EXAMPLE.replace("[disc]", "[disc]\nbogus = 1")).unwrap_err();
         assert!(err.to_string().contains("bogus"), "{err}");
+    }
+
+    #[test]
+    fn a_named_granule_gives_its_drag() {
+        // No granule, no drag.
+        assert_eq!(Rig::from_toml_str(EXAMPLE).unwrap().drag_k_per_m(), 0.0);
+        // K = 3 ρ_air C_d / (4 ρ_p d): KCl (C_d 0.5, 1990 kg/m³) at its
+        // mean 3 mm, then at 2 mm, in air of 1.2 kg/m³.
+        let with = |extra: &str| Rig::from_toml_str(&format!("{EXAMPLE}\n[measurement]\n{extra}"));
+        let kcl = with("granule = \"kcl\"").unwrap();
+        let want = 3.0 * 1.2 * 0.5 / (4.0 * 1990.0 * 3e-3);
+        assert!(
+            (kcl.drag_k_per_m() - want).abs() < 1e-15,
+            "{}",
+            kcl.drag_k_per_m()
+        );
+        let small = with("granule = \"kcl\"\ngranule_diameter_mm = 2.0").unwrap();
+        assert!((small.drag_k_per_m() - 1.5 * want).abs() < 1e-15);
+        assert_eq!(Rig::from_toml_str(&small.to_toml_string()).unwrap(), small);
+        // A diameter needs its material, and a positive size.
+        for (extra, allowed) in [
+            ("granule_diameter_mm = 2.0", "only with measurement.granule"),
+            ("granule = \"kcl\"\ngranule_diameter_mm = 0.0", "(0, 100]"),
+        ] {
+            let err = with(extra).unwrap_err().to_string();
+            assert!(err.contains("measurement.granule_diameter_mm"), "{err}");
+            assert!(err.contains(allowed), "{err}");
+        }
+        let err = with("granule = \"sand\"").unwrap_err().to_string();
+        assert!(err.contains("sand") && err.contains("kcl"), "{err}");
     }
 
     #[test]

@@ -141,7 +141,7 @@ pub struct MaterialConfig {
 }
 
 fn default_air_density() -> f64 {
-    1.2
+    model::flight::STANDARD_AIR_DENSITY_KG_PER_M3
 }
 
 /// `[trays]`: the row, from −span to +span.

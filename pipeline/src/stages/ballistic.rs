@@ -11,9 +11,10 @@
 //!
 //! 1. the outlet state the line implies: θ_out and θ_vane by eqs. 10, 11,
 //!    18, the velocity by eqs. 2–6 ([`outlet_from_theta_out`]);
-//! 2. the model path: that state flown from E under gravity
-//!    ([`model::flight`], no drag: the rig names no granule) and projected
-//!    by the rig's straight-down pinhole ([`Camera`]);
+//! 2. the model path: that state flown from E under gravity and the drag
+//!    of the granule the rig names (`[measurement] granule`; none if it
+//!    names none) ([`model::flight`]) and projected by the rig's
+//!    straight-down pinhole ([`Camera`]);
 //! 3. the model points: for every sample the line was fitted to (member
 //!    pixels or profile slice centres), the model path's point at the same
 //!    λ along the measured line, with the sample's weight, so the model is
@@ -24,9 +25,11 @@
 //!    (θ_T, ρ); back to step 1 with it, [`ITERATIONS`] times.
 //!
 //! At the fixed point the model path runs through the member pixels when
-//! they lie on a drag-free flight, so the correction is exact there (a
-//! proptest holds it to 1e-6°); drag, which the model leaves out, bends
-//! the path a little more (about 3 % of gravity's bias for KCl).
+//! they lie on a flight of the model's drag, so the correction is exact
+//! there (a proptest holds it to 1e-6° on drag-free flights, a test to
+//! 1e-7° on a KCl granule's flight with its drag); a drag the rig does not
+//! name bends the path a little more (about 3 % of gravity's bias for KCl,
+//! more the further out the ring lies).
 //!
 //! [`Ballistic`] holds the rig's constants; [`Ballistic::correct_lines`]
 //! corrects the extraction's lines in place.
@@ -60,7 +63,9 @@ const NODE_SPACING_PX: f64 = 4.0;
 const MAX_NODES: usize = 4096;
 
 /// RK4 step of the model flight, s: exact for a drag-free flight whatever
-/// the step (the acceleration is constant), so only the node count matters.
+/// the step (the acceleration is constant), so only the node count matters;
+/// with a granule's drag (K |v| ≈ 3 /s for KCl) its error is of order
+/// (K |v| h)⁴, far below the 1e-7° the tests hold it to.
 const FLIGHT_STEP_S: f64 = 1e-3;
 
 /// The rig's constants for the correction.
@@ -108,7 +113,7 @@ impl Ballistic {
             kin,
             camera: Camera::new(lens, centre, Attitude::default()),
             params: FlightParams {
-                drag_k_per_m: 0.0,
+                drag_k_per_m: rig.drag_k_per_m(),
                 g_m_s2: GRAVITY_M_S2,
                 wind_m_s: Vector3::zeros(),
                 step_s: FLIGHT_STEP_S,

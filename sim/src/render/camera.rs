@@ -166,6 +166,7 @@ fn scenario_sets(m: &MeasurementSection, field: &str) -> bool {
         "measurement.theta_out_max_deg" => m.theta_out_max_deg.is_some(),
         "measurement.ring_inner_px" => m.ring_inner_px.is_some(),
         "measurement.ring_width_px" => m.ring_width_px.is_some(),
+        "measurement.granule_diameter_mm" => m.granule_diameter_mm.is_some(),
         _ => false,
     }
 }

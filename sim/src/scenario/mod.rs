@@ -57,6 +57,7 @@
 //! [measurement]              # optional: the rig file's [measurement], as written
 //! ring_inner_px = 600.0      # the examined ring (default 1.05 × the vane radius)
 //! ring_width_px = 300.0
+//! granule = "kcl"            # the ballistic correction flies it with drag
 //! ```
 //!
 //! # Conventions
@@ -289,7 +290,7 @@ fn default_flight_step_ms() -> f64 {
     1.0
 }
 fn default_air_density() -> f64 {
-    1.2
+    model::flight::STANDARD_AIR_DENSITY_KG_PER_M3
 }
 fn default_gravity() -> f64 {
     9.81

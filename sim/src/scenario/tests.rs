@@ -606,6 +606,11 @@ fn a_bad_measurement_setting_names_its_own_field() {
             "measurement.theta_out_min_deg",
             "(0, 90)",
         ),
+        (
+            "granule_diameter_mm = 2.0",
+            "measurement.granule_diameter_mm",
+            "only with measurement.granule",
+        ),
     ];
     for (line, field, allowed) in cases {
         let text = format!("{BASE}\n[measurement]\n{line}\n");

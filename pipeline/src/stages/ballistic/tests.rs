@@ -1,7 +1,9 @@
 //! The correction against exact projections of drag-free flights, drawn by
 //! the test's own closed-form parabola and pinhole (not `model::flight` nor
 //! `Camera`): corrected, the principal-axis line gives the true θ_out and
-//! θ_vane to 1e-6°; uncorrected, it misses by gravity's bias.
+//! θ_vane to 1e-6°; uncorrected, it misses by gravity's bias. A flight
+//! with drag, drawn by the test's own integrator, is recovered when the
+//! rig names its granule.
 
 use super::*;
 use model::frame::Sense;
@@ -23,6 +25,34 @@ struct Case {
 /// `(rig, members' frame points, true θ_out, true world θ_vane)`; `None`
 /// when fewer than 50 samples fall in the image.
 fn draw(c: &Case) -> Option<(Rig, Vec<FramePoint>, f64, f64)> {
+    draw_with_drag(c, 0.0)
+}
+
+/// The position at `t` of a flight from `p0` at `v0` under gravity and
+/// drag `k` (1/m): the test's own RK4 in steps of at most 10 µs (a
+/// hundredth of the correction's), for `k > 0`; the closed-form parabola
+/// for `k = 0`.
+fn position(p0: Point3<f64>, v0: Vector3<f64>, k: f64, t: f64) -> Point3<f64> {
+    if k == 0.0 {
+        return p0 + v0 * t - Vector3::z() * (0.5 * GRAVITY_M_S2 * t * t);
+    }
+    let acc = |v: &Vector3<f64>| -Vector3::z() * GRAVITY_M_S2 - k * v.norm() * v;
+    let n = (t / 1e-5).ceil().max(1.0) as usize;
+    let h = t / n as f64;
+    let (mut p, mut v) = (p0, v0);
+    for _ in 0..n {
+        let (k1v, k1p) = (acc(&v), v);
+        let (k2v, k2p) = (acc(&(v + 0.5 * h * k1v)), v + 0.5 * h * k1v);
+        let (k3v, k3p) = (acc(&(v + 0.5 * h * k2v)), v + 0.5 * h * k2v);
+        let (k4v, k4p) = (acc(&(v + h * k3v)), v + h * k3v);
+        p += h / 6.0 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p);
+        v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    }
+    p
+}
+
+/// [`draw`] of a flight with drag `k` (1/m).
+fn draw_with_drag(c: &Case, drag: f64) -> Option<(Rig, Vec<FramePoint>, f64, f64)> {
     let mut rig = Rig::from_toml_str(EXAMPLE_RIG).unwrap();
     let (f, cx, cy) = (rig.camera.fx_px, rig.camera.cx_px, rig.camera.cy_px);
     let h = c.height;
@@ -62,7 +92,7 @@ fn draw(c: &Case) -> Option<(Rig, Vec<FramePoint>, f64, f64)> {
     let pts: Vec<FramePoint> = (0..400)
         .map(|k| {
             let t = t0 + 0.25 / vel.v_h() * k as f64 / 400.0;
-            let p = tip + v * t - Vector3::z() * (0.5 * GRAVITY_M_S2 * t * t);
+            let p = position(tip, v, drag, t);
             FramePoint {
                 pos: to_frame(pix(p)),
                 w: 1.0 + 0.5 * (k as f64 * 0.37).sin(),
@@ -92,7 +122,17 @@ fn fitted(pts: &[FramePoint]) -> Option<FittedLine> {
 /// corrected one.
 fn errors(c: &Case) -> Option<([f64; 2], [f64; 2])> {
     let (rig, pts, theta_out, vane_deg) = draw(c)?;
-    let fit = fitted(&pts)?;
+    errors_of(rig, &pts, theta_out, vane_deg)
+}
+
+/// [`errors`] of drawn samples, measured with `rig`.
+fn errors_of(
+    rig: Rig,
+    pts: &[FramePoint],
+    theta_out: f64,
+    vane_deg: f64,
+) -> Option<([f64; 2], [f64; 2])> {
+    let fit = fitted(pts)?;
     let lens = rig.lens();
     let frame = DiscFrame::new(lens.ideal_from_raw(rig.center_raw()), rig.disc.sense);
     let kin = Kinematics::new(&rig, frame, crate::stages::rectify::Plane::none());
@@ -103,7 +143,7 @@ fn errors(c: &Case) -> Option<([f64; 2], [f64; 2])> {
         let dv = (tv - vane_deg + 540.0).rem_euclid(360.0) - 180.0;
         Some([(to - theta_out).to_degrees(), dv])
     };
-    let corrected = b.correct(&pts, &fit.line, &mut Vec::new());
+    let corrected = b.correct(pts, &fit.line, &mut Vec::new());
     Some((err(&fit.line)?, err(&corrected)?))
 }
 
@@ -153,6 +193,36 @@ fn removes_a_visible_bias() {
     assert!(raw[0].abs() > 0.01, "{raw:?}");
     assert!(
         corrected[0].abs() < 1e-6 && corrected[1].abs() < 1e-6,
+        "{corrected:?}"
+    );
+}
+
+/// A KCl granule's path drawn with its drag (the test's own integrator):
+/// a rig that names the granule flies it with the same drag and recovers
+/// θ_out and θ_vane to 1e-7°; one that names none (a drag-free model)
+/// misses by the drag's share of the bend.
+#[test]
+fn exact_on_a_flight_with_the_drag_the_rig_names() {
+    let c = Case {
+        cone_deg: 10.7,
+        pitch_deg: -3.518,
+        vane_deg: 150.0,
+        u: 14.0,
+        cam: [-0.2, -0.4],
+        height: 1.0,
+        sense: Sense::Ccw,
+    };
+    let k = 3.0 * 1.2 * 0.5 / (4.0 * 1990.0 * 3e-3);
+    let (rig, pts, theta_out, vane_deg) = draw_with_drag(&c, k).unwrap();
+    let (_, blind) = errors_of(rig, &pts, theta_out, vane_deg).unwrap();
+    let mut named = rig;
+    named.measurement.granule = Some(model::material::MaterialPreset::Kcl);
+    assert!((named.drag_k_per_m() - k).abs() < 1e-15);
+    let (_, corrected) = errors_of(named, &pts, theta_out, vane_deg).unwrap();
+    eprintln!("drag-free model {blind:?}, with the drag {corrected:?}");
+    assert!(blind[0].abs() > 2e-4, "{blind:?}");
+    assert!(
+        corrected[0].abs() < 1e-7 && corrected[1].abs() < 1e-7,
         "{corrected:?}"
     );
 }
