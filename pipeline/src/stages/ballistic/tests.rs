@@ -174,12 +174,9 @@ proptest! {
     }
 }
 
-/// The paper's concave disc with the camera 0.4 m off the streak: the
-/// straight-line fit alone is off by gravity's bias (well over 0.01°),
-/// which the correction removes.
-#[test]
-fn removes_a_visible_bias() {
-    let c = Case {
+/// The paper's concave disc, a streak at 150° with the camera 0.4 m off it.
+fn paper_case() -> Case {
+    Case {
         cone_deg: 10.7,
         pitch_deg: -3.518,
         vane_deg: 150.0,
@@ -187,7 +184,15 @@ fn removes_a_visible_bias() {
         cam: [-0.2, -0.4],
         height: 1.0,
         sense: Sense::Ccw,
-    };
+    }
+}
+
+/// The paper's concave disc with the camera 0.4 m off the streak: the
+/// straight-line fit alone is off by gravity's bias (well over 0.01°),
+/// which the correction removes.
+#[test]
+fn removes_a_visible_bias() {
+    let c = paper_case();
     let (raw, corrected) = errors(&c).unwrap();
     eprintln!("uncorrected {raw:?}, corrected {corrected:?}");
     assert!(raw[0].abs() > 0.01, "{raw:?}");
@@ -203,15 +208,7 @@ fn removes_a_visible_bias() {
 /// misses by the drag's share of the bend.
 #[test]
 fn exact_on_a_flight_with_the_drag_the_rig_names() {
-    let c = Case {
-        cone_deg: 10.7,
-        pitch_deg: -3.518,
-        vane_deg: 150.0,
-        u: 14.0,
-        cam: [-0.2, -0.4],
-        height: 1.0,
-        sense: Sense::Ccw,
-    };
+    let c = paper_case();
     let k = 3.0 * 1.2 * 0.5 / (4.0 * 1990.0 * 3e-3);
     let (rig, pts, theta_out, vane_deg) = draw_with_drag(&c, k).unwrap();
     let (_, blind) = errors_of(rig, &pts, theta_out, vane_deg).unwrap();
