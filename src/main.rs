@@ -141,7 +141,9 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         bootstrap: usize,
         /// Measure with this rig file instead of the one the scenario
-        /// implies (the truth stays the scenario's).
+        /// implies (the truth stays the scenario's, and so does the ring
+        /// the detectable streaks are counted in: to examine another ring,
+        /// set it in the scenario's `[measurement]`).
         #[arg(long)]
         rig: Option<PathBuf>,
         /// The pose the measurement's rig states: `nominal` or `exact` (see
