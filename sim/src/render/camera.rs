@@ -81,15 +81,17 @@ pub enum RigPose {
 /// tilted camera it still states the nominal (untilted) belief, because
 /// that is what the measurement model assumes. The rig is validated.
 pub fn rig_from_parts(c: &CameraConfig, disc: &DiscFacts) -> Result<Rig, RigProblem> {
-    rig_from_parts_with(c, disc, RigPose::Nominal)
+    rig_from_parts_with(c, disc, MeasurementSection::default(), RigPose::Nominal)
 }
 
-/// [`rig_from_parts`], with the pose the rig states: with
+/// [`rig_from_parts`], with the rig's `[measurement]` (the examined ring,
+/// the outlet-angle bounds, the granule) and the pose it states: with
 /// [`RigPose::Exact`], the camera's exact pose, from which the measurement
 /// derives the disc centre and the height (docs/model.md §15).
 pub fn rig_from_parts_with(
     c: &CameraConfig,
     disc: &DiscFacts,
+    measurement: MeasurementSection,
     pose: RigPose,
 ) -> Result<Rig, RigProblem> {
     let cam = camera_from_config(c);
@@ -122,7 +124,7 @@ pub fn rig_from_parts_with(
             vane_pitch_deg: disc.geometry.pitch_rad.to_degrees(),
             cone_angle_deg: disc.geometry.cone_rad.to_degrees(),
         },
-        measurement: MeasurementSection::default(),
+        measurement,
     };
     rig.validate().map_err(RigProblem::Invalid)?;
     match pose {
@@ -136,27 +138,17 @@ pub fn rig_from_parts_with(
 /// The rig file for the scenario's camera and disc, stating the pose as
 /// `pose` asks; [`super::rig_for`] is its nominal case.
 pub fn rig_for_pose(s: &Scenario, pose: RigPose) -> Result<Rig, Error> {
-    let rig = rig_from_parts_with(
+    rig_from_parts_with(
         &s.camera,
         &DiscFacts {
             geometry: s.vane_geometry(),
             speed_rpm: s.disc.speed_rpm,
             sense: s.disc.sense,
         },
+        s.measurement,
         pose,
     )
-    .map_err(|p| scenario_error(p, s))?;
-    with_measurement(rig, s)
-}
-
-/// `rig` with the scenario's `[measurement]` (the examined ring, the
-/// outlet-angle bounds), validated again: the settings a user would write
-/// in the rig file, as the scenario writes them.
-fn with_measurement(mut rig: Rig, s: &Scenario) -> Result<Rig, Error> {
-    rig.measurement = s.measurement;
-    rig.validate()
-        .map_err(|e| scenario_error(RigProblem::Invalid(e), s))?;
-    Ok(rig)
+    .map_err(|p| scenario_error(p, s))
 }
 
 /// Does the scenario's `[measurement]` set rig field `field` itself?
@@ -402,7 +394,8 @@ mod tests {
         };
         let nominal = rig_from_parts(&c, &disc).unwrap();
         assert!(nominal.pose().is_none());
-        let exact = rig_from_parts_with(&c, &disc, RigPose::Exact).unwrap();
+        let exact =
+            rig_from_parts_with(&c, &disc, MeasurementSection::default(), RigPose::Exact).unwrap();
         let pose = exact.pose().unwrap();
         // The pose maps world points as the rendering camera does.
         let cam = camera_from_config(&c);

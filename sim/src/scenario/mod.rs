@@ -143,8 +143,8 @@ pub struct Scenario {
     pub markers: Option<markers::MarkersConfig>,
     /// The measurement settings of the rig file the scenario implies (the
     /// rig's own `[measurement]`, copied as written: the examined ring,
-    /// the outlet-angle bounds). Validate counts a streak detectable in
-    /// that ring, so its placement can be swept.
+    /// the outlet-angle bounds, the granule). Validate counts a streak
+    /// detectable in that ring, so its placement can be swept.
     #[serde(default, skip_serializing_if = "is_default_measurement")]
     pub measurement: MeasurementSection,
 }
