@@ -286,6 +286,37 @@ linspace = [0.0, 20.0, 3]
         z ^ (z >> 31)
     }
 
+    /// Every sweep file shipped in `scenarios/` loads, and each of its
+    /// cases is a valid scenario with a valid rig: a shipped sweep whose
+    /// values leave a field's range (a ring past the image, a speed past
+    /// its bound) would otherwise fail case by case at run time.
+    #[test]
+    fn every_shipped_sweep_has_valid_cases() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let mut sweeps = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            if !(name.starts_with("sweep-") && name.ends_with(".toml")) {
+                continue;
+            }
+            let sweep = Sweep::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+            for case in &sweep.cases {
+                let text = sweep.case_scenario(case).unwrap();
+                let sc = sim::scenario::Scenario::from_toml_str(&text)
+                    .unwrap_or_else(|e| panic!("{name}, case {}: {e}", case.index));
+                sim::render::camera::rig_for_pose(&sc, sim::render::camera::RigPose::Nominal)
+                    .unwrap_or_else(|e| panic!("{name}, case {}: {e}", case.index));
+            }
+            sweeps += 1;
+        }
+        assert!(
+            sweeps >= 5,
+            "{sweeps} sweep files found in {}",
+            dir.display()
+        );
+    }
+
     #[test]
     fn grid_is_row_major_and_seeds_are_distinct() {
         let s = Sweep::from_parts(spec(), BASE).unwrap();
