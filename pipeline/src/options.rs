@@ -36,12 +36,15 @@ pub struct MeasureOptions {
     /// Re-fit the lines whose strips overlap jointly, K Gaussian ridges per
     /// bundle with K chosen by BIC (docs/model.md §18, issue 10 item 1;
     /// needs `profile_fit`). Off by default: on the density scenarios it
-    /// does not yet beat the profile fit alone, and is 100–600× slower on
-    /// them (issue 10, `validate --images 4`, strict precision / recall /
-    /// RMS without → with: paper-concave-kcl × 1 46.4 / 19.2 % / 0.054° →
-    /// 42.6 / 21.3 % / 0.066°; × 4 35.0 / 4.6 % → 35.8 / 5.4 %; × 0.05
-    /// 97.6 / 95.3 % → 88.9 / 93.0 %: it splits single streaks whose
-    /// cross profile is not a Gaussian).
+    /// trades precision for recall, its sd is too small (`z_sd` 1.2–2.2),
+    /// and it is 15–300× slower (issue 10, `validate`, strict precision /
+    /// recall / RMS without → with, on the Gaussian footprint of
+    /// 2026-12-24, 4 exposures: paper-concave-kcl × 1 49.7 / 20.7 % /
+    /// 0.053° → 46.2 / 23.0 % / 0.061°; × 0.25 81.9 / 64.2 % → 76.7 /
+    /// 68.4 %; flat-plastic-spheres × 0.05 90.9 / 87.0 % → 89.4 / 91.3 %;
+    /// concave × 0.05, 16 exposures, 98.8 / 97.0 % → 99.4 / 97.6 %). On the
+    /// earlier, flat-topped footprint it also split single streaks
+    /// (concave × 0.05 97.6 / 95.3 % → 88.9 / 93.0 %).
     pub joint_fit: bool,
     /// Split a profiled line whose brightness steps or whose centres
     /// kink into its streaks (docs/model.md §18, issue 10 item 1;
