@@ -15,10 +15,10 @@
 //!    goes to the layer of variance `L = σ² − v` with `v` in
 //!    (0.35, 0.475] px² (layers ⅛ px² apart up to 2 px², then ½ px² apart,
 //!    `v` up to 0.85 px², where the layer dwarfs the deposit), so the total
-//!    variance is exactly σ² with a few layers per material. A footprint of at most 0.475 px² is the deposit
-//!    alone (below ⅓ px², where four symmetric taps cannot all be ≥ 0,
-//!    three taps whose skewness follows the phase; footprints below ¼ px²
-//!    are widened to it).
+//!    variance is exactly σ² with a few layers per material. A footprint
+//!    of at most 0.475 px² is the deposit alone (below ⅓ px², where four
+//!    symmetric taps cannot all be ≥ 0, three taps whose skewness follows
+//!    the phase; footprints below ¼ px² are widened to it).
 //!
 //! The deposit's share of the variance is kept small, and its skewness 0,
 //! because the sum is meant to be the sampled Gaussian of σ that the
@@ -29,8 +29,9 @@
 //! drew a flat-topped cross profile 32 % of its peak off the Gaussian's,
 //! which the profile fit read as a pixel-phase bias and a joint fit as two
 //! ridges. Now the sum is within 1.5 % of the Gaussian's peak at every phase
-//! (the test below), for about 40 % more render time at the paper's
-//! density.
+//! (the test below), for more layers to blur and 16 taps a sample instead
+//! of 9: about 24 % more time in the render benchmark, 40 % for a whole
+//! `render` at the paper's density.
 //!
 //! Whole images (the static scene) are added to layers of their own with an
 //! exact Gaussian kernel. Layers are stored in f32 (an exposure's dynamic
@@ -54,8 +55,11 @@ pub const FINE_LAYERS_UP_TO: f64 = 2.0;
 pub const COARSE_LAYER_VARIANCE_STEP: f64 = 0.5;
 /// Smallest variance per axis of the deposit kernel, px².
 pub const MIN_DEPOSIT_VARIANCE: f64 = 0.25;
+/// Smallest variance of the four-tap deposit, px²: below it four taps of
+/// zero skewness cannot all be ≥ 0, and the deposit has three.
+pub const MIN_SYMMETRIC_DEPOSIT_VARIANCE: f64 = 1.0 / 3.0;
 /// Smallest deposit variance of a footprint that is blurred (layer ≥ 1),
-/// px²: the four taps are ≥ 0 from ⅓ px² on.
+/// px²: a little above [`MIN_SYMMETRIC_DEPOSIT_VARIANCE`].
 pub const MIN_LAYERED_DEPOSIT_VARIANCE: f64 = 0.35;
 
 /// The fine layers' count past layer 0.
@@ -81,7 +85,7 @@ const MAX_KERNEL_SIGMA: f64 = 6.5;
 /// the variance of its deposit kernel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Footprint {
-    /// Layer index: the layer's kernel variance is `layer · LAYER_VARIANCE_STEP`.
+    /// Layer index: the layer's kernel variance is [`layer_variance`]`(layer)`.
     pub layer: u32,
     /// Variance per axis of the deposit: the footprint's own (at least
     /// ¼ px²) when it is not blurred, else in (0.35, 0.475] px² on the fine
@@ -205,7 +209,7 @@ impl Layer<'_> {
         if !(x >= 1.0 && y >= 1.0 && x < (self.pw - 2) as f64 && y < (self.ph - 2) as f64) {
             return;
         }
-        if variance < 1.0 / 3.0 {
+        if variance < MIN_SYMMETRIC_DEPOSIT_VARIANCE {
             let (ix, iy) = ((x + 0.5) as usize, (y + 0.5) as usize);
             let wx = taps3(x - ix as f64, variance);
             let wy = taps3(y - iy as f64, variance);
