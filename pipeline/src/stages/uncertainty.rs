@@ -37,13 +37,18 @@ pub const MAX_SD_DEG: f64 = 0.05;
 
 /// Added in quadrature to every sd, degrees: the model's residual
 /// (the drag the ballistic correction leaves out, the cross profile's
-/// pixel-phase bias), which no noise estimate sees.
-pub const SD_FLOOR_DEG: f64 = 0.0015;
+/// pixel-phase bias), which no noise estimate sees. 0.0015° until the
+/// rendered footprint became the sampled Gaussian (2026-12-24), which took
+/// the phase bias from 32 % of a cross profile's peak to 1.5 % and the
+/// concave disc's bias at × 0.05 from +0.0014° to +0.0005°; 0.0012° since
+/// (with [`IMAGE_OCCUPANCY_REF`], over the runs it cites).
+pub const SD_FLOOR_DEG: f64 = 0.0012;
 
 /// The confusion terms, degrees per unit of strip occupancy and per pixel
 /// of the streak's ridge width σ, added in quadrature: one for the line's
 /// own strip ([`strip_occupancy`]), one for the image's mean over its lines
-/// (streaks coincident with the line, or crossing it within its own ridge,
+/// (not linear in it: [`IMAGE_OCCUPANCY_REF`]) (streaks coincident with
+/// the line, or crossing it within its own ridge,
 /// occupy no strip beside it but are as frequent as the image is crowded).
 /// Neither the slice noise nor the χ² sees a neighbour the profile fit
 /// locks onto or blends with, and how far a neighbour pulls a fitted
@@ -58,6 +63,23 @@ pub const SD_FLOOR_DEG: f64 = 0.0015;
 /// constant does.
 pub const K_STRIP_DEG_PER_PX: f64 = 0.326;
 pub const K_IMAGE_DEG_PER_PX: f64 = 0.326;
+
+/// The image's mean strip occupancy at which the image term is
+/// [`K_IMAGE_DEG_PER_PX`] · σ · occupancy, about the paper's density (× 1:
+/// 0.08 on the concave disc, 0.063 on the flat); elsewhere it is that
+/// times √(occupancy / this). In a sparse image the mean counts the few
+/// lines that have a neighbour beside them (the strip term's), not a
+/// crowd hiding coincident streaks, and with the term linear in it the sd
+/// of the sparse images' clean lines was about three times their error
+/// (flat disc at × 0.05: median sd 0.0093°, median error 0.0021°).
+/// Over validate's strict matches of 19 runs of 16 exposures (both discs
+/// at × 0.05 and 1, the concave disc at × 0.25 and (4 exposures) × 4,
+/// seeds 2026 / 437, 7, 11 and 23), error / sd had a standard deviation
+/// within [0.8, 1.25] in 10 of them with the term linear and the floor
+/// at 0.0015°, in 16 with this (the other three at 0.65–0.79: the figure
+/// is ruled by a handful of lines in its tails and moves from 0.65 to
+/// 1.16 between seeds at × 0.25; README, dense flows).
+pub const IMAGE_OCCUPANCY_REF: f64 = 0.08;
 
 /// A line whose brightness steps by more than this fraction of its median
 /// amplitude ([`super::profile::amplitude_step`]) is ambiguous: a second
@@ -247,6 +269,7 @@ impl Assessment {
             .map(|l| strip_occupancy(binary, kin, l))
             .collect();
         let image = model::stats::mean(&occupancy).unwrap_or(0.0);
+        let image_scale = image * (image / IMAGE_OCCUPANCY_REF).sqrt();
         let known: Vec<f64> = shapes.iter().flatten().map(|r| r.width_px).collect();
         let typical = if known.is_empty() {
             REFERENCE_WIDTH_PX
@@ -265,11 +288,12 @@ impl Assessment {
             .enumerate()
             .map(|(k, ((((l, s), prof), nb), &occ))| {
                 let joint = joint.and_then(|j| j[k]);
+                let image_term = K_IMAGE_DEG_PER_PX * width(k) * image_scale;
                 let sd = joint
                     .or_else(|| line_covariance(s, &l.line, prof == Some(true)))
                     .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c))
                     .hypot(K_STRIP_DEG_PER_PX * width(k) * occ)
-                    .hypot(K_IMAGE_DEG_PER_PX * width(k) * image);
+                    .hypot(image_term);
                 // A neighbour crossing at a small angle is no flag of its
                 // own: the blend it may make is what the profile's two
                 // blend flags test, and the lines it flagged alone were

@@ -150,7 +150,8 @@ fn marked(rig: &Rig, kin: &Kinematics, line: &PolarLine, offset: f64) -> BinaryI
 
 /// The confusion terms of a line with a parallel neighbour 4 px beside it
 /// (strip occupancy `occ`; alone, the image's mean occupancy is its own):
-/// `sd² = sd₀² + (K_STRIP w occ)² + (K_IMAGE w occ)²`, `w` its ridge width
+/// `sd² = sd₀² + (K_STRIP w occ)² + (K_IMAGE w occ √(occ / IMAGE_OCCUPANCY_REF))²`,
+/// `w` its ridge width
 /// as given, the other lines' median when it has none, and
 /// [`REFERENCE_WIDTH_PX`] when no line has one.
 #[test]
@@ -189,7 +190,7 @@ fn confusion_scales_with_the_ridge_width() {
     let want = |w: f64| {
         (sd0.powi(2)
             + (K_STRIP_DEG_PER_PX * w * occ).powi(2)
-            + (K_IMAGE_DEG_PER_PX * w * occ).powi(2))
+            + (K_IMAGE_DEG_PER_PX * w * occ * (occ / IMAGE_OCCUPANCY_REF).sqrt()).powi(2))
         .sqrt()
     };
     for w in [0.5, 1.0, 1.65, 3.0] {
