@@ -52,11 +52,15 @@ pub(crate) fn segment(l: &FittedLine) -> Segment {
     ([a.x, a.y], [b.x, b.y])
 }
 
-/// For each line, the other lines' segments that come within `radius_px`
-/// of its own (in the frame's pixels).
-pub fn neighbours(lines: &[FittedLine], radius_px: f64) -> Vec<Neighbours> {
-    let segs: Vec<Segment> = lines.iter().map(segment).collect();
-    neighbour_indices(lines, radius_px)
+/// Every line's segment, in order.
+pub(crate) fn segments(lines: &[FittedLine]) -> Vec<Segment> {
+    lines.iter().map(segment).collect()
+}
+
+/// For each line of segment `segs[i]`, the other lines' segments that come
+/// within `radius_px` of its own (in the frame's pixels).
+pub(crate) fn neighbours_among(segs: &[Segment], radius_px: f64) -> Vec<Neighbours> {
+    neighbour_indices_among(segs, radius_px)
         .into_iter()
         .map(|near| Neighbours {
             segments: near.into_iter().map(|j| segs[j]).collect(),
@@ -68,7 +72,11 @@ pub fn neighbours(lines: &[FittedLine], radius_px: f64) -> Vec<Neighbours> {
 /// For each line, the indices of the other lines whose segments come
 /// within `radius_px` of its own (in the frame's pixels), in order.
 pub fn neighbour_indices(lines: &[FittedLine], radius_px: f64) -> Vec<Vec<usize>> {
-    let segs: Vec<Segment> = lines.iter().map(segment).collect();
+    neighbour_indices_among(&segments(lines), radius_px)
+}
+
+/// [`neighbour_indices`] of the lines whose segments are `segs`.
+pub(crate) fn neighbour_indices_among(segs: &[Segment], radius_px: f64) -> Vec<Vec<usize>> {
     // Two segments whose bounding boxes, grown by the radius, are apart
     // cannot come within it: most pairs of an image are rejected so,
     // before the sampled distances (the same result, without their cost).
@@ -148,7 +156,7 @@ mod tests {
             })
             .collect();
         let segs: Vec<Segment> = lines.iter().map(segment).collect();
-        let near = neighbours(&lines, 4.0);
+        let near = neighbours_among(&segments(&lines), 4.0);
         let mut found = 0;
         for (i, &(a, b)) in segs.iter().enumerate() {
             let plain: Vec<Segment> = segs

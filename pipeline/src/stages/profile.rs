@@ -35,7 +35,7 @@ use nalgebra::Point2;
 use model::camera::{IdealPixel, Lens, RawPixel};
 use model::frame::{DiscFrame, DiscPoint};
 
-use super::crowding::{Neighbours, Segment, neighbour_indices, neighbours, segment};
+use super::crowding::{Neighbours, Segment, neighbour_indices_among, neighbours_among, segments};
 use super::extract::{FittedLine, Refinement, principal_axis};
 use super::rectify::Plane;
 use super::{FramePoint, PolarLine};
@@ -642,9 +642,9 @@ pub fn profile_lines_full(
     points: &[FramePoint],
     lines: &mut [FittedLine],
 ) -> ProfiledLines {
-    let near = neighbours(lines, CROWD_RADIUS_PX);
-    let wide = neighbour_indices(lines, PARTNER_RADIUS_PX);
-    let segs: Vec<Segment> = lines.iter().map(segment).collect();
+    let segs = segments(lines);
+    let near = neighbours_among(&segs, CROWD_RADIUS_PX);
+    let wide = neighbour_indices_among(&segs, PARTNER_RADIUS_PX);
     let mut out = ProfiledLines::default();
     for (i, l) in lines.iter_mut().enumerate() {
         // One neighbour within reach is a partner; in a crowd (two or

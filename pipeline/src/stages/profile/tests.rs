@@ -246,7 +246,10 @@ fn crowded_slices_left_unfitted_are_the_dropped_ones() {
     let f = frame();
     let line = seeded(frame_line(u0, v0, m));
     let other = seeded(frame_line(50.0, 31.0, m2));
-    let near = &crate::stages::crowding::neighbours(&[line.clone(), other], CROWD_RADIUS_PX)[0];
+    let near = &crate::stages::crowding::neighbours_among(
+        &crate::stages::crowding::segments(&[line.clone(), other]),
+        CROWD_RADIUS_PX,
+    )[0];
     assert!(!near.segments.is_empty());
     let lam = (line.lam_min + END_TRIM_PX, line.lam_max - END_TRIM_PX);
     let kept = |s: &Vec<Slice>| -> Vec<(f64, f64, RidgeFit)> {
