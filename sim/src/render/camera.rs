@@ -151,16 +151,16 @@ pub fn rig_for_pose(s: &Scenario, pose: RigPose) -> Result<Rig, Error> {
     .map_err(|p| scenario_error(p, s))
 }
 
-/// Does the scenario's `[measurement]` set rig field `field` itself?
+/// Does the scenario's `[measurement]` set rig field `field` itself? The
+/// section's keys are read from its own serialisation (a field left out is
+/// not written), so a field added to it needs no entry here.
 fn scenario_sets(m: &MeasurementSection, field: &str) -> bool {
-    match field {
-        "measurement.theta_out_min_deg" => m.theta_out_min_deg.is_some(),
-        "measurement.theta_out_max_deg" => m.theta_out_max_deg.is_some(),
-        "measurement.ring_inner_px" => m.ring_inner_px.is_some(),
-        "measurement.ring_width_px" => m.ring_width_px.is_some(),
-        "measurement.granule_diameter_mm" => m.granule_diameter_mm.is_some(),
-        _ => false,
-    }
+    field.strip_prefix("measurement.").is_some_and(|key| {
+        toml::Value::try_from(m)
+            .ok()
+            .and_then(|v| v.as_table().map(|t| t.contains_key(key)))
+            .unwrap_or(false)
+    })
 }
 
 /// The pose fields that place the disc centre's image.
@@ -274,6 +274,42 @@ pub fn pixel(u: usize, v: usize) -> RawPixel {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// Every field of `[measurement]` by its name in the files (literal,
+    /// as the README writes them): set ones are the scenario's own, unset
+    /// ones and other sections' are not.
+    #[test]
+    fn scenario_sets_names_each_measurement_field() {
+        let fields = [
+            "measurement.theta_out_min_deg",
+            "measurement.theta_out_max_deg",
+            "measurement.ring_inner_px",
+            "measurement.ring_width_px",
+            "measurement.granule",
+            "measurement.granule_diameter_mm",
+        ];
+        let none = MeasurementSection::default();
+        let all = MeasurementSection {
+            theta_out_min_deg: Some(5.0),
+            theta_out_max_deg: Some(60.0),
+            ring_inner_px: Some(400.0),
+            ring_width_px: Some(300.0),
+            granule: Some(model::material::MaterialPreset::Kcl),
+            granule_diameter_mm: Some(3.0),
+        };
+        for f in fields {
+            assert!(scenario_sets(&all, f), "{f}");
+            assert!(!scenario_sets(&none, f), "{f}");
+        }
+        let one = MeasurementSection {
+            ring_width_px: Some(250.0),
+            ..MeasurementSection::default()
+        };
+        assert!(scenario_sets(&one, "measurement.ring_width_px"));
+        assert!(!scenario_sets(&one, "measurement.ring_inner_px"));
+        assert!(!scenario_sets(&all, "disc.speed_rpm"));
+        assert!(!scenario_sets(&all, "ring_width_px"));
+    }
 
     #[test]
     fn nominal_projection_matches_hand_computation() {
