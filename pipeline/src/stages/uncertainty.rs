@@ -46,10 +46,10 @@ pub const SD_FLOOR_DEG: f64 = 0.0012;
 
 /// The confusion terms, degrees per unit of strip occupancy and per pixel
 /// of the streak's ridge width σ, added in quadrature: one for the line's
-/// own strip ([`strip_occupancy`]), one for the image's mean over its lines
-/// (not linear in it: [`IMAGE_OCCUPANCY_REF`]) (streaks coincident with
-/// the line, or crossing it within its own ridge,
-/// occupy no strip beside it but are as frequent as the image is crowded).
+/// own strip ([`strip_occupancy`]), one for the image's mean over its lines,
+/// scaled as [`IMAGE_OCCUPANCY_REF`] says (streaks coincident with the
+/// line, or crossing it within its own ridge, occupy no strip beside it but
+/// are as frequent as the image is crowded).
 /// Neither the slice noise nor the χ² sees a neighbour the profile fit
 /// locks onto or blends with, and how far a neighbour pulls a fitted
 /// centre scales with the width of the ridges (a wide ridge reaches its
@@ -58,9 +58,10 @@ pub const SD_FLOOR_DEG: f64 = 0.0012;
 /// the concave disc their error / sd had a standard deviation of 1.87 at
 /// × 1. One constant, fitted over validate's strict matches of both
 /// discs (paper-concave-kcl at × 0.05, 0.25, 1 and 4, flat-plastic-spheres
-/// at × 0.05 and 1, 4 exposures each; README), keeps that standard
-/// deviation within [0.8, 1.25] in all six (0.82–1.19); no width-blind
-/// constant does.
+/// at × 0.05 and 1, 4 exposures each; README), kept that standard
+/// deviation within [0.8, 1.25] in all six (0.82–1.19) when it was fitted,
+/// on the earlier footprint with the image term linear; no width-blind
+/// constant did.
 pub const K_STRIP_DEG_PER_PX: f64 = 0.326;
 pub const K_IMAGE_DEG_PER_PX: f64 = 0.326;
 
@@ -72,13 +73,13 @@ pub const K_IMAGE_DEG_PER_PX: f64 = 0.326;
 /// crowd hiding coincident streaks, and with the term linear in it the sd
 /// of the sparse images' clean lines was about three times their error
 /// (flat disc at × 0.05: median sd 0.0093°, median error 0.0021°).
-/// Over validate's strict matches of 19 runs of 16 exposures (both discs
-/// at × 0.05 and 1, the concave disc at × 0.25 and (4 exposures) × 4,
-/// seeds 2026 / 437, 7, 11 and 23), error / sd had a standard deviation
-/// within [0.8, 1.25] in 10 of them with the term linear and the floor
-/// at 0.0015°, in 16 with this (the other three at 0.65–0.79: the figure
-/// is ruled by a handful of lines in its tails and moves from 0.65 to
-/// 1.16 between seeds at × 0.25; README, dense flows).
+/// Over validate's strict matches of 21 runs of 16 exposures (both discs
+/// at × 0.05 and 1 and the concave disc at × 0.25, seeds 2026 / 437, 7,
+/// 11 and 23; the concave disc at × 4, shipped seed), error / sd had a
+/// standard deviation within [0.8, 1.25] in 12 of them with the term
+/// linear and the floor at 0.0015°, in 18 with this (the other three at
+/// 0.65–0.79: the figure is ruled by a handful of lines in its tails and
+/// moves from 0.65 to 1.18 between seeds at × 0.25; README, dense flows).
 pub const IMAGE_OCCUPANCY_REF: f64 = 0.08;
 
 /// A line whose brightness steps by more than this fraction of its median
