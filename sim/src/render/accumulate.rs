@@ -308,14 +308,26 @@ fn blur_add_cropped(data: &[f32], pw: usize, w: usize, h: usize, sigma: f64, out
             }
         }
     });
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let src = &vert[y * pw..(y + 1) * pw];
-        for (x, o) in row.iter_mut().enumerate() {
-            let window = &src[x + MARGIN - r..x + MARGIN + r + 1];
-            let acc: f64 = window.iter().zip(&taps64).map(|(s, t)| *s as f64 * t).sum();
-            *o += acc;
-        }
-    });
+    // The horizontal pass runs tap by tap across the row (an axpy, which
+    // vectorises) rather than pixel by pixel; each pixel's sum still adds
+    // its taps in order from zero, so the result is the same to the bit as
+    // the plain per-pixel reduction (`tests::blur_matches_the_plain_sum`).
+    out.par_chunks_mut(w).enumerate().for_each_init(
+        || vec![0.0f64; w],
+        |acc, (y, row)| {
+            let src = &vert[y * pw..(y + 1) * pw];
+            acc.fill(0.0);
+            for (k, t) in taps64.iter().enumerate() {
+                let shifted = &src[MARGIN - r + k..MARGIN - r + k + w];
+                for (a, s) in acc.iter_mut().zip(shifted) {
+                    *a += *s as f64 * t;
+                }
+            }
+            for (o, a) in row.iter_mut().zip(acc.iter()) {
+                *o += *a;
+            }
+        },
+    );
 }
 
 #[cfg(test)]
@@ -441,6 +453,52 @@ mod tests {
                         "σ {sigma}, phase {f}, column {x}: {got} against {want}"
                     );
                 }
+            }
+        }
+    }
+
+    /// The plain per-pixel blur the fast one must reproduce to the bit: a
+    /// vertical f32 pass, then each output pixel's taps summed in order in
+    /// f64 and added to it.
+    fn plain_blur_add(data: &[f32], pw: usize, w: usize, h: usize, sigma: f64, out: &mut [f64]) {
+        let taps64 = gaussian_taps(sigma);
+        let taps: Vec<f32> = taps64.iter().map(|t| *t as f32).collect();
+        let r = taps.len() / 2;
+        for y in 0..h {
+            let mut vert = vec![0.0f32; pw];
+            for (k, t) in taps.iter().enumerate() {
+                for (x, v) in vert.iter_mut().enumerate() {
+                    *v += t * data[(y + MARGIN - r + k) * pw + x];
+                }
+            }
+            for x in 0..w {
+                let mut acc = 0.0f64;
+                for (k, t) in taps64.iter().enumerate() {
+                    acc += vert[x + MARGIN - r + k] as f64 * t;
+                }
+                out[y * w + x] += acc;
+            }
+        }
+    }
+
+    #[test]
+    fn blur_matches_the_plain_sum() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let (w, h) = (37usize, 23usize);
+        let (pw, ph) = (w + 2 * MARGIN, h + 2 * MARGIN);
+        for sigma in [0.0, 0.35, 0.7, 1.1, 2.5, MAX_KERNEL_SIGMA] {
+            let data: Vec<f32> = (0..pw * ph).map(|_| rng.random::<f32>() * 1e4).collect();
+            let start: Vec<f64> = (0..w * h).map(|_| rng.random::<f64>()).collect();
+            let (mut fast, mut plain) = (start.clone(), start);
+            blur_add_cropped(&data, pw, w, h, sigma, &mut fast);
+            plain_blur_add(&data, pw, w, h, sigma, &mut plain);
+            for (i, (a, b)) in fast.iter().zip(&plain).enumerate() {
+                assert_eq!(
+                    a.to_bits(),
+                    b.to_bits(),
+                    "σ {sigma}, pixel {i}: {a} against {b}"
+                );
             }
         }
     }
