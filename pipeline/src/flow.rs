@@ -22,6 +22,7 @@ use model::camera::IdealPixel;
 use model::frame::DiscFrame;
 use model::rig::Rig;
 use nalgebra::Point2;
+use rayon::prelude::*;
 
 use crate::error::Error;
 use crate::gray::GrayImage;
@@ -225,24 +226,32 @@ fn ring_pixels(
     let (w, h) = (image.width as usize, image.height as usize);
     let map = UndistortMap::new(&lens, -0.5, -0.5, w as f64 - 0.5, h as f64 - 0.5, 32.0);
     let (r0, r1) = rig.ring_px();
-    let mut row = vec![[0.0; 2]; w];
-    let mut out = Vec::new();
-    for v in 0..h {
-        map.approx_row(v as f64, 0.0, 1.0, &mut row);
-        for (u, q) in row.iter().enumerate() {
-            let p = frame.from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
-            let r = p.coords.norm();
-            if r >= r0 && r < r1 {
-                let i = v * w + u;
-                out.push(RingPixel {
-                    r,
-                    phi: p.y.atan2(p.x),
-                    value: image.data[i] - reference.map_or(0.0, |f| f.data[i]),
-                });
-            }
-        }
-    }
-    out
+    // Rows in parallel, joined in their order: the pixels' order (which
+    // the bins' sums follow) does not depend on the threads.
+    let rows: Vec<Vec<RingPixel>> = (0..h)
+        .into_par_iter()
+        .map_init(
+            || vec![[0.0; 2]; w],
+            |row, v| {
+                map.approx_row(v as f64, 0.0, 1.0, row);
+                let mut out = Vec::new();
+                for (u, q) in row.iter().enumerate() {
+                    let p = frame.from_ideal(IdealPixel(Point2::new(q[0], q[1]))).0;
+                    let r = p.coords.norm();
+                    if r >= r0 && r < r1 {
+                        let i = v * w + u;
+                        out.push(RingPixel {
+                            r,
+                            phi: p.y.atan2(p.x),
+                            value: image.data[i] - reference.map_or(0.0, |f| f.data[i]),
+                        });
+                    }
+                }
+                out
+            },
+        )
+        .collect();
+    rows.into_iter().flatten().collect()
 }
 
 /// The share of each bin's part of the ring that the image sees: a grid of
@@ -565,28 +574,39 @@ impl BinnedLight {
             streak: vec![0.0; n],
             variance: vec![0.0; n],
         };
-        for p in pixels {
-            let (level, sigma) = background[sector_of(p.phi)];
-            let excess = p.value as f64 - level;
-            let (delta, _) = along_sc(r_v, mean_sc, p.r);
-            let mut b = bin_of_frame(p.phi - delta);
-            // Two rounds: the bin's own outlet angle moves the pixel's vane
-            // angle. A round that keeps the bin would repeat itself, so the
-            // rounds stop there (the same bin and cos α, half the atan2s).
-            let mut at = along_sc(r_v, sc[b], p.r);
-            for _ in 0..2 {
-                let next = bin_of_frame(p.phi - at.0);
-                if next == b {
-                    break;
+        // Each pixel's bin and terms in parallel (the atan2s are most of
+        // the cost), summed after in the pixels' order: the same sums
+        // whatever the threads.
+        let terms: Vec<(usize, [f64; 3])> = pixels
+            .par_iter()
+            .map(|p| {
+                let (level, sigma) = background[sector_of(p.phi)];
+                let excess = p.value as f64 - level;
+                let (delta, _) = along_sc(r_v, mean_sc, p.r);
+                let mut b = bin_of_frame(p.phi - delta);
+                // Two rounds: the bin's own outlet angle moves the pixel's
+                // vane angle. A round that keeps the bin would repeat
+                // itself, so the rounds stop there (the same bin and
+                // cos α, half the atan2s).
+                let mut at = along_sc(r_v, sc[b], p.r);
+                for _ in 0..2 {
+                    let next = bin_of_frame(p.phi - at.0);
+                    if next == b {
+                        break;
+                    }
+                    b = next;
+                    at = along_sc(r_v, sc[b], p.r);
                 }
-                b = next;
-                at = along_sc(r_v, sc[b], p.r);
-            }
-            let cos_a = at.1;
-            let weight = shapes[b].v_h * cos_a;
-            out.light[b] += excess * weight;
-            out.streak[b] += (p.value as f64 - between[sector_of(p.phi)]) * weight;
-            out.variance[b] += (sigma * weight).powi(2);
+                let cos_a = at.1;
+                let weight = shapes[b].v_h * cos_a;
+                let streak = (p.value as f64 - between[sector_of(p.phi)]) * weight;
+                (b, [excess * weight, streak, (sigma * weight).powi(2)])
+            })
+            .collect();
+        for (b, [light, streak, variance]) in terms {
+            out.light[b] += light;
+            out.streak[b] += streak;
+            out.variance[b] += variance;
         }
         out
     }

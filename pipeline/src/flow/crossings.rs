@@ -29,6 +29,7 @@
 use model::camera::Lens;
 use model::frame::{DiscFrame, DiscPoint};
 use nalgebra::{Point2, Vector2};
+use rayon::prelude::*;
 
 use crate::gray::GrayImage;
 
@@ -126,9 +127,15 @@ pub(crate) fn crossings(image: &GrayImage, g: &Geometry) -> Vec<Crossed> {
     let mut samples = vec![0.0; n];
     let mut seen = vec![0.0; n];
     let mut possible = vec![0.0; n];
-    for i in 0..RADII {
-        let r = r0 + (r1 - r0) * (i as f64 + 0.5) / RADII as f64;
-        let tallies = circle(image, g, r);
+    // The circles in parallel, tallied after in their order (the same
+    // sums whatever the threads).
+    let radius = |i: usize| r0 + (r1 - r0) * (i as f64 + 0.5) / RADII as f64;
+    let circles: Vec<Vec<Tally>> = (0..RADII)
+        .into_par_iter()
+        .map(|i| circle(image, g, radius(i)))
+        .collect();
+    for (i, tallies) in circles.iter().enumerate() {
+        let r = radius(i);
         for (b, t) in tallies.iter().enumerate() {
             let arc = r * g.bin_deg.to_radians() / STEP_PX;
             possible[b] += arc;

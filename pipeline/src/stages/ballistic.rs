@@ -35,6 +35,7 @@
 //! corrects the extraction's lines in place.
 
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use model::camera::{Attitude, Camera, Distortion, IdealPixel, Lens};
 use model::flight::{FlightParams, FlightPath, fly_until};
@@ -260,10 +261,14 @@ impl Ballistic {
 
     /// Every line corrected in place, `samples[k]` being line k's.
     pub fn correct_lines(&self, samples: &[Vec<FramePoint>], lines: &mut [FittedLine]) {
-        let mut buf = Vec::new();
-        for (l, s) in lines.iter_mut().zip(samples) {
-            l.line = self.correct(s, &l.line, &mut buf);
-        }
+        // Each line's correction is its own (the buffer is scratch), so
+        // the lines run in parallel with the same result.
+        lines
+            .par_iter_mut()
+            .zip(samples)
+            .for_each_init(Vec::new, |buf, (l, s)| {
+                l.line = self.correct(s, &l.line, buf);
+            });
     }
 }
 

@@ -31,6 +31,7 @@
 //! without the slices, serve the tests.
 
 use nalgebra::Point2;
+use rayon::prelude::*;
 
 use model::camera::{IdealPixel, Lens, RawPixel};
 use model::frame::{DiscFrame, DiscPoint};
@@ -645,21 +646,31 @@ pub fn profile_lines_full(
     let segs = segments(lines);
     let near = neighbours_among(&segs, CROWD_RADIUS_PX);
     let wide = neighbour_indices_among(&segs, PARTNER_RADIUS_PX);
-    let mut out = ProfiledLines::default();
-    for (i, l) in lines.iter_mut().enumerate() {
-        // One neighbour within reach is a partner; in a crowd (two or
-        // more) the slices stay lone (see the module's overview).
-        let partner = match wide[i][..] {
-            [j] => Some(&segs[j]),
-            _ => None,
-        };
-        let (pts, shape, ridges) = match profile_line_full(image, px, frame, l, &near[i], partner) {
-            Some(p) => {
-                l.line = p.line;
-                (p.pts, Some(p.shape), p.ridges)
+    // Each line's profile reads the image and the seeds' segments (taken
+    // above, before any line moves) and writes only its own line, so the
+    // lines run in parallel, collected in their order: the same result
+    // whatever the threads.
+    let each: Vec<_> = lines
+        .par_iter_mut()
+        .enumerate()
+        .map(|(i, l)| {
+            // One neighbour within reach is a partner; in a crowd (two or
+            // more) the slices stay lone (see the module's overview).
+            let partner = match wide[i][..] {
+                [j] => Some(&segs[j]),
+                _ => None,
+            };
+            match profile_line_full(image, px, frame, l, &near[i], partner) {
+                Some(p) => {
+                    l.line = p.line;
+                    (p.pts, Some(p.shape), p.ridges)
+                }
+                None => (member_points(points, l), None, Vec::new()),
             }
-            None => (member_points(points, l), None, Vec::new()),
-        };
+        })
+        .collect();
+    let mut out = ProfiledLines::default();
+    for (pts, shape, ridges) in each {
         out.samples.push(pts);
         out.shapes.push(shape);
         out.ridges.push(ridges);

@@ -21,6 +21,7 @@
 //! added in quadrature.
 
 use nalgebra::{Matrix2, Vector2};
+use rayon::prelude::*;
 
 use super::crowding::neighbour_indices;
 use super::extract::FittedLine;
@@ -266,7 +267,7 @@ impl Assessment {
         // indices, not copies of their segments.
         let near = neighbour_indices(lines, CROWD_RADIUS_PX);
         let occupancy: Vec<f64> = lines
-            .iter()
+            .par_iter()
             .map(|l| strip_occupancy(binary, kin, l))
             .collect();
         let image = model::stats::mean(&occupancy).unwrap_or(0.0);
