@@ -22,8 +22,9 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
+use rayon::prelude::*;
 use sim::render::camera::{RigPose, rig_for_pose};
-use sim::render::{TruthFile, render_exposure};
+use sim::render::{ExposureTruth, RenderedExposure, TruthFile, render_exposure};
 use sim::scenario::{Kind, Scenario};
 
 use crate::outset::OutputSet;
@@ -49,6 +50,11 @@ impl From<RigPoseArg> for RigPose {
     }
 }
 
+/// Most exposures rendered at once: each holds its layers and scene until
+/// it is written (`render` of the paper's 1008 × 1018 frames peaks at about
+/// 85 MB resident on one thread, 170 MB on two).
+const MAX_PARALLEL_EXPOSURES: usize = 8;
+
 pub fn run(
     scenario: &Path,
     out: &Path,
@@ -68,29 +74,18 @@ pub fn run(
     let rig = rig_for_pose(&s, rig_pose)?;
     let mut set = OutputSet::begin(out, "render")?;
     let mut exposures = Vec::with_capacity(images);
-    for i in 0..images {
-        let r = render_exposure(&s, i)?;
-        let name = format!("exposure-{i:03}.png");
-        let path = out.join(&name);
-        set.write(&name, &r.png_bytes()?)?;
-        let streaks = r
-            .truth
-            .granules
-            .iter()
-            .filter(|g| g.streak.is_some())
-            .count();
-        eprintln!(
-            "{}: {} granules, {} streaks in frame{}",
-            path.display(),
-            r.truth.granules.len(),
-            streaks,
-            if r.truth.ropes.is_empty() {
-                String::new()
-            } else {
-                format!(", {} ropes", r.truth.ropes.len())
-            }
-        );
-        exposures.push(r.truth);
+    // As many exposures at once as there are threads, up to
+    // MAX_PARALLEL_EXPOSURES (each is its own seeded stream, so the bytes
+    // do not depend on how they are grouped), written in their order.
+    let group = rayon::current_num_threads().clamp(1, MAX_PARALLEL_EXPOSURES);
+    for first in (0..images).step_by(group) {
+        let rendered: Vec<_> = (first..(first + group).min(images))
+            .into_par_iter()
+            .map(|i| render_exposure(&s, i))
+            .collect::<Result<_, _>>()?;
+        for (i, r) in (first..).zip(rendered) {
+            exposures.push(write_exposure(&mut set, out, i, r)?);
+        }
     }
     for k in 0..reference_frames {
         let frame = sim::render::render_reference(&s, k)?;
@@ -125,4 +120,34 @@ pub fn run(
     }
     set.commit()?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes exposure `i`'s image into the set, says so on stderr with its
+/// granule and streak counts, and gives back its truth.
+fn write_exposure(
+    set: &mut OutputSet,
+    out: &Path,
+    i: usize,
+    r: RenderedExposure,
+) -> Result<ExposureTruth> {
+    let name = format!("exposure-{i:03}.png");
+    set.write(&name, &r.png_bytes()?)?;
+    let streaks = r
+        .truth
+        .granules
+        .iter()
+        .filter(|g| g.streak.is_some())
+        .count();
+    eprintln!(
+        "{}: {} granules, {} streaks in frame{}",
+        out.join(&name).display(),
+        r.truth.granules.len(),
+        streaks,
+        if r.truth.ropes.is_empty() {
+            String::new()
+        } else {
+            format!(", {} ropes", r.truth.ropes.len())
+        }
+    );
+    Ok(r.truth)
 }
