@@ -155,8 +155,8 @@ mod tests {
                 }
             })
             .collect();
-        let segs: Vec<Segment> = lines.iter().map(segment).collect();
-        let near = neighbours_among(&segments(&lines), 4.0);
+        let segs = segments(&lines);
+        let near = neighbours_among(&segs, 4.0);
         let mut found = 0;
         for (i, &(a, b)) in segs.iter().enumerate() {
             let plain: Vec<Segment> = segs
