@@ -14,7 +14,7 @@
 //! [`count_shares`] is the count-based estimator it is compared with.
 //! The table also carries what the other estimators need: the crossing
 //! count ([`crossings`]), and the light over the background between the
-//! streaks with the isolated lines' brightness ([`streak_light`]).
+//! streaks with the lines' brightness ([`streak_light`]).
 
 use std::borrow::Borrow;
 
@@ -66,15 +66,15 @@ pub struct FlowBin {
     /// estimator, [`streak_light`]): as `light`, with a low quantile of each
     /// sector for the background; summed over the exposures.
     pub streak_light: f64,
-    /// The bin's isolated lines with a brightness, and their mean
-    /// brightness (cross-profile integral above the local baseline × v_h;
-    /// `None` without one).
-    pub isolated_lines: usize,
-    pub isolated_brightness: Option<f64>,
+    /// The bin's lines with a brightness, and their mean brightness (the
+    /// light of the ridge fitted across the line × v_h,
+    /// [`streak_light::cut_light`]; `None` without one).
+    pub bright_lines: usize,
+    pub line_brightness: Option<f64>,
     /// Each of those lines' brightness, ascending (what the streak-light
-    /// estimator pools; `isolated_lines` copies of the mean for a flow.csv
+    /// estimator pools; `bright_lines` copies of the mean for a flow.csv
     /// written before the column).
-    pub isolated_values: Vec<f64>,
+    pub brightness_values: Vec<f64>,
     /// `light` over the table's total (0 for negative light).
     pub mass_share: f64,
     /// Measured lines in the bin, and their means (`None` without lines).
@@ -360,8 +360,8 @@ fn crossing_counts(
 /// the scene left, such as the flow's dust. Why: a sector's low quantile
 /// is the background between the streaks only where the background is
 /// flat; under even lighting the ground's texture and gradients put light
-/// at vane angles no granule leaves from. The crossings and the isolated
-/// lines' brightness, with their own local baselines, use the image alone.
+/// at vane angles no granule leaves from. The crossings and the lines'
+/// brightness, with their own local baselines, use the image alone.
 /// A reference of another size than the image, or of another level
 /// ([`MAX_REFERENCE_LEVEL_RATIO`]), is an error naming `background`.
 pub fn angular_flow(
@@ -412,11 +412,11 @@ pub fn angular_flow(
     let cover = coverage(rig, &frame, &shapes, bin_deg);
     let [light, streak] = binned.kept(&cover);
     let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg, noise);
-    let isolated = streak_light::isolated_brightness(image, rig, &frame, trajectories, bin_deg);
+    let isolated = streak_light::bin_brightness(image, rig, &frame, trajectories, bin_deg);
     let mut table = FlowTable::from_light(bin_deg, [light, cover], crossed, trajectories);
     for ((bin, s), values) in table.bins.iter_mut().zip(streak).zip(isolated) {
         bin.streak_light = s;
-        bin.set_isolated(values);
+        bin.set_brightness(values);
     }
     Ok(table)
 }
@@ -633,12 +633,12 @@ impl BinnedLight {
 }
 
 impl FlowBin {
-    /// Sets the isolated lines' brightness values (ascending), their count
+    /// Sets the lines' brightness values (ascending), their count
     /// and their mean.
-    fn set_isolated(&mut self, values: Vec<f64>) {
-        self.isolated_lines = values.len();
-        self.isolated_brightness = model::stats::mean(&values);
-        self.isolated_values = values;
+    fn set_brightness(&mut self, values: Vec<f64>) {
+        self.bright_lines = values.len();
+        self.line_brightness = model::stats::mean(&values);
+        self.brightness_values = values;
     }
 }
 
@@ -672,9 +672,9 @@ impl FlowTable {
                     lit_fraction: crossed[b].lit_fraction,
                     ring_samples: crossed[b].samples,
                     streak_light: 0.0,
-                    isolated_lines: 0,
-                    isolated_brightness: None,
-                    isolated_values: Vec::new(),
+                    bright_lines: 0,
+                    line_brightness: None,
+                    brightness_values: Vec::new(),
                     mass_share: 0.0,
                     lines: sel.len(),
                     mean_speed: mean(|t| t.speed),
@@ -717,10 +717,10 @@ impl FlowTable {
             bin.streak_light = all.clone().map(|x| x.streak_light).sum();
             let mut values: Vec<f64> = all
                 .clone()
-                .flat_map(|x| x.isolated_values.iter().copied())
+                .flat_map(|x| x.brightness_values.iter().copied())
                 .collect();
             values.sort_by(f64::total_cmp);
-            bin.set_isolated(values);
+            bin.set_brightness(values);
             bin.lit_fraction = if bin.ring_samples > 0.0 {
                 all.clone()
                     .map(|x| x.lit_fraction * x.ring_samples)
@@ -758,12 +758,12 @@ impl FlowTable {
 
     /// Each bin's share of the streaks by their light ([`streak_light`]):
     /// its streak light over one streak's brightness, fitted through the
-    /// isolated lines near it.
+    /// lines near it.
     pub fn streak_light_shares(&self) -> Vec<f64> {
         let bins: Vec<(f64, &[f64])> = self
             .bins
             .iter()
-            .map(|b| (b.streak_light, b.isolated_values.as_slice()))
+            .map(|b| (b.streak_light, b.brightness_values.as_slice()))
             .collect();
         streak_light::shares(&bins)
     }
@@ -819,8 +819,8 @@ impl FlowTable {
             s.push_str("mass_flow_kg_per_s,");
         }
         s.push_str(
-            "light,coverage,crossings,lit_fraction,ring_samples,streak_light,isolated_lines,\
-             isolated_brightness,isolated_brightness_values,lines,mean_speed_m_s,\
+            "light,coverage,crossings,lit_fraction,ring_samples,streak_light,bright_lines,\
+             line_brightness,line_brightness_values,lines,mean_speed_m_s,\
              mean_theta_out_deg,mean_omega_out_deg\n",
         );
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
@@ -847,9 +847,9 @@ impl FlowTable {
                 b.lit_fraction,
                 b.ring_samples,
                 b.streak_light,
-                b.isolated_lines,
-                opt(b.isolated_brightness),
-                values(&b.isolated_values),
+                b.bright_lines,
+                opt(b.line_brightness),
+                values(&b.brightness_values),
                 b.lines,
                 opt(b.mean_speed),
                 opt(b.mean_theta_out_deg),
@@ -893,11 +893,15 @@ impl FlowTable {
         );
         let crossed = col("crossings");
         let (lit_col, samples_col) = (col("lit_fraction"), col("ring_samples"));
+        // A flow.csv written before 2026-12-24 names the brightness
+        // columns isolated_*: its lines were the isolated ones only, their
+        // brightness an integral above the local baseline (README, Changes
+        // to the formats). It is read as it is.
         let (streak_col, iso_col, bright_col, values_col) = (
             col("streak_light"),
-            col("isolated_lines"),
-            col("isolated_brightness"),
-            col("isolated_brightness_values"),
+            col("bright_lines").or(col("isolated_lines")),
+            col("line_brightness").or(col("isolated_brightness")),
+            col("line_brightness_values").or(col("isolated_brightness_values")),
         );
         let mut bins = Vec::new();
         for (k, line) in lines.enumerate() {
@@ -913,24 +917,24 @@ impl FlowTable {
                     num(i).map(Some)
                 }
             };
-            let isolated_lines = iso_col
+            let bright_lines = iso_col
                 .map(|i| f[i].parse().map_err(|_| bad(k + 2, f[i])))
                 .transpose()?
                 .unwrap_or(0);
-            let isolated_brightness = bright_col.map(opt).transpose()?.flatten();
-            let isolated_values = match values_col {
-                Some(i) => isolated_values(f[i], isolated_lines).map_err(|w| bad(k + 2, &w))?,
+            let line_brightness = bright_col.map(opt).transpose()?.flatten();
+            let brightness_values = match values_col {
+                Some(i) => brightness_cell(f[i], bright_lines).map_err(|w| bad(k + 2, &w))?,
                 // Before the column: the mean for each line (as many as a
                 // bin of one exposure can hold, not what a file claims).
-                None if isolated_lines > MAX_ISOLATED_LINES => {
+                None if bright_lines > MAX_BRIGHT_LINES => {
                     return Err(model::Error::invalid(
-                        &format!("flow.csv line {} isolated_lines", k + 2),
-                        isolated_lines.to_string(),
-                        format!("0 to {MAX_ISOLATED_LINES}"),
+                        &format!("flow.csv line {} bright_lines", k + 2),
+                        bright_lines.to_string(),
+                        format!("0 to {MAX_BRIGHT_LINES}"),
                     )
                     .into());
                 }
-                None => vec![isolated_brightness.unwrap_or(0.0); isolated_lines],
+                None => vec![line_brightness.unwrap_or(0.0); bright_lines],
             };
             bins.push(FlowBin {
                 theta_vane_lo_deg: num(lo)?,
@@ -941,9 +945,9 @@ impl FlowTable {
                 lit_fraction: lit_col.map(num).transpose()?.unwrap_or(0.0),
                 ring_samples: samples_col.map(num).transpose()?.unwrap_or(0.0),
                 streak_light: streak_col.map(num).transpose()?.unwrap_or(0.0),
-                isolated_lines,
-                isolated_brightness,
-                isolated_values,
+                bright_lines,
+                line_brightness,
+                brightness_values,
                 mass_share: 0.0,
                 lines: f[count].parse().map_err(|_| bad(k + 2, f[count]))?,
                 mean_speed: opt(sp)?,
@@ -959,28 +963,28 @@ impl FlowTable {
     }
 }
 
-/// Most isolated lines a bin of a flow.csv without
-/// `isolated_brightness_values` may claim (each becomes a value in memory).
-pub const MAX_ISOLATED_LINES: usize = 1_000_000;
+/// Most lines a bin of a flow.csv without
+/// `line_brightness_values` may claim (each becomes a value in memory).
+pub const MAX_BRIGHT_LINES: usize = 1_000_000;
 
-/// A flow.csv `isolated_brightness_values` cell: `count` finite numbers
+/// A flow.csv `line_brightness_values` cell: `count` finite numbers
 /// separated by spaces, ascending; the offending text otherwise.
-fn isolated_values(cell: &str, count: usize) -> Result<Vec<f64>, String> {
+fn brightness_cell(cell: &str, count: usize) -> Result<Vec<f64>, String> {
     let v: Vec<f64> = cell
         .split_whitespace()
         .map(|x| match x.parse::<f64>() {
             Ok(y) if y.is_finite() => Ok(y),
-            _ => Err(format!("isolated_brightness_values {x}")),
+            _ => Err(format!("line_brightness_values {x}")),
         })
         .collect::<Result<_, _>>()?;
     if v.len() != count {
         return Err(format!(
-            "isolated_brightness_values holds {} values, isolated_lines {count}",
+            "line_brightness_values holds {} values, bright_lines {count}",
             v.len()
         ));
     }
     if v.windows(2).any(|w| w[0] > w[1]) {
-        return Err("isolated_brightness_values not ascending".into());
+        return Err("line_brightness_values not ascending".into());
     }
     Ok(v)
 }

@@ -101,8 +101,8 @@ pub enum FlowEstimator {
     /// noise, the crossings' account of what crowding hides.
     CorrectedLines,
     /// The light each bin's streaks deposit over the background between
-    /// them, divided by the brightness of one streak there (the isolated
-    /// lines' nearby): every granule counts, resolved or not, whatever the
+    /// them, divided by the brightness of one streak there (the lines
+    /// nearby): every granule counts, resolved or not, whatever the
     /// lighting. The default: on the paper's case it follows the trays
     /// best (README, "From one image to the spread pattern").
     #[default]

@@ -8,13 +8,13 @@
 //! varies across the ring (the spotlights' fall-off, the speed: a streak's
 //! light per unit length falls as 1 / v, which the `v · cos α` weight
 //! undoes only for the speed). So each bin's light is divided by the
-//! brightness of one streak there, measured on the isolated lines of the
-//! same exposures: the integral of the line's cross-profile above its own
-//! local baseline, times its horizontal speed (the light estimator's
-//! weight), its median over the line's steps through the ring. Bins hold
-//! few isolated lines, so the brightness of a bin is read off a line
-//! fitted through the bins within [`POOL_BINS`] of it: each bin's isolated
-//! lines give their mean with the brightest and the dimmest [`TRIM_SHARE`]
+//! brightness of one streak there, measured on the lines of the same
+//! exposures: the light of a Gaussian ridge fitted across the line
+//! ([`cut_light`]), times its horizontal speed (the light estimator's
+//! weight), its median over the line's steps through the ring. A bin's
+//! lines are few and their brightness broad, so the brightness of a bin is
+//! read off a line fitted through the bins within [`POOL_BINS`] of it: each
+//! bin's lines give their mean with the brightest and the dimmest [`TRIM_SHARE`]
 //! left out ([`trimmed_mean`]), weighted by their count, and the fit is
 //! taken at the bin itself ([`pooled_brightness`]).
 //!
@@ -30,8 +30,8 @@
 //! (seed 7: 3.92 → 3.87 and 0.95 → 1.05; 650 rpm: 6.01 → 5.83 and
 //! 1.09 → 0.98).
 //!
-//! Why trimmed: an "isolated" line in the crowded middle of the flow is
-//! now and then two coincident streaks fitted as one, twice as bright, and
+//! Why trimmed: a line in the crowded middle of the flow is now and then
+//! two coincident streaks fitted as one, twice as bright, and
 //! a line clipped by the ring's edge or a gap is dimmer. Any statistic
 //! that is the same function of the brightness distribution in every bin
 //! keeps the shares unbiased (the shares are ratios), so trimming costs
@@ -56,18 +56,19 @@ use model::camera::IdealPixel;
 use model::frame::DiscFrame;
 use model::rig::Rig;
 use nalgebra::{Point2, Vector2};
+use rayon::prelude::*;
 
 use super::{bin_count, crossings};
 use crate::gray::GrayImage;
 use crate::output::Trajectory;
 
-/// A bin's streak brightness is fitted over the isolated lines within
+/// A bin's streak brightness is fitted over the lines within
 /// this many bins of it (±30° at 5° bins): a bin holds a handful of them
 /// per exposure, and the brightness varies smoothly with the vane angle.
 pub const POOL_BINS: usize = 6;
-/// Fewest isolated lines in the pool for a bin to hold an estimate.
+/// Fewest lines with a brightness in the pool for a bin to hold an estimate.
 pub const MIN_POOLED_LINES: usize = 3;
-/// Share of a bin's isolated lines left out at each end (the brightest,
+/// Share of a bin's lines left out at each end (the brightest,
 /// the dimmest) of its brightness mean.
 pub const TRIM_SHARE: f64 = 0.1;
 /// The fitted brightness is kept within this factor of the pool's
@@ -78,42 +79,45 @@ pub const MAX_FIT_FACTOR: f64 = 2.0;
 /// longer small and the correction no longer meaningful.
 pub const MIN_RATIO_CORRECTION: f64 = 0.5;
 
-/// A line's cross-profile: the integral over ±[`PROFILE_HALF_PX`], its
-/// baseline the lower of the medians of its two sides from
-/// [`BASELINE_PX`] out to [`BASELINE_PX`]` + 3`, sampled every
+/// A line's cross-profile: a Gaussian ridge on a constant fitted over
+/// ±[`PROFILE_HALF_PX`] (the profile stage's ridge fit), sampled every
 /// [`CROSS_STEP_PX`]; steps every [`ALONG_STEP_PX`] along the line, the
 /// ends ([`END_PX`]) and the ring's edges ([`EDGE_PX`]) left out.
 const PROFILE_HALF_PX: f64 = 4.0;
-const BASELINE_PX: f64 = 5.0;
 const CROSS_STEP_PX: f64 = 0.5;
 const ALONG_STEP_PX: f64 = 2.0;
 const END_PX: f64 = 8.0;
 const EDGE_PX: f64 = 5.0;
+/// A cut whose fitted ridge is centred further than this from the line is
+/// another streak's (or none): left out.
+const MAX_CENTRE_OFFSET_PX: f64 = 1.5;
+/// The ridge fit's start width, pixels (the rendered KCl streaks' σ is
+/// about 1.05 px, the flat disc's spheres' 1.65).
+const START_SIGMA_PX: f64 = 1.0;
 /// Fewest steps, and shortest line, for a brightness.
 const MIN_STEPS: usize = 5;
 const MIN_LENGTH_PX: f64 = 20.0;
 
 /// Samples on each side of a cut's centre.
-pub const CUT_HALF: usize = ((BASELINE_PX + 3.0) / CROSS_STEP_PX) as usize;
+pub const CUT_HALF: usize = (PROFILE_HALF_PX / CROSS_STEP_PX) as usize;
 
-/// The integral of one cut across a line (`2 CUT_HALF + 1` values, one
-/// every [`CROSS_STEP_PX`], the line at the middle) over ±[`PROFILE_HALF_PX`]
-/// above its baseline: the lower of the medians of its two sides, so that
-/// a neighbour's ridge on one side does not lift it.
-pub fn cross_integral(cut: &[f64]) -> f64 {
-    let c = CUT_HALF;
-    let inner = (BASELINE_PX / CROSS_STEP_PX) as usize;
-    let half = (PROFILE_HALF_PX / CROSS_STEP_PX) as usize;
-    let median = |v: &[f64]| {
-        let mut v = v.to_vec();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let base = median(&cut[..=c - inner]).min(median(&cut[c + inner..]));
-    cut[c - half..=c + half]
-        .iter()
-        .map(|v| (v - base) * CROSS_STEP_PX)
-        .sum()
+/// The light of one cut across a line (`2 CUT_HALF + 1` values, one every
+/// [`CROSS_STEP_PX`], the line at the middle): a · σ · √(2π) of the
+/// Gaussian ridge fitted on a constant, in image values × pixels; `None`
+/// when the fit fails or its centre is more than [`MAX_CENTRE_OFFSET_PX`]
+/// off the line. Why a fit and not the integral above the lower of the
+/// two sides' medians: in a crowd those sides often lie on other streaks'
+/// flanks, and the integral then read a fraction of the line's light or
+/// less than none (on the paper's field case, 64 exposures, the tenth
+/// percentile of the isolated lines' brightness was 0.15 of their median,
+/// against 0.41 with the fit, and 5 % were negative). A neighbour's flank inside
+/// the cut still biases the fit (low, by lifting the constant), as it
+/// biased the integral (high).
+pub fn cut_light(cut: &[f64]) -> Option<f64> {
+    let c = CUT_HALF as f64;
+    let f = crate::stages::profile::fit_ridge_unit(-c, cut, 0.0, START_SIGMA_PX / CROSS_STEP_PX)?;
+    (f.centre.abs() * CROSS_STEP_PX <= MAX_CENTRE_OFFSET_PX)
+        .then(|| f.amplitude * f.width * std::f64::consts::TAU.sqrt() * CROSS_STEP_PX)
 }
 
 /// Per sector of frame polar angle (its values ascending), the background
@@ -136,9 +140,9 @@ pub(super) fn between_streaks(sectors: &[Vec<f32>], noise: f64) -> Vec<f64> {
 }
 
 /// The brightness of one line, or `None` for a short one or one with too
-/// few steps inside the ring and the image: the median over its steps of
-/// its cross-profile's integral above the local baseline (image values ×
-/// ideal pixels), times its horizontal speed.
+/// few steps inside the ring and the image with a light: the median over
+/// its steps of their [`cut_light`] (image values × ideal pixels), times
+/// its horizontal speed.
 pub(super) fn line_brightness(
     image: &GrayImage,
     rig: &Rig,
@@ -170,8 +174,8 @@ pub(super) fn line_brightness(
             crossings::bilinear(image, raw.0.x, raw.0.y)
         };
         let cut: Option<Vec<f64>> = (-side..=side).map(value).collect();
-        if let Some(cut) = cut {
-            integrals.push(cross_integral(&cut));
+        if let Some(light) = cut.as_deref().and_then(cut_light) {
+            integrals.push(light);
         }
     }
     if integrals.len() < MIN_STEPS {
@@ -182,9 +186,15 @@ pub(super) fn line_brightness(
     Some(*m * t.v_r.hypot(t.v_t))
 }
 
-/// Per bin, the brightness of each isolated line (no other line in its
-/// strip) that has one, ascending.
-pub(super) fn isolated_brightness(
+/// Per bin, the brightness of each line that has one, ascending. Every
+/// line, not only the isolated ones (no other line in its strip): the
+/// crowded bins hold few isolated lines (at the paper's density about a
+/// third of the lines), so theirs was the noisiest brightness, and with the
+/// fitted cut a crowded line's no longer reads its neighbours' flanks as
+/// its baseline. Isolated lines alone, with the fit, did worse on the
+/// paper's field case (64 exposures: 2.78 against 2.19 points; docs/model.md
+/// §16).
+pub(super) fn bin_brightness(
     image: &GrayImage,
     rig: &Rig,
     frame: &DiscFrame,
@@ -193,8 +203,14 @@ pub(super) fn isolated_brightness(
 ) -> Vec<Vec<f64>> {
     let n = bin_count(bin_deg);
     let mut out = vec![Vec::new(); n];
-    for t in trajectories.iter().filter(|t| t.overlap == 0) {
-        if let Some(b) = line_brightness(image, rig, frame, t) {
+    // The lines' fits in parallel, gathered in the lines' order (each
+    // bin's values are sorted after: the same whatever the threads).
+    let each: Vec<Option<f64>> = trajectories
+        .par_iter()
+        .map(|t| line_brightness(image, rig, frame, t))
+        .collect();
+    for (t, b) in trajectories.iter().zip(each) {
+        if let Some(b) = b {
             let bin = ((t.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize).min(n - 1);
             out[bin].push(b);
         }
@@ -240,7 +256,7 @@ pub fn trimmed_mean_spread(sorted: &[f64]) -> f64 {
         / (kept * kept)
 }
 
-/// The brightness of bin `b` of `values` (each bin's isolated lines'
+/// The brightness of bin `b` of `values` (each bin's lines'
 /// brightness, ascending; around the circle): a straight line in the bin
 /// offset fitted by least squares through the trimmed means
 /// ([`trimmed_mean`]) of the bins within `k` of it, each weighted by its
@@ -317,7 +333,7 @@ pub fn ratio_correction(brightness: f64, variance: f64) -> f64 {
 /// ([`pooled_brightness`] within [`POOL_BINS`], fewer for a short table so
 /// that no bin is twice in its own pool) times [`ratio_correction`], 0
 /// without a brightness or without light; normalised. Per bin: its light
-/// and its isolated lines' brightness (ascending).
+/// and its lines' brightness (ascending).
 pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
     let n = bins.len();
     let k = POOL_BINS.min(n.saturating_sub(1) / 2);

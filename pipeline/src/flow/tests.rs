@@ -260,9 +260,9 @@ fn csv_round_trip_and_combination() {
     );
     let mut a = a;
     a.bins[1].streak_light = 2.5;
-    a.bins[1].set_isolated(vec![3.0, 4.0, 5.0]);
+    a.bins[1].set_brightness(vec![3.0, 4.0, 5.0]);
     b.bins[1].streak_light = 0.5;
-    b.bins[1].set_isolated(vec![8.0]);
+    b.bins[1].set_brightness(vec![8.0]);
     assert_eq!(a.bins[1].mass_share, 0.75);
     let back = FlowTable::from_csv(&a.to_csv(Some(2.0))).unwrap();
     assert_eq!(back.bins.len(), 4);
@@ -271,27 +271,27 @@ fn csv_round_trip_and_combination() {
     assert_eq!(back.bins[2].mean_speed, None);
     assert_eq!(back.crossing_shares(), vec![1.0, 0.0, 0.0, 0.0]);
     assert_eq!(
-        (back.bins[1].streak_light, back.bins[1].isolated_lines),
+        (back.bins[1].streak_light, back.bins[1].bright_lines),
         (2.5, 3)
     );
-    assert_eq!(back.bins[1].isolated_brightness, Some(4.0));
-    assert_eq!(back.bins[1].isolated_values, vec![3.0, 4.0, 5.0]);
-    assert_eq!(back.bins[0].isolated_brightness, None);
-    assert!(back.bins[0].isolated_values.is_empty());
+    assert_eq!(back.bins[1].line_brightness, Some(4.0));
+    assert_eq!(back.bins[1].brightness_values, vec![3.0, 4.0, 5.0]);
+    assert_eq!(back.bins[0].line_brightness, None);
+    assert!(back.bins[0].brightness_values.is_empty());
     // Light adds: 1, 4, 0, −1 → shares 1/5, 4/5 (negative light is no flow).
     let c = FlowTable::combine(&[a.clone(), b]).unwrap();
     assert_eq!(c.bins[0].mass_share, 0.2);
     assert_eq!(c.bins[1].mass_share, 0.8);
     assert_eq!(c.bins[3].mass_share, 0.0);
-    // Streak light and isolated lines add; their brightness values are
+    // Streak light and lines add; their brightness values are
     // merged in order and their mean is over the lines: (3 · 4 + 1 · 8) / 4.
-    assert_eq!((c.bins[1].streak_light, c.bins[1].isolated_lines), (3.0, 4));
-    assert_eq!(c.bins[1].isolated_brightness, Some(5.0));
-    assert_eq!(c.bins[1].isolated_values, vec![3.0, 4.0, 5.0, 8.0]);
+    assert_eq!((c.bins[1].streak_light, c.bins[1].bright_lines), (3.0, 4));
+    assert_eq!(c.bins[1].line_brightness, Some(5.0));
+    assert_eq!(c.bins[1].brightness_values, vec![3.0, 4.0, 5.0, 8.0]);
     // Crossings add too: 3, 1 → 3/4, 1/4.
     assert_eq!(c.crossing_shares(), vec![0.75, 0.25, 0.0, 0.0]);
     // A flow.csv from before the values column holds the mean once per
-    // isolated line; a bad cell is an error naming the column.
+    // line; a bad cell is an error naming the column.
     let csv = a.to_csv(None);
     let drop_col = |text: &str, col: usize| {
         text.lines()
@@ -307,23 +307,35 @@ fn csv_round_trip_and_combination() {
         .next()
         .unwrap()
         .split(',')
-        .position(|h| h == "isolated_brightness_values")
+        .position(|h| h == "line_brightness_values")
         .unwrap();
     let old = FlowTable::from_csv(&drop_col(&csv, col)).unwrap();
-    assert_eq!(old.bins[1].isolated_values, vec![4.0; 3]);
+    assert_eq!(old.bins[1].brightness_values, vec![4.0; 3]);
+    // One from before the columns' names changed (isolated_*) reads the
+    // same.
+    let renamed = csv.replacen(
+        "bright_lines,line_brightness,line_brightness_values",
+        "isolated_lines,isolated_brightness,isolated_brightness_values",
+        1,
+    );
+    assert_ne!(renamed, csv);
+    assert_eq!(
+        FlowTable::from_csv(&renamed).unwrap(),
+        FlowTable::from_csv(&csv).unwrap()
+    );
     // Such a file claiming more lines than a bin can hold is refused, not
     // allocated.
     let mut huge = a.clone();
-    huge.bins[1].isolated_lines = usize::MAX / 2;
+    huge.bins[1].bright_lines = usize::MAX / 2;
     let e = FlowTable::from_csv(&drop_col(&huge.to_csv(None), col))
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("isolated_lines") && e.contains("0 to 1000000"),
+        e.contains("bright_lines") && e.contains("0 to 1000000"),
         "{e}"
     );
     for (cell, why) in [
-        ("3 x 5", "isolated_brightness_values x"),
+        ("3 x 5", "line_brightness_values x"),
         ("3 4", "holds 2 values"),
     ] {
         let bad = csv.replacen("3.000000000e0 4.000000000e0 5.000000000e0", cell, 1);
@@ -483,8 +495,9 @@ fn streak_light_counts_granules_whatever_their_brightness() {
     // angle) and three coincident ones (one line, its overlap set). True
     // shares 1/2 and 1/2. The light gives 1/4 and 3/4 (it follows the
     // lighting), the lines 4/8 and 4/8 by luck of the layout only; the
-    // streak light divides each group's light by its isolated streaks'
-    // brightness and gives 1/2 and 1/2.
+    // streak light divides each group's light by its lines' brightness
+    // (in each, 1, 1, 1 and 3 times one streak's: 6 streaks read as 4) and
+    // gives 1/2 and 1/2.
     let rig = rig(Sense::Ccw);
     let mut img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
     let mut lines = Vec::new();
@@ -515,9 +528,9 @@ fn streak_light_counts_granules_whatever_their_brightness() {
         (la - 0.25).abs() < 0.03 && (lb - 0.75).abs() < 0.03,
         "{la} {lb}"
     );
-    // Each isolated streak is seen, with the brightness its lighting gives.
-    assert_eq!(flow.bins.iter().map(|b| b.isolated_lines).sum::<usize>(), 6);
-    let bright = |bin: usize| flow.bins[bin].isolated_brightness.unwrap();
+    // Each line is seen, with the brightness its lighting gives.
+    assert_eq!(flow.bins.iter().map(|b| b.bright_lines).sum::<usize>(), 8);
+    let bright = |bin: usize| flow.bins[bin].line_brightness.unwrap();
     assert!(
         (bright(42) / bright(18) - 3.0).abs() < 0.1,
         "{} {}",
@@ -537,10 +550,10 @@ fn literal_shares(light: &[f64], values: &[Vec<f64>]) -> Vec<f64> {
 
 #[test]
 fn streak_light_shares_of_a_literal_table() {
-    // 72 bins; light 100 in bin 10 (3 isolated lines of brightness 10:
+    // 72 bins; light 100 in bin 10 (3 lines of brightness 10:
     // 10 streaks), 100 in bin 40 (3 of brightness 20: 5 streaks), 50 in
     // bin 12 (no line of its own; bin 10's, two bins away, are its pool:
-    // 5 streaks), 80 in bin 60 (no isolated line within 6 bins: none).
+    // 5 streaks), 80 in bin 60 (no line within 6 bins: none).
     let mut light = vec![0.0; 72];
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); 72];
     (light[10], values[10]) = (100.0, vec![10.0; 3]);
@@ -561,7 +574,7 @@ fn streak_light_shares_of_a_literal_table() {
 
 #[test]
 fn a_one_sided_pool_follows_the_brightness_gradient() {
-    // The edge of a flow sector: bins 20 to 26 hold 3 isolated lines
+    // The edge of a flow sector: bins 20 to 26 hold 3 lines
     // each, brightness 10 + 2 (b − 20), and the light of 5 streaks each;
     // bin 19 the light of 5 streaks of brightness 8 and no line. Its pool
     // (bins 13 to 25) is one-sided: the pool's mean (15) would give it
@@ -609,7 +622,7 @@ fn a_one_sided_pool_follows_the_brightness_gradient() {
 }
 
 #[test]
-fn a_blend_among_the_isolated_lines_is_trimmed_away() {
+fn a_blend_among_the_bright_lines_is_trimmed_away() {
     // Two bins 180° apart, each with light 90 and a pool of ten isolated
     // lines of brightness 9; in bin 0 one of them is two coincident
     // streaks fitted as one (18). The tenth trimmed off each end drops it
@@ -638,26 +651,36 @@ fn a_blend_among_the_isolated_lines_is_trimmed_away() {
     assert_eq!(streak_light::trimmed_mean(&[]), None);
 }
 
-#[test]
-fn cross_integral_of_a_gaussian_ridge_beside_a_neighbour() {
-    // A ridge of amplitude 40 and σ 1.2 px on a baseline of 10, and a
-    // neighbour of amplitude 60 centred 6.5 px to one side: the integral
-    // over ±4 px above the lower side's median is 40 σ √(2π) (less the
-    // 0.1 % beyond ±3.3 σ, and the neighbour's tail inside ±4 px).
+/// A cut of `2 CUT_HALF + 1` samples every 0.5 px: `f` at each offset.
+fn literal_cut(f: impl Fn(f64) -> f64) -> Vec<f64> {
     let c = streak_light::CUT_HALF as f64;
-    let g = |x: f64, a: f64, m: f64| a * (-(x - m).powi(2) / (2.0 * 1.2f64.powi(2))).exp();
-    let cut: Vec<f64> = (0..2 * streak_light::CUT_HALF + 1)
-        .map(|i| {
-            let x = (i as f64 - c) * 0.5;
-            10.0 + g(x, 40.0, 0.0) + g(x, 60.0, 6.5)
-        })
-        .collect();
-    let tail: f64 = (-8..=8).map(|k| g(k as f64 * 0.5, 60.0, 6.5) * 0.5).sum();
-    let want = 40.0 * 1.2 * std::f64::consts::TAU.sqrt() + tail;
-    let got = streak_light::cross_integral(&cut);
-    assert!((got - want).abs() < 0.01 * want, "{got} {want}");
-    // Over a flat cut it is 0.
-    assert_eq!(streak_light::cross_integral(&vec![10.0; cut.len()]), 0.0);
+    (0..2 * streak_light::CUT_HALF + 1)
+        .map(|i| f((i as f64 - c) * 0.5))
+        .collect()
+}
+
+#[test]
+fn cut_light_of_a_gaussian_ridge() {
+    // A ridge of amplitude 40 and σ 1.2 px centred 0.3 px off the line, on
+    // a level of 10: its light is 40 σ √(2π), whatever the level.
+    let g = |x: f64, a: f64, m: f64, s: f64| a * (-(x - m).powi(2) / (2.0 * s * s)).exp();
+    let want = 40.0 * 1.2 * std::f64::consts::TAU.sqrt();
+    let got = streak_light::cut_light(&literal_cut(|x| 10.0 + g(x, 40.0, 0.3, 1.2))).unwrap();
+    assert!((got - want).abs() < 1e-6 * want, "{got} {want}");
+    // A neighbour of amplitude 60 whose ridge lies 7 px to one side, its
+    // flank inside the cut (1.6 % of the ridge's light there): within 5 %.
+    // Closer it is not: at 6 px (10.6 % inside) the flank lifts the fitted
+    // constant and the light reads 20 % low.
+    let beside = literal_cut(|x| 10.0 + g(x, 40.0, 0.0, 1.2) + g(x, 60.0, 7.0, 1.2));
+    let got = streak_light::cut_light(&beside).unwrap();
+    assert!((got - want).abs() < 0.05 * want, "{got} {want}");
+    // A ridge 2 px off the line is another streak's, and a flat cut has
+    // none: no light.
+    assert_eq!(
+        streak_light::cut_light(&literal_cut(|x| 10.0 + g(x, 40.0, 2.0, 1.2))),
+        None
+    );
+    assert_eq!(streak_light::cut_light(&literal_cut(|_| 10.0)), None);
 }
 
 #[test]
@@ -697,7 +720,7 @@ fn pooled_variance_of_a_literal_pool() {
 #[test]
 fn the_ratio_correction_undoes_the_inflation_of_few_lines() {
     // 21 bins of equal flow (light 10, brightness 1 everywhere): the middle
-    // bins hold 3 isolated lines each, the three at each edge 2 each, all
+    // bins hold 3 lines each, the three at each edge 2 each, all
     // of brightness 1 ± 0.5 (normal), as a few exposures give. Over 4000 draws the plain light / B̂
     // inflates the edges' mean share (E[1 / B̂] > 1 / E[B̂], B̂ noisier where
     // the one-sided pool has few lines: +2.0 % here); the corrected shares
