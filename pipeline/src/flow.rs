@@ -66,7 +66,8 @@ pub struct FlowBin {
     /// estimator, [`streak_light`]): as `light`, with a low quantile of each
     /// sector for the background; summed over the exposures.
     pub streak_light: f64,
-    /// The bin's lines with a brightness, and their mean brightness (the
+    /// The bin's lines with a brightness (at most
+    /// [`streak_light::MAX_OVERLAP`] others in their strip), and their mean brightness (the
     /// light of the ridge fitted across the line × v_h,
     /// [`streak_light::cut_light`]; `None` without one).
     pub bright_lines: usize,

@@ -9,7 +9,7 @@
 //! light per unit length falls as 1 / v, which the `v · cos α` weight
 //! undoes only for the speed). So each bin's light is divided by the
 //! brightness of one streak there, measured on the lines of the same
-//! exposures: the light of a Gaussian ridge fitted across the line
+//! exposures with at most [`MAX_OVERLAP`] neighbours in their strip: the light of a Gaussian ridge fitted across the line
 //! ([`cut_light`]), times its horizontal speed (the light estimator's
 //! weight), its median over the line's steps through the ring. A bin's
 //! lines are few and their brightness broad, so the brightness of a bin is
@@ -94,6 +94,15 @@ const MAX_CENTRE_OFFSET_PX: f64 = 1.5;
 /// The ridge fit's start width, pixels (the rendered KCl streaks' σ is
 /// about 1.05 px, the flat disc's spheres' 1.65).
 const START_SIGMA_PX: f64 = 1.0;
+/// A line gives a brightness when at most this many other lines share its
+/// strip. Why one: the isolated lines alone are too few in the crowded
+/// bins (at the paper's density about a third of the lines), and the lines
+/// in a crowd more often carry a coincident streak's light; with one
+/// neighbour allowed the paper's field case gave, over eight disjoint sets
+/// of 8 exposures, 4.82 / 3.98 / 4.35 points on three cases against every
+/// line's 5.41 / 4.03 / 4.72, and at 128 exposures 1.73 / 1.08 / 1.10
+/// against 1.47 / 1.98 / 1.71 (docs/model.md §16).
+pub const MAX_OVERLAP: usize = 1;
 /// Fewest steps, and shortest line, for a brightness.
 const MIN_STEPS: usize = 5;
 const MIN_LENGTH_PX: f64 = 20.0;
@@ -186,14 +195,14 @@ pub(super) fn line_brightness(
     Some(*m * t.v_r.hypot(t.v_t))
 }
 
-/// Per bin, the brightness of each line that has one, ascending. Every
-/// line, not only the isolated ones (no other line in its strip): the
-/// crowded bins hold few isolated lines (at the paper's density about a
-/// third of the lines), so theirs was the noisiest brightness, and with the
-/// fitted cut a crowded line's no longer reads its neighbours' flanks as
-/// its baseline. Isolated lines alone, with the fit, did worse on the
-/// paper's field case (64 exposures: 2.78 against 2.19 points; docs/model.md
-/// §16).
+/// Per bin, the brightness of each line that has one and shares its strip
+/// with at most [`MAX_OVERLAP`] others, ascending. Not only the isolated
+/// lines (no other line in the strip): the crowded bins hold few of them,
+/// so theirs was the noisiest brightness, and with the fitted cut a
+/// crowded line's no longer reads its neighbours' flanks as its baseline.
+/// Isolated lines alone, with the fit, did worse on the paper's field case
+/// at 8 and 64 exposures (64: 2.78 against 2.31 points), every line worse
+/// at 128 on two cases of three (docs/model.md §16).
 pub(super) fn bin_brightness(
     image: &GrayImage,
     rig: &Rig,
@@ -207,7 +216,11 @@ pub(super) fn bin_brightness(
     // bin's values are sorted after: the same whatever the threads).
     let each: Vec<Option<f64>> = trajectories
         .par_iter()
-        .map(|t| line_brightness(image, rig, frame, t))
+        .map(|t| {
+            (t.overlap <= MAX_OVERLAP)
+                .then(|| line_brightness(image, rig, frame, t))
+                .flatten()
+        })
         .collect();
     for (t, b) in trajectories.iter().zip(each) {
         if let Some(b) = b {

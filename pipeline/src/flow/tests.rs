@@ -530,6 +530,14 @@ fn streak_light_counts_granules_whatever_their_brightness() {
     );
     // Each line is seen, with the brightness its lighting gives.
     assert_eq!(flow.bins.iter().map(|b| b.bright_lines).sum::<usize>(), 8);
+    // A line sharing its strip with more than MAX_OVERLAP others gives
+    // none: the coincident lines marked so leave the isolated six.
+    let mut crowded = lines.clone();
+    for t in crowded.iter_mut().filter(|t| t.overlap == 1) {
+        t.overlap = streak_light::MAX_OVERLAP + 1;
+    }
+    let few = angular_flow(&img, None, &rig, &crowded, 5.0).unwrap();
+    assert_eq!(few.bins.iter().map(|b| b.bright_lines).sum::<usize>(), 6);
     let bright = |bin: usize| flow.bins[bin].line_brightness.unwrap();
     assert!(
         (bright(42) / bright(18) - 3.0).abs() < 0.1,
