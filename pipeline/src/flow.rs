@@ -67,8 +67,8 @@ pub struct FlowBin {
     /// sector for the background; summed over the exposures.
     pub streak_light: f64,
     /// The bin's lines with a brightness (at most
-    /// [`streak_light::MAX_OVERLAP`] others in their strip), and their mean brightness (the
-    /// light of the ridge fitted across the line × v_h,
+    /// [`streak_light::MAX_OVERLAP`] others in their strip), and their mean
+    /// brightness (the light of the ridge fitted across the line × v_h,
     /// [`streak_light::cut_light`]; `None` without one).
     pub bright_lines: usize,
     pub line_brightness: Option<f64>,
@@ -413,9 +413,9 @@ pub fn angular_flow(
     let cover = coverage(rig, &frame, &shapes, bin_deg);
     let [light, streak] = binned.kept(&cover);
     let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg, noise);
-    let isolated = streak_light::bin_brightness(image, rig, &frame, trajectories, bin_deg);
+    let brightness = streak_light::bin_brightness(image, rig, &frame, trajectories, bin_deg);
     let mut table = FlowTable::from_light(bin_deg, [light, cover], crossed, trajectories);
-    for ((bin, s), values) in table.bins.iter_mut().zip(streak).zip(isolated) {
+    for ((bin, s), values) in table.bins.iter_mut().zip(streak).zip(brightness) {
         bin.streak_light = s;
         bin.set_brightness(values);
     }
@@ -898,7 +898,7 @@ impl FlowTable {
         // columns isolated_*: its lines were the isolated ones only, their
         // brightness an integral above the local baseline (README, Changes
         // to the formats). It is read as it is.
-        let (streak_col, iso_col, bright_col, values_col) = (
+        let (streak_col, lines_col, bright_col, values_col) = (
             col("streak_light"),
             col("bright_lines").or(col("isolated_lines")),
             col("line_brightness").or(col("isolated_brightness")),
@@ -918,7 +918,7 @@ impl FlowTable {
                     num(i).map(Some)
                 }
             };
-            let bright_lines = iso_col
+            let bright_lines = lines_col
                 .map(|i| f[i].parse().map_err(|_| bad(k + 2, f[i])))
                 .transpose()?
                 .unwrap_or(0);

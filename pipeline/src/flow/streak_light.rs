@@ -9,13 +9,13 @@
 //! light per unit length falls as 1 / v, which the `v · cos α` weight
 //! undoes only for the speed). So each bin's light is divided by the
 //! brightness of one streak there, measured on the lines of the same
-//! exposures with at most [`MAX_OVERLAP`] neighbours in their strip: the light of a Gaussian ridge fitted across the line
-//! ([`cut_light`]), times its horizontal speed (the light estimator's
-//! weight), its median over the line's steps through the ring. A bin's
-//! lines are few and their brightness broad, so the brightness of a bin is
-//! read off a line fitted through the bins within [`POOL_BINS`] of it: each
-//! bin's lines give their mean with the brightest and the dimmest [`TRIM_SHARE`]
-//! left out ([`trimmed_mean`]), weighted by their count, and the fit is
+//! exposures with at most [`MAX_OVERLAP`] neighbours in their strip: the
+//! light of a Gaussian ridge fitted across the line ([`cut_light`]), times
+//! its horizontal speed (the light estimator's weight), its median over
+//! the line's steps through the ring. A bin's lines are few and their
+//! brightness broad, so the brightness of a bin is read off a line fitted
+//! through the bins within [`POOL_BINS`] of it: each bin's lines give
+//! their mean with the brightest and the dimmest [`TRIM_SHARE`] left out ([`trimmed_mean`]), weighted by their count, and the fit is
 //! taken at the bin itself ([`pooled_brightness`]).
 //!
 //! Why corrected: a share is the bin's light *over* its brightness, and
@@ -119,9 +119,9 @@ pub const CUT_HALF: usize = (PROFILE_HALF_PX / CROSS_STEP_PX) as usize;
 /// flanks, and the integral then read a fraction of the line's light or
 /// less than none (on the paper's field case, 64 exposures, the tenth
 /// percentile of the isolated lines' brightness was 0.15 of their median,
-/// against 0.41 with the fit, and 5 % were negative). A neighbour's flank inside
-/// the cut still biases the fit (low, by lifting the constant), as it
-/// biased the integral (high).
+/// against 0.41 with the fit, and 5 % were negative). A neighbour's flank
+/// inside the cut still biases the fit (low, by lifting the constant), as
+/// it biased the integral (high).
 pub fn cut_light(cut: &[f64]) -> Option<f64> {
     let c = CUT_HALF as f64;
     let f = crate::stages::profile::fit_ridge_unit(-c, cut, 0.0, START_SIGMA_PX / CROSS_STEP_PX)?;
@@ -211,22 +211,18 @@ pub(super) fn bin_brightness(
     bin_deg: f64,
 ) -> Vec<Vec<f64>> {
     let n = bin_count(bin_deg);
-    let mut out = vec![Vec::new(); n];
+    let bin_of =
+        |t: &Trajectory| ((t.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize).min(n - 1);
     // The lines' fits in parallel, gathered in the lines' order (each
     // bin's values are sorted after: the same whatever the threads).
-    let each: Vec<Option<f64>> = trajectories
+    let each: Vec<(usize, f64)> = trajectories
         .par_iter()
-        .map(|t| {
-            (t.overlap <= MAX_OVERLAP)
-                .then(|| line_brightness(image, rig, frame, t))
-                .flatten()
-        })
+        .filter(|t| t.overlap <= MAX_OVERLAP)
+        .filter_map(|t| Some((bin_of(t), line_brightness(image, rig, frame, t)?)))
         .collect();
-    for (t, b) in trajectories.iter().zip(each) {
-        if let Some(b) = b {
-            let bin = ((t.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize).min(n - 1);
-            out[bin].push(b);
-        }
+    let mut out = vec![Vec::new(); n];
+    for (bin, b) in each {
+        out[bin].push(b);
     }
     for v in &mut out {
         v.sort_by(f64::total_cmp);
