@@ -104,6 +104,15 @@ fn bin_count(bin_deg: f64) -> usize {
     (360.0 / bin_deg).round() as usize
 }
 
+/// The bin of `n` of `bin_deg` that a world angle falls in, degrees taken
+/// round the circle (a line's vane angle, a pixel's, a circle's sample):
+/// one rule for every estimator, so that a line and the light it leaves
+/// are never counted in neighbouring bins. The last bin takes what
+/// rounding puts past 360°.
+pub fn bin_of_deg(angle_deg: f64, bin_deg: f64, n: usize) -> usize {
+    ((angle_deg.rem_euclid(360.0) / bin_deg) as usize).min(n - 1)
+}
+
 /// The measured means per bin, the gaps filled from the nearest bins with
 /// lines on either side (around the circle; all bins equal to the overall
 /// mean with fewer than two such bins).
@@ -111,7 +120,7 @@ fn shapes(trajectories: &[Trajectory], bin_deg: f64) -> Option<Vec<BinShape>> {
     let n = bin_count(bin_deg);
     let mut sums = vec![(0.0, 0.0, 0usize); n];
     for t in trajectories {
-        let b = ((t.theta_vane_deg / bin_deg) as usize).min(n - 1);
+        let b = bin_of_deg(t.theta_vane_deg, bin_deg, n);
         sums[b].0 += t.theta_out_im_deg.to_radians();
         sums[b].1 += t.v_r.hypot(t.v_t);
         sums[b].2 += 1;
@@ -560,13 +569,8 @@ impl BinnedLight {
         let n = shapes.len();
         let r_v = rig.vane_radius_px();
         let sense = frame.sense;
-        let bin_of_frame = |theta_frame: f64| {
-            let world = sense
-                .mirror_angle(theta_frame)
-                .to_degrees()
-                .rem_euclid(360.0);
-            ((world / bin_deg) as usize).min(n - 1)
-        };
+        let bin_of_frame =
+            |theta_frame: f64| bin_of_deg(sense.mirror_angle(theta_frame).to_degrees(), bin_deg, n);
         let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
         let mean_sc = mean_th_o.sin_cos();
         let sc: Vec<(f64, f64)> = shapes.iter().map(|s| s.theta_out_im.sin_cos()).collect();
@@ -659,7 +663,7 @@ impl FlowTable {
                 let hi = if b + 1 == n { 360.0 } else { lo + bin_deg };
                 let sel: Vec<&Trajectory> = trajectories
                     .iter()
-                    .filter(|t| ((t.theta_vane_deg / bin_deg) as usize).min(n - 1) == b)
+                    .filter(|t| bin_of_deg(t.theta_vane_deg, bin_deg, n) == b)
                     .collect();
                 let mean = |f: fn(&Trajectory) -> f64| {
                     model::stats::mean(&sel.iter().map(|t| f(t)).collect::<Vec<_>>())
@@ -995,7 +999,7 @@ pub fn count_shares(trajectories: &[Trajectory], bin_deg: f64) -> Vec<f64> {
     let n = bin_count(bin_deg);
     let mut c = vec![0.0; n];
     for t in trajectories {
-        c[((t.theta_vane_deg / bin_deg) as usize).min(n - 1)] += 1.0;
+        c[bin_of_deg(t.theta_vane_deg, bin_deg, n)] += 1.0;
     }
     shares_of(c)
 }

@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use model::field::Disc;
 use model::rig::Rig;
 use nalgebra::Point2;
-use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow, shares_of};
+use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow, bin_of_deg, shares_of};
 use pipeline::{GrayImage, Trajectory};
 use sim::field::{GROUND_STEP_S, Throw, outlet_states, throw};
 use sim::scenario::Scenario;
@@ -300,8 +300,7 @@ pub fn ring_shares(weights: &[(f64, f64)], bin_deg: f64) -> Vec<FlowShare> {
     let n = (360.0 / bin_deg).round() as usize;
     let mut w = vec![0.0; n];
     for &(theta, x) in weights {
-        let i = (theta.rem_euclid(360.0) / bin_deg) as usize;
-        w[i.min(n - 1)] += x;
+        w[bin_of_deg(theta, bin_deg, n)] += x;
     }
     shares_of(w)
         .into_iter()

@@ -175,7 +175,7 @@ fn circle(image: &GrayImage, g: &Geometry, r: f64) -> Vec<Tally> {
     let values: Vec<Option<(usize, f64)>> = (0..steps)
         .map(|k| {
             let world = k as f64 / steps as f64 * 360.0;
-            let b = ((world / g.bin_deg) as usize).min(n - 1);
+            let b = super::bin_of_deg(world, g.bin_deg, n);
             let th_o = g.theta_out_im[b];
             if th_o.is_nan() {
                 return None;

@@ -211,8 +211,7 @@ pub(super) fn bin_brightness(
     bin_deg: f64,
 ) -> Vec<Vec<f64>> {
     let n = bin_count(bin_deg);
-    let bin_of =
-        |t: &Trajectory| ((t.theta_vane_deg.rem_euclid(360.0) / bin_deg) as usize).min(n - 1);
+    let bin_of = |t: &Trajectory| super::bin_of_deg(t.theta_vane_deg, bin_deg, n);
     // The lines' fits in parallel, gathered in the lines' order (each
     // bin's values are sorted after: the same whatever the threads).
     let each: Vec<(usize, f64)> = trajectories

@@ -777,3 +777,21 @@ fn the_ratio_correction_undoes_the_inflation_of_few_lines() {
         "corrected {corrected}, plain {plain}"
     );
 }
+
+/// Every estimator bins an angle by one rule: round the circle, the bin's
+/// lower edge inclusive, what rounding puts past 360° in the last bin.
+#[test]
+fn an_angle_falls_in_one_bin_round_the_circle() {
+    assert_eq!(bin_of_deg(0.0, 5.0, 72), 0);
+    assert_eq!(bin_of_deg(4.999, 5.0, 72), 0);
+    assert_eq!(bin_of_deg(5.0, 5.0, 72), 1);
+    assert_eq!(bin_of_deg(359.999, 5.0, 72), 71);
+    assert_eq!(bin_of_deg(360.0, 5.0, 72), 0);
+    assert_eq!(bin_of_deg(-0.5, 5.0, 72), 71);
+    assert_eq!(bin_of_deg(725.0, 5.0, 72), 1);
+    // A line at 362.5° (written by hand, or a wrapped angle) is counted
+    // where its light is: the count of lines and the brightness agree.
+    let lines = [trajectory(362.5, 30.0, 20.0), trajectory(2.5, 30.0, 20.0)];
+    let shares = count_shares(&lines, 5.0);
+    assert_eq!(shares[0], 1.0);
+}
