@@ -100,7 +100,9 @@ struct BinShape {
     v_h: f64,
 }
 
-fn bin_count(bin_deg: f64) -> usize {
+/// The number of `bin_deg` bins round the circle (the tables' bins, which
+/// [`bin_of_deg`] indexes).
+pub fn bin_count(bin_deg: f64) -> usize {
     (360.0 / bin_deg).round() as usize
 }
 

@@ -34,7 +34,9 @@ use serde::{Deserialize, Serialize};
 use model::field::Disc;
 use model::rig::Rig;
 use nalgebra::Point2;
-use pipeline::flow::{DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow, bin_of_deg, shares_of};
+use pipeline::flow::{
+    DEFAULT_FLOW_BIN_DEG, FlowTable, angular_flow, bin_count, bin_of_deg, shares_of,
+};
 use pipeline::{GrayImage, Trajectory};
 use sim::field::{GROUND_STEP_S, Throw, outlet_states, throw};
 use sim::scenario::Scenario;
@@ -297,7 +299,7 @@ pub fn ring_share(
 /// Bins of `bin_deg` around the circle, each with its share of the
 /// weights of `(vane angle in degrees, weight)` pairs.
 pub fn ring_shares(weights: &[(f64, f64)], bin_deg: f64) -> Vec<FlowShare> {
-    let n = (360.0 / bin_deg).round() as usize;
+    let n = bin_count(bin_deg);
     let mut w = vec![0.0; n];
     for &(theta, x) in weights {
         w[bin_of_deg(theta, bin_deg, n)] += x;

@@ -15,8 +15,9 @@
 //! the line's steps through the ring. A bin's lines are few and their
 //! brightness broad, so the brightness of a bin is read off a line fitted
 //! through the bins within [`POOL_BINS`] of it: each bin's lines give
-//! their mean with the brightest and the dimmest [`TRIM_SHARE`] left out ([`trimmed_mean`]), weighted by their count, and the fit is
-//! taken at the bin itself ([`pooled_brightness`]).
+//! their mean with the brightest and the dimmest [`TRIM_SHARE`] left out
+//! ([`trimmed_mean`]), weighted by their count, and the fit is taken at
+//! the bin itself ([`pooled_brightness`]).
 //!
 //! Why corrected: a share is the bin's light *over* its brightness, and
 //! the mean of 1 / B̂ for a noisy estimate B̂ of B is not 1 / B but about

@@ -789,8 +789,9 @@ fn an_angle_falls_in_one_bin_round_the_circle() {
     assert_eq!(bin_of_deg(360.0, 5.0, 72), 0);
     assert_eq!(bin_of_deg(-0.5, 5.0, 72), 71);
     assert_eq!(bin_of_deg(725.0, 5.0, 72), 1);
-    // A line at 362.5° (written by hand, or a wrapped angle) is counted
-    // where its light is: the count of lines and the brightness agree.
+    // A line at 362.5° (written by hand, or a wrapped angle) is counted in
+    // the first bin, where the pixels' mapping puts its light, not in the
+    // last.
     let lines = [trajectory(362.5, 30.0, 20.0), trajectory(2.5, 30.0, 20.0)];
     let shares = count_shares(&lines, 5.0);
     assert_eq!(shares[0], 1.0);
