@@ -165,13 +165,29 @@ pub fn deviation_pool_bins(lines: usize, bins: usize) -> usize {
 /// The weighted outlet states of the measured flow: each bin's mass share
 /// is carried, equally, by the lines of the bins within
 /// [`deviation_pool_bins`] of it (by angle too, so that a table that does
-/// not go round the circle does not wrap), each line's velocity kept as its deviation from its
-/// own bin's mean on top of this bin's mean trend across the bin (linear
-/// between the bins' means, a bin's mean at its centre), and each line
-/// spread evenly over `K` sub-angles of the bin (`K` from
-/// [`MAX_SUB_ANGLES`] down to 1 as the pooled lines grow past
-/// [`MAX_STATES`]). A bin with flow and no line of its own takes the trend
-/// of its neighbours alone.
+/// not go round the circle does not wrap). Each line keeps its place and
+/// its scatter:
+/// - its place: its quantile in its own bin's flow ([`BinDensity`]), put
+///   at the same quantile of this bin's flow and spread over `K` sub-angles
+///   across its own slot there, the bin's width over its own bin's count
+///   of lines (`K` from [`MAX_SUB_ANGLES`] down to 1 as the pooled lines
+///   grow past [`MAX_STATES`]; reflected at the bin's edges);
+/// - its scatter: its velocity less the trend at its own angle in its own
+///   bin, added to the trend at its new angle in this bin (the trend:
+///   linear between the bins' means, a bin's mean at its centre).
+///
+/// A bin with flow and no line of its own takes the trend of its
+/// neighbours alone.
+///
+/// So where a bin's own lines alone carry it at one sub-angle each (past
+/// [`MAX_STATES`] lines), each is flown as measured, at its own angle with
+/// its own velocity. Before, every line was spread evenly across its bin
+/// and kept its deviation from the bin's mean: that flattens the flow
+/// inside each bin (wrong at the fan's edges, where it changes by a factor
+/// of ten across one) and severs a line's angle from its velocity, and it
+/// made every prediction too even: from the true outlet states it moved
+/// the CV by −0.3 to −0.6 points at 14–36 m, and the floor of 1 024
+/// exposures from 0.30 to 0.66 points (docs/model.md §16).
 ///
 /// Why pool the deviations: a bin of one exposure holds a handful of
 /// lines, too few to sample the scatter that widens its landings; the
@@ -186,11 +202,8 @@ pub fn deviation_pool_bins(lines: usize, bins: usize) -> usize {
 ///
 /// Why the lines themselves: their scatter in speed *and direction*
 /// against vane angle is what widens each bin's landings, and a bin's mean
-/// with a speed spread alone (the model before) narrows it. Flying each
-/// line at its own vane angle makes the pattern a sum of spikes; the
-/// sub-angles and the trend keep what the lines measure and spread their
-/// sampling noise evenly. Returns the states and the share no line could
-/// carry.
+/// with a speed spread alone (the model before) narrows it. Returns the
+/// states and the share no line could carry.
 pub fn smooth_outlets(
     lines: &[MeasuredOutlet],
     bins: &[FlowShare],
@@ -199,6 +212,7 @@ pub fn smooth_outlets(
 ) -> (Vec<OutletState>, f64) {
     let by_bin = lines_by_bin(lines, bins);
     let means = bin_stats(&by_bin, bins);
+    let densities: Vec<BinDensity> = (0..bins.len()).map(|i| BinDensity::of(bins, i)).collect();
     let n = bins.len();
     let pool = deviation_pool_bins(lines.len(), n);
     let k_sub = MAX_STATES
@@ -229,38 +243,108 @@ pub fn smooth_outlets(
             }
             continue;
         };
-        // The pool's lines, each with its own bin's mean (a bin in the
-        // pool without lines has neither). Around the circle only where the
-        // table goes round it: a neighbour by index is one by angle.
+        // The pool's bins with lines (a neighbour by index is one by angle
+        // only where the table goes round the circle).
         let reach = pool as f64 * width + 1e-9 * width;
-        let pooled: Vec<(&MeasuredOutlet, OutletVelocity)> = (0..=2 * pool)
+        let pooled: Vec<usize> = (0..=2 * pool)
             .map(|d| (i + n + d - pool) % n)
-            .filter_map(|j| means[j].map(|m| (j, m)))
-            .filter(|&(_, (c, _))| signed_deg(c - centre).abs() <= reach)
-            .flat_map(|(j, (_, m))| by_bin[j].iter().map(move |&l| (l, m)))
+            .filter(|&j| means[j].is_some_and(|(c, _)| signed_deg(c - centre).abs() <= reach))
             .collect();
-        let w = b.mass_share / (pooled.len() * k_sub) as f64;
-        for (j, (l, own_mean)) in pooled.iter().enumerate() {
-            // Each line's sub-angles start at its own phase (the golden
-            // ratio's), so the bin's lines fill it evenly.
-            let phase = (j as f64 * 0.618_033_988_749_895).fract();
-            for k in 0..k_sub {
-                let theta = b.theta_vane_lo_deg + (k as f64 + phase) * width / k_sub as f64;
-                let trend = velocity_at(&means, i, theta).unwrap_or(mean);
-                let velocity = OutletVelocity {
-                    v_r: l.velocity.v_r - own_mean.v_r + trend.v_r,
-                    v_t: l.velocity.v_t - own_mean.v_t + trend.v_t,
-                    v_k: l.velocity.v_k - own_mean.v_k + trend.v_k,
-                };
-                let m = MeasuredOutlet {
-                    theta_vane_deg: theta,
-                    velocity,
-                };
-                states.push(outlet_state(&m, vane_radius_m, sense, w));
+        let count: usize = pooled.iter().map(|&j| by_bin[j].len()).sum();
+        let w = b.mass_share / (count * k_sub) as f64;
+        for &j in &pooled {
+            let own = &bins[j];
+            let own_width = own.theta_vane_hi_deg - own.theta_vane_lo_deg;
+            let slot = 1.0 / by_bin[j].len() as f64;
+            for l in &by_bin[j] {
+                let u = ((l.theta_vane_deg - own.theta_vane_lo_deg) / own_width).clamp(0.0, 1.0);
+                let q = densities[j].cdf(u);
+                let own_trend = velocity_at(&means, j, l.theta_vane_deg).unwrap_or(mean);
+                for k in 0..k_sub {
+                    let qk = reflect_unit(q + ((k as f64 + 0.5) / k_sub as f64 - 0.5) * slot);
+                    let theta = b.theta_vane_lo_deg + densities[i].quantile(qk) * width;
+                    let trend = velocity_at(&means, i, theta).unwrap_or(mean);
+                    let velocity = OutletVelocity {
+                        v_r: l.velocity.v_r - own_trend.v_r + trend.v_r,
+                        v_t: l.velocity.v_t - own_trend.v_t + trend.v_t,
+                        v_k: l.velocity.v_k - own_trend.v_k + trend.v_k,
+                    };
+                    let m = MeasuredOutlet {
+                        theta_vane_deg: theta,
+                        velocity,
+                    };
+                    states.push(outlet_state(&m, vane_radius_m, sense, w));
+                }
             }
         }
     }
     (states, unplaced)
+}
+
+/// The flow inside one bin, as [`smooth_outlets`] places its lines: a
+/// density linear across the bin's relative position `u` ∈ [0, 1], from
+/// the mean of its share and its lower neighbour's at `u = 0` to the mean
+/// of its share and its upper neighbour's at `u = 1` (a neighbour by angle:
+/// none past the table's ends), so that it follows the fan's steep edges
+/// and is flat where the flow is. Uniform where both ends are 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BinDensity {
+    /// Density at `u = 0` and at `u = 1` (any common unit).
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl BinDensity {
+    /// Bin `i`'s density in `bins`.
+    pub fn of(bins: &[FlowShare], i: usize) -> BinDensity {
+        let b = &bins[i];
+        let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
+        let n = bins.len() as isize;
+        let share_at = |d: isize| {
+            let o = &bins[(i as isize + d).rem_euclid(n) as usize];
+            let gap = signed_deg(o.theta_vane_lo_deg - b.theta_vane_lo_deg) * d as f64;
+            // Only the next bin by angle, on that side.
+            if n > 1 && (gap - width).abs() < 1e-6 * width {
+                o.mass_share
+            } else {
+                0.0
+            }
+        };
+        BinDensity {
+            lo: 0.5 * (share_at(-1) + b.mass_share),
+            hi: 0.5 * (share_at(1) + b.mass_share),
+        }
+    }
+
+    /// The share of the bin's flow below `u`.
+    pub fn cdf(&self, u: f64) -> f64 {
+        let (a, b) = (self.lo, self.hi);
+        if a + b <= 0.0 {
+            return u;
+        }
+        (a * u + 0.5 * (b - a) * u * u) / (0.5 * (a + b))
+    }
+
+    /// The position below which a share `q` of the bin's flow lies: the
+    /// inverse of [`BinDensity::cdf`], the root of `(b − a)/2 u² + a u −
+    /// q (a + b)/2` written so that it stays exact as `a → b`.
+    pub fn quantile(&self, q: f64) -> f64 {
+        let (a, b) = (self.lo, self.hi);
+        if a + b <= 0.0 {
+            return q;
+        }
+        let s = q * (a + b);
+        if s <= 0.0 {
+            return 0.0;
+        }
+        s / (a + (a * a + (b - a) * s).max(0.0).sqrt())
+    }
+}
+
+/// `x` folded into [0, 1] by reflection at its ends.
+fn reflect_unit(x: f64) -> f64 {
+    let y = x.rem_euclid(2.0);
+    if y > 1.0 { 2.0 - y } else { y }
 }
 
 /// Sub-angles of a bin with flow and no line in [`smooth_outlets`].
@@ -641,11 +725,12 @@ mod tests {
     fn a_bin_borrows_its_neighbours_deviations() {
         // Five 5° bins, the flow all in the middle one [10, 15). Its pool
         // (DEVIATION_POOL_BINS = 2) holds the lines of bins 1–3: speeds 8
-        // and 12 (mean 10), 20 (mean 20), 30, 31, 32 (mean 31), all radial.
-        // Each of the six carries a sixth of the share and keeps its
-        // deviation from its own bin's mean (−2, +2, 0, −1, 0, +1) on top
-        // of the middle bin's trend: 20 at its centre 12.5°, linear to 10
-        // at 7.5° and to 31 at 17.5°.
+        // and 12 at 6° and 9°, 20 at 12°, 30, 31, 32 at 16°, 17°, 19°, all
+        // radial. The trend: each bin's mean at its centre (10 at 7.5°, 20
+        // at 12.5°, 31 at 17.5°), linear between, flat past the last bin
+        // with lines. Each line keeps its deviation from the trend at its
+        // own angle in its own bin: 8 − 10, 12 − 13, 20 − 19, 30 − 27.7,
+        // 31 − 29.9, 32 − 31.
         assert_eq!(deviation_pool_bins(6, 5), 2);
         let line = |t: f64, v_r: f64| MeasuredOutlet {
             theta_vane_deg: t,
@@ -680,26 +765,68 @@ mod tests {
                 20.0 + 2.2 * (t - 12.5)
             }
         };
+        // Places: the flow inside bin 1 rises as u² (0 at 5°, half the
+        // middle's at 10°), inside bin 3 falls as 2u − u², inside bin 2 is
+        // flat. The quantiles: 6° → 0.04, 9° → 0.64, 12° → 0.4, 16° → 0.36,
+        // 17° → 0.64, 19° → 0.96, each the same quantile of [10, 15),
+        // spread ±0.4 of its slot (1 / 2, 1 / 1, 1 / 3 of the bin for bins
+        // 1, 2, 3) in five steps and reflected at 10° and 15°.
+        let third = 1.0 / 3.0;
+        let want: [([f64; 5], f64); 6] = [
+            ([10.8, 10.3, 10.2, 10.7, 11.2], -2.0),
+            ([12.2, 12.7, 13.2, 13.7, 14.2], -1.0),
+            ([10.0, 11.0, 12.0, 13.0, 14.0], 1.0),
+            (
+                [
+                    11.8 - 2.0 * third,
+                    11.8 - third,
+                    11.8,
+                    11.8 + third,
+                    11.8 + 2.0 * third,
+                ],
+                2.3,
+            ),
+            (
+                [
+                    13.2 - 2.0 * third,
+                    13.2 - third,
+                    13.2,
+                    13.2 + third,
+                    13.2 + 2.0 * third,
+                ],
+                1.1,
+            ),
+            (
+                [
+                    14.8 - 2.0 * third,
+                    14.8 - third,
+                    14.8,
+                    15.2 - third,
+                    15.2 - 2.0 * third,
+                ],
+                1.0,
+            ),
+        ];
         // Pool order: bin by bin, each bin's lines in input order.
-        let deviations = [-2.0, 2.0, 0.0, -1.0, 0.0, 1.0];
-        for (chunk, want) in states.chunks(k).zip(deviations) {
-            for s in chunk {
+        for (chunk, (angles, deviation)) in states.chunks(k).zip(want) {
+            for (s, t_want) in chunk.iter().zip(angles) {
                 let t = s.point_m.y.atan2(s.point_m.x).to_degrees();
-                assert!((10.0..15.0).contains(&t), "{t}");
+                assert!((t - t_want).abs() < 1e-9, "{t} vs {t_want}");
                 let speed = s.velocity_m_s.dot(&s.point_m.coords);
-                assert!((speed - trend(t) - want).abs() < 1e-9, "{t}: {speed}");
+                assert!((speed - trend(t) - deviation).abs() < 1e-9, "{t}: {speed}");
                 assert!((s.weight - 1.0 / (6 * k) as f64).abs() < 1e-15);
             }
         }
     }
 
     #[test]
-    fn the_model_spreads_each_line_over_its_bins_angles() {
+    fn the_model_spreads_each_line_over_its_slot() {
         // One bin [10, 15) holding three lines of horizontal speeds 9, 10
-        // and 11 m/s along the radius. Each carries a third of the bin's
-        // share, keeps its own velocity (one bin: the trend is its mean, so
-        // the deviation is the whole of it), and is spread over
-        // MAX_SUB_ANGLES angles 1° apart from lo + its golden-ratio phase.
+        // and 11 m/s along the radius, at 11°, 12° and 14°. Each carries a
+        // third of the bin's share, keeps its own velocity (one bin: the
+        // trend is its mean, flat), and is spread over MAX_SUB_ANGLES
+        // angles across its slot (the bin's width over its 3 lines) centred
+        // on its own angle: the flow of a lone bin is flat.
         let line = |t: f64, v_r: f64| MeasuredOutlet {
             theta_vane_deg: t,
             velocity: OutletVelocity {
@@ -719,10 +846,14 @@ mod tests {
         assert_eq!((states.len(), unplaced), (3 * k, 0.0));
         let total: f64 = states.iter().map(|s| s.weight).sum();
         assert!((total - 0.8).abs() < 1e-12);
-        for (j, (chunk, speed)) in states.chunks(k).zip([9.0, 10.0, 11.0]).enumerate() {
-            let phase = [0.0, 0.618_033_988_749_895, 0.236_067_977_499_79][j];
-            for (i, s) in chunk.iter().enumerate() {
-                let th = (10.0 + (i as f64 + phase) * 5.0 / k as f64).to_radians();
+        let offsets = [-2.0 / 3.0, -1.0 / 3.0, 0.0, 1.0 / 3.0, 2.0 / 3.0];
+        for (chunk, (own, speed)) in
+            states
+                .chunks(k)
+                .zip([(11.0_f64, 9.0), (12.0, 10.0), (14.0, 11.0)])
+        {
+            for (s, d) in chunk.iter().zip(offsets) {
+                let th = (own + d).to_radians();
                 assert!((s.point_m - Point3::new(th.cos(), th.sin(), 0.0)).norm() < 1e-9);
                 // Radial at its own angle: v_r along the point's direction.
                 assert!((s.velocity_m_s - s.point_m.coords * speed).norm() < 1e-9);
@@ -759,5 +890,93 @@ mod tests {
                 s.velocity_m_s.norm()
             );
         }
+    }
+
+    #[test]
+    fn past_the_state_budget_each_line_is_flown_as_measured() {
+        // 12 000 lines, 4 000 in each of three 5° bins of unequal shares (so
+        // the flow inside the bins is not flat): the pool narrows to
+        // nothing and each line takes one sub-angle, its own, with its own
+        // velocity and its bin's share over its bin's lines.
+        let shares = [0.2, 0.5, 0.3];
+        let bins: Vec<FlowShare> = (0..3)
+            .map(|b| FlowShare {
+                theta_vane_lo_deg: 5.0 * b as f64,
+                theta_vane_hi_deg: 5.0 * (b + 1) as f64,
+                mass_share: shares[b],
+            })
+            .collect();
+        let per_bin = 4_000;
+        let lines: Vec<MeasuredOutlet> = (0..3 * per_bin)
+            .map(|m| {
+                let (b, r) = (m / per_bin, m % per_bin);
+                MeasuredOutlet {
+                    // Uneven inside the bin, as measured lines are.
+                    theta_vane_deg: 5.0 * b as f64
+                        + 5.0 * ((r as f64 + 0.5) / per_bin as f64).powi(2),
+                    velocity: OutletVelocity {
+                        v_r: 10.0 + (m as f64).sin(),
+                        v_t: 30.0 + (0.7 * m as f64).cos(),
+                        v_k: 2.0 + 0.1 * (1.3 * m as f64).sin(),
+                    },
+                }
+            })
+            .collect();
+        assert_eq!(deviation_pool_bins(lines.len(), bins.len()), 0);
+        let (states, unplaced) = smooth_outlets(&lines, &bins, 0.4, Sense::Cw);
+        assert_eq!((states.len(), unplaced), (lines.len(), 0.0));
+        for (m, (s, l)) in states.iter().zip(&lines).enumerate() {
+            let want = outlet_state(l, 0.4, Sense::Cw, shares[m / per_bin] / per_bin as f64);
+            assert!((s.point_m - want.point_m).norm() < 1e-9, "{m}");
+            assert!((s.velocity_m_s - want.velocity_m_s).norm() < 1e-9, "{m}");
+            assert!((s.weight - want.weight).abs() < 1e-15, "{m}");
+        }
+    }
+
+    #[test]
+    fn a_bins_flow_is_linear_between_its_neighbours_means() {
+        let d = |lo: f64, hi: f64| BinDensity { lo, hi };
+        for q in [0.0, 0.1, 0.5, 0.9, 1.0] {
+            // Flat: the identity; zero: uniform too.
+            assert!((d(1.0, 1.0).quantile(q) - q).abs() < 1e-15);
+            assert!((d(0.0, 0.0).quantile(q) - q).abs() < 1e-15);
+            // Rising from 0: F(u) = u², falling to 0: F(u) = 2u − u².
+            assert!((d(0.0, 2.0).quantile(q) - q.sqrt()).abs() < 1e-12);
+            assert!((d(2.0, 0.0).quantile(q) - (1.0 - (1.0 - q).sqrt())).abs() < 1e-12);
+        }
+        // 1 → 3: F(u) = (u + u²) / 2.
+        assert!((d(1.0, 3.0).cdf(0.5) - 0.375).abs() < 1e-15);
+        assert!((d(1.0, 3.0).quantile(0.375) - 0.5).abs() < 1e-15);
+        assert!((d(1.0, 3.0).cdf(1.0) - 1.0).abs() < 1e-15);
+        // Nearly flat stays exact.
+        assert!((d(1.0, 1.0 + 1e-12).quantile(0.3) - 0.3).abs() < 1e-12);
+        // From a table: the ends are the means with the neighbours by angle;
+        // none past the table's ends or across a gap.
+        let table = |los: &[f64], shares: &[f64]| -> Vec<FlowShare> {
+            los.iter()
+                .zip(shares)
+                .map(|(&lo, &mass_share)| FlowShare {
+                    theta_vane_lo_deg: lo,
+                    theta_vane_hi_deg: lo + 5.0,
+                    mass_share,
+                })
+                .collect()
+        };
+        let t = table(&[0.0, 5.0, 10.0], &[0.1, 0.4, 0.2]);
+        assert_eq!(BinDensity::of(&t, 0), d(0.05, 0.25));
+        assert_eq!(BinDensity::of(&t, 1), d(0.25, 0.30000000000000004));
+        assert_eq!(BinDensity::of(&t, 2), d(0.30000000000000004, 0.1));
+        let gap = table(&[0.0, 10.0], &[0.2, 0.4]);
+        assert_eq!(BinDensity::of(&gap, 0), d(0.1, 0.1));
+        assert_eq!(BinDensity::of(&gap, 1), d(0.2, 0.2));
+        // Round the circle: bin 355° is bin 0°'s lower neighbour.
+        let mut round = table(
+            &(0..72).map(|k| 5.0 * k as f64).collect::<Vec<_>>(),
+            &[0.0; 72],
+        );
+        round[0].mass_share = 0.6;
+        round[71].mass_share = 0.2;
+        assert_eq!(BinDensity::of(&round, 0), d(0.4, 0.3));
+        assert_eq!(BinDensity::of(&round, 71), d(0.1, 0.4));
     }
 }
