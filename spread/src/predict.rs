@@ -211,74 +211,117 @@ pub fn smooth_outlets(
     sense: Sense,
 ) -> (Vec<OutletState>, f64) {
     let by_bin = lines_by_bin(lines, bins);
-    let means = bin_stats(&by_bin, bins);
-    let densities: Vec<BinDensity> = (0..bins.len()).map(|i| BinDensity::of(bins, i)).collect();
     let n = bins.len();
     let pool = deviation_pool_bins(lines.len(), n);
-    let k_sub = MAX_STATES
-        .div_ceil((lines.len() * (2 * pool + 1)).max(1))
-        .clamp(1, MAX_SUB_ANGLES);
+    let model = Placing {
+        bins,
+        means: bin_stats(&by_bin, bins),
+        densities: (0..n).map(|i| BinDensity::of(bins, i)).collect(),
+        by_bin,
+        k_sub: MAX_STATES
+            .div_ceil((lines.len() * (2 * pool + 1)).max(1))
+            .clamp(1, MAX_SUB_ANGLES),
+        vane_radius_m,
+        sense,
+    };
     let mut states = Vec::new();
     let mut unplaced = 0.0;
     for (i, b) in bins.iter().enumerate() {
         if b.mass_share <= 0.0 {
             continue;
         }
-        let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
-        let Some((centre, mean)) = means[i] else {
-            // No line: the neighbours' trend at SUB_ANGLES angles.
-            let w_sub = b.mass_share / SUB_ANGLES as f64;
-            for k in 0..SUB_ANGLES {
-                let theta = b.theta_vane_lo_deg + (k as f64 + 0.5) * width / SUB_ANGLES as f64;
-                match velocity_at(&means, i, theta) {
-                    Some(velocity) => {
-                        let m = MeasuredOutlet {
-                            theta_vane_deg: theta,
-                            velocity,
-                        };
-                        states.push(outlet_state(&m, vane_radius_m, sense, w_sub));
-                    }
-                    None => unplaced += w_sub,
-                }
-            }
+        let Some((centre, _)) = model.means[i] else {
+            unplaced += model.trend_alone(i, &mut states);
             continue;
         };
         // The pool's bins with lines (a neighbour by index is one by angle
         // only where the table goes round the circle).
+        let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
         let reach = pool as f64 * width + 1e-9 * width;
         let pooled: Vec<usize> = (0..=2 * pool)
             .map(|d| (i + n + d - pool) % n)
-            .filter(|&j| means[j].is_some_and(|(c, _)| signed_deg(c - centre).abs() <= reach))
+            .filter(|&j| model.means[j].is_some_and(|(c, _)| signed_deg(c - centre).abs() <= reach))
             .collect();
-        let count: usize = pooled.iter().map(|&j| by_bin[j].len()).sum();
-        let w = b.mass_share / (count * k_sub) as f64;
+        let count: usize = pooled.iter().map(|&j| model.by_bin[j].len()).sum();
+        let w = b.mass_share / (count * model.k_sub) as f64;
         for &j in &pooled {
-            let own = &bins[j];
-            let own_width = own.theta_vane_hi_deg - own.theta_vane_lo_deg;
-            let slot = 1.0 / by_bin[j].len() as f64;
-            for l in &by_bin[j] {
-                let u = ((l.theta_vane_deg - own.theta_vane_lo_deg) / own_width).clamp(0.0, 1.0);
-                let q = densities[j].cdf(u);
-                let own_trend = velocity_at(&means, j, l.theta_vane_deg).unwrap_or(mean);
-                for k in 0..k_sub {
-                    let qk = reflect_unit(q + ((k as f64 + 0.5) / k_sub as f64 - 0.5) * slot);
-                    let theta = b.theta_vane_lo_deg + densities[i].quantile(qk) * width;
-                    let trend = velocity_at(&means, i, theta).unwrap_or(mean);
-                    let velocity = OutletVelocity {
-                        v_r: l.velocity.v_r - own_trend.v_r + trend.v_r,
-                        v_t: l.velocity.v_t - own_trend.v_t + trend.v_t,
-                        v_k: l.velocity.v_k - own_trend.v_k + trend.v_k,
-                    };
-                    let m = MeasuredOutlet {
-                        theta_vane_deg: theta,
-                        velocity,
-                    };
-                    states.push(outlet_state(&m, vane_radius_m, sense, w));
-                }
+            for l in &model.by_bin[j] {
+                model.lend(l, j, i, w, &mut states);
             }
         }
     }
     (states, unplaced)
+}
+
+/// What [`smooth_outlets`] places the lines with: the table, its lines by
+/// bin, each bin's centre and mean velocity, each bin's flow inside it,
+/// and the sub-angles per line.
+struct Placing<'a> {
+    bins: &'a [FlowShare],
+    by_bin: Vec<Vec<&'a MeasuredOutlet>>,
+    means: Vec<Option<(f64, OutletVelocity)>>,
+    densities: Vec<BinDensity>,
+    k_sub: usize,
+    vane_radius_m: f64,
+    sense: Sense,
+}
+
+impl Placing<'_> {
+    /// Bin `i`, with flow and no line of its own: its neighbours' trend at
+    /// [`SUB_ANGLES`] angles across it. Returns the share no neighbour
+    /// could carry.
+    fn trend_alone(&self, i: usize, states: &mut Vec<OutletState>) -> f64 {
+        let b = &self.bins[i];
+        let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
+        let w_sub = b.mass_share / SUB_ANGLES as f64;
+        let mut unplaced = 0.0;
+        for k in 0..SUB_ANGLES {
+            let theta = b.theta_vane_lo_deg + (k as f64 + 0.5) * width / SUB_ANGLES as f64;
+            match velocity_at(&self.means, i, theta) {
+                Some(velocity) => {
+                    let m = MeasuredOutlet {
+                        theta_vane_deg: theta,
+                        velocity,
+                    };
+                    states.push(outlet_state(&m, self.vane_radius_m, self.sense, w_sub));
+                }
+                None => unplaced += w_sub,
+            }
+        }
+        unplaced
+    }
+
+    /// Line `l` of bin `j` lent to bin `i` (itself when `j = i`), at weight
+    /// `w` a sub-angle: its quantile in bin `j`'s flow, at the same
+    /// quantile of bin `i`'s, spread across its slot; its velocity less bin
+    /// `j`'s trend at its own angle plus bin `i`'s at the new one.
+    fn lend(&self, l: &MeasuredOutlet, j: usize, i: usize, w: f64, states: &mut Vec<OutletState>) {
+        let (own, b) = (&self.bins[j], &self.bins[i]);
+        let own_width = own.theta_vane_hi_deg - own.theta_vane_lo_deg;
+        let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
+        let slot = 1.0 / self.by_bin[j].len() as f64;
+        let u = ((l.theta_vane_deg - own.theta_vane_lo_deg) / own_width).clamp(0.0, 1.0);
+        let q = self.densities[j].cdf(u);
+        // Both bins have lines, so both trends exist; the fallback is the
+        // mean of bin i itself.
+        let fallback = self.means[i].map_or(l.velocity, |(_, m)| m);
+        let own_trend = velocity_at(&self.means, j, l.theta_vane_deg).unwrap_or(fallback);
+        for k in 0..self.k_sub {
+            let qk = reflect_unit(q + ((k as f64 + 0.5) / self.k_sub as f64 - 0.5) * slot);
+            let theta = b.theta_vane_lo_deg + self.densities[i].quantile(qk) * width;
+            let trend = velocity_at(&self.means, i, theta).unwrap_or(fallback);
+            let velocity = OutletVelocity {
+                v_r: l.velocity.v_r - own_trend.v_r + trend.v_r,
+                v_t: l.velocity.v_t - own_trend.v_t + trend.v_t,
+                v_k: l.velocity.v_k - own_trend.v_k + trend.v_k,
+            };
+            let m = MeasuredOutlet {
+                theta_vane_deg: theta,
+                velocity,
+            };
+            states.push(outlet_state(&m, self.vane_radius_m, self.sense, w));
+        }
+    }
 }
 
 /// The flow inside one bin, as [`smooth_outlets`] places its lines: a
