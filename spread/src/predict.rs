@@ -213,11 +213,13 @@ pub fn smooth_outlets(
     let by_bin = lines_by_bin(lines, bins);
     let n = bins.len();
     let pool = deviation_pool_bins(lines.len(), n);
+    let means = bin_stats(&by_bin, bins);
+    let densities: Vec<BinDensity> = (0..n).map(|i| BinDensity::of(bins, i)).collect();
     let model = Placing {
         bins,
-        means: bin_stats(&by_bin, bins),
-        densities: (0..n).map(|i| BinDensity::of(bins, i)).collect(),
-        by_bin,
+        lendable: lendable(&by_bin, bins, &means, &densities),
+        means,
+        densities,
         k_sub: MAX_STATES
             .div_ceil((lines.len() * (2 * pool + 1)).max(1))
             .clamp(1, MAX_SUB_ANGLES),
@@ -230,7 +232,7 @@ pub fn smooth_outlets(
         if b.mass_share <= 0.0 {
             continue;
         }
-        let Some((centre, _)) = model.means[i] else {
+        let Some((centre, mean)) = model.means[i] else {
             unplaced += model.trend_alone(i, &mut states);
             continue;
         };
@@ -242,11 +244,13 @@ pub fn smooth_outlets(
             .map(|d| (i + n + d - pool) % n)
             .filter(|&j| model.means[j].is_some_and(|(c, _)| signed_deg(c - centre).abs() <= reach))
             .collect();
-        let count: usize = pooled.iter().map(|&j| model.by_bin[j].len()).sum();
+        let count: usize = pooled.iter().map(|&j| model.lendable[j].len()).sum();
         let w = b.mass_share / (count * model.k_sub) as f64;
         for &j in &pooled {
-            for l in &model.by_bin[j] {
-                model.lend(l, j, i, w, &mut states);
+            // Each line's slot: its own bin's width over its own bin's lines.
+            let slot = 1.0 / model.lendable[j].len() as f64;
+            for x in &model.lendable[j] {
+                model.lend(x, slot, (i, mean), w, &mut states);
             }
         }
     }
@@ -254,11 +258,11 @@ pub fn smooth_outlets(
 }
 
 /// What [`smooth_outlets`] places the lines with: the table, its lines by
-/// bin, each bin's centre and mean velocity, each bin's flow inside it,
-/// and the sub-angles per line.
+/// bin as they are lent, each bin's centre and mean velocity, each bin's
+/// flow inside it, and the sub-angles per line.
 struct Placing<'a> {
     bins: &'a [FlowShare],
-    by_bin: Vec<Vec<&'a MeasuredOutlet>>,
+    lendable: Vec<Vec<Lendable>>,
     means: Vec<Option<(f64, OutletVelocity)>>,
     densities: Vec<BinDensity>,
     k_sub: usize,
@@ -291,29 +295,29 @@ impl Placing<'_> {
         unplaced
     }
 
-    /// Line `l` of bin `j` lent to bin `i` (itself when `j = i`), at weight
-    /// `w` a sub-angle: its quantile in bin `j`'s flow, at the same
-    /// quantile of bin `i`'s, spread across its slot; its velocity less bin
-    /// `j`'s trend at its own angle plus bin `i`'s at the new one.
-    fn lend(&self, l: &MeasuredOutlet, j: usize, i: usize, w: f64, states: &mut Vec<OutletState>) {
-        let (own, b) = (&self.bins[j], &self.bins[i]);
-        let own_width = own.theta_vane_hi_deg - own.theta_vane_lo_deg;
+    /// A line lent to bin `i` (of mean velocity `mean`; its own bin or a
+    /// neighbour in its pool), at weight `w` a sub-angle: at its quantile
+    /// of bin `i`'s flow, spread across its `slot`; its deviation added to
+    /// bin `i`'s trend at each sub-angle.
+    fn lend(
+        &self,
+        x: &Lendable,
+        slot: f64,
+        (i, mean): (usize, OutletVelocity),
+        w: f64,
+        states: &mut Vec<OutletState>,
+    ) {
+        let b = &self.bins[i];
         let width = b.theta_vane_hi_deg - b.theta_vane_lo_deg;
-        let slot = 1.0 / self.by_bin[j].len() as f64;
-        let u = ((l.theta_vane_deg - own.theta_vane_lo_deg) / own_width).clamp(0.0, 1.0);
-        let q = self.densities[j].cdf(u);
-        // Both bins have lines, so both trends exist; the fallback is the
-        // mean of bin i itself.
-        let fallback = self.means[i].map_or(l.velocity, |(_, m)| m);
-        let own_trend = velocity_at(&self.means, j, l.theta_vane_deg).unwrap_or(fallback);
         for k in 0..self.k_sub {
-            let qk = reflect_unit(q + ((k as f64 + 0.5) / self.k_sub as f64 - 0.5) * slot);
+            let qk = reflect_unit(x.q + ((k as f64 + 0.5) / self.k_sub as f64 - 0.5) * slot);
             let theta = b.theta_vane_lo_deg + self.densities[i].quantile(qk) * width;
-            let trend = velocity_at(&self.means, i, theta).unwrap_or(fallback);
+            // Bin i has lines, so its trend exists everywhere in it.
+            let trend = velocity_at(&self.means, i, theta).unwrap_or(mean);
             let velocity = OutletVelocity {
-                v_r: l.velocity.v_r - own_trend.v_r + trend.v_r,
-                v_t: l.velocity.v_t - own_trend.v_t + trend.v_t,
-                v_k: l.velocity.v_k - own_trend.v_k + trend.v_k,
+                v_r: x.deviation.v_r + trend.v_r,
+                v_t: x.deviation.v_t + trend.v_t,
+                v_k: x.deviation.v_k + trend.v_k,
             };
             let m = MeasuredOutlet {
                 theta_vane_deg: theta,
@@ -322,6 +326,51 @@ impl Placing<'_> {
             states.push(outlet_state(&m, self.vane_radius_m, self.sense, w));
         }
     }
+}
+
+/// A line as [`smooth_outlets`] lends it to the bins of its pool: its
+/// quantile in its own bin's flow, and its velocity less its own bin's
+/// trend at its own angle. Both depend on the line alone, so they are
+/// taken once, not once per bin it is lent to.
+struct Lendable {
+    q: f64,
+    deviation: OutletVelocity,
+}
+
+/// Each bin's lines (`by_bin`) as [`Lendable`]s, in the same order.
+fn lendable(
+    by_bin: &[Vec<&MeasuredOutlet>],
+    bins: &[FlowShare],
+    means: &[Option<(f64, OutletVelocity)>],
+    densities: &[BinDensity],
+) -> Vec<Vec<Lendable>> {
+    by_bin
+        .iter()
+        .enumerate()
+        .map(|(j, lines)| {
+            let own = &bins[j];
+            let own_width = own.theta_vane_hi_deg - own.theta_vane_lo_deg;
+            lines
+                .iter()
+                .map(|l| {
+                    let u =
+                        ((l.theta_vane_deg - own.theta_vane_lo_deg) / own_width).clamp(0.0, 1.0);
+                    // A bin with lines has a mean, so its trend exists.
+                    let own_trend = velocity_at(means, j, l.theta_vane_deg)
+                        .or(means[j].map(|(_, m)| m))
+                        .unwrap_or(l.velocity);
+                    Lendable {
+                        q: densities[j].cdf(u),
+                        deviation: OutletVelocity {
+                            v_r: l.velocity.v_r - own_trend.v_r,
+                            v_t: l.velocity.v_t - own_trend.v_t,
+                            v_k: l.velocity.v_k - own_trend.v_k,
+                        },
+                    }
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// The flow inside one bin, as [`smooth_outlets`] places its lines: a
@@ -346,8 +395,9 @@ impl BinDensity {
         let share_at = |d: isize| {
             let o = &bins[(i as isize + d).rem_euclid(n) as usize];
             let gap = signed_deg(o.theta_vane_lo_deg - b.theta_vane_lo_deg) * d as f64;
-            // Only the next bin by angle, on that side.
-            if n > 1 && (gap - width).abs() < 1e-6 * width {
+            // Only the next bin by angle, on that side (a lone bin is its
+            // own neighbour at a gap of 0, so it has none).
+            if (gap - width).abs() < 1e-6 * width {
                 o.mass_share
             } else {
                 0.0
