@@ -659,14 +659,17 @@ impl FlowTable {
         trajectories: &[Trajectory],
     ) -> FlowTable {
         let n = light.len();
-        let bins = (0..n)
-            .map(|b| {
+        // Each bin's lines, in their input order, binned in one pass.
+        let mut by_bin: Vec<Vec<&Trajectory>> = vec![Vec::new(); n];
+        for t in trajectories {
+            by_bin[bin_of_deg(t.theta_vane_deg, bin_deg, n)].push(t);
+        }
+        let bins = by_bin
+            .into_iter()
+            .enumerate()
+            .map(|(b, sel)| {
                 let lo = b as f64 * bin_deg;
                 let hi = if b + 1 == n { 360.0 } else { lo + bin_deg };
-                let sel: Vec<&Trajectory> = trajectories
-                    .iter()
-                    .filter(|t| bin_of_deg(t.theta_vane_deg, bin_deg, n) == b)
-                    .collect();
                 let mean = |f: fn(&Trajectory) -> f64| {
                     model::stats::mean(&sel.iter().map(|t| f(t)).collect::<Vec<_>>())
                 };
