@@ -199,6 +199,18 @@ impl Lens {
         self.raw_from_normalized(self.normalized_from_ideal(p))
     }
 
+    /// The raw image's area per unit area of the ideal image at `p` (the
+    /// determinant of ∂raw/∂ideal; below 1 where a barrel lens compresses
+    /// the image). A granule's light is the same whatever the lens, so its
+    /// image's raw pixel values, per unit ideal area, read that much too
+    /// low: what a profile integrated over ideal pixels is multiplied by.
+    pub fn raw_area_per_ideal(&self, p: IdealPixel) -> f64 {
+        let n = self.normalized_from_ideal(p).0;
+        let (_, [[jxx, jxy], [jyx, jyy]]) = self.distortion.distort_with_jacobian(n.x, n.y);
+        // In pixels diag(fx, fy) · J · diag(1/fx, 1/fy): the same determinant.
+        jxx * jyy - jxy * jyx
+    }
+
     /// The principal point `P`.
     pub fn principal_point(&self) -> IdealPixel {
         IdealPixel(Point2::new(self.intrinsics.cx_px, self.intrinsics.cy_px))
@@ -385,6 +397,52 @@ mod tests {
                 let back = lens.raw_from_normalized(lens.normalized_from_raw(raw));
                 assert!((back.0 - raw.0).norm() < 1e-6, "{u},{v}");
             }
+        }
+    }
+
+    #[test]
+    fn raw_area_per_ideal_pixel() {
+        // A pure k1 barrel maps radius r to r (1 + k1 r²): radially
+        // stretched by 1 + 3 k1 r², tangentially by 1 + k1 r².
+        let k1 = -0.08;
+        let lens = paper_lens(Distortion {
+            k1,
+            ..Distortion::NONE
+        });
+        let f = lens.intrinsics.fx_px;
+        for (x, y) in [(0.0, 0.0), (0.3, 0.0), (-0.2, 0.4), (0.5, -0.5)] {
+            let q = IdealPixel(Point2::new(503.5 + f * x, 508.5 + f * y));
+            let r2 = x * x + y * y;
+            let closed = (1.0 + k1 * r2) * (1.0 + 3.0 * k1 * r2);
+            assert_relative_eq!(lens.raw_area_per_ideal(q), closed, epsilon = 1e-12);
+        }
+        // Any lens: the area of a small square's raw image, by the
+        // shoelace formula on its mapped corners.
+        let lens = paper_lens(Distortion {
+            k1: -0.2,
+            k2: 0.05,
+            p1: 0.001,
+            p2: -0.002,
+            k3: 0.01,
+        });
+        for (u, v) in [(100.0, 900.0), (503.5, 508.5), (950.0, 60.0)] {
+            let h = 0.01;
+            let corners: Vec<Point2<f64>> = [(-h, -h), (h, -h), (h, h), (-h, h)]
+                .iter()
+                .map(|(du, dv)| {
+                    lens.raw_from_ideal(IdealPixel(Point2::new(u + du, v + dv)))
+                        .0
+                })
+                .collect();
+            let area: f64 = (0..4)
+                .map(|i| {
+                    let (a, b) = (corners[i], corners[(i + 1) % 4]);
+                    a.x * b.y - b.x * a.y
+                })
+                .sum::<f64>()
+                / 2.0;
+            let got = lens.raw_area_per_ideal(IdealPixel(Point2::new(u, v)));
+            assert_relative_eq!(got, area / (4.0 * h * h), epsilon = 1e-6);
         }
     }
 }

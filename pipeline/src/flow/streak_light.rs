@@ -151,8 +151,16 @@ pub(super) fn between_streaks(sectors: &[Vec<f32>], noise: f64) -> Vec<f64> {
 
 /// The brightness of one line, or `None` for a short one or one with too
 /// few steps inside the ring and the image with a light: the median over
-/// its steps of their [`cut_light`] (image values × ideal pixels), times
-/// its horizontal speed.
+/// its steps of their [`cut_light`] (image values × ideal pixels) times
+/// the lens's raw area per ideal area there, times its horizontal speed.
+///
+/// Why the area: a granule's light is the same wherever the lens puts
+/// it, while a cut integrates raw pixel values over ideal pixels, so where
+/// a barrel lens squeezes the image onto fewer raw pixels the cut reads
+/// that much too bright. The bin's light, a plain sum of raw pixels, does
+/// not, so the shares came out in proportion to the area ratio: on the
+/// paper's field case 0.90 at the fan's near edge (145°) against 0.99 at
+/// 210°, the near edge's shares read 3–6 % low by it alone.
 pub(super) fn line_brightness(
     image: &GrayImage,
     rig: &Rig,
@@ -185,7 +193,7 @@ pub(super) fn line_brightness(
         };
         let cut: Option<Vec<f64>> = (-side..=side).map(value).collect();
         if let Some(light) = cut.as_deref().and_then(cut_light) {
-            integrals.push(light);
+            integrals.push(light * lens.raw_area_per_ideal(IdealPixel(p)));
         }
     }
     if integrals.len() < MIN_STEPS {

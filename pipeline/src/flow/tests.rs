@@ -1,6 +1,7 @@
 use super::*;
 use crate::synth::{add_noise, draw_line};
 use model::frame::Sense;
+use nalgebra::Vector2;
 
 /// A trajectory row with only what the flow estimator reads filled in.
 fn trajectory(theta_vane_deg: f64, theta_out_deg: f64, v_h: f64) -> Trajectory {
@@ -795,4 +796,71 @@ fn an_angle_falls_in_one_bin_round_the_circle() {
     let lines = [trajectory(362.5, 30.0, 20.0), trajectory(2.5, 30.0, 20.0)];
     let shares = count_shares(&lines, 5.0);
     assert_eq!(shares[0], 1.0);
+}
+
+#[test]
+fn a_lines_brightness_does_not_depend_on_where_the_lens_puts_it() {
+    // A strong barrel (k1 = −0.25) and a disc centre near the image's
+    // corner, so the ring runs from the principal point (raw area per
+    // ideal area 1.00) to the image's edge (0.84). The same granule (the
+    // same light per second, the same speed) leaves in raw pixels a
+    // Gaussian ridge of fixed σ whose light per unit raw length is its
+    // light over its raw speed: per unit ideal length, over the ideal
+    // speed times the lens's stretch along the line. Drawn so at both
+    // places, the two lines' brightness is the same.
+    let text = model::rig::EXAMPLE_RIG
+        .replace(
+            "dist = [-0.08, 0.01, 0.0, 0.0, 0.0]",
+            "dist = [-0.25, 0.0, 0.0, 0.0, 0.0]",
+        )
+        .replace("center_px = [503.5, 508.5]", "center_px = [120.0, 130.0]");
+    let rig = Rig::from_toml_str(&format!(
+        "{text}\n[measurement]\nring_inner_px = 380.0\nring_width_px = 300.0\n"
+    ))
+    .unwrap();
+    let lens = rig.lens();
+    let frame = DiscFrame::new(lens.ideal_from_raw(rig.center_raw()), rig.disc.sense);
+    let c = frame.center.0;
+    let (sigma, light_per_s, v_h) = (1.1, 3000.0, 30.0);
+    let mut img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
+    // Two 60 px pieces across the ring at frame radius ~530, towards the
+    // principal point and towards the bottom edge.
+    let pieces = [0.785_f64, 1.42].map(|phi| {
+        let (u, n) = (
+            Vector2::new(phi.cos(), phi.sin()),
+            Vector2::new(-phi.sin(), phi.cos()),
+        );
+        let mid = c + u * 530.0;
+        [mid - n * 30.0, mid + n * 30.0]
+    });
+    let mut lines = Vec::new();
+    let mut area = Vec::new();
+    for [a, b] in pieces {
+        let dir = (b - a).normalize();
+        let mid = nalgebra::center(&a, &b);
+        let raw = |p: Point2<f64>| lens.raw_from_ideal(IdealPixel(p)).0;
+        let stretch = (raw(mid + dir * 0.01) - raw(mid - dir * 0.01)).norm() / 0.02;
+        let amplitude = light_per_s / (v_h * stretch) / (sigma * std::f64::consts::TAU.sqrt());
+        let pts: Vec<[f64; 2]> = (0..=120)
+            .map(|i| {
+                let q = raw(a + (b - a) * (i as f64 / 120.0));
+                [q.x, q.y]
+            })
+            .collect();
+        crate::synth::draw_polyline(&mut img, &pts, sigma, amplitude);
+        let mut t = trajectory(200.0, 30.0, v_h);
+        t.segment_ideal_px = [[a.x, a.y], [b.x, b.y]];
+        lines.push(t);
+        area.push(lens.raw_area_per_ideal(IdealPixel(mid)));
+    }
+    assert!(area[0] > 0.99 && area[1] < 0.87, "{area:?}");
+    let bright: Vec<f64> = lines
+        .iter()
+        .map(|t| streak_light::line_brightness(&img, &rig, &frame, t).unwrap())
+        .collect();
+    // Light per unit ideal length (light per second over the ideal speed)
+    // times the speed, v_h: the light per second, 3000, at both places.
+    for b in &bright {
+        assert!((b / light_per_s - 1.0).abs() < 0.01, "{bright:?} {area:?}");
+    }
 }
