@@ -124,7 +124,7 @@ fn shapes(trajectories: &[Trajectory], bin_deg: f64) -> Option<Vec<BinShape>> {
     for t in trajectories {
         let b = bin_of_deg(t.theta_vane_deg, bin_deg, n);
         sums[b].0 += t.theta_out_im_deg.to_radians();
-        sums[b].1 += t.v_r.hypot(t.v_t);
+        sums[b].1 += t.v_h();
         sums[b].2 += 1;
     }
     let known: Vec<(usize, BinShape)> = sums

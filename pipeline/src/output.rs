@@ -48,6 +48,13 @@ pub struct Trajectory {
     pub quality: Quality,
 }
 
+impl Trajectory {
+    /// Horizontal outlet speed √(v_r² + v_t²), m/s.
+    pub fn v_h(&self) -> f64 {
+        self.v_r.hypot(self.v_t)
+    }
+}
+
 /// Whether a trajectory's line can be trusted (stages::uncertainty).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "lowercase")]

@@ -8,7 +8,7 @@
 //! varies across the ring (the spotlights' fall-off, the speed: a streak's
 //! light per unit length falls as 1 / v, which the `v · cos α` weight
 //! undoes only for the speed). So each bin's light is divided by the
-//! brightness of one streak there, measured on the lines of the same
+//! brightness of one streak there, measured on the `ok` lines of the same
 //! exposures with at most [`MAX_OVERLAP`] neighbours in their strip: the
 //! light of a Gaussian ridge fitted across the line ([`cut_light`]), times
 //! its horizontal speed (the light estimator's weight), its median over
@@ -45,13 +45,25 @@
 //! first order, and in a symmetric pool on a straight gradient it is the
 //! mean.
 //!
-//! The light here is taken over the background *between* the streaks (a
-//! low quantile of each sector's pixels, plus the quantile of pure noise),
-//! not the plain light's clipped mean: in the crowded middle of the flow
-//! most pixels of a sector are on a streak's tail, the clipped mean rises
-//! with them and the light of the densest bins fell by up to half (on the
-//! paper's field case, 64 exposures: 0.5–0.8 of their true share with the
-//! clipped mean, 0.85–1.2 with the quantile).
+//! The light here is taken over the background *between* the streaks (the
+//! mode of each sector's pixels, [`between_streaks`]), not the plain
+//! light's clipped mean: in the crowded middle of the flow most pixels of
+//! a sector are on a streak's tail, the clipped mean rises with them and
+//! the light of the densest bins fell by up to half (on the paper's field
+//! case, 64 exposures: 0.5–0.8 of their true share with the clipped mean,
+//! 0.85–1.2 with a low quantile).
+//!
+//! Why `ok` lines, the mode and a short pool together (docs/model.md §16,
+//! 2026-12-24): each undoes a bias that the others had been offsetting.
+//! In a crowd a line with at most one neighbour is often a blend; over
+//! 128 exposures of the paper's field case rendered without noise or haze
+//! such lines read 1.4–1.7 times as bright in the middle of the flow as
+//! the lines of the same case at a twentieth of its flow, 1.0 at the
+//! fan's edges, which lifted the edges' shares by 10–20 %; its `ok` lines
+//! (the profile's blend flags passed) read 0.88–1.24 times, with no trend.
+//! The quantile background took as much from the edges' light. And the
+//! spotlights give the brightness a peak of ±10 % over 10–15° that a line
+//! through ±30° flattens.
 
 use model::camera::IdealPixel;
 use model::frame::DiscFrame;
@@ -61,12 +73,20 @@ use rayon::prelude::*;
 
 use super::{bin_count, crossings};
 use crate::gray::GrayImage;
-use crate::output::Trajectory;
+use crate::output::{Quality, Trajectory};
 
 /// A bin's streak brightness is fitted over the lines within
-/// this many bins of it (±30° at 5° bins): a bin holds a handful of them
-/// per exposure, and the brightness varies smoothly with the vane angle.
-pub const POOL_BINS: usize = 6;
+/// this many bins of it (±15° at 5° bins): a bin holds a handful of them
+/// per exposure, and the brightness varies smoothly with the vane angle,
+/// but not linearly over ±30° (the spotlights' peak at 200–215° on the
+/// paper's field case, which ±30° flattened into a 7–13 % excess of its
+/// shares; see the module's notes).
+pub const POOL_BINS: usize = 3;
+/// A pool with fewer than [`MIN_POOLED_LINES`] lines widens, one bin each
+/// side at a time, up to this many bins (±30°): the fan's outer bins in a
+/// few exposures hold a line or none, and a bin with no brightness loses
+/// its light from the flow.
+pub const MAX_POOL_BINS: usize = 6;
 /// Fewest lines with a brightness in the pool for a bin to hold an estimate.
 pub const MIN_POOLED_LINES: usize = 3;
 /// Share of a bin's lines left out at each end (the brightest,
@@ -131,11 +151,24 @@ pub fn cut_light(cut: &[f64]) -> Option<f64> {
 }
 
 /// Per sector of frame polar angle (its values ascending), the background
-/// between the streaks:
-/// the crossing estimator's, a low quantile of the sector's pixels plus the
-/// same quantile of pure noise (below a tenth of the pixels lie between
-/// streaks only where the lit fraction passes 0.9, which the paper's field
-/// case never nears).
+/// between the streaks: the mode of the sector's values ([`background_mode`]),
+/// 0 for an empty sector.
+///
+/// Why the mode and not the crossing estimator's low quantile plus the
+/// quantile of pure noise: that needs the noise of the sector, and the
+/// image's one noise figure (`pixel_noise`) is its brighter parts' (shot
+/// noise grows with the signal): on the paper's field case it is 1.05
+/// levels where the dark ground between the streaks has 0.6, and the
+/// quantile's level stood 0.7–1 level above the ground's mean, which over
+/// a sparse bin's thousands of pixels took 20–35 % of its light (the
+/// fan's edges); where the streaks crowd, the tenth of a sector's pixels
+/// already lies on their tails and the quantile rose with them (1–2
+/// levels). The background's pixels are the one narrow peak of a sector's
+/// values (the streaks' are spread over tens to hundreds of levels), so
+/// its mode is their level whatever the noise and the crowding: on the
+/// flow-free sectors within 0.05 level of their clipped mean, and on the
+/// same case rendered without noise or haze, where the level is known
+/// (0 against the reference), the shares came out as with the true level.
 pub(super) fn between_streaks(sectors: &[Vec<f32>], noise: f64) -> Vec<f64> {
     sectors
         .iter()
@@ -144,9 +177,64 @@ pub(super) fn between_streaks(sectors: &[Vec<f32>], noise: f64) -> Vec<f64> {
                 return 0.0;
             }
             let sorted: Vec<f64> = v.iter().map(|&x| x as f64).collect();
-            crossings::between_streaks_level(&sorted, noise)
+            background_mode(&sorted, noise)
         })
         .collect()
+}
+
+/// Largest histogram of [`background_mode`], bins.
+const MODE_MAX_BINS: f64 = 4096.0;
+
+/// The mode of `sorted` (ascending, not empty) whose noise has standard
+/// deviation about `noise`: the peak of their density smoothed by a
+/// Gaussian of half the noise, located to a fraction of a bin by a
+/// parabola through the highest bin and its neighbours, searched below the
+/// median plus three noise deviations (the background is the lowest of
+/// the values, and below the median while it holds less than half).
+///
+/// Quantised values (whole levels, or quarter-levels against the mean of
+/// four reference frames) would make the density a comb; each value is
+/// spread over its level's width by a fixed dither (the golden-ratio
+/// sequence in rank order, zero mean, variance 1/12, which goes into the
+/// noise), so the result is the same on every run.
+pub fn background_mode(sorted: &[f64], noise: f64) -> f64 {
+    let mut d: Vec<f64> = sorted
+        .iter()
+        .enumerate()
+        .map(|(i, x)| x + ((i as f64 * 0.618_033_988_749_895).fract() - 0.5))
+        .collect();
+    d.sort_by(f64::total_cmp);
+    let s0 = (noise * noise + 1.0 / 12.0).sqrt();
+    let lo = d[0] - 3.0 * s0;
+    let hi = d[d.len() / 2] + 3.0 * s0;
+    let h = (s0 / 4.0).max((hi - lo) / MODE_MAX_BINS);
+    let nb = ((hi - lo) / h).ceil().max(3.0) as usize;
+    let mut hist = vec![0.0; nb];
+    for x in d.iter().take_while(|x| **x < hi) {
+        hist[(((x - lo) / h) as usize).min(nb - 1)] += 1.0;
+    }
+    let sigma_bins = (0.5 * s0 / h).max(0.5);
+    let half = (4.0 * sigma_bins).ceil() as i64;
+    let kernel: Vec<f64> = (-half..=half)
+        .map(|j| (-0.5 * (j as f64 / sigma_bins).powi(2)).exp())
+        .collect();
+    let smooth: Vec<f64> = (0..nb as i64)
+        .map(|i| {
+            (-half..=half)
+                .filter(|j| (0..nb as i64).contains(&(i + j)))
+                .map(|j| hist[(i + j) as usize] * kernel[(j + half) as usize])
+                .sum()
+        })
+        .collect();
+    let best = (1..nb - 1).fold(1, |b, i| if smooth[i] > smooth[b] { i } else { b });
+    let (a, b, c) = (smooth[best - 1], smooth[best], smooth[best + 1]);
+    let curvature = a - 2.0 * b + c;
+    let offset = if curvature < 0.0 {
+        0.5 * (a - c) / curvature
+    } else {
+        0.0
+    };
+    lo + (best as f64 + 0.5 + offset) * h
 }
 
 /// The brightness of one line, or `None` for a short one or one with too
@@ -201,11 +289,13 @@ pub(super) fn line_brightness(
     }
     let mid = integrals.len() / 2;
     let (_, m, _) = integrals.select_nth_unstable_by(mid, f64::total_cmp);
-    Some(*m * t.v_r.hypot(t.v_t))
+    Some(*m * t.v_h())
 }
 
-/// Per bin, the brightness of each line that has one and shares its strip
-/// with at most [`MAX_OVERLAP`] others, ascending. Not only the isolated
+/// Per bin, the brightness of each `ok` line that has one and shares its
+/// strip with at most [`MAX_OVERLAP`] others, ascending (an ambiguous line
+/// may be a blend, and blends made the crowded bins' brightness up to 1.7
+/// times a streak's: see the module's notes). Not only the isolated
 /// lines (no other line in the strip): the crowded bins hold few of them,
 /// so theirs was the noisiest brightness, and with the fitted cut a
 /// crowded line's no longer reads its neighbours' flanks as its baseline.
@@ -225,7 +315,7 @@ pub(super) fn bin_brightness(
     // bin's values are sorted after: the same whatever the threads).
     let each: Vec<(usize, f64)> = trajectories
         .par_iter()
-        .filter(|t| t.overlap <= MAX_OVERLAP)
+        .filter(|t| t.overlap <= MAX_OVERLAP && t.quality == Quality::Ok)
         .filter_map(|t| Some((bin_of(t), line_brightness(image, rig, frame, t)?)))
         .collect();
     let mut out = vec![Vec::new(); n];
@@ -346,14 +436,25 @@ pub fn ratio_correction(brightness: f64, variance: f64) -> f64 {
     (1.0 - variance / (brightness * brightness)).clamp(MIN_RATIO_CORRECTION, 1.0)
 }
 
+/// The half-width of bin `b`'s pool: [`POOL_BINS`], or up to
+/// [`MAX_POOL_BINS`] until it holds [`MIN_POOLED_LINES`] lines; fewer for
+/// a short table, so that no bin is twice in its own pool.
+pub fn pool_width(values: &[&[f64]], b: usize) -> usize {
+    let n = values.len();
+    let most = MAX_POOL_BINS.min(n.saturating_sub(1) / 2);
+    let lines =
+        |k: usize| -> usize { (0..=2 * k).map(|d| values[(b + n + d - k) % n].len()).sum() };
+    (POOL_BINS.min(most)..=most)
+        .find(|&k| lines(k) >= MIN_POOLED_LINES)
+        .unwrap_or(most)
+}
+
 /// Each bin's share of the streaks: its streak light over its brightness
-/// ([`pooled_brightness`] within [`POOL_BINS`], fewer for a short table so
-/// that no bin is twice in its own pool) times [`ratio_correction`], 0
+/// ([`pooled_brightness`] within [`pool_width`]) times [`ratio_correction`], 0
 /// without a brightness or without light; normalised. Per bin: its light
 /// and its lines' brightness (ascending).
 pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
     let n = bins.len();
-    let k = POOL_BINS.min(n.saturating_sub(1) / 2);
     let values: Vec<&[f64]> = bins.iter().map(|b| b.1).collect();
     super::shares_of(
         (0..n)
@@ -362,6 +463,7 @@ pub fn shares(bins: &[(f64, &[f64])]) -> Vec<f64> {
                 if light <= 0.0 {
                     return 0.0;
                 }
+                let k = pool_width(&values, b);
                 match pooled_brightness(&values, b, k) {
                     Some(m) if m > 0.0 => {
                         light / m * ratio_correction(m, pooled_variance(&values, b, k))

@@ -864,3 +864,91 @@ fn a_lines_brightness_does_not_depend_on_where_the_lens_puts_it() {
         assert!((b / light_per_s - 1.0).abs() < 0.01, "{bright:?} {area:?}");
     }
 }
+
+#[test]
+fn a_blend_flagged_ambiguous_gives_no_brightness() {
+    // Group A (around 100°): three isolated granules and three coincident
+    // ones resolved as one line, which the profile flags ambiguous (a
+    // blend: its light is three streaks'). Group B (around 220°): three
+    // isolated granules. Even light, so the true shares are 6/9 and 3/9.
+    // The blend's brightness kept (4 lines at 1, 1, 1, 3 streaks) would
+    // read A as 6 / 1.5 = 4 streaks, 4/7; left out, A's lines read one
+    // streak each and A holds 6.
+    let rig = rig(Sense::Ccw);
+    let mut img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
+    let mut lines = Vec::new();
+    for centre in [100.0, 220.0] {
+        for d in [-12.5, -7.5, 7.5] {
+            let th = centre + d;
+            streak(&mut img, &rig, th, 30.0, 20.0, 1.0);
+            let mut t = trajectory(th, 30.0, 20.0);
+            t.segment_ideal_px = streak_ends(&rig, th, 30.0);
+            lines.push(t);
+        }
+    }
+    streak(&mut img, &rig, 100.0, 30.0, 20.0, 3.0);
+    let mut blend = trajectory(100.0, 30.0, 20.0);
+    blend.segment_ideal_px = streak_ends(&rig, 100.0, 30.0);
+    blend.quality = crate::output::Quality::Ambiguous;
+    lines.push(blend);
+    add_noise(&mut img, 0.5, 13);
+    let flow = angular_flow(&img, None, &rig, &lines, 5.0).unwrap();
+    assert_eq!(flow.bins.iter().map(|b| b.bright_lines).sum::<usize>(), 6);
+    let streak = flow.streak_light_shares();
+    let a = streak[16..23].iter().sum::<f64>();
+    let b = streak[40..47].iter().sum::<f64>();
+    assert!((a - 2.0 / 3.0).abs() < 0.03, "{a} {b}");
+    assert!((a + b - 1.0).abs() < 1e-9, "{a} {b}");
+}
+
+#[test]
+fn the_background_between_streaks_is_the_grounds_level() {
+    // A sector of whole-level pixel values: the ground at 13.62 levels with
+    // noise 0.6 (the dark ground's), rounded, and streak pixels spread over
+    // 16–120 levels, at lit fractions 0, 0.3 and 0.75. The image's noise
+    // figure is 1.05 (its brighter parts'). The ground's level is 13.62
+    // whatever the streaks (rounding keeps the mean of a Gaussian of σ 0.6
+    // within 0.001); the quantile's level, the 10 % point plus 1.28 times
+    // the image's noise, stands 0.6 level above it even without streaks.
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2027);
+    let ground: Normal<f64> = Normal::new(13.62, 0.6).unwrap();
+    for (lit, tol) in [(0.0, 0.1), (0.3, 0.1), (0.75, 0.2)] {
+        let n = 20_000;
+        let streaks = (lit * n as f64) as usize;
+        let mut v: Vec<f64> = (0..n - streaks)
+            .map(|_| ground.sample(&mut rng).round())
+            .collect();
+        v.extend((0..streaks).map(|_| rng.random_range(16.0..120.0_f64).round()));
+        v.sort_by(f64::total_cmp);
+        let level = streak_light::background_mode(&v, 1.05);
+        assert!((level - 13.62).abs() < tol, "lit {lit}: {level}");
+        if lit == 0.0 {
+            let quantile = crossings::between_streaks_level(&v, 1.05);
+            assert!(quantile - 13.62 > 0.5, "{quantile}");
+        }
+    }
+    // Quarter-levels (an image less the mean of four reference frames)
+    // and a noiseless 16-bit sensor's values in thousands of levels.
+    let v: Vec<f64> = {
+        let mut v: Vec<f64> = (0..20_000)
+            .map(|_| (4.0 * ground.sample(&mut rng)).round() / 4.0 - 13.0)
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let level = streak_light::background_mode(&v, 1.3);
+    assert!((level - 0.62).abs() < 0.05, "{level}");
+    // Most of these are streaks, up to 43 000: the histogram's 4096 bins
+    // then span 10.5 levels each, and the mode is the ground's within one.
+    let mut v: Vec<f64> = (0..20_000)
+        .map(|i| match i % 5 {
+            0 | 1 => 3500.0,
+            _ => 3520.0 + (i % 997) as f64 * 40.0,
+        })
+        .collect();
+    v.sort_by(f64::total_cmp);
+    let level = streak_light::background_mode(&v, 0.0);
+    assert!((level - 3500.0).abs() < 10.5, "{level}");
+}
