@@ -295,7 +295,11 @@ pub(super) fn line_brightness(
 /// Per bin, the brightness of each `ok` line that has one and shares its
 /// strip with at most [`MAX_OVERLAP`] others, ascending (an ambiguous line
 /// may be a blend, and blends made the crowded bins' brightness up to 1.7
-/// times a streak's: see the module's notes). Not only the isolated
+/// times a streak's: see the module's notes). An exposure with fewer than
+/// [`MIN_POOLED_LINES`] such `ok` lines gives every such line's instead:
+/// where the profile cannot judge a line (a low-resolution image flags
+/// nearly all of them ambiguous: at 320 px square, the paper's case has
+/// none `ok`) a blend's brightness is better than no flow. Not only the isolated
 /// lines (no other line in the strip): the crowded bins hold few of them,
 /// so theirs was the noisiest brightness, and with the fitted cut a
 /// crowded line's no longer reads its neighbours' flanks as its baseline.
@@ -313,14 +317,20 @@ pub(super) fn bin_brightness(
     let bin_of = |t: &Trajectory| super::bin_of_deg(t.theta_vane_deg, bin_deg, n);
     // The lines' fits in parallel, gathered in the lines' order (each
     // bin's values are sorted after: the same whatever the threads).
-    let each: Vec<(usize, f64)> = trajectories
+    let each: Vec<(usize, f64, bool)> = trajectories
         .par_iter()
-        .filter(|t| t.overlap <= MAX_OVERLAP && t.quality == Quality::Ok)
-        .filter_map(|t| Some((bin_of(t), line_brightness(image, rig, frame, t)?)))
+        .filter(|t| t.overlap <= MAX_OVERLAP)
+        .filter_map(|t| {
+            let b = line_brightness(image, rig, frame, t)?;
+            Some((bin_of(t), b, t.quality == Quality::Ok))
+        })
         .collect();
+    let ok_only = each.iter().filter(|e| e.2).count() >= MIN_POOLED_LINES;
     let mut out = vec![Vec::new(); n];
-    for (bin, b) in each {
-        out[bin].push(b);
+    for (bin, b, ok) in each {
+        if ok || !ok_only {
+            out[bin].push(b);
+        }
     }
     for v in &mut out {
         v.sort_by(f64::total_cmp);

@@ -899,6 +899,17 @@ fn a_blend_flagged_ambiguous_gives_no_brightness() {
     let b = streak[40..47].iter().sum::<f64>();
     assert!((a - 2.0 / 3.0).abs() < 0.03, "{a} {b}");
     assert!((a + b - 1.0).abs() < 1e-9, "{a} {b}");
+    // An exposure whose lines are all ambiguous (a low-resolution image,
+    // where the profile cannot judge them) takes every line's brightness,
+    // the blend's too: A reads 6 / 1.5 = 4 streaks against B's 3.
+    let mut unjudged = lines.clone();
+    for t in &mut unjudged {
+        t.quality = crate::output::Quality::Ambiguous;
+    }
+    let flow = angular_flow(&img, None, &rig, &unjudged, 5.0).unwrap();
+    assert_eq!(flow.bins.iter().map(|b| b.bright_lines).sum::<usize>(), 7);
+    let a = flow.streak_light_shares()[16..23].iter().sum::<f64>();
+    assert!((a - 4.0 / 7.0).abs() < 0.03, "{a}");
 }
 
 #[test]
