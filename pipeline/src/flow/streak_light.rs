@@ -203,14 +203,17 @@ pub fn background_mode(sorted: &[f64], noise: f64) -> f64 {
         .enumerate()
         .map(|(i, x)| x + ((i as f64 * 0.618_033_988_749_895).fract() - 0.5))
         .collect();
-    d.sort_by(f64::total_cmp);
+    // The histogram needs only the least value and the median, not an order.
+    let least = d.iter().copied().fold(f64::INFINITY, f64::min);
+    let mid = d.len() / 2;
+    let median = *d.select_nth_unstable_by(mid, f64::total_cmp).1;
     let s0 = (noise * noise + 1.0 / 12.0).sqrt();
-    let lo = d[0] - 3.0 * s0;
-    let hi = d[d.len() / 2] + 3.0 * s0;
+    let lo = least - 3.0 * s0;
+    let hi = median + 3.0 * s0;
     let h = (s0 / 4.0).max((hi - lo) / MODE_MAX_BINS);
     let nb = ((hi - lo) / h).ceil().max(3.0) as usize;
     let mut hist = vec![0.0; nb];
-    for x in d.iter().take_while(|x| **x < hi) {
+    for x in d.iter().filter(|x| **x < hi) {
         hist[(((x - lo) / h) as usize).min(nb - 1)] += 1.0;
     }
     let sigma_bins = (0.5 * s0 / h).max(0.5);
@@ -317,20 +320,21 @@ pub(super) fn bin_brightness(
     let bin_of = |t: &Trajectory| super::bin_of_deg(t.theta_vane_deg, bin_deg, n);
     // The lines' fits in parallel, gathered in the lines' order (each
     // bin's values are sorted after: the same whatever the threads).
-    let each: Vec<(usize, f64, bool)> = trajectories
-        .par_iter()
-        .filter(|t| t.overlap <= MAX_OVERLAP)
-        .filter_map(|t| {
-            let b = line_brightness(image, rig, frame, t)?;
-            Some((bin_of(t), b, t.quality == Quality::Ok))
-        })
-        .collect();
-    let ok_only = each.iter().filter(|e| e.2).count() >= MIN_POOLED_LINES;
+    // The ambiguous lines are fitted only when the ok ones are too few.
+    let fit = |ok: bool| -> Vec<(usize, f64)> {
+        trajectories
+            .par_iter()
+            .filter(|t| t.overlap <= MAX_OVERLAP && (t.quality == Quality::Ok) == ok)
+            .filter_map(|t| Some((bin_of(t), line_brightness(image, rig, frame, t)?)))
+            .collect()
+    };
+    let mut each = fit(true);
+    if each.len() < MIN_POOLED_LINES {
+        each.extend(fit(false));
+    }
     let mut out = vec![Vec::new(); n];
-    for (bin, b, ok) in each {
-        if ok || !ok_only {
-            out[bin].push(b);
-        }
+    for (bin, b) in each {
+        out[bin].push(b);
     }
     for v in &mut out {
         v.sort_by(f64::total_cmp);
