@@ -74,18 +74,8 @@ pub struct FlowBin {
     pub line_brightness: Option<f64>,
     /// Each of those lines' brightness, ascending (what the streak-light
     /// estimator pools; `bright_lines` copies of the mean for a flow.csv
-    /// written before the column): its light per band
-    /// ([`FlowBin::line_bands`]) through the table's lighting profile of
-    /// the bin ([`FlowTable::derive_brightness`]).
+    /// written before the column).
     pub brightness_values: Vec<f64>,
-    /// The streak light per radial band of the ring
-    /// ([`streak_light::RADIAL_BANDS`], inner to outer; summed over the
-    /// exposures): the lighting profile along the bin's streaks.
-    pub streak_light_bands: streak_light::Profile,
-    /// Each brightness line's light per radial band and its steps there
-    /// ([`streak_light::line_bands`]), in the lines' order; empty in a
-    /// table read from a flow.csv written before the column.
-    pub line_bands: Vec<streak_light::LineBands>,
     /// `light` over the table's total (0 for negative light).
     pub mass_share: f64,
     /// Measured lines in the bin, and their means (`None` without lines).
@@ -423,7 +413,7 @@ pub fn angular_flow(
     let mut sectors = sector_values(&pixels);
     let between = streak_light::between_streaks(&sectors, light_noise);
     let background = backgrounds(&mut sectors);
-    let mut binned = BinnedLight::of(
+    let binned = BinnedLight::of(
         &pixels,
         (&background, &between),
         &shapes,
@@ -432,17 +422,14 @@ pub fn angular_flow(
         bin_deg,
     );
     let cover = coverage(rig, &frame, &shapes, bin_deg);
-    let bands = std::mem::take(&mut binned.bands);
     let [light, streak] = binned.kept(&cover);
     let crossed = crossing_counts(image, rig, &frame, &shapes, &cover, bin_deg, noise);
     let brightness = streak_light::bin_brightness(image, rig, &frame, trajectories, bin_deg);
     let mut table = FlowTable::from_light(bin_deg, [light, cover], crossed, trajectories);
-    for (((bin, s), band), lines) in table.bins.iter_mut().zip(streak).zip(bands).zip(brightness) {
+    for ((bin, s), values) in table.bins.iter_mut().zip(streak).zip(brightness) {
         bin.streak_light = s;
-        bin.streak_light_bands = band;
-        bin.line_bands = lines;
+        bin.set_brightness(values);
     }
-    table.derive_brightness();
     Ok(table)
 }
 
@@ -567,8 +554,6 @@ struct BinnedLight {
     light: Vec<f64>,
     streak: Vec<f64>,
     variance: Vec<f64>,
-    /// The streak light per radial band of the ring, per bin.
-    bands: Vec<streak_light::Profile>,
 }
 
 impl BinnedLight {
@@ -595,13 +580,11 @@ impl BinnedLight {
             light: vec![0.0; n],
             streak: vec![0.0; n],
             variance: vec![0.0; n],
-            bands: vec![[0.0; streak_light::RADIAL_BANDS]; n],
         };
-        let (r0, r1) = rig.ring_px();
         // Each pixel's bin and terms in parallel (the atan2s are most of
         // the cost), summed after in the pixels' order: the same sums
         // whatever the threads.
-        let terms: Vec<(usize, [f64; 3], usize)> = pixels
+        let terms: Vec<(usize, [f64; 3])> = pixels
             .par_iter()
             .map(|p| {
                 let (level, sigma) = background[sector_of(p.phi)];
@@ -624,15 +607,13 @@ impl BinnedLight {
                 let cos_a = at.1;
                 let weight = shapes[b].v_h * cos_a;
                 let streak = (p.value as f64 - between[sector_of(p.phi)]) * weight;
-                let band = streak_light::radial_band(p.r, r0, r1);
-                (b, [excess * weight, streak, (sigma * weight).powi(2)], band)
+                (b, [excess * weight, streak, (sigma * weight).powi(2)])
             })
             .collect();
-        for (b, [light, streak, variance], band) in terms {
+        for (b, [light, streak, variance]) in terms {
             out.light[b] += light;
             out.streak[b] += streak;
             out.variance[b] += variance;
-            out.bands[b][band] += streak;
         }
         out
     }
@@ -704,8 +685,6 @@ impl FlowTable {
                     bright_lines: 0,
                     line_brightness: None,
                     brightness_values: Vec::new(),
-                    streak_light_bands: [0.0; streak_light::RADIAL_BANDS],
-                    line_bands: Vec::new(),
                     mass_share: 0.0,
                     lines: sel.len(),
                     mean_speed: mean(|t| t.speed),
@@ -746,12 +725,6 @@ impl FlowTable {
             bin.crossings = all.clone().map(|x| x.crossings).sum();
             bin.ring_samples = all.clone().map(|x| x.ring_samples).sum();
             bin.streak_light = all.clone().map(|x| x.streak_light).sum();
-            bin.streak_light_bands =
-                std::array::from_fn(|k| all.clone().map(|x| x.streak_light_bands[k]).sum());
-            bin.line_bands = all
-                .clone()
-                .flat_map(|x| x.line_bands.iter().copied())
-                .collect();
             let mut values: Vec<f64> = all
                 .clone()
                 .flat_map(|x| x.brightness_values.iter().copied())
@@ -778,41 +751,8 @@ impl FlowTable {
             bin.mean_theta_out_deg = wmean(|x| x.mean_theta_out_deg);
             bin.mean_omega_out_deg = wmean(|x| x.mean_omega_out_deg);
         }
-        if tables.iter().all(|t| t.has_bands()) {
-            out.derive_brightness();
-        }
         out.normalise();
         Some(out)
-    }
-
-    /// Whether every bin's brightness lines carry their light per band
-    /// (each of its brightness values one line's, none read from a
-    /// flow.csv written before the bands): what
-    /// [`FlowTable::derive_brightness`] needs.
-    pub fn has_bands(&self) -> bool {
-        self.bins
-            .iter()
-            .all(|b| b.brightness_values.is_empty() || !b.line_bands.is_empty())
-    }
-
-    /// Each bin's brightness values from its lines' light per band
-    /// ([`FlowBin::line_bands`]) through the lighting profile of the bin
-    /// that the table's streak light per band gives
-    /// ([`streak_light::radial_profiles`]): so the profile of a combined
-    /// table is the one of all its exposures, not the mean of theirs.
-    pub fn derive_brightness(&mut self) {
-        let light: Vec<streak_light::Profile> =
-            self.bins.iter().map(|b| b.streak_light_bands).collect();
-        let profiles = streak_light::radial_profiles(&light);
-        for (bin, profile) in self.bins.iter_mut().zip(&profiles) {
-            let mut values: Vec<f64> = bin
-                .line_bands
-                .iter()
-                .filter_map(|l| streak_light::brightness_under(l, profile))
-                .collect();
-            values.sort_by(f64::total_cmp);
-            bin.set_brightness(values);
-        }
     }
 
     /// Each bin's share of the table's lines (the count estimator).
@@ -890,8 +830,8 @@ impl FlowTable {
         }
         s.push_str(
             "light,coverage,crossings,lit_fraction,ring_samples,streak_light,bright_lines,\
-             line_brightness,line_brightness_values,streak_light_bands,line_brightness_bands,\
-             lines,mean_speed_m_s,mean_theta_out_deg,mean_omega_out_deg\n",
+             line_brightness,line_brightness_values,lines,mean_speed_m_s,\
+             mean_theta_out_deg,mean_omega_out_deg\n",
         );
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
         // Space-separated: the cell stays one CSV field.
@@ -910,7 +850,7 @@ impl FlowTable {
                 s.push_str(&format!("{:.9},", b.mass_share * m));
             }
             s.push_str(&format!(
-                "{:.6e},{:.4},{:.4},{:.6},{},{:.6e},{},{},{},{},{},{},{},{},{}\n",
+                "{:.6e},{:.4},{:.4},{:.6},{},{:.6e},{},{},{},{},{},{},{}\n",
                 b.light,
                 b.coverage,
                 b.crossings,
@@ -920,8 +860,6 @@ impl FlowTable {
                 b.bright_lines,
                 opt(b.line_brightness),
                 values(&b.brightness_values),
-                values(&b.streak_light_bands[..]),
-                line_bands_cell(&b.line_bands),
                 b.lines,
                 opt(b.mean_speed),
                 opt(b.mean_theta_out_deg),
@@ -975,7 +913,6 @@ impl FlowTable {
             col("line_brightness").or(col("isolated_brightness")),
             col("line_brightness_values").or(col("isolated_brightness_values")),
         );
-        let (bands_col, line_bands_col) = (col("streak_light_bands"), col("line_brightness_bands"));
         let mut bins = Vec::new();
         for (k, line) in lines.enumerate() {
             let f: Vec<&str> = line.split(',').collect();
@@ -1009,16 +946,6 @@ impl FlowTable {
                 }
                 None => vec![line_brightness.unwrap_or(0.0); bright_lines],
             };
-            let streak_light_bands = match bands_col {
-                Some(i) => streak_bands_cell(f[i]).map_err(|w| bad(k + 2, &w))?,
-                None => [0.0; streak_light::RADIAL_BANDS],
-            };
-            let line_bands = match line_bands_col {
-                Some(i) => {
-                    parse_line_bands(f[i], brightness_values.len()).map_err(|w| bad(k + 2, &w))?
-                }
-                None => Vec::new(),
-            };
             bins.push(FlowBin {
                 theta_vane_lo_deg: num(lo)?,
                 theta_vane_hi_deg: num(hi)?,
@@ -1031,8 +958,6 @@ impl FlowTable {
                 bright_lines,
                 line_brightness,
                 brightness_values,
-                streak_light_bands,
-                line_bands,
                 mass_share: 0.0,
                 lines: f[count].parse().map_err(|_| bad(k + 2, f[count]))?,
                 mean_speed: opt(sp)?,
@@ -1046,88 +971,6 @@ impl FlowTable {
         t.normalise();
         Ok(t)
     }
-}
-
-/// A flow.csv `line_brightness_bands` cell: each line's bands separated
-/// by `;`, its [`streak_light::RADIAL_BANDS`] bands by spaces, a band
-/// `light:steps` or `-` for none.
-fn line_bands_cell(lines: &[streak_light::LineBands]) -> String {
-    lines
-        .iter()
-        .map(|l| {
-            l.iter()
-                .map(|b| match b {
-                    Some((x, n)) => format!("{x:.9e}:{n}"),
-                    None => "-".into(),
-                })
-                .collect::<Vec<_>>()
-                .join(" ")
-        })
-        .collect::<Vec<_>>()
-        .join(";")
-}
-
-/// Reads [`line_bands_cell`]'s text: none, or `count` lines (the bin's
-/// `line_brightness_values`), each with a band holding light; the
-/// offending text otherwise.
-fn parse_line_bands(cell: &str, count: usize) -> Result<Vec<streak_light::LineBands>, String> {
-    let what = |x: &str| format!("line_brightness_bands {x}");
-    // Empty: a bin without lines, or values set without their bands.
-    if cell.trim().is_empty() {
-        return Ok(Vec::new());
-    }
-    let lines: Vec<streak_light::LineBands> = {
-        cell.split(';')
-            .map(|l| {
-                let bands: Vec<Option<(f64, usize)>> = l
-                    .split_whitespace()
-                    .map(|b| {
-                        if b == "-" {
-                            return Ok(None);
-                        }
-                        let (x, n) = b.split_once(':').ok_or_else(|| what(b))?;
-                        match (x.parse::<f64>(), n.parse::<usize>()) {
-                            (Ok(x), Ok(n)) if x.is_finite() && n > 0 => Ok(Some((x, n))),
-                            _ => Err(what(b)),
-                        }
-                    })
-                    .collect::<Result<_, _>>()?;
-                let bands: streak_light::LineBands = bands.try_into().map_err(|_| {
-                    what(&format!("{l} (not {} bands)", streak_light::RADIAL_BANDS))
-                })?;
-                if bands.iter().all(Option::is_none) {
-                    return Err(what(&format!("{l} (no band with light)")));
-                }
-                Ok(bands)
-            })
-            .collect::<Result<_, _>>()?
-    };
-    if lines.len() != count {
-        return Err(format!(
-            "line_brightness_bands holds {} lines, line_brightness_values {count}",
-            lines.len()
-        ));
-    }
-    Ok(lines)
-}
-
-/// A flow.csv `streak_light_bands` cell: [`streak_light::RADIAL_BANDS`]
-/// finite numbers separated by spaces.
-fn streak_bands_cell(cell: &str) -> Result<streak_light::Profile, String> {
-    let v: Vec<f64> = cell
-        .split_whitespace()
-        .map(|x| match x.parse::<f64>() {
-            Ok(y) if y.is_finite() => Ok(y),
-            _ => Err(format!("streak_light_bands {x}")),
-        })
-        .collect::<Result<_, _>>()?;
-    v.try_into().map_err(|v: Vec<f64>| {
-        format!(
-            "streak_light_bands holds {} values, not {}",
-            v.len(),
-            streak_light::RADIAL_BANDS
-        )
-    })
 }
 
 /// Most lines a bin of a flow.csv without

@@ -24,7 +24,7 @@
 //! (1 / B)(1 + var B̂ / B²) (the delta method to second order). Where the
 //! pool holds few lines, at the flow's edges and in few exposures, the
 //! share is inflated by that much more than in the middle. So each share
-//! is multiplied by 1 / (1 + var B̂ / B̂²) ([`pooled_variance`], at least
+//! is multiplied by 1 − var B̂ / B̂² ([`pooled_variance`], at least
 //! [`MIN_RATIO_CORRECTION`]). On eight disjoint sets of 8 exposures of the
 //! paper's field case the mean largest |ΔCV| went 5.49 → 5.33 points and
 //! the error common to the sets (its RMS over the widths) 1.39 → 1.12
@@ -44,23 +44,6 @@
 //! the paper's field case); a line through the pool follows a gradient to
 //! first order, and in a symmetric pool on a straight gradient it is the
 //! mean.
-//!
-//! Why through the lighting along the ring (2026-12-25): one granule's
-//! light changes along its streak (the spotlights' beams), and a line is
-//! often measured over part of the ring only (in a crowd the inner part,
-//! where the streaks are densest, is where lines are missed). A line's
-//! brightness was the median of its cuts, the lighting of whatever part it
-//! covered; the bin's light sums its streaks over the whole ring. On the
-//! paper's field case rendered without noise or haze, the lines' brightness
-//! per granule of known size and reflectance read 0.80–0.89 of the same
-//! bins' at a twentieth of the flow at 220–240° (bright inner ring, lines
-//! on its dim outer part) and 1.08–1.16 at 160–175° (the other way round):
-//! 9 % RMS over the bins. Each line now keeps its light per radial band of
-//! the ring ([`line_bands`]), each bin's light per band over many exposures
-//! gives the lighting along its streaks ([`radial_profiles`]), and the
-//! line's brightness is its light through that profile
-//! ([`brightness_under`]), its light over the whole ring: the same
-//! comparison gives 2–3 % RMS, no trend.
 //!
 //! The light here is taken over the background *between* the streaks (the
 //! mode of each sector's pixels, [`between_streaks`]), not the plain
@@ -93,17 +76,12 @@ use crate::gray::GrayImage;
 use crate::output::{Quality, Trajectory};
 
 /// A bin's streak brightness is fitted over the lines within
-/// this many bins of it (±10° at 5° bins): a bin holds a handful of them
+/// this many bins of it (±15° at 5° bins): a bin holds a handful of them
 /// per exposure, and the brightness varies smoothly with the vane angle,
 /// but not linearly over ±30° (the spotlights' peak at 200–215° on the
 /// paper's field case, which ±30° flattened into a 7–13 % excess of its
-/// shares; see the module's notes). ±15° until the lines' brightness
-/// followed the lighting along the ring ([`radial_profiles`]): before it
-/// a line's brightness depended on which part of the ring it was
-/// measured over, which a wider pool averaged out, after it the pool's
-/// curvature was what was left (the shares' RMS error over 1024
-/// exposures of the paper's field case 0.040 at ±15°, 0.035 at ±10°).
-pub const POOL_BINS: usize = 2;
+/// shares; see the module's notes).
+pub const POOL_BINS: usize = 3;
 /// A pool with fewer than [`MIN_POOLED_LINES`] lines widens, one bin each
 /// side at a time, up to this many bins (±30°): the fan's outer bins in a
 /// few exposures hold a line or none, and a bin with no brightness loses
@@ -118,7 +96,7 @@ pub const TRIM_SHARE: f64 = 0.1;
 /// weighted mean (a guard on the line's extrapolation at a pool's edge).
 pub const MAX_FIT_FACTOR: f64 = 2.0;
 /// The smallest factor the second-order correction of a share takes
-/// (1 / (1 + var B̂ / B̂²), see the module's notes): past it the expansion is no
+/// (1 − var B̂ / B̂², see the module's notes): past it the expansion is no
 /// longer small and the correction no longer meaningful.
 pub const MIN_RATIO_CORRECTION: f64 = 0.5;
 
@@ -262,23 +240,10 @@ pub fn background_mode(sorted: &[f64], noise: f64) -> f64 {
     lo + (best as f64 + 0.5 + offset) * h
 }
 
-/// One line's light per radial band of the ring ([`RADIAL_BANDS`]), or
-/// `None` for a short line or one with too few steps inside the ring and
-/// the image with a light: per band, the median of its steps'
-/// [`cut_light`] (image values × ideal pixels) times the lens's raw area
-/// per ideal area there, times its horizontal speed, with the number of
-/// steps; a band with fewer than [`MIN_BAND_CUTS`] holds none.
-///
-/// Why per band: one granule's light changes along its streak (the
-/// spotlights' beams: on the paper's field case its streaks at 220–240°
-/// are 1.3 times as bright at the ring's inner edge as on average and 0.7
-/// at its outer edge, at 160–175° the other way round), and in a crowd a
-/// line is often measured over part of the ring only (the inner part,
-/// where the streaks are densest, least often: three lines in four there
-/// miss the innermost 60 px). The bin's light sums its streaks over the
-/// whole ring, so a line's brightness must be its light over the whole
-/// ring too; [`brightness_under`] takes it through the bin's lighting
-/// profile ([`radial_profiles`]).
+/// The brightness of one line, or `None` for a short one or one with too
+/// few steps inside the ring and the image with a light: the median over
+/// its steps of their [`cut_light`] (image values × ideal pixels) times
+/// the lens's raw area per ideal area there, times its horizontal speed.
 ///
 /// Why the area: a granule's light is the same wherever the lens puts
 /// it, while a cut integrates raw pixel values over ideal pixels, so where
@@ -287,12 +252,12 @@ pub fn background_mode(sorted: &[f64], noise: f64) -> f64 {
 /// not, so the shares came out in proportion to the area ratio: on the
 /// paper's field case 0.90 at the fan's near edge (145°) against 0.99 at
 /// 210°, the near edge's shares read 3–6 % low by it alone.
-pub(super) fn line_bands(
+pub(super) fn line_brightness(
     image: &GrayImage,
     rig: &Rig,
     frame: &DiscFrame,
     t: &Trajectory,
-) -> Option<LineBands> {
+) -> Option<f64> {
     let lens = rig.lens();
     let (r0, r1) = rig.ring_px();
     let [a, b] = t.segment_ideal_px;
@@ -304,7 +269,7 @@ pub(super) fn line_bands(
     }
     let (u, n) = (d / len, Vector2::new(-d.y, d.x) / len);
     let side = CUT_HALF as i64;
-    let mut cuts: [Vec<f64>; RADIAL_BANDS] = Default::default();
+    let mut integrals = Vec::new();
     let mut s = END_PX;
     while s <= len - END_PX {
         let p = a + u * s;
@@ -319,179 +284,48 @@ pub(super) fn line_bands(
         };
         let cut: Option<Vec<f64>> = (-side..=side).map(value).collect();
         if let Some(light) = cut.as_deref().and_then(cut_light) {
-            cuts[radial_band(r, r0, r1)].push(light * lens.raw_area_per_ideal(IdealPixel(p)));
+            integrals.push(light * lens.raw_area_per_ideal(IdealPixel(p)));
         }
     }
-    if cuts.iter().map(Vec::len).sum::<usize>() < MIN_STEPS {
+    if integrals.len() < MIN_STEPS {
         return None;
     }
-    let v_h = t.v_h();
-    let bands = cuts.map(|mut c| {
-        if c.len() < MIN_BAND_CUTS {
-            return None;
-        }
-        Some((median(&mut c) * v_h, c.len()))
-    });
-    bands.iter().any(Option::is_some).then_some(bands)
+    let mid = integrals.len() / 2;
+    let (_, m, _) = integrals.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m * t.v_h())
 }
 
-/// The median of `v` (not empty): the middle value, or the mean of the
-/// two middle ones.
-fn median(v: &mut [f64]) -> f64 {
-    let (mid, odd) = (v.len() / 2, v.len() % 2 == 1);
-    let (lo, m, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
-    if odd {
-        *m
-    } else {
-        0.5 * (*m + lo.iter().copied().fold(f64::NEG_INFINITY, f64::max))
-    }
-}
-
-/// A line's brightness under the lighting `profile` of its bin (relative
-/// to the ring's mean, [`radial_profiles`]): the median over its bands of
-/// their light over the profile there, each band weighted by its steps
-/// (the lower of the two middle values at an even split). `None` for a
-/// line without a band.
-pub fn brightness_under(bands: &LineBands, profile: &Profile) -> Option<f64> {
-    let mut v: Vec<(f64, usize)> = bands
-        .iter()
-        .zip(profile)
-        .filter_map(|(b, p)| b.map(|(x, n)| (x / p, n)))
-        .collect();
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let total: usize = v.iter().map(|x| x.1).sum();
-    let mut acc = 0;
-    v.iter()
-        .find(|x| {
-            acc += x.1;
-            2 * acc >= total
-        })
-        .map(|x| x.0)
-}
-
-/// Radial bands of the ring for the lighting profile along the streaks.
-pub const RADIAL_BANDS: usize = 10;
-/// A line's band holds a value with at least this many steps in it.
-pub const MIN_BAND_CUTS: usize = 3;
-/// A bin's lighting profile pools the light of the bins within this many
-/// of it (±10° at 5° bins): a bin's light along the ring in few exposures
-/// follows its vane passes as much as its lighting.
-pub const PROFILE_POOL_BINS: usize = 2;
-/// A profile whose fit falls below this anywhere is not used (flat).
-pub const MIN_PROFILE: f64 = 0.2;
-
-/// Per radial band, a line's light there and its steps (`None`: fewer
-/// than [`MIN_BAND_CUTS`] steps in the band).
-pub type LineBands = [Option<(f64, usize)>; RADIAL_BANDS];
-/// Per radial band, the light along a bin's streaks relative to their
-/// mean over the ring.
-pub type Profile = [f64; RADIAL_BANDS];
-
-/// The band of frame radius `r` in the ring `[r0, r1]` (the ends clamped).
-pub fn radial_band(r: f64, r0: f64, r1: f64) -> usize {
-    let k = ((r - r0) / (r1 - r0) * RADIAL_BANDS as f64).floor();
-    (k.max(0.0) as usize).min(RADIAL_BANDS - 1)
-}
-
-/// Per bin, the lighting along its streaks ([`Profile`]), from the streak
-/// light per radial band of every bin (`light`, summed over the
-/// exposures): the light of the bins within [`PROFILE_POOL_BINS`] of it
-/// per band, a parabola in the band's radius fitted to it by least squares,
-/// over its mean; flat where the pool holds no light or the parabola falls
-/// below [`MIN_PROFILE`] of its mean.
-///
-/// Why the light: in a steady flow as many granules cross each radius of
-/// the ring in a bin during the exposures, so what changes the bin's light
-/// from band to band is the light one granule gives there. That holds over
-/// many exposures at random vane phases, not in one: a bin's granules
-/// leave in bursts, one per vane passage, and within one 35 ms exposure
-/// its light along the ring follows where the bursts were (on the paper's
-/// field case single bands at 0.2–0.6 of the mean). Over 8 exposures the
-/// profile moves the bins' brightness by 1.3 % RMS from the one of 1024
-/// exposures, over 128 by 0.4 %. The parabola smooths what is left of the
-/// bursts and keeps the profile's shape (monotone or with one hump across
-/// the ring on the paper's field case).
-pub fn radial_profiles(light: &[Profile]) -> Vec<Profile> {
-    let n = light.len();
-    let k = PROFILE_POOL_BINS.min(n.saturating_sub(1) / 2);
-    (0..n)
-        .map(|b| {
-            let mut sum = [0.0; RADIAL_BANDS];
-            for d in 0..=2 * k {
-                for (s, x) in sum.iter_mut().zip(&light[(b + n + d - k) % n]) {
-                    *s += x;
-                }
-            }
-            fitted_profile(&sum).unwrap_or([1.0; RADIAL_BANDS])
-        })
-        .collect()
-}
-
-/// The least-squares parabola through `light` per band (at the bands'
-/// centres) over its mean, or `None` for no light or a parabola below
-/// [`MIN_PROFILE`].
-fn fitted_profile(light: &Profile) -> Option<Profile> {
-    let mean = light.iter().sum::<f64>() / RADIAL_BANDS as f64;
-    if mean.is_nan() || mean <= 0.0 {
-        return None;
-    }
-    let x = |i: usize| (i as f64 + 0.5) / RADIAL_BANDS as f64 - 0.5;
-    // Normal equations of c0 + c1 x + c2 x² (symmetric x: Σx = Σx³ = 0).
-    let (mut s2, mut s4, mut y0, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (i, y) in light.iter().enumerate() {
-        let (x, y) = (x(i), y / mean);
-        s2 += x * x;
-        s4 += x.powi(4);
-        y0 += y;
-        y1 += x * y;
-        y2 += x * x * y;
-    }
-    let m = RADIAL_BANDS as f64;
-    let c2 = (m * y2 - s2 * y0) / (m * s4 - s2 * s2);
-    let c0 = (y0 - c2 * s2) / m;
-    let c1 = y1 / s2;
-    let fit: Profile = std::array::from_fn(|i| c0 + c1 * x(i) + c2 * x(i) * x(i));
-    let fmean = fit.iter().sum::<f64>() / m;
-    fit.iter()
-        .all(|f| *f >= MIN_PROFILE * fmean)
-        .then(|| fit.map(|f| f / fmean))
-}
-
-/// Per bin, the light per band ([`line_bands`]) of each `ok` line that
-/// has one and shares its strip with at most [`MAX_OVERLAP`] others, in
-/// the lines' order (an ambiguous line may be a blend, and blends made the
-/// crowded bins' brightness up to 1.7 times a streak's: see the module's
-/// notes). An exposure with fewer than [`MIN_POOLED_LINES`] such `ok`
-/// lines gives every such line's instead: where the profile cannot judge
-/// a line (a low-resolution image flags nearly all of them ambiguous: at
-/// 320 px square, the paper's case has none `ok`) a blend's brightness is
-/// better than no flow. Not only the isolated lines (no other line in the
-/// strip): the crowded bins hold few of them, so theirs was the noisiest
-/// brightness, and with the fitted cut a crowded line's no longer reads
-/// its neighbours' flanks as its baseline. Isolated lines alone, with the
-/// fit, did worse on the paper's field case at 8 and 64 exposures (64:
-/// 2.78 against 2.31 points), every line worse at 128 on two cases of
-/// three (docs/model.md §16).
+/// Per bin, the brightness of each `ok` line that has one and shares its
+/// strip with at most [`MAX_OVERLAP`] others, ascending (an ambiguous line
+/// may be a blend, and blends made the crowded bins' brightness up to 1.7
+/// times a streak's: see the module's notes). An exposure with fewer than
+/// [`MIN_POOLED_LINES`] such `ok` lines gives every such line's instead:
+/// where the profile cannot judge a line (a low-resolution image flags
+/// nearly all of them ambiguous: at 320 px square, the paper's case has
+/// none `ok`) a blend's brightness is better than no flow. Not only the isolated
+/// lines (no other line in the strip): the crowded bins hold few of them,
+/// so theirs was the noisiest brightness, and with the fitted cut a
+/// crowded line's no longer reads its neighbours' flanks as its baseline.
+/// Isolated lines alone, with the fit, did worse on the paper's field case
+/// at 8 and 64 exposures (64: 2.78 against 2.31 points), every line worse
+/// at 128 on two cases of three (docs/model.md §16).
 pub(super) fn bin_brightness(
     image: &GrayImage,
     rig: &Rig,
     frame: &DiscFrame,
     trajectories: &[Trajectory],
     bin_deg: f64,
-) -> Vec<Vec<LineBands>> {
+) -> Vec<Vec<f64>> {
     let n = bin_count(bin_deg);
     let bin_of = |t: &Trajectory| super::bin_of_deg(t.theta_vane_deg, bin_deg, n);
-    // The lines' fits in parallel, gathered in the lines' order (the same
-    // whatever the threads). The ambiguous lines are fitted only when the
-    // ok ones are too few.
-    let fit = |ok: bool| -> Vec<(usize, LineBands)> {
+    // The lines' fits in parallel, gathered in the lines' order (each
+    // bin's values are sorted after: the same whatever the threads).
+    // The ambiguous lines are fitted only when the ok ones are too few.
+    let fit = |ok: bool| -> Vec<(usize, f64)> {
         trajectories
             .par_iter()
             .filter(|t| t.overlap <= MAX_OVERLAP && (t.quality == Quality::Ok) == ok)
-            .filter_map(|t| Some((bin_of(t), line_bands(image, rig, frame, t)?)))
+            .filter_map(|t| Some((bin_of(t), line_brightness(image, rig, frame, t)?)))
             .collect()
     };
     let mut each = fit(true);
@@ -501,6 +335,9 @@ pub(super) fn bin_brightness(
     let mut out = vec![Vec::new(); n];
     for (bin, b) in each {
         out[bin].push(b);
+    }
+    for v in &mut out {
+        v.sort_by(f64::total_cmp);
     }
     out
 }
@@ -608,14 +445,9 @@ pub fn pooled_variance(values: &[&[f64]], b: usize, k: usize) -> f64 {
 }
 
 /// The factor that undoes the inflation of light / B̂ by B̂'s noise to
-/// second order: E[1 / B̂] ≈ (1 + var / B²) / B, so 1 / (1 + var / B̂²),
-/// kept within [[`MIN_RATIO_CORRECTION`], 1]. Why not 1 − var / B̂² (its
-/// expansion to first order, used before the ±10° pool): at a one-sided
-/// pool of few lines, where var / B̂² reaches 0.1, it over-corrected by
-/// about (var / B̂²)² (on the test's 21 bins of 2–3 lines the edges' +3.0 %
-/// went to −1.5 %, with this factor to −0.7 %).
+/// second order: 1 − var / B̂², kept within [[`MIN_RATIO_CORRECTION`], 1].
 pub fn ratio_correction(brightness: f64, variance: f64) -> f64 {
-    (1.0 / (1.0 + variance / (brightness * brightness))).clamp(MIN_RATIO_CORRECTION, 1.0)
+    (1.0 - variance / (brightness * brightness)).clamp(MIN_RATIO_CORRECTION, 1.0)
 }
 
 /// The half-width of bin `b`'s pool: [`POOL_BINS`], or up to

@@ -353,189 +353,6 @@ fn csv_round_trip_and_combination() {
     assert!(back.bins.iter().all(|b| b.crossings == 0.0));
     assert_eq!(back.bins[0].lines, 1);
     assert!(FlowTable::from_csv("theta_vane_lo_deg\n1\n").is_err());
-    // The light per band and the lines' bands read back; a bad cell is an
-    // error naming its column.
-    let mut banded = a.clone();
-    banded.bins[1].streak_light_bands = std::array::from_fn(|k| 0.5 + k as f64);
-    let one = |k: usize, x: f64| {
-        let mut l: streak_light::LineBands = [None; streak_light::RADIAL_BANDS];
-        l[k] = Some((x, 7));
-        l
-    };
-    banded.bins[1].line_bands = vec![one(0, 3.0), one(4, 4.0), one(9, 5.0)];
-    let text = banded.to_csv(None);
-    let back = FlowTable::from_csv(&text).unwrap();
-    assert_eq!(
-        back.bins[1].streak_light_bands,
-        banded.bins[1].streak_light_bands
-    );
-    assert_eq!(back.bins[1].line_bands, banded.bins[1].line_bands);
-    assert!(back.bins[0].line_bands.is_empty());
-    let cell = "3.000000000e0:7 - - - - - - - - -;- - - - 4.000000000e0:7 - - - - -";
-    assert!(text.contains(cell), "{text}");
-    for (bad, why) in [
-        (
-            "3.000000000e0:0 - - - - - - - - -",
-            "line_brightness_bands 3.000000000e0:0",
-        ),
-        ("3.000000000e0:7 - - - - - - - -", "not 10 bands"),
-        ("- - - - - - - - - -", "no band with light"),
-    ] {
-        let e = FlowTable::from_csv(&text.replacen("3.000000000e0:7 - - - - - - - - -", bad, 1))
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("flow.csv line 3") && e.contains(why), "{e}");
-    }
-    let e = FlowTable::from_csv(&text.replacen(";- - - - 4.000000000e0:7 - - - - -", "", 1))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("holds 2 lines"), "{e}");
-    let e = FlowTable::from_csv(&text.replacen("5.000000000e-1 ", "", 1))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("streak_light_bands holds 9 values"), "{e}");
-}
-
-#[test]
-fn a_lines_brightness_under_its_bins_lighting() {
-    // A line whose light follows the profile 0.55, 0.65, … 1.45 (mean 1)
-    // at twice its mean, measured over the ring's outer half only: through
-    // the profile it reads 2 in each band, so 2; flat, the median of its
-    // bands, 2 × 1.05 … 1.45, is 2.5: what a line measured over part of
-    // the ring read before the profile.
-    let profile: streak_light::Profile = std::array::from_fn(|k| 0.55 + 0.1 * k as f64);
-    let mut bands: streak_light::LineBands = [None; streak_light::RADIAL_BANDS];
-    for (k, b) in bands.iter_mut().enumerate().skip(5) {
-        *b = Some((2.0 * profile[k], 4));
-    }
-    let got = streak_light::brightness_under(&bands, &profile).unwrap();
-    assert!((got - 2.0).abs() < 1e-12, "{got}");
-    let flat = [1.0; streak_light::RADIAL_BANDS];
-    assert!((streak_light::brightness_under(&bands, &flat).unwrap() - 2.5).abs() < 1e-12);
-    // The median weighs each band by its steps: 1 (1 step), 2 (1), 3 (5).
-    let mut w: streak_light::LineBands = [None; streak_light::RADIAL_BANDS];
-    (w[0], w[1], w[2]) = (Some((1.0, 1)), Some((3.0, 5)), Some((2.0, 1)));
-    assert_eq!(streak_light::brightness_under(&w, &flat), Some(3.0));
-    assert_eq!(
-        streak_light::brightness_under(&[None; streak_light::RADIAL_BANDS], &flat),
-        None
-    );
-}
-
-#[test]
-fn the_lighting_profile_is_the_pooled_light_per_band() {
-    // Light per band on a parabola in the band's radius: the profile is
-    // the parabola over its mean, exactly; pooled over the bins within
-    // PROFILE_POOL_BINS, so a bin without light takes its neighbours'.
-    let x = |k: usize| (k as f64 + 0.5) / streak_light::RADIAL_BANDS as f64 - 0.5;
-    let parabola: streak_light::Profile =
-        std::array::from_fn(|k| 3.0 + 2.0 * x(k) - 4.0 * x(k).powi(2));
-    let mean = parabola.iter().sum::<f64>() / streak_light::RADIAL_BANDS as f64;
-    let mut light = vec![[0.0; streak_light::RADIAL_BANDS]; 12];
-    light[5] = parabola;
-    let p = streak_light::radial_profiles(&light);
-    for (b, profile) in p.iter().enumerate().take(8).skip(3) {
-        for (k, (got, y)) in profile.iter().zip(&parabola).enumerate() {
-            assert!((got - y / mean).abs() < 1e-12, "{b} {k}");
-        }
-    }
-    // Beyond the pool, and where the light dips below MIN_PROFILE of its
-    // mean: flat.
-    assert_eq!(p[2], [1.0; streak_light::RADIAL_BANDS]);
-    assert_eq!(p[8], [1.0; streak_light::RADIAL_BANDS]);
-    light[5] = std::array::from_fn(|k| (2.0 * x(k)).powi(2));
-    assert_eq!(
-        streak_light::radial_profiles(&light)[5],
-        [1.0; streak_light::RADIAL_BANDS]
-    );
-}
-
-/// Adds a streak from `a` to `b` (ideal = raw pixels: no distortion) of
-/// Gaussian cross-section σ 1 px whose peak is `amplitude` times
-/// `lighting` of the frame radius of its nearest point on the streak.
-fn lit_streak(
-    img: &mut GrayImage,
-    [a, b]: [[f64; 2]; 2],
-    centre: [f64; 2],
-    amplitude: f64,
-    lighting: impl Fn(f64) -> f64,
-) {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = dx * dx + dy * dy;
-    let w = img.width as usize;
-    for y in 0..img.height as usize {
-        for x in 0..w {
-            let (px, py) = (x as f64 - a[0], y as f64 - a[1]);
-            let t = ((px * dx + py * dy) / len2).clamp(0.0, 1.0);
-            let d2 = (px - t * dx).powi(2) + (py - t * dy).powi(2);
-            if d2 > 25.0 {
-                continue;
-            }
-            let q = [a[0] + t * dx - centre[0], a[1] + t * dy - centre[1]];
-            let r = q[0].hypot(q[1]);
-            img.data[y * w + x] += (amplitude * lighting(r) * (-0.5 * d2).exp()) as f32;
-        }
-    }
-}
-
-#[test]
-fn a_line_measured_over_part_of_the_ring_reads_the_whole_rings_brightness() {
-    // Five granules at 92.5–112.5° (θ_out 30°, the same speed) whose light
-    // rises fourfold across the ring (0.4 at its inner edge to 1.6 at its
-    // outer, mean 1: a spotlight's beam), and a sixth at 106° measured over
-    // the ring's outer half only (a line fitted to part of its streak, as
-    // in a crowd). The bins' light per band is the lighting, so the sixth
-    // line reads as bright as the others; by the median of its cuts (the
-    // lighting of the outer half, 1.3 on average) it read 30 % brighter.
-    let rig = rig(Sense::Ccw);
-    let (r0, r1) = rig.ring_px();
-    let lighting = |r: f64| 0.4 + 1.2 * ((r - r0) / (r1 - r0)).clamp(0.0, 1.0);
-    let c = rig.disc.center_px;
-    let mut img = GrayImage::filled(rig.image.width_px, rig.image.height_px, 10.0);
-    let mut lines = Vec::new();
-    for th in [92.5, 97.5, 102.5, 106.0, 107.5, 112.5] {
-        let ends = streak_ends(&rig, th, 30.0);
-        lit_streak(&mut img, ends, c, 40.0, lighting);
-        let mut t = trajectory(th, 30.0, 20.0);
-        t.segment_ideal_px = ends;
-        if th == 106.0 {
-            // From where the streak crosses the ring's middle radius on.
-            let at = |u: f64| {
-                [
-                    ends[0][0] + u * (ends[1][0] - ends[0][0]),
-                    ends[0][1] + u * (ends[1][1] - ends[0][1]),
-                ]
-            };
-            let radius = |u: f64| (at(u)[0] - c[0]).hypot(at(u)[1] - c[1]);
-            let (mut lo, mut hi) = (0.0, 1.0);
-            for _ in 0..60 {
-                let mid = 0.5 * (lo + hi);
-                if radius(mid) < 0.5 * (r0 + r1) {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            t.segment_ideal_px = [at(lo), ends[1]];
-        }
-        lines.push(t);
-    }
-    let flow = angular_flow(&img, None, &rig, &lines, 5.0).unwrap();
-    let values: Vec<f64> = flow
-        .bins
-        .iter()
-        .flat_map(|b| b.brightness_values.clone())
-        .collect();
-    assert_eq!(values.len(), 6);
-    let (lo, hi) = values
-        .iter()
-        .fold((f64::INFINITY, 0.0_f64), |(l, h), v| (l.min(*v), h.max(*v)));
-    assert!(hi / lo < 1.02, "{values:?}");
-    // Through a flat profile the partial line reads the lighting of the
-    // middle of its steps, band 7 (centred at 3/4 of the ring: 1.3).
-    let flat = [1.0; streak_light::RADIAL_BANDS];
-    let partial = streak_light::brightness_under(&flow.bins[21].line_bands[0], &flat).unwrap();
-    assert!((partial / lo - 1.3).abs() < 0.03, "{partial} {values:?}");
 }
 
 /// `count` streaks leaving the vane circle at vane angles drawn uniformly
@@ -903,8 +720,8 @@ fn pooled_variance_of_a_literal_pool() {
     assert!((spread - 66.5 / 0.64).abs() < 1e-9, "{spread}");
     // Nothing trimmed below ten: the plain squares ([1, 2, 6]: 14).
     assert!((streak_light::trimmed_mean_spread(&[1.0, 2.0, 6.0]) - 14.0).abs() < 1e-12);
-    // The correction: 1 / (1 + var / B²), within [0.5, 1].
-    assert!((streak_light::ratio_correction(10.0, 4.0) - 1.0 / 1.04).abs() < 1e-12);
+    // The correction: 1 − var / B², within [0.5, 1].
+    assert!((streak_light::ratio_correction(10.0, 4.0) - 0.96).abs() < 1e-12);
     assert_eq!(streak_light::ratio_correction(1.0, 4.0), 0.5);
     assert_eq!(streak_light::ratio_correction(3.0, 0.0), 1.0);
 }
@@ -915,10 +732,9 @@ fn the_ratio_correction_undoes_the_inflation_of_few_lines() {
     // bins hold 3 lines each, the three at each edge 2 each, all
     // of brightness 1 ± 0.5 (normal), as a few exposures give. Over 4000 draws the plain light / B̂
     // inflates the edges' mean share (E[1 / B̂] > 1 / E[B̂], B̂ noisier where
-    // the one-sided pool has few lines: +3.0 % here at the ±10° pool,
-    // +2.0 % at ±15°); the corrected shares must remove at least half of
-    // it (they leave −0.7 %: the expansion is to second order only; with
-    // the factor 1 − var / B² instead of 1 / (1 + var / B²) −1.5 %).
+    // the one-sided pool has few lines: +2.0 % here); the corrected shares
+    // must remove at least half of it (they leave −0.7 %: the expansion
+    // is to second order only).
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2026);
@@ -1040,10 +856,7 @@ fn a_lines_brightness_does_not_depend_on_where_the_lens_puts_it() {
     assert!(area[0] > 0.99 && area[1] < 0.87, "{area:?}");
     let bright: Vec<f64> = lines
         .iter()
-        .map(|t| {
-            let bands = streak_light::line_bands(&img, &rig, &frame, t).unwrap();
-            streak_light::brightness_under(&bands, &[1.0; streak_light::RADIAL_BANDS]).unwrap()
-        })
+        .map(|t| streak_light::line_brightness(&img, &rig, &frame, t).unwrap())
         .collect();
     // Light per unit ideal length (light per second over the ideal speed)
     // times the speed, v_h: the light per second, 3000, at both places.
