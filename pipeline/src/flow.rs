@@ -5,8 +5,8 @@
 //! unbiased where streaks overlap.
 //!
 //! Each ring pixel is mapped back to the vane angle of the straight streak
-//! through it (with the apparent outlet angle of the lines measured in that
-//! bin), and its excess brightness is weighted by `v · cos α` (light per
+//! through it (with the apparent outlet angle the lines measured there
+//! give, linear between the bins' centres), and its excess brightness is weighted by `v · cos α` (light per
 //! unit length ∝ 1 / speed; path length in the ring ∝ 1 / cos α, α the
 //! angle of the streak to the radial). A bin only partly inside the image
 //! is scaled by its coverage. [`angular_flow`] gives a [`FlowTable`] for
@@ -168,6 +168,72 @@ fn shapes(trajectories: &[Trajectory], bin_deg: f64) -> Option<Vec<BinShape>> {
             })
             .collect(),
     )
+}
+
+/// At most this many rounds of the fixed point that maps a ring pixel to
+/// its vane angle ([`streak_through`]), which stops when a round moves it
+/// by under [`MAPPING_TOLERANCE_RAD`] (6 · 10⁻⁴ degree: the bins
+/// are 5°).
+const MAPPING_ROUNDS: usize = 8;
+/// See [`MAPPING_ROUNDS`].
+const MAPPING_TOLERANCE_RAD: f64 = 1e-5;
+
+/// The outlet angle and horizontal speed at vane angle `theta_deg`:
+/// linear between the centres of the two bins it lies between (round the
+/// circle).
+fn shape_at(shapes: &[BinShape], theta_deg: f64, bin_deg: f64) -> BinShape {
+    let n = shapes.len();
+    let x = theta_deg.rem_euclid(360.0) / bin_deg - 0.5;
+    let lo = x.floor();
+    let a = x - lo;
+    let (s0, s1) = (
+        shapes[(lo as i64).rem_euclid(n as i64) as usize],
+        shapes[(lo as i64 + 1).rem_euclid(n as i64) as usize],
+    );
+    BinShape {
+        theta_out_im: s0.theta_out_im + a * (s1.theta_out_im - s0.theta_out_im),
+        v_h: s0.v_h + a * (s1.v_h - s0.v_h),
+    }
+}
+
+/// The streak through the ring point at frame angle `phi` and radius `r`
+/// (pixels): its vane angle θ (frame, radians), the bins' shape there and
+/// its `cos α` there. θ solves θ = φ − δ(r, θ_out(θ)) ([`along`]), θ_out
+/// and v_h taken between the bins' centres ([`shape_at`]) so that the map
+/// is continuous: one bin's outlet angle for all its pixels leaves gaps
+/// and overlaps at the bins' edges, where the next bin's streaks leave at
+/// another angle. `mean_sc` is the sine and cosine of the bins' mean
+/// outlet angle, where the search starts; the fixed point contracts fast,
+/// δ moving by a small part of θ's change through θ_out.
+fn streak_through(
+    shapes: &[BinShape],
+    (r_v, mean_sc): (f64, (f64, f64)),
+    (phi, r): (f64, f64),
+    sense: model::frame::Sense,
+    bin_deg: f64,
+) -> (f64, BinShape, f64) {
+    let round = |theta_frame: f64| {
+        let shape = shape_at(
+            shapes,
+            sense.mirror_angle(theta_frame).to_degrees(),
+            bin_deg,
+        );
+        (shape, along_sc(r_v, shape.theta_out_im.sin_cos(), r))
+    };
+    // Started in the bin the mean outlet angle puts it in, at that bin's
+    // outlet angle: within a small part of a bin of the answer.
+    let n = shapes.len();
+    let first = phi - along_sc(r_v, mean_sc, r).0;
+    let b = bin_of_deg(sense.mirror_angle(first).to_degrees(), bin_deg, n);
+    let (mut shape, mut at) = round(phi - along_sc(r_v, shapes[b].theta_out_im.sin_cos(), r).0);
+    for _ in 1..MAPPING_ROUNDS {
+        let last = at.0;
+        (shape, at) = round(phi - at.0);
+        if (at.0 - last).abs() < MAPPING_TOLERANCE_RAD {
+            break;
+        }
+    }
+    (phi - at.0, shape, at.1)
 }
 
 /// Where a streak from the vane circle (radius `r_v`) at outlet angle `th_o`
@@ -575,7 +641,6 @@ impl BinnedLight {
             |theta_frame: f64| bin_of_deg(sense.mirror_angle(theta_frame).to_degrees(), bin_deg, n);
         let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
         let mean_sc = mean_th_o.sin_cos();
-        let sc: Vec<(f64, f64)> = shapes.iter().map(|s| s.theta_out_im.sin_cos()).collect();
         let mut out = BinnedLight {
             light: vec![0.0; n],
             streak: vec![0.0; n],
@@ -589,23 +654,10 @@ impl BinnedLight {
             .map(|p| {
                 let (level, sigma) = background[sector_of(p.phi)];
                 let excess = p.value as f64 - level;
-                let (delta, _) = along_sc(r_v, mean_sc, p.r);
-                let mut b = bin_of_frame(p.phi - delta);
-                // Two rounds: the bin's own outlet angle moves the pixel's
-                // vane angle. A round that keeps the bin would repeat
-                // itself, so the rounds stop there (the same bin and
-                // cos α, half the atan2s).
-                let mut at = along_sc(r_v, sc[b], p.r);
-                for _ in 0..2 {
-                    let next = bin_of_frame(p.phi - at.0);
-                    if next == b {
-                        break;
-                    }
-                    b = next;
-                    at = along_sc(r_v, sc[b], p.r);
-                }
-                let cos_a = at.1;
-                let weight = shapes[b].v_h * cos_a;
+                let (theta, shape, cos_a) =
+                    streak_through(shapes, (r_v, mean_sc), (p.phi, p.r), sense, bin_deg);
+                let b = bin_of_frame(theta);
+                let weight = shape.v_h * cos_a;
                 let streak = (p.value as f64 - between[sector_of(p.phi)]) * weight;
                 (b, [excess * weight, streak, (sigma * weight).powi(2)])
             })

@@ -963,3 +963,70 @@ fn the_background_between_streaks_is_the_grounds_level() {
     let level = streak_light::background_mode(&v, 0.0);
     assert!((level - 3500.0).abs() < 10.5, "{level}");
 }
+
+#[test]
+fn a_ring_point_maps_back_to_the_vane_angle_of_its_streak() {
+    // θ_out rising 1.5° per 5° bin (20° at 100°), the bins' shapes at their
+    // centres: between the centres it is linear, so the interpolated
+    // outlet angle is the streak's own and every point of every streak,
+    // near a bin's edge or not, maps back to its vane angle exactly. With
+    // one bin's outlet angle for all its pixels the points near the bins'
+    // edges were off by up to 0.5° at 600 px.
+    let theta_out = |vane_deg: f64| (20.0 + 0.3 * (vane_deg - 100.0)).to_radians();
+    let n = bin_count(5.0);
+    let shapes: Vec<BinShape> = (0..n)
+        .map(|b| BinShape {
+            theta_out_im: theta_out(5.0 * b as f64 + 2.5),
+            v_h: 30.0,
+        })
+        .collect();
+    let r_v = 370.0;
+    let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
+    for sense in [Sense::Ccw, Sense::Cw] {
+        for k in 0..163 {
+            let vane_deg = 100.0 + 0.37 * k as f64;
+            let o = theta_out(vane_deg);
+            for r in [400.0, 500.0, 600.0] {
+                // Along the streak from (R, vane angle): r² = R² + s² + 2Rs sin θ_o,
+                // turned by atan2(s cos θ_o, R + s sin θ_o) past the vane.
+                let s_along = -r_v * o.sin() + (r * r - (r_v * o.cos()).powi(2)).sqrt();
+                let turned = (s_along * o.cos()).atan2(r_v + s_along * o.sin());
+                let phi = sense.mirror_angle(vane_deg.to_radians()) + turned;
+                let (theta, shape, cos_a) =
+                    streak_through(&shapes, (r_v, mean.sin_cos()), (phi, r), sense, 5.0);
+                let back = sense.mirror_angle(theta).to_degrees();
+                assert!(
+                    (back - vane_deg).abs() < 1e-3,
+                    "{sense:?} {vane_deg}° at {r} px: {back}°"
+                );
+                assert!((shape.theta_out_im - o).abs() < 1e-5);
+                assert!((cos_a - (s_along + r_v * o.sin()) / r).abs() < 1e-5);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_bins_shape_is_linear_between_their_centres_round_the_circle() {
+    let shape = |t: f64, v: f64| BinShape {
+        theta_out_im: t,
+        v_h: v,
+    };
+    let mut shapes = vec![shape(0.0, 0.0); 72];
+    shapes[0] = shape(0.2, 20.0); // centre 2.5°
+    shapes[1] = shape(0.4, 30.0); // centre 7.5°
+    shapes[71] = shape(0.6, 40.0); // centre 357.5°
+    let at = |deg: f64| {
+        let s = shape_at(&shapes, deg, 5.0);
+        (s.theta_out_im, s.v_h)
+    };
+    let close =
+        |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-9;
+    assert!(close(at(2.5), (0.2, 20.0)));
+    assert!(close(at(5.0), (0.3, 25.0)));
+    assert!(close(at(6.25), (0.35, 27.5)));
+    // Across 0°: halfway between 357.5° and 2.5°.
+    assert!(close(at(0.0), (0.4, 30.0)));
+    assert!(close(at(360.0), (0.4, 30.0)));
+    assert!(close(at(358.75), (0.5, 35.0)));
+}
