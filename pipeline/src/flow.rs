@@ -6,9 +6,9 @@
 //!
 //! Each ring pixel is mapped back to the vane angle of the straight streak
 //! through it (with the apparent outlet angle the lines measured there
-//! give, linear between the bins' centres), and its excess brightness is weighted by `v · cos α` (light per
-//! unit length ∝ 1 / speed; path length in the ring ∝ 1 / cos α, α the
-//! angle of the streak to the radial). A bin only partly inside the image
+//! give, linear between the bins' centres), and its excess brightness is
+//! weighted by `v · cos α` (light per unit length ∝ 1 / speed; path length
+//! in the ring ∝ 1 / cos α, α the angle of the streak to the radial). A bin only partly inside the image
 //! is scaled by its coverage. [`angular_flow`] gives a [`FlowTable`] for
 //! one image; [`FlowTable::combine`] adds several exposures;
 //! [`count_shares`] is the count-based estimator it is compared with.
@@ -196,18 +196,37 @@ fn shape_at(shapes: &[BinShape], theta_deg: f64, bin_deg: f64) -> BinShape {
     }
 }
 
+/// Where [`streak_through`] starts: the sine and cosine of the bins' mean
+/// apparent outlet angle and of each bin's.
+struct StartAngles {
+    mean: (f64, f64),
+    bins: Vec<(f64, f64)>,
+}
+
+impl StartAngles {
+    fn of(shapes: &[BinShape]) -> StartAngles {
+        let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / shapes.len() as f64;
+        StartAngles {
+            mean: mean.sin_cos(),
+            bins: shapes.iter().map(|s| s.theta_out_im.sin_cos()).collect(),
+        }
+    }
+}
+
 /// The streak through the ring point at frame angle `phi` and radius `r`
 /// (pixels): its vane angle θ (frame, radians), the bins' shape there and
 /// its `cos α` there. θ solves θ = φ − δ(r, θ_out(θ)) ([`along`]), θ_out
 /// and v_h taken between the bins' centres ([`shape_at`]) so that the map
 /// is continuous: one bin's outlet angle for all its pixels leaves gaps
 /// and overlaps at the bins' edges, where the next bin's streaks leave at
-/// another angle. `mean_sc` is the sine and cosine of the bins' mean
-/// outlet angle, where the search starts; the fixed point contracts fast,
-/// δ moving by a small part of θ's change through θ_out.
+/// another angle. `start` holds the sine and cosine of the bins' mean
+/// outlet angle and of each bin's (computed once per image, not once per
+/// pixel): the search starts in the bin the mean puts the point in, at
+/// that bin's outlet angle. The fixed point contracts fast, δ moving by a
+/// small part of θ's change through θ_out.
 fn streak_through(
     shapes: &[BinShape],
-    (r_v, mean_sc): (f64, (f64, f64)),
+    (r_v, start): (f64, &StartAngles),
     (phi, r): (f64, f64),
     sense: model::frame::Sense,
     bin_deg: f64,
@@ -220,12 +239,14 @@ fn streak_through(
         );
         (shape, along_sc(r_v, shape.theta_out_im.sin_cos(), r))
     };
-    // Started in the bin the mean outlet angle puts it in, at that bin's
-    // outlet angle: within a small part of a bin of the answer.
-    let n = shapes.len();
-    let first = phi - along_sc(r_v, mean_sc, r).0;
-    let b = bin_of_deg(sense.mirror_angle(first).to_degrees(), bin_deg, n);
-    let (mut shape, mut at) = round(phi - along_sc(r_v, shapes[b].theta_out_im.sin_cos(), r).0);
+    // Within a small part of a bin of the answer.
+    let first = phi - along_sc(r_v, start.mean, r).0;
+    let b = bin_of_deg(
+        sense.mirror_angle(first).to_degrees(),
+        bin_deg,
+        start.bins.len(),
+    );
+    let (mut shape, mut at) = round(phi - along_sc(r_v, start.bins[b], r).0);
     for _ in 1..MAPPING_ROUNDS {
         let last = at.0;
         (shape, at) = round(phi - at.0);
@@ -639,8 +660,7 @@ impl BinnedLight {
         let sense = frame.sense;
         let bin_of_frame =
             |theta_frame: f64| bin_of_deg(sense.mirror_angle(theta_frame).to_degrees(), bin_deg, n);
-        let mean_th_o = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
-        let mean_sc = mean_th_o.sin_cos();
+        let start = StartAngles::of(shapes);
         let mut out = BinnedLight {
             light: vec![0.0; n],
             streak: vec![0.0; n],
@@ -655,7 +675,7 @@ impl BinnedLight {
                 let (level, sigma) = background[sector_of(p.phi)];
                 let excess = p.value as f64 - level;
                 let (theta, shape, cos_a) =
-                    streak_through(shapes, (r_v, mean_sc), (p.phi, p.r), sense, bin_deg);
+                    streak_through(shapes, (r_v, &start), (p.phi, p.r), sense, bin_deg);
                 let b = bin_of_frame(theta);
                 let weight = shape.v_h * cos_a;
                 let streak = (p.value as f64 - between[sector_of(p.phi)]) * weight;

@@ -981,7 +981,7 @@ fn a_ring_point_maps_back_to_the_vane_angle_of_its_streak() {
         })
         .collect();
     let r_v = 370.0;
-    let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
+    let start = StartAngles::of(&shapes);
     for sense in [Sense::Ccw, Sense::Cw] {
         for k in 0..163 {
             let vane_deg = 100.0 + 0.37 * k as f64;
@@ -993,7 +993,7 @@ fn a_ring_point_maps_back_to_the_vane_angle_of_its_streak() {
                 let turned = (s_along * o.cos()).atan2(r_v + s_along * o.sin());
                 let phi = sense.mirror_angle(vane_deg.to_radians()) + turned;
                 let (theta, shape, cos_a) =
-                    streak_through(&shapes, (r_v, mean.sin_cos()), (phi, r), sense, 5.0);
+                    streak_through(&shapes, (r_v, &start), (phi, r), sense, 5.0);
                 let back = sense.mirror_angle(theta).to_degrees();
                 assert!(
                     (back - vane_deg).abs() < 1e-3,
