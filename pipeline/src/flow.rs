@@ -171,45 +171,158 @@ fn shapes(trajectories: &[Trajectory], bin_deg: f64) -> Option<Vec<BinShape>> {
 }
 
 /// At most this many rounds of the fixed point that maps a ring pixel to
-/// its vane angle ([`streak_through`]), which stops when a round moves it
-/// by under [`MAPPING_TOLERANCE_RAD`] (6 · 10⁻⁴ degree: the bins
-/// are 5°).
-const MAPPING_ROUNDS: usize = 8;
+/// its vane angle ([`streak_through`]), on the [`AlongTable`], which stop
+/// when a round moves it by under [`MAPPING_TOLERANCE_RAD`] (6 · 10⁻⁵
+/// degree: the bins are 5°); one exact round follows.
+const MAPPING_ROUNDS: usize = 16;
 /// See [`MAPPING_ROUNDS`].
 const MAPPING_TOLERANCE_RAD: f64 = 1e-5;
+/// The [`AlongTable`]'s node spacing: 1 px of `q = √(r² − R²)` and 0.1°
+/// of outlet angle (bilinear error about 10⁻⁶ rad on the paper's rig),
+/// wider only to keep to [`ALONG_TABLE_MAX_NODES`] per axis.
+const ALONG_TABLE_STEP: (f64, f64) = (1.0, 0.1);
+/// See [`ALONG_TABLE_STEP`]: a wide ring or a wild spread of outlet
+/// angles costs a coarser table, not an unbounded one.
+const ALONG_TABLE_MAX_NODES: usize = 1024;
 
 /// The outlet angle and horizontal speed at vane angle `theta_deg`:
 /// linear between the centres of the two bins it lies between (round the
-/// circle).
+/// circle; the bins tile it, `bin_deg` a whole part of 360°).
+#[cfg(test)]
 fn shape_at(shapes: &[BinShape], theta_deg: f64, bin_deg: f64) -> BinShape {
-    let n = shapes.len();
-    let x = theta_deg.rem_euclid(360.0) / bin_deg - 0.5;
-    let lo = x.floor();
+    shape_at_bins(shapes, theta_deg / bin_deg)
+}
+
+/// [`shape_at`] with the vane angle in bins (`theta_deg / bin_deg`): in
+/// [`streak_through`]'s rounds a multiplication, no division, and the
+/// wrap an integer's, no fmod.
+fn shape_at_bins(shapes: &[BinShape], bins: f64) -> BinShape {
+    shape_and_slope_at_bins(shapes, bins).0
+}
+
+/// [`shape_at_bins`] and the outlet angle's slope there, radians per bin.
+fn shape_and_slope_at_bins(shapes: &[BinShape], bins: f64) -> (BinShape, f64) {
+    let n = shapes.len() as i64;
+    let x = bins - 0.5;
+    let lo = floor(x);
     let a = x - lo;
-    let (s0, s1) = (
-        shapes[(lo as i64).rem_euclid(n as i64) as usize],
-        shapes[(lo as i64 + 1).rem_euclid(n as i64) as usize],
-    );
-    BinShape {
-        theta_out_im: s0.theta_out_im + a * (s1.theta_out_im - s0.theta_out_im),
+    // lo is −1 below the first centre: the last bin's.
+    let lo = lo as i64;
+    let i0 = if (0..n).contains(&lo) {
+        lo
+    } else {
+        lo.rem_euclid(n)
+    };
+    let i1 = if i0 + 1 == n { 0 } else { i0 + 1 };
+    let (s0, s1) = (shapes[i0 as usize], shapes[i1 as usize]);
+    let slope = s1.theta_out_im - s0.theta_out_im;
+    let shape = BinShape {
+        theta_out_im: s0.theta_out_im + a * slope,
         v_h: s0.v_h + a * (s1.v_h - s0.v_h),
+    };
+    (shape, slope)
+}
+
+/// ⌊x⌋ by truncation (exact for |x| < 2⁶³; no libm call where the
+/// target lacks a rounding instruction).
+fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
+}
+
+/// [`along`]'s `δ` on a grid of the ring's radii and the bins' outlet
+/// angles (which [`shape_at`] never leaves), bilinear between the nodes:
+/// the rounds of [`streak_through`]'s fixed point cost a few loads, not a
+/// square root, an arctangent and a sine each (they were a quarter of
+/// `spread`'s time). The radius axis is uniform in `q = √(r² − R²)`, in
+/// which `δ` is smooth down to the vane circle (`s = q` for θ_o = 0), not
+/// in `r` (its curvature near R made the inner edge 10× worse).
+struct AlongTable {
+    r_v: f64,
+    /// The axes: `q` ([`AlongTable::radius`], px) and outlet angle (rad).
+    q: Axis,
+    o: Axis,
+    /// `δ` at node (`q` i, angle j), row-major `i · o.n + j`.
+    delta: Vec<f64>,
+}
+
+/// A uniform axis of an [`AlongTable`]: first node, nodes per unit (the
+/// spacing's inverse: a multiplication per lookup), node count (≥ 2).
+#[derive(Debug, Clone, Copy)]
+struct Axis {
+    first: f64,
+    per_unit: f64,
+    n: usize,
+}
+
+/// Where a value falls on an [`Axis`]: the node below and the fraction of
+/// the way to the next (clamped to the axis).
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    i: usize,
+    a: f64,
+}
+
+impl Axis {
+    /// At least two nodes over `[lo, hi]`, `step` apart or wider to keep
+    /// to [`ALONG_TABLE_MAX_NODES`].
+    fn new(lo: f64, hi: f64, step: f64) -> Axis {
+        let n = (((hi - lo) / step).ceil() as usize + 1).clamp(2, ALONG_TABLE_MAX_NODES);
+        let step = ((hi - lo) / (n - 1) as f64).max(step);
+        Axis {
+            first: lo,
+            per_unit: 1.0 / step,
+            n,
+        }
+    }
+
+    fn node(&self, i: usize) -> f64 {
+        self.first + i as f64 / self.per_unit
+    }
+
+    fn cell(&self, x: f64) -> Cell {
+        let t = ((x - self.first) * self.per_unit).clamp(0.0, (self.n - 1) as f64);
+        let i = (t as usize).min(self.n - 2);
+        Cell { i, a: t - i as f64 }
     }
 }
 
-/// Where [`streak_through`] starts: the sine and cosine of the bins' mean
-/// apparent outlet angle and of each bin's.
-struct StartAngles {
-    mean: (f64, f64),
-    bins: Vec<(f64, f64)>,
-}
+impl AlongTable {
+    fn new(r_v: f64, (r_lo, r_hi): (f64, f64), shapes: &[BinShape]) -> AlongTable {
+        let (o_lo, o_hi) = shapes.iter().fold((f64::MAX, f64::MIN), |(lo, hi), s| {
+            (lo.min(s.theta_out_im), hi.max(s.theta_out_im))
+        });
+        let q_of = |r: f64| (r * r - r_v * r_v).max(0.0).sqrt();
+        let q = Axis::new(q_of(r_lo), q_of(r_hi), ALONG_TABLE_STEP.0);
+        let o = Axis::new(o_lo, o_hi, ALONG_TABLE_STEP.1.to_radians());
+        let angles: Vec<(f64, f64)> = (0..o.n).map(|j| o.node(j).sin_cos()).collect();
+        let delta = (0..q.n)
+            .flat_map(|i| {
+                let radius = q.node(i).hypot(r_v);
+                angles.iter().map(move |&sc| along_sc(r_v, sc, radius).0)
+            })
+            .collect();
+        AlongTable { r_v, q, o, delta }
+    }
 
-impl StartAngles {
-    fn of(shapes: &[BinShape]) -> StartAngles {
-        let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / shapes.len() as f64;
-        StartAngles {
-            mean: mean.sin_cos(),
-            bins: shapes.iter().map(|s| s.theta_out_im.sin_cos()).collect(),
-        }
+    /// Where radius `r` falls on the table: its `q = √(r² − R²)` (0 inside
+    /// the vane circle), once per pixel, not once per round.
+    fn radius(&self, r: f64) -> Cell {
+        self.q.cell((r * r - self.r_v * self.r_v).max(0.0).sqrt())
+    }
+
+    /// `δ` at radius `at` ([`AlongTable::radius`]) and outlet angle `th_o`,
+    /// bilinear (clamped to the grid), and its slope in `th_o` there.
+    fn delta(&self, at: Cell, th_o: f64) -> (f64, f64) {
+        let Cell { i: j, a: b } = self.o.cell(th_o);
+        let no = self.o.n;
+        let k = at.i * no + j;
+        let d = &self.delta;
+        let (rise_near, rise_far) = (d[k + 1] - d[k], d[k + no + 1] - d[k + no]);
+        let near = d[k] + b * rise_near;
+        let far = d[k + no] + b * rise_far;
+        let rise = rise_near + at.a * (rise_far - rise_near);
+        (near + at.a * (far - near), rise * self.o.per_unit)
     }
 }
 
@@ -219,42 +332,44 @@ impl StartAngles {
 /// and v_h taken between the bins' centres ([`shape_at`]) so that the map
 /// is continuous: one bin's outlet angle for all its pixels leaves gaps
 /// and overlaps at the bins' edges, where the next bin's streaks leave at
-/// another angle. `start` holds the sine and cosine of the bins' mean
-/// outlet angle and of each bin's (computed once per image, not once per
-/// pixel): the search starts in the bin the mean puts the point in, at
-/// that bin's outlet angle. The fixed point contracts fast, δ moving by a
-/// small part of θ's change through θ_out.
+/// another angle. The fixed point starts at the bins' mean outlet angle
+/// (`mean_theta_out`) and contracts fast, δ moving by a small part of θ's
+/// change through θ_out; its rounds run on `table`, and one exact round
+/// ([`along_sc`]) ends it, so the answer does not carry the table's
+/// interpolation error.
 fn streak_through(
     shapes: &[BinShape],
-    (r_v, start): (f64, &StartAngles),
+    (table, mean_theta_out): (&AlongTable, f64),
     (phi, r): (f64, f64),
     sense: model::frame::Sense,
     bin_deg: f64,
 ) -> (f64, BinShape, f64) {
-    let round = |theta_frame: f64| {
-        let shape = shape_at(
-            shapes,
-            sense.mirror_angle(theta_frame).to_degrees(),
-            bin_deg,
-        );
-        (shape, along_sc(r_v, shape.theta_out_im.sin_cos(), r))
-    };
-    // Within a small part of a bin of the answer.
-    let first = phi - along_sc(r_v, start.mean, r).0;
-    let b = bin_of_deg(
-        sense.mirror_angle(first).to_degrees(),
-        bin_deg,
-        start.bins.len(),
-    );
-    let (mut shape, mut at) = round(phi - along_sc(r_v, start.bins[b], r).0);
-    for _ in 1..MAPPING_ROUNDS {
-        let last = at.0;
-        (shape, at) = round(phi - at.0);
-        if (at.0 - last).abs() < MAPPING_TOLERANCE_RAD {
+    // A frame angle in world bins, in one multiplication.
+    let to_bins = sense.mirror_angle(1.0).to_degrees() / bin_deg;
+    let shape_of = |theta_frame: f64| shape_at_bins(shapes, theta_frame * to_bins);
+    let at = table.radius(r);
+    let mut theta = phi - table.delta(at, mean_theta_out).0;
+    for _ in 0..MAPPING_ROUNDS {
+        let (shape, slope) = shape_and_slope_at_bins(shapes, theta * to_bins);
+        let (delta, rise) = table.delta(at, shape.theta_out_im);
+        // Newton on θ + δ(θ_out(θ)) − φ, its slope 1 + δ′ θ_out′; a plain
+        // round where that is flat or turns (a wild jump of the bins'
+        // outlet angles), as the fixed point did.
+        let gain = 1.0 + rise * slope * to_bins;
+        let next = if gain > 0.2 {
+            theta - (theta + delta - phi) / gain
+        } else {
+            phi - delta
+        };
+        let moved = (next - theta).abs();
+        theta = next;
+        if moved < MAPPING_TOLERANCE_RAD {
             break;
         }
     }
-    (phi - at.0, shape, at.1)
+    let shape = shape_of(theta);
+    let (delta, cos_a) = along_sc(table.r_v, shape.theta_out_im.sin_cos(), r);
+    (phi - delta, shape, cos_a)
 }
 
 /// Where a streak from the vane circle (radius `r_v`) at outlet angle `th_o`
@@ -660,7 +775,9 @@ impl BinnedLight {
         let sense = frame.sense;
         let bin_of_frame =
             |theta_frame: f64| bin_of_deg(sense.mirror_angle(theta_frame).to_degrees(), bin_deg, n);
-        let start = StartAngles::of(shapes);
+        let table = AlongTable::new(r_v, rig.ring_px(), shapes);
+        let mean_theta_out =
+            shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / shapes.len() as f64;
         let mut out = BinnedLight {
             light: vec![0.0; n],
             streak: vec![0.0; n],
@@ -674,8 +791,13 @@ impl BinnedLight {
             .map(|p| {
                 let (level, sigma) = background[sector_of(p.phi)];
                 let excess = p.value as f64 - level;
-                let (theta, shape, cos_a) =
-                    streak_through(shapes, (r_v, &start), (p.phi, p.r), sense, bin_deg);
+                let (theta, shape, cos_a) = streak_through(
+                    shapes,
+                    (&table, mean_theta_out),
+                    (p.phi, p.r),
+                    sense,
+                    bin_deg,
+                );
                 let b = bin_of_frame(theta);
                 let weight = shape.v_h * cos_a;
                 let streak = (p.value as f64 - between[sector_of(p.phi)]) * weight;

@@ -981,7 +981,8 @@ fn a_ring_point_maps_back_to_the_vane_angle_of_its_streak() {
         })
         .collect();
     let r_v = 370.0;
-    let start = StartAngles::of(&shapes);
+    let table = AlongTable::new(r_v, (400.0, 600.0), &shapes);
+    let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
     for sense in [Sense::Ccw, Sense::Cw] {
         for k in 0..163 {
             let vane_deg = 100.0 + 0.37 * k as f64;
@@ -993,7 +994,7 @@ fn a_ring_point_maps_back_to_the_vane_angle_of_its_streak() {
                 let turned = (s_along * o.cos()).atan2(r_v + s_along * o.sin());
                 let phi = sense.mirror_angle(vane_deg.to_radians()) + turned;
                 let (theta, shape, cos_a) =
-                    streak_through(&shapes, (r_v, &start), (phi, r), sense, 5.0);
+                    streak_through(&shapes, (&table, mean), (phi, r), sense, 5.0);
                 let back = sense.mirror_angle(theta).to_degrees();
                 assert!(
                     (back - vane_deg).abs() < 1e-3,
@@ -1029,4 +1030,115 @@ fn the_bins_shape_is_linear_between_their_centres_round_the_circle() {
     assert!(close(at(0.0), (0.4, 30.0)));
     assert!(close(at(360.0), (0.4, 30.0)));
     assert!(close(at(358.75), (0.5, 35.0)));
+}
+
+#[test]
+fn the_bins_shape_wraps_angles_below_zero_and_past_a_turn() {
+    let shapes: Vec<BinShape> = (0..72)
+        .map(|b| BinShape {
+            theta_out_im: 0.01 * b as f64,
+            v_h: b as f64,
+        })
+        .collect();
+    for deg in [0.0, 1.25, 3.0, 181.0, 357.5, 359.9] {
+        let s = shape_at(&shapes, deg, 5.0);
+        for turned in [deg - 360.0, deg + 360.0, deg + 720.0] {
+            let t = shape_at(&shapes, turned, 5.0);
+            assert!((t.theta_out_im - s.theta_out_im).abs() < 1e-9, "{turned}°");
+            assert!((t.v_h - s.v_h).abs() < 1e-7, "{turned}°");
+        }
+    }
+}
+
+#[test]
+fn the_along_table_interpolates_the_streak_geometry() {
+    // The paper's rig: vane circle 369 px, the default ring 1.05 R + 300 px,
+    // outlet angles of 5–35° measured in the bins. Against the closed form
+    // of a streak from the vane circle, written out again.
+    let r_v = 369.3;
+    let ring = (1.05 * r_v, 1.05 * r_v + 300.0);
+    let shapes: Vec<BinShape> = (0..72)
+        .map(|b| BinShape {
+            theta_out_im: (5.0 + 30.0 * (b as f64 / 71.0)).to_radians(),
+            v_h: 30.0,
+        })
+        .collect();
+    let table = AlongTable::new(r_v, ring, &shapes);
+    let mut worst: f64 = 0.0;
+    for i in 0..97 {
+        let r = ring.0 + (ring.1 - ring.0) * (i as f64 + 0.37) / 97.0;
+        for j in 0..61 {
+            let o = (5.0 + 30.0 * (j as f64 + 0.29) / 61.0).to_radians();
+            let s = -r_v * o.sin() + (r * r - (r_v * o.cos()).powi(2)).sqrt();
+            let exact = (s * o.cos()).atan2(r_v + s * o.sin());
+            worst = worst.max((table.delta(table.radius(r), o).0 - exact).abs());
+        }
+    }
+    assert!(worst < 1e-6, "worst {worst} rad");
+}
+
+/// The vane angle of the streak through `(phi, r)` by bisection on the
+/// closed form (`along`, no table, no Newton): a plain reference for
+/// [`streak_through`]. δ lies in [0, π) for outlet angles within ±90°, so
+/// the root lies in (φ − π, φ].
+fn streak_through_by_bisection(
+    shapes: &[BinShape],
+    r_v: f64,
+    (phi, r): (f64, f64),
+    sense: Sense,
+) -> f64 {
+    let f = |t: f64| {
+        let o = shape_at(shapes, sense.mirror_angle(t).to_degrees(), 5.0).theta_out_im;
+        t + along(r_v, o, r).0 - phi
+    };
+    let (mut lo, mut hi) = (phi - std::f64::consts::PI, phi);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+    /// Bins' outlet angles of 10–35° with a slow swing and a jitter of up
+    /// to ±0.5° bin to bin, anywhere in the paper's ring: the table and
+    /// Newton rounds land on the bisection's answer.
+    #[test]
+    fn the_pixel_map_agrees_with_a_plain_bisection(
+        base in 10.0f64..35.0, swing in 0.0f64..8.0, phase in 0.0f64..6.3,
+        jitter in proptest::collection::vec(-0.5f64..0.5, 72),
+        points in proptest::collection::vec((0.0f64..1.0, -std::f64::consts::PI..std::f64::consts::PI), 32),
+        cw in proptest::bool::ANY,
+    ) {
+        let sense = if cw { Sense::Cw } else { Sense::Ccw };
+        let shapes: Vec<BinShape> = (0..72)
+            .map(|b| BinShape {
+                theta_out_im: (base
+                    + swing * (b as f64 * std::f64::consts::TAU / 72.0 + phase).sin()
+                    + jitter[b])
+                    .to_radians(),
+                v_h: 30.0,
+            })
+            .collect();
+        let r_v = 369.3;
+        let ring = (1.05 * r_v, 1.05 * r_v + 300.0);
+        let table = AlongTable::new(r_v, ring, &shapes);
+        let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / 72.0;
+        for (u, phi) in points {
+            let r = ring.0 + u * (ring.1 - ring.0);
+            let (theta, shape, cos_a) =
+                streak_through(&shapes, (&table, mean), (phi, r), sense, 5.0);
+            let want = streak_through_by_bisection(&shapes, r_v, (phi, r), sense);
+            proptest::prop_assert!((theta - want).abs() < 1e-6, "{theta} against {want}");
+            let o = shape_at(&shapes, sense.mirror_angle(want).to_degrees(), 5.0).theta_out_im;
+            proptest::prop_assert!((shape.theta_out_im - o).abs() < 1e-6);
+            proptest::prop_assert!((cos_a - along(r_v, o, r).1).abs() < 1e-6);
+        }
+    }
 }
