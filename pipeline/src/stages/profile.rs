@@ -396,7 +396,9 @@ pub const STEP_WINDOW_MIN: usize = 10;
 /// How far the brightness along a line departs from a smooth one: the
 /// amplitudes `(λ, a)` of its slices less their least-squares quadratic in
 /// λ, averaged over windows of an eighth of the slices (at least
-/// [`STEP_WINDOW_MIN`]); the largest |mean| over the median amplitude.
+/// [`STEP_WINDOW_MIN`]); the largest |mean|, less [`NOISE_ALLOWANCE`]
+/// standard deviations of a window's mean ([`successive_noise`] of the
+/// residuals over √window; at least 0), over the median amplitude.
 /// One streak's brightness varies smoothly along it (with its speed and
 /// the lighting): 0.005–0.011 on the rendered streaks. A second streak
 /// joining or leaving the ridge, as the next vane's nearly collinear one
@@ -422,16 +424,44 @@ pub fn amplitude_step(mut amps: Vec<(f64, f64)>) -> f64 {
         .windows(win)
         .map(|w| (w.iter().sum::<f64>() / win as f64).abs())
         .fold(0.0, f64::max);
-    if m > 0.0 && worst.is_finite() {
-        worst / m
+    // Less what the slices' own noise puts into a window's mean.
+    let allowance = NOISE_ALLOWANCE * successive_noise(&r) / (win as f64).sqrt();
+    let step = (worst - allowance).max(0.0);
+    if m > 0.0 && step.is_finite() {
+        step / m
     } else {
         0.0
     }
 }
 
+/// How many standard deviations of their own noise [`amplitude_step`] and
+/// [`width_trend`] give up: the largest of a line's ~8 windows' means
+/// reaches about two of them by noise alone. Why: the slices' amplitudes
+/// and widths of a faint streak are noisier, so a fixed fraction flagged
+/// faint streaks as blends more often than bright ones; in a crowd under
+/// the sensor's noise the `ok` lines were then the brighter granules
+/// (diameter² × reflectance 1.05–1.12 of their bins' on the paper's field
+/// case under even light, 0.97–1.06 at the fan's sparse edges, and flat
+/// without noise), which biased the flow's streak-light shares.
+pub const NOISE_ALLOWANCE: f64 = 3.0;
+
+/// The noise standard deviation of a sequence's values from their
+/// successive differences (1.4826 MAD of the differences over √2): smooth
+/// trends cancel in a difference, and a step is one difference among many,
+/// which the median ignores. 0 for fewer than three values.
+pub fn successive_noise(values: &[f64]) -> f64 {
+    if values.len() < 3 {
+        return 0.0;
+    }
+    let d: Vec<f64> = values.windows(2).map(|w| w[1] - w[0]).collect();
+    let centre = median(d.clone());
+    1.4826 * median(d.iter().map(|x| (x - centre).abs()).collect()) / std::f64::consts::SQRT_2
+}
+
 /// How much the widths `(λ, s)` of a line's slices change along it: the
 /// least-squares slope of s in λ times the λ range the slices span, over
-/// their median width. One streak's width stays put (within ±0.02 on the
+/// their median width, moved towards 0 by [`NOISE_ALLOWANCE`] standard
+/// errors of that slope (the widths' [`successive_noise`] in λ order). One streak's width stays put (within ±0.02 on the
 /// rendered ones); two streaks leaving one point nearly together, as the
 /// next vane's does 18.75 ms later, diverge along the ring, and their sum's
 /// width grows with their separation (+0.096 for two spheres' streaks
@@ -454,6 +484,13 @@ pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
         });
     let med = median(widths.iter().map(|&(_, w)| w).collect());
     let t = sxy / sxx * (hi - lo) / med;
+    // Less [`NOISE_ALLOWANCE`] standard errors of the slope, from the
+    // widths' own noise in λ order.
+    let mut sorted = widths.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let w: Vec<f64> = sorted.iter().map(|x| x.1).collect();
+    let se = successive_noise(&w) / sxx.sqrt() * (hi - lo) / med;
+    let t = t.signum() * (t.abs() - NOISE_ALLOWANCE * se).max(0.0);
     if t.is_finite() { t } else { 0.0 }
 }
 

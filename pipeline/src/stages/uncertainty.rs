@@ -107,7 +107,9 @@ pub const MAX_AMPLITUDE_STEP: f64 = 0.03;
 pub const MAX_WIDTH_TREND: f64 = 0.05;
 
 /// Is a line's profile that of a blend: its brightness steps past
-/// [`MAX_AMPLITUDE_STEP`] or its width trends past [`MAX_WIDTH_TREND`]?
+/// [`MAX_AMPLITUDE_STEP`] or its width trends past [`MAX_WIDTH_TREND`]
+/// (each statistic net of the slices' own noise,
+/// [`super::profile::NOISE_ALLOWANCE`])?
 /// Such a line is ambiguous, and the split of blends (`stages::split`)
 /// cuts it into its streaks.
 pub fn is_blend(shape: &RidgeShape) -> bool {

@@ -465,3 +465,122 @@ fn a_coincident_streak_joining_steps_the_brightness() {
     );
     assert!((a.width_px - 1.0 / c).abs() < 0.05, "{a:?}");
 }
+
+/// Seeded Gaussian noise, `n` values of standard deviation `sd`.
+fn gaussian_noise(n: usize, sd: f64, seed: u64) -> Vec<f64> {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let normal = Normal::new(0.0, sd).unwrap();
+    (0..n).map(|_| normal.sample(&mut rng)).collect()
+}
+
+/// The noise from successive differences: 0 on a straight ramp, with or
+/// without one step in it (one difference among many); the standard
+/// deviation of Gaussian noise added to a ramp, within 5 %; 0 for two
+/// values.
+#[test]
+fn successive_noise_of_ramps_steps_and_noise() {
+    let ramp: Vec<f64> = (0..400).map(|k| 3.0 + 0.25 * k as f64).collect();
+    assert!(successive_noise(&ramp).abs() < 1e-12);
+    let stepped: Vec<f64> = ramp
+        .iter()
+        .enumerate()
+        .map(|(k, &x)| if k >= 300 { x + 40.0 } else { x })
+        .collect();
+    assert!(successive_noise(&stepped).abs() < 1e-12);
+    let noisy: Vec<f64> = ramp
+        .iter()
+        .zip(gaussian_noise(ramp.len(), 0.3, 7))
+        .map(|(x, e)| x + e)
+        .collect();
+    let long: Vec<f64> = (0..4000)
+        .map(|k| 3.0 + 0.25 * k as f64)
+        .zip(gaussian_noise(4000, 0.3, 11))
+        .map(|(x, e)| x + e)
+        .collect();
+    assert!(
+        (successive_noise(&long) / 0.3 - 1.0).abs() < 0.05,
+        "{}",
+        successive_noise(&long)
+    );
+    assert!(successive_noise(&noisy) > 0.2);
+    assert_eq!(successive_noise(&ramp[..2]), 0.0);
+}
+
+/// A faint streak's noisy brightness is not a blend: amplitudes along a
+/// smooth brightness with 8 % Gaussian noise, 200 slices (windows of 25,
+/// whose means scatter by 1.6 %), stay under the ambiguity limit on every
+/// seed, where the largest window mean alone passes it on most; a second
+/// streak of a third the brightness joining for the last quarter, under
+/// the same noise, is still past it on every seed.
+#[test]
+fn noisy_brightness_is_not_a_step_but_a_joining_streak_is() {
+    use crate::stages::uncertainty::MAX_AMPLITUDE_STEP;
+    let lam: Vec<f64> = (0..200).map(|k| 40.0 + k as f64).collect();
+    let smooth = |l: f64| 150.0 - 0.2 * l + 2e-4 * l * l;
+    let mut plain_past = 0;
+    for seed in 0..20 {
+        let noise = gaussian_noise(lam.len(), 0.08, seed);
+        let single: Vec<(f64, f64)> = lam
+            .iter()
+            .zip(&noise)
+            .map(|(&l, e)| (l, smooth(l) * (1.0 + e)))
+            .collect();
+        let step = amplitude_step(single.clone());
+        assert!(step < MAX_AMPLITUDE_STEP, "seed {seed}: {step}");
+        // The statistic without the noise allowance, by hand: the largest
+        // |mean| of 25 successive residuals from the least-squares quadratic.
+        let q = quadratic(&single, &vec![1.0; single.len()]).unwrap();
+        let r: Vec<f64> = single
+            .iter()
+            .map(|(l, a)| a - (q[0] + q[1] * l + q[2] * l * l))
+            .collect();
+        let worst = r
+            .windows(25)
+            .map(|w| (w.iter().sum::<f64>() / 25.0).abs())
+            .fold(0.0, f64::max);
+        let m = median(single.iter().map(|x| x.1).collect());
+        if worst / m > MAX_AMPLITUDE_STEP {
+            plain_past += 1;
+        }
+        let joined: Vec<(f64, f64)> = lam
+            .iter()
+            .zip(&noise)
+            .map(|(&l, e)| {
+                let a = smooth(l) * if l >= 190.0 { 4.0 / 3.0 } else { 1.0 };
+                (l, a * (1.0 + e))
+            })
+            .collect();
+        let step = amplitude_step(joined);
+        assert!(step > MAX_AMPLITUDE_STEP, "seed {seed}: {step}");
+    }
+    assert!(plain_past >= 10, "{plain_past} of 20");
+}
+
+/// A faint streak's noisy widths do not trend: 101 slices with 10 %
+/// Gaussian noise on a constant width stay inside the ambiguity limit on
+/// every seed; widths growing by 30 % along the line under the same noise
+/// are still past it.
+#[test]
+fn noisy_widths_do_not_trend_but_diverging_streaks_do() {
+    use crate::stages::uncertainty::MAX_WIDTH_TREND;
+    let lam: Vec<f64> = (0..101).map(|k| 40.0 + 2.0 * k as f64).collect();
+    for seed in 0..20 {
+        let noise = gaussian_noise(lam.len(), 0.1, 100 + seed);
+        let flat: Vec<(f64, f64)> = lam
+            .iter()
+            .zip(&noise)
+            .map(|(&l, e)| (l, 1.6 * (1.0 + e)))
+            .collect();
+        let t = width_trend(&flat);
+        assert!(t.abs() <= MAX_WIDTH_TREND, "seed {seed}: {t}");
+        let growing: Vec<(f64, f64)> = lam
+            .iter()
+            .zip(&noise)
+            .map(|(&l, e)| (l, 1.6 * (1.0 + 0.3 * (l - 40.0) / 200.0) * (1.0 + e)))
+            .collect();
+        let t = width_trend(&growing);
+        assert!(t > MAX_WIDTH_TREND, "seed {seed}: {t}");
+    }
+}
