@@ -170,10 +170,10 @@ fn shapes(trajectories: &[Trajectory], bin_deg: f64) -> Option<Vec<BinShape>> {
     )
 }
 
-/// At most this many rounds of the fixed point that maps a ring pixel to
-/// its vane angle ([`streak_through`]), on the [`AlongTable`], which stop
-/// when a round moves it by under [`MAPPING_TOLERANCE_RAD`] (6 · 10⁻⁵
-/// degree: the bins are 5°); one exact round follows.
+/// At most this many rounds of the search that maps a ring pixel to its
+/// vane angle ([`streak_through`]), on the [`AlongTable`], which stop when
+/// a round moves it by under [`MAPPING_TOLERANCE_RAD`] (6 · 10⁻⁴ degree:
+/// the bins are 5°); one exact round follows.
 const MAPPING_ROUNDS: usize = 16;
 /// See [`MAPPING_ROUNDS`].
 const MAPPING_TOLERANCE_RAD: f64 = 1e-5;
@@ -332,10 +332,11 @@ impl AlongTable {
 /// and v_h taken between the bins' centres ([`shape_at`]) so that the map
 /// is continuous: one bin's outlet angle for all its pixels leaves gaps
 /// and overlaps at the bins' edges, where the next bin's streaks leave at
-/// another angle. The fixed point starts at the bins' mean outlet angle
-/// (`mean_theta_out`) and contracts fast, δ moving by a small part of θ's
-/// change through θ_out; its rounds run on `table`, and one exact round
-/// ([`along_sc`]) ends it, so the answer does not carry the table's
+/// another angle. The search starts at the bins' mean outlet angle
+/// (`mean_theta_out`) and takes Newton's steps (a plain fixed-point round
+/// where the slope is flat), δ moving by a small part of θ's change
+/// through θ_out; its rounds run on `table`, and one exact fixed-point
+/// round ([`along_sc`]) ends it, so the answer does not carry the table's
 /// interpolation error.
 fn streak_through(
     shapes: &[BinShape],
