@@ -8,8 +8,8 @@
 //! through it (with the apparent outlet angle the lines measured there
 //! give, linear between the bins' centres), and its excess brightness is
 //! weighted by `v · cos α` (light per unit length ∝ 1 / speed; path length
-//! in the ring ∝ 1 / cos α, α the angle of the streak to the radial). A bin only partly inside the image
-//! is scaled by its coverage. [`angular_flow`] gives a [`FlowTable`] for
+//! in the ring ∝ 1 / cos α, α the angle of the streak to the radial). A
+//! bin only partly inside the image is scaled by its coverage. [`angular_flow`] gives a [`FlowTable`] for
 //! one image; [`FlowTable::combine`] adds several exposures;
 //! [`count_shares`] is the count-based estimator it is compared with.
 //! The table also carries what the other estimators need: the crossing
@@ -232,13 +232,16 @@ fn floor(x: f64) -> f64 {
 
 /// [`along`]'s `δ` on a grid of the ring's radii and the bins' outlet
 /// angles (which [`shape_at`] never leaves), bilinear between the nodes:
-/// the rounds of [`streak_through`]'s fixed point cost a few loads, not a
+/// the rounds of [`streak_through`]'s search cost a few loads, not a
 /// square root, an arctangent and a sine each (they were a quarter of
-/// `spread`'s time). The radius axis is uniform in `q = √(r² − R²)`, in
+/// `spread`'s time). It also holds where the search starts: the bins'
+/// mean outlet angle. The radius axis is uniform in `q = √(r² − R²)`, in
 /// which `δ` is smooth down to the vane circle (`s = q` for θ_o = 0), not
 /// in `r` (its curvature near R made the inner edge 10× worse).
 struct AlongTable {
     r_v: f64,
+    /// The bins' mean outlet angle (rad), where [`streak_through`] starts.
+    start_theta_out: f64,
     /// The axes: `q` ([`AlongTable::radius`], px) and outlet angle (rad).
     q: Axis,
     o: Axis,
@@ -292,8 +295,9 @@ impl AlongTable {
         let (o_lo, o_hi) = shapes.iter().fold((f64::MAX, f64::MIN), |(lo, hi), s| {
             (lo.min(s.theta_out_im), hi.max(s.theta_out_im))
         });
-        let q_of = |r: f64| (r * r - r_v * r_v).max(0.0).sqrt();
-        let q = Axis::new(q_of(r_lo), q_of(r_hi), ALONG_TABLE_STEP.0);
+        let start_theta_out =
+            shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / shapes.len() as f64;
+        let q = Axis::new(abscissa(r_v, r_lo), abscissa(r_v, r_hi), ALONG_TABLE_STEP.0);
         let o = Axis::new(o_lo, o_hi, ALONG_TABLE_STEP.1.to_radians());
         let angles: Vec<(f64, f64)> = (0..o.n).map(|j| o.node(j).sin_cos()).collect();
         let delta = (0..q.n)
@@ -302,13 +306,19 @@ impl AlongTable {
                 angles.iter().map(move |&sc| along_sc(r_v, sc, radius).0)
             })
             .collect();
-        AlongTable { r_v, q, o, delta }
+        AlongTable {
+            r_v,
+            start_theta_out,
+            q,
+            o,
+            delta,
+        }
     }
 
-    /// Where radius `r` falls on the table: its `q = √(r² − R²)` (0 inside
-    /// the vane circle), once per pixel, not once per round.
+    /// Where radius `r` falls on the table ([`abscissa`]), once per pixel,
+    /// not once per round.
     fn radius(&self, r: f64) -> Cell {
-        self.q.cell((r * r - self.r_v * self.r_v).max(0.0).sqrt())
+        self.q.cell(abscissa(self.r_v, r))
     }
 
     /// `δ` at radius `at` ([`AlongTable::radius`]) and outlet angle `th_o`,
@@ -326,6 +336,12 @@ impl AlongTable {
     }
 }
 
+/// The [`AlongTable`]'s abscissa of radius `r`: `q = √(r² − R²)`, R the
+/// vane circle's `r_v` (0 inside it).
+fn abscissa(r_v: f64, r: f64) -> f64 {
+    (r * r - r_v * r_v).max(0.0).sqrt()
+}
+
 /// The streak through the ring point at frame angle `phi` and radius `r`
 /// (pixels): its vane angle θ (frame, radians), the bins' shape there and
 /// its `cos α` there. θ solves θ = φ − δ(r, θ_out(θ)) ([`along`]), θ_out
@@ -333,14 +349,14 @@ impl AlongTable {
 /// is continuous: one bin's outlet angle for all its pixels leaves gaps
 /// and overlaps at the bins' edges, where the next bin's streaks leave at
 /// another angle. The search starts at the bins' mean outlet angle
-/// (`mean_theta_out`) and takes Newton's steps (a plain fixed-point round
+/// ([`AlongTable`]'s) and takes Newton's steps (a plain fixed-point round
 /// where the slope is flat), δ moving by a small part of θ's change
 /// through θ_out; its rounds run on `table`, and one exact fixed-point
 /// round ([`along_sc`]) ends it, so the answer does not carry the table's
 /// interpolation error.
 fn streak_through(
     shapes: &[BinShape],
-    (table, mean_theta_out): (&AlongTable, f64),
+    table: &AlongTable,
     (phi, r): (f64, f64),
     sense: model::frame::Sense,
     bin_deg: f64,
@@ -349,7 +365,7 @@ fn streak_through(
     let to_bins = sense.mirror_angle(1.0).to_degrees() / bin_deg;
     let shape_of = |theta_frame: f64| shape_at_bins(shapes, theta_frame * to_bins);
     let at = table.radius(r);
-    let mut theta = phi - table.delta(at, mean_theta_out).0;
+    let mut theta = phi - table.delta(at, table.start_theta_out).0;
     for _ in 0..MAPPING_ROUNDS {
         let (shape, slope) = shape_and_slope_at_bins(shapes, theta * to_bins);
         let (delta, rise) = table.delta(at, shape.theta_out_im);
@@ -777,14 +793,12 @@ impl BinnedLight {
         let bin_of_frame =
             |theta_frame: f64| bin_of_deg(sense.mirror_angle(theta_frame).to_degrees(), bin_deg, n);
         let table = AlongTable::new(r_v, rig.ring_px(), shapes);
-        let mean_theta_out =
-            shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / shapes.len() as f64;
         let mut out = BinnedLight {
             light: vec![0.0; n],
             streak: vec![0.0; n],
             variance: vec![0.0; n],
         };
-        // Each pixel's bin and terms in parallel (the atan2s are most of
+        // Each pixel's bin and terms in parallel (the mapping is most of
         // the cost), summed after in the pixels' order: the same sums
         // whatever the threads.
         let terms: Vec<(usize, [f64; 3])> = pixels
@@ -792,13 +806,8 @@ impl BinnedLight {
             .map(|p| {
                 let (level, sigma) = background[sector_of(p.phi)];
                 let excess = p.value as f64 - level;
-                let (theta, shape, cos_a) = streak_through(
-                    shapes,
-                    (&table, mean_theta_out),
-                    (p.phi, p.r),
-                    sense,
-                    bin_deg,
-                );
+                let (theta, shape, cos_a) =
+                    streak_through(shapes, &table, (p.phi, p.r), sense, bin_deg);
                 let b = bin_of_frame(theta);
                 let weight = shape.v_h * cos_a;
                 let streak = (p.value as f64 - between[sector_of(p.phi)]) * weight;

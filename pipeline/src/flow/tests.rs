@@ -982,7 +982,6 @@ fn a_ring_point_maps_back_to_the_vane_angle_of_its_streak() {
         .collect();
     let r_v = 370.0;
     let table = AlongTable::new(r_v, (400.0, 600.0), &shapes);
-    let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / n as f64;
     for sense in [Sense::Ccw, Sense::Cw] {
         for k in 0..163 {
             let vane_deg = 100.0 + 0.37 * k as f64;
@@ -993,8 +992,7 @@ fn a_ring_point_maps_back_to_the_vane_angle_of_its_streak() {
                 let s_along = -r_v * o.sin() + (r * r - (r_v * o.cos()).powi(2)).sqrt();
                 let turned = (s_along * o.cos()).atan2(r_v + s_along * o.sin());
                 let phi = sense.mirror_angle(vane_deg.to_radians()) + turned;
-                let (theta, shape, cos_a) =
-                    streak_through(&shapes, (&table, mean), (phi, r), sense, 5.0);
+                let (theta, shape, cos_a) = streak_through(&shapes, &table, (phi, r), sense, 5.0);
                 let back = sense.mirror_angle(theta).to_degrees();
                 assert!(
                     (back - vane_deg).abs() < 1e-3,
@@ -1129,11 +1127,10 @@ proptest::proptest! {
         let r_v = 369.3;
         let ring = (1.05 * r_v, 1.05 * r_v + 300.0);
         let table = AlongTable::new(r_v, ring, &shapes);
-        let mean = shapes.iter().map(|s| s.theta_out_im).sum::<f64>() / 72.0;
         for (u, phi) in points {
             let r = ring.0 + u * (ring.1 - ring.0);
             let (theta, shape, cos_a) =
-                streak_through(&shapes, (&table, mean), (phi, r), sense, 5.0);
+                streak_through(&shapes, &table, (phi, r), sense, 5.0);
             let want = streak_through_by_bisection(&shapes, r_v, (phi, r), sense);
             proptest::prop_assert!((theta - want).abs() < 1e-6, "{theta} against {want}");
             let o = shape_at(&shapes, sense.mirror_angle(want).to_degrees(), 5.0).theta_out_im;

@@ -461,10 +461,10 @@ pub fn successive_noise(values: &[f64]) -> f64 {
 /// How much the widths `(λ, s)` of a line's slices change along it: the
 /// least-squares slope of s in λ times the λ range the slices span, over
 /// their median width, moved towards 0 by [`NOISE_ALLOWANCE`] standard
-/// errors of that slope (the widths' [`successive_noise`] in λ order). One streak's width stays put (within ±0.02 on the
-/// rendered ones); two streaks leaving one point nearly together, as the
-/// next vane's does 18.75 ms later, diverge along the ring, and their sum's
-/// width grows with their separation (+0.096 for two spheres' streaks
+/// errors of that slope (the widths' [`successive_noise`] in λ order).
+/// One streak's width stays put (within ±0.02 on the rendered ones); two
+/// streaks leaving one point nearly together, as the next vane's does
+/// 18.75 ms later, diverge along the ring, and their sum's width grows with their separation (+0.096 for two spheres' streaks
 /// 0.3° of θ_out apart, whose line is 0.149° off with a fit sd of
 /// 0.002°), or shrinks where they converge. 0 for fewer than three slices.
 pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
