@@ -35,16 +35,15 @@ pub struct MeasureOptions {
     pub profile_fit: bool,
     /// Re-fit the lines whose strips overlap jointly, K Gaussian ridges per
     /// bundle with K chosen by BIC (docs/model.md §18, issue 10 item 1;
-    /// needs `profile_fit`). Off by default: on the density scenarios it
-    /// trades precision for recall, its sd is too small (`z_sd` 1.2–2.2),
-    /// and it is 15–300× slower (issue 10, `validate`, strict precision /
-    /// recall / RMS without → with, on the Gaussian footprint of
-    /// 2026-12-24, 4 exposures: paper-concave-kcl × 1 49.7 / 20.7 % /
-    /// 0.053° → 46.2 / 23.0 % / 0.061°; × 0.25 81.9 / 64.2 % → 76.7 /
-    /// 68.4 %; flat-plastic-spheres × 0.05 90.9 / 87.0 % → 89.4 / 91.3 %;
-    /// concave × 0.05, 16 exposures, 98.8 / 97.0 % → 99.4 / 97.6 %). On the
-    /// earlier, flat-topped footprint it also split single streaks
-    /// (concave × 0.05 97.6 / 95.3 % → 88.9 / 93.0 %).
+    /// needs `profile_fit`). Off by default: it is 50–800× slower, and not
+    /// better on every case (README, dense flows, "The joint fit's
+    /// candidates"; `validate`, strict matches / precision without → with,
+    /// 4 exposures, 2026-12-25: paper-concave-kcl × 0.25 136 / 81.9 % →
+    /// 154 / 83.7 %, × 1 178 / 50.0 % → 201 / 48.6 %, flat-plastic-spheres
+    /// × 1 126 / 36.1 % → 121 / 28.6 %). Before that day's candidates it
+    /// traded precision for recall and its `ok` lines were 66–71 % right
+    /// in a crowd; on the earlier, flat-topped footprint it also split
+    /// single streaks (concave × 0.05 97.6 / 95.3 % → 88.9 / 93.0 %).
     pub joint_fit: bool,
     /// Split a profiled line whose brightness steps or whose centres
     /// kink into its streaks (docs/model.md §18, issue 10 item 1;

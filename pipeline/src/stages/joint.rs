@@ -58,9 +58,9 @@ const SAMPLES: usize = 24;
 const COV_STEP_PX: f64 = 1e-3;
 
 /// The lines after the joint fit: each with its samples (for the
-/// ballistic stage), whether a profile (single or joint) fitted it, the
-/// single profile's ridge shape where it gives one, and the covariance of
-/// its (θ_T, ρ) where the joint fit gives it.
+/// ballistic stage), whether a profile (single or joint) fitted it, its
+/// ridge shape where either gives one, and the covariance of its (θ_T, ρ)
+/// where the joint fit gives it.
 #[derive(Debug, Clone, Default)]
 pub struct JointLines {
     pub lines: Vec<FittedLine>,
@@ -132,6 +132,8 @@ pub struct Resolved {
     pub line: FittedLine,
     pub samples: Vec<FramePoint>,
     pub cov: Matrix2<f64>,
+    /// Its ridge, for the quality flag and the sd's width terms.
+    pub shape: RidgeShape,
 }
 
 /// The covariance of ridge `j`'s line in (θ_T, ρ): the joint fit's
@@ -215,6 +217,7 @@ pub fn resolve(
             }
         };
         out.push(Resolved {
+            shape: m.shape(cut, j, &line),
             line: fitted,
             samples,
             cov,
@@ -285,7 +288,7 @@ pub fn joint_lines(
                 out.lines.push(x.line);
                 out.samples.push(x.samples);
                 out.profiled.push(true);
-                out.shape.push(None);
+                out.shape.push(Some(x.shape));
                 out.cov.push(Some(x.cov));
             }
         } else if !gone[i] {

@@ -3,7 +3,11 @@
 //! From the current ridges: each removed (a blend or a spurious line);
 //! each doubled, as two parallel ridges ±[`DOUBLE_OFFSET_PX`] apart or two
 //! crossing at ±[`DOUBLE_ANGLE_DEG`] about its middle (two streaks the
-//! extraction took for one); each whose free amplitude steps along its
+//! extraction took for one), or two parting from either end at
+//! [`DIVERGE_DEG`] (two granules of one vane thrown side by side); each
+//! carried on to its bundle's first or last λ when it stops
+//! [`EXTEND_MIN_PX`] short (a streak the extraction found only where it
+//! parts from another); each whose free amplitude steps along its
 //! length split there, or doubled over its brighter part (a second
 //! streak joining or leaving: one streak's brightness varies smoothly with
 //! its speed, which the smooth amplitude follows and a step breaks); each
@@ -29,6 +33,12 @@ pub const DOUBLE_OFFSET_PX: f64 = 0.75;
 /// Half the angle between the two crossing ridges a line is doubled
 /// into, degrees.
 pub const DOUBLE_ANGLE_DEG: f64 = 0.75;
+/// A ridge short of its bundle's extent by this much at an end, pixels,
+/// is proposed carried on to that end.
+pub const EXTEND_MIN_PX: f64 = 20.0;
+/// Angles between the two ridges a line is doubled into when they
+/// diverge from one of its ends, degrees.
+pub const DIVERGE_DEG: [f64; 2] = [0.8, 1.6];
 /// A relative step of a ridge's free amplitude (between the medians of
 /// its two parts) that proposes a split.
 pub const STEP_RATIO: f64 = 0.3;
@@ -55,8 +65,13 @@ pub struct Candidate {
 /// `offset` along the normal, with `s`'s λ range carried over (by
 /// projection).
 fn rotated(s: &Seed, dt: f64, offset: f64) -> Seed {
-    let mid = 0.5 * (s.lam.0 + s.lam.1);
-    let p = s.line.line.point_at(mid).0 + s.line.line.normal.into_inner() * offset;
+    pivoted(s, 0.5 * (s.lam.0 + s.lam.1), dt, offset)
+}
+
+/// The line of normal angle θ_T + `dt` through `s`'s point at `lam`
+/// moved by `offset` along the normal, with `s`'s λ range carried over.
+fn pivoted(s: &Seed, lam: f64, dt: f64, offset: f64) -> Seed {
+    let p = s.line.line.point_at(lam).0 + s.line.line.normal.into_inner() * offset;
     let th = s.line.theta_t + dt;
     let n = Vector2::new(th.cos(), th.sin());
     let line = PolarLine::new(th, p.coords.dot(&n));
@@ -223,9 +238,36 @@ pub fn candidates(m: &Model, cut: &Cut) -> Vec<Candidate> {
         c
     };
     let mut out = Vec::new();
+    let all = (
+        m.seeds
+            .iter()
+            .map(|s| s.lam.0)
+            .fold(f64::INFINITY, f64::min),
+        m.seeds
+            .iter()
+            .map(|s| s.lam.1)
+            .fold(f64::NEG_INFINITY, f64::max),
+    );
     for j in 0..k {
         if k > 1 {
             out.push(with(j, &[]));
+            // A ridge the extraction found only where it parts from
+            // another (the rest of its streak went to the other's line,
+            // whose fit that part then pulls): carried on to the bundle's
+            // first or last λ.
+            let s = refit_seed(m, cut, j);
+            let ends = [(all.0, s.lam.1), (s.lam.0, all.1)];
+            for lam in ends {
+                if lam.1 - lam.0 < s.lam.1 - s.lam.0 + EXTEND_MIN_PX {
+                    continue;
+                }
+                let mut c = keep.clone();
+                let g = m.fit.params.global[j];
+                let mut start = super::select::START;
+                (start[0], start[3]) = (g[0], g[3]);
+                (c.seeds[j], c.warm[j]) = (Seed { line: s.line, lam }, Some(start));
+                out.push(c);
+            }
         }
         if let Some(t) = trimmed(m, cut, j) {
             let mut c = keep.clone();
@@ -244,6 +286,17 @@ pub fn candidates(m: &Model, cut: &Cut) -> Vec<Candidate> {
         let (o, dt) = (DOUBLE_OFFSET_PX, DOUBLE_ANGLE_DEG.to_radians());
         out.push(with(j, &[rotated(&s, 0.0, o), rotated(&s, 0.0, -o)]));
         out.push(with(j, &[rotated(&s, dt, 0.0), rotated(&s, -dt, 0.0)]));
+        // Two streaks leaving one place nearly together (two granules of
+        // one vane side by side): ridges diverging from either end.
+        for end in [s.lam.0, s.lam.1] {
+            for d in DIVERGE_DEG {
+                let h = 0.5 * d.to_radians();
+                out.push(with(
+                    j,
+                    &[pivoted(&s, end, h, 0.0), pivoted(&s, end, -h, 0.0)],
+                ));
+            }
+        }
         if let Some((p, later)) = step(m, cut, j) {
             let lam = s.line.line.along(p);
             let a = Seed {

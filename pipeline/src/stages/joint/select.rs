@@ -8,12 +8,13 @@
 //! ([`robust`]: judged per ridge, as the profile fit judges its slices),
 //! then replaces the ridge set by the best candidate of
 //! [`super::candidates`] while its BIC is lower by [`BIC_MARGIN`] and
-//! every ridge in it carries light. Every candidate is fitted on the same
+//! every ridge in it carries light (a candidate whose fit leaves a ridge
+//! dark is refitted without it, [`Model::lit_only`]). Every candidate is fitted on the same
 //! windows, so their BICs compare, and starts from the current fit's
 //! parameters for the ridges it keeps.
 
 use super::super::extract::{Refinement, principal_axis};
-use super::super::profile::MIN_SLICES;
+use super::super::profile::{MIN_SLICES, RidgeShape, amplitude_step};
 use super::super::{FramePoint, PolarLine};
 use super::candidates::{Candidate, candidates};
 use super::fit::{self, Active, Fit, NG, Window, amplitude, centre, local_fit};
@@ -146,6 +147,28 @@ impl Model {
 
     /// Every ridge carries light (see [`MIN_AMPLITUDE_SHARE`]).
     pub fn all_lit(&self) -> bool {
+        self.dark().is_empty()
+    }
+
+    /// The set without its dark ridges, from this fit's parameters (`None`
+    /// when every ridge carries light or none would be left).
+    pub fn lit_only(&self) -> Option<Candidate> {
+        let dark = self.dark();
+        if dark.is_empty() || dark.len() == self.seeds.len() {
+            return None;
+        }
+        let mut c = self.keep_all();
+        for &j in dark.iter().rev() {
+            c.seeds.remove(j);
+            c.origin.remove(j);
+            c.warm.remove(j);
+        }
+        Some(c)
+    }
+
+    /// The ridges whose median amplitude is under [`MIN_AMPLITUDE_SHARE`]
+    /// of the brightest ridge's, in order.
+    fn dark(&self) -> Vec<usize> {
         let med: Vec<f64> = (0..self.seeds.len())
             .map(|j| {
                 let g = &self.fit.params.global[j];
@@ -158,7 +181,13 @@ impl Model {
             })
             .collect();
         let top = med.iter().copied().fold(0.0, f64::max);
-        top > 0.0 && med.iter().all(|&m| m >= MIN_AMPLITUDE_SHARE * top)
+        if top <= 0.0 {
+            return (0..med.len()).collect();
+        }
+        (0..med.len())
+            // A ridge without windows has a NaN median: dark too.
+            .filter(|&j| med[j].is_nan() || med[j] < MIN_AMPLITUDE_SHARE * top)
+            .collect()
     }
 
     /// Ridge `j`'s samples: the fitted centre at each of its windows with
@@ -193,6 +222,33 @@ impl Model {
                 }
             })
             .collect()
+    }
+
+    /// Ridge `j`'s [`RidgeShape`]: its fitted width, and the step of its
+    /// lit windows' free amplitudes along `line` (as the profile fit's
+    /// slices', [`amplitude_step`]: a streak joining or leaving a ridge
+    /// the fit did not split steps it). The width is one per ridge here,
+    /// so it has no trend: the joint fit models two diverging streaks
+    /// as two ridges.
+    pub fn shape(&self, cut: &Cut, j: usize, line: &PolarLine) -> RidgeShape {
+        let g = &self.fit.params.global[j];
+        let amps = self.local_amplitudes(j);
+        let med = median(amps.iter().map(|x| x.1).collect());
+        let along: Vec<(f64, f64)> = self
+            .entries(j)
+            .into_iter()
+            .zip(&amps)
+            .filter(|(_, x)| x.1 > MIN_AMPLITUDE_SHARE * med)
+            .map(|((i, _, act), x)| {
+                let p = cut.frame_point(self.at[i], centre(g, &act));
+                (line.line.along(p), x.1)
+            })
+            .collect();
+        RidgeShape {
+            width_px: g[3],
+            amplitude_step: amplitude_step(along),
+            width_trend: 0.0,
+        }
     }
 
     /// Ridge `j`'s line: the principal axis of its samples.
@@ -345,7 +401,14 @@ fn best_candidate(cur: &Model, cut: &Cut, data: &Data) -> Option<Model> {
         .into_iter()
         .take(POLISH)
         .filter_map(|m| Model::fit(cut, data, m.keep_all(), MAX_ITER))
-        .filter(Model::all_lit)
+        .filter_map(|m| {
+            if m.all_lit() {
+                return Some(m);
+            }
+            // A ridge that went dark in the fit was not needed: the set
+            // without it, refitted.
+            Model::fit(cut, data, m.lit_only()?, MAX_ITER).filter(Model::all_lit)
+        })
         .collect();
     let top = fits
         .iter()

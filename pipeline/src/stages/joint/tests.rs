@@ -60,8 +60,13 @@ fn ridge(v0: f64, deg: f64) -> Ridge {
 }
 
 /// The image of the ridges (distance to the segment's line, the segment
-/// cut square at its ends), with optional noise of sd `noise`.
+/// cut square at its ends), σ 1.1 px, with optional noise of sd `noise`.
 fn image(ridges: &[Ridge], noise: f64, seed: u64) -> GrayImage {
+    image_sigma(ridges, 1.1, noise, seed)
+}
+
+/// [`image`] with ridges `sigma` px wide.
+fn image_sigma(ridges: &[Ridge], sigma: f64, noise: f64, seed: u64) -> GrayImage {
     let mut img = GrayImage::filled(W, H, 10.0);
     let mut rng = SplitMix(seed);
     for v in 0..H {
@@ -71,7 +76,7 @@ fn image(ridges: &[Ridge], noise: f64, seed: u64) -> GrayImage {
             for r in ridges {
                 if uf >= r.u.0 && uf <= r.u.1 {
                     let d = (vf - r.v0 - r.m * (uf - 80.0)) / (1.0 + r.m * r.m).sqrt();
-                    x += r.a * (-0.5 * d * d / 1.21).exp();
+                    x += r.a * (-0.5 * d * d / (sigma * sigma)).exp();
                 }
             }
             if noise > 0.0 {
@@ -467,5 +472,76 @@ fn brightness_step_splits_the_ridge() {
         let (dt, _) = error(&x.line.line, &r);
         let sd = x.cov[(0, 0)].sqrt().to_degrees();
         assert!(dt.abs() < 4.0 * sd + 0.005, "dθ {dt}°, sd {sd}°");
+    }
+}
+
+/// Two streaks leaving one place nearly together (two granules of one
+/// vane side by side: `gap` px apart at column 0, parting at `deg`) beside
+/// a third `c_gap` px off, crossing at 1°, seeded as the extraction finds
+/// them: the third alone, one line on the blend (between the two at the
+/// start, on the second at the end) and a fragment of the first where the
+/// two have parted (columns 90 on). All three are recovered within
+/// 0.02° and 0.02 px (noise sd 1, amplitudes 50 and 40). Before the
+/// candidates that carry a ridge over its bundle and part one from an
+/// end, and before a ridge that went dark was dropped rather than the
+/// set, the fit stopped at three ridges 0.15–0.42° and 0.1–1.0 px off in
+/// these cases.
+#[test]
+fn a_parting_pair_beside_a_third_ridge() {
+    for (sigma, gap, deg, c_gap) in [
+        (1.65, 2.0, 1.0, 6.0),
+        (1.1, 1.5, 1.4, 4.5),
+        (1.1, 1.2, 1.0, 4.0),
+    ] {
+        let a = ridge(22.0, 8.0);
+        let m = (8.0f64 + deg).to_radians().tan();
+        let b = Ridge {
+            v0: a.v0 - 80.0 * a.m + gap + 80.0 * m,
+            m,
+            ..a
+        };
+        let c = Ridge {
+            v0: a.v0 - c_gap,
+            m: 7f64.to_radians().tan(),
+            a: 40.0,
+            ..a
+        };
+        let truth = [a, b, c];
+        let img = image_sigma(&truth, sigma, 1.0, 5);
+        let start = 0.5 * (a.v0 + b.v0 - 78.0 * (a.m + b.m));
+        let end = b.v0 + 77.0 * b.m;
+        let blend = Ridge {
+            v0: 0.5 * (start + end),
+            m: (end - start) / 155.0,
+            ..a
+        };
+        let last = W as f64 - 3.0;
+        let lines = [
+            seeded(frame_line(&c), (2.0, last)),
+            seeded(frame_line(&blend), (2.0, last)),
+            seeded(
+                frame_line(&Ridge {
+                    v0: a.v0 - 0.2,
+                    ..a
+                }),
+                (90.0, last),
+            ),
+        ];
+        let (px, f, outside) = (pixels(), frame(), Neighbours::default());
+        let cut = Cut {
+            image: &img,
+            px: &px,
+            frame: &f,
+            by_column: true,
+            outside: &outside,
+        };
+        let out = resolve(&cut, &lines, &[0, 1, 2], &[]).expect("resolved");
+        assert_eq!(out.len(), 3, "σ {sigma}, gap {gap}: {} lines", out.len());
+        for (dt, dr) in matched(&out, &truth) {
+            assert!(
+                dt.abs() < 0.02 && dr.abs() < 0.02,
+                "σ {sigma}, gap {gap}: dθ {dt}°, dρ {dr} px"
+            );
+        }
     }
 }
