@@ -484,7 +484,7 @@ fn brightness_step_splits_the_ridge() {
 /// 0.02° and 0.02 px (noise sd 1, amplitudes 50 and 40). Before the
 /// candidates that carry a ridge over its bundle and part one from an
 /// end, and before a ridge that went dark was dropped rather than the
-/// set, the fit stopped at three ridges 0.15–0.42° and 0.1–1.0 px off in
+/// set, the fit stopped at three ridges 0.14–0.42° and 0.08–1.26 px off in
 /// these cases.
 #[test]
 fn a_parting_pair_beside_a_third_ridge() {
