@@ -238,6 +238,9 @@ pub fn candidates(m: &Model, cut: &Cut) -> Vec<Candidate> {
         c
     };
     let mut out = Vec::new();
+    // The bundle's extent in its seeds' λ: nearly one axis for lines
+    // within a few degrees, and an overshoot finds no windows (they are
+    // cut about the original lines) or dark ones.
     let all = (
         m.seeds
             .iter()
