@@ -35,12 +35,13 @@ pub struct MeasureOptions {
     pub profile_fit: bool,
     /// Re-fit the lines whose strips overlap jointly, K Gaussian ridges per
     /// bundle with K chosen by BIC (docs/model.md §18, issue 10 item 1;
-    /// needs `profile_fit`). Off by default: it is 50–800× slower, and not
+    /// needs `profile_fit`). Off by default: it is 25–650× slower, and not
     /// better on every case (README, dense flows, "The joint fit's
     /// candidates"; `validate`, strict matches / precision without → with,
     /// 4 exposures, 2026-12-25: paper-concave-kcl × 0.25 136 / 81.9 % →
-    /// 154 / 83.7 %, × 1 178 / 50.0 % → 201 / 48.6 %, flat-plastic-spheres
-    /// × 1 126 / 36.1 % → 121 / 28.6 %). Before that day's candidates it
+    /// 154 / 83.7 %, × 1 178 / 50.0 % → 210 / 50.1 %, × 4 162 / 37.1 % →
+    /// 192 / 39.3 %, flat-plastic-spheres × 1 126 / 36.1 % → 117 /
+    /// 27.7 %). Before that day's candidates it
     /// traded precision for recall and its `ok` lines were 66–71 % right
     /// in a crowd; on the earlier, flat-topped footprint it also split
     /// single streaks (concave × 0.05 97.6 / 95.3 % → 88.9 / 93.0 %).

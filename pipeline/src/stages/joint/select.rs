@@ -34,7 +34,10 @@ pub const MAX_RIDGES: usize = 6;
 /// screened against the others (the best is then polished; a candidate
 /// starts from the current fit, so few iterations tell them apart).
 pub const MAX_ITER: usize = 200;
-pub const SCREEN_ITER: usize = 30;
+/// (10 screening iterations against 30: on 4 exposures each the same or
+/// more strict matches on six of seven density cases, 4 fewer on the flat
+/// disc at × 1, in 0.5–0.8 of the time; README, dense flows.)
+pub const SCREEN_ITER: usize = 10;
 /// Screened candidates polished to convergence in each round.
 pub const POLISH: usize = 6;
 /// Rounds of the candidate search (one ridge more or less per round).
