@@ -252,40 +252,37 @@ pub fn candidates(m: &Model, cut: &Cut) -> Vec<Candidate> {
             .fold(f64::NEG_INFINITY, f64::max),
     );
     for j in 0..k {
+        let s = refit_seed(m, cut, j);
+        // Ridge j on a seed of another extent: the track's t changes with
+        // its extent, so its start keeps the offset and width only.
+        let re_extended = |seed: Seed| {
+            let mut c = keep.clone();
+            let g = m.fit.params.global[j];
+            let mut start = super::select::START;
+            (start[0], start[3]) = (g[0], g[3]);
+            (c.seeds[j], c.warm[j]) = (seed, Some(start));
+            c
+        };
         if k > 1 {
             out.push(with(j, &[]));
             // A ridge the extraction found only where it parts from
             // another (the rest of its streak went to the other's line,
             // whose fit that part then pulls): carried on to the bundle's
             // first or last λ.
-            let s = refit_seed(m, cut, j);
             let ends = [(all.0, s.lam.1), (s.lam.0, all.1)];
             for lam in ends {
                 if lam.1 - lam.0 < s.lam.1 - s.lam.0 + EXTEND_MIN_PX {
                     continue;
                 }
-                let mut c = keep.clone();
-                let g = m.fit.params.global[j];
-                let mut start = super::select::START;
-                (start[0], start[3]) = (g[0], g[3]);
-                (c.seeds[j], c.warm[j]) = (Seed { line: s.line, lam }, Some(start));
-                out.push(c);
+                out.push(re_extended(Seed { line: s.line, lam }));
             }
         }
         if let Some(t) = trimmed(m, cut, j) {
-            let mut c = keep.clone();
-            let g = m.fit.params.global[j];
-            // The track's t changes with its extent: keep the offset
-            // and width only.
-            let mut start = super::select::START;
-            (start[0], start[3]) = (g[0], g[3]);
-            (c.seeds[j], c.warm[j]) = (t, Some(start));
-            out.push(c);
+            out.push(re_extended(t));
         }
         if k >= MAX_RIDGES {
             continue;
         }
-        let s = refit_seed(m, cut, j);
         let (o, dt) = (DOUBLE_OFFSET_PX, DOUBLE_ANGLE_DEG.to_radians());
         out.push(with(j, &[rotated(&s, 0.0, o), rotated(&s, 0.0, -o)]));
         out.push(with(j, &[rotated(&s, dt, 0.0), rotated(&s, -dt, 0.0)]));

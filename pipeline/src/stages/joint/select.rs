@@ -193,6 +193,20 @@ impl Model {
             .collect()
     }
 
+    /// Ridge `j`'s lit windows ([`Model::entries`]) with their free
+    /// amplitudes: those above [`MIN_AMPLITUDE_SHARE`] of the ridge's
+    /// median (a dark window is where a streak ends inside its extent).
+    fn lit_entries(&self, j: usize) -> Vec<((usize, usize, Active), f64)> {
+        let amps = self.local_amplitudes(j);
+        let med = median(amps.iter().map(|x| x.1).collect());
+        self.entries(j)
+            .into_iter()
+            .zip(amps)
+            .filter(|(_, x)| x.1 > MIN_AMPLITUDE_SHARE * med)
+            .map(|(e, x)| (e, x.1))
+            .collect()
+    }
+
     /// Ridge `j`'s samples: the fitted centre at each of its windows with
     /// the centre's precision (its Fisher information alone, from the
     /// smooth amplitude and the fit's noise), dropping the windows where
@@ -200,14 +214,10 @@ impl Model {
     /// its extent); `global` overrides the fitted track (for the
     /// covariance's differences).
     pub fn samples(&self, cut: &Cut, j: usize, global: &[f64; NG]) -> Vec<FramePoint> {
-        let amps = self.local_amplitudes(j);
-        let med = median(amps.iter().map(|x| x.1).collect());
         let var = self.fit.noise_var().max(1e-300);
         let s = global[3];
-        self.entries(j)
+        self.lit_entries(j)
             .into_iter()
-            .zip(&amps)
-            .filter(|(_, x)| x.1 > MIN_AMPLITUDE_SHARE * med)
             .map(|((i, _, act), _)| {
                 let w = &self.windows[i];
                 let (c, a) = (centre(global, &act), amplitude(global, act.t));
@@ -235,16 +245,12 @@ impl Model {
     /// as two ridges.
     pub fn shape(&self, cut: &Cut, j: usize, line: &PolarLine) -> RidgeShape {
         let g = &self.fit.params.global[j];
-        let amps = self.local_amplitudes(j);
-        let med = median(amps.iter().map(|x| x.1).collect());
         let along: Vec<(f64, f64)> = self
-            .entries(j)
+            .lit_entries(j)
             .into_iter()
-            .zip(&amps)
-            .filter(|(_, x)| x.1 > MIN_AMPLITUDE_SHARE * med)
-            .map(|((i, _, act), x)| {
+            .map(|((i, _, act), a)| {
                 let p = cut.frame_point(self.at[i], centre(g, &act));
-                (line.line.along(p), x.1)
+                (line.line.along(p), a)
             })
             .collect();
         RidgeShape {
