@@ -387,6 +387,10 @@ pub struct RidgeShape {
     /// How much the slices' widths grow (or shrink) along the line, as a
     /// fraction of their median ([`width_trend`]).
     pub width_trend: f64,
+    /// How much the slices' widths bend along the line (narrower or
+    /// wider in its middle than at its ends), as a fraction of their
+    /// median ([`width_bend`]).
+    pub width_bend: f64,
 }
 
 /// Slices per window of [`amplitude_step`]: an eighth of the line's,
@@ -494,6 +498,56 @@ pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
     if t.is_finite() { t } else { 0.0 }
 }
 
+/// How much the widths `(λ, s)` of a line's slices bend along it: the
+/// coefficient `c` of `s = a + b u + c (u² − ⟨u²⟩)` fitted by least
+/// squares, `u` the slice's place in the λ range the slices span mapped
+/// to [−1, 1], over their median width (the quadratic's ends less its
+/// middle, as a fraction of the width), moved towards 0 by
+/// [`NOISE_ALLOWANCE`] standard errors of `c` (the widths'
+/// [`successive_noise`] in λ order). Two streaks crossing at a small
+/// angle inside the line leave a single ridge narrowest where they cross
+/// and wider towards both ends, a V that [`width_trend`]'s slope misses
+/// when the crossing is near the middle (two KCl streaks of one vane
+/// thrown 1.5° apart, crossing at 0.8° in mid-ring: widths 2.3 → 0.8 →
+/// 1.6 px along the line, which was 0.88° off with a fit sd of 0.006°).
+/// One streak's width stays put. 0 for fewer than four slices or a
+/// degenerate spread.
+pub fn width_bend(widths: &[(f64, f64)]) -> f64 {
+    let n = widths.len();
+    if n < 4 {
+        return 0.0;
+    }
+    let (lo, hi) = widths
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(l, _)| {
+            (lo.min(l), hi.max(l))
+        });
+    if hi <= lo {
+        return 0.0;
+    }
+    let u = |l: f64| (2.0 * l - lo - hi) / (hi - lo);
+    let m2 = widths.iter().map(|&(l, _)| u(l).powi(2)).sum::<f64>() / n as f64;
+    let mut ata = nalgebra::Matrix3::<f64>::zeros();
+    let mut atb = nalgebra::Vector3::<f64>::zeros();
+    for &(l, w) in widths {
+        let x = nalgebra::Vector3::new(1.0, u(l), u(l).powi(2) - m2);
+        ata += x * x.transpose();
+        atb += x * w;
+    }
+    let Some(inv) = ata.try_inverse() else {
+        return 0.0;
+    };
+    let c = (inv * atb)[2];
+    let med = median(widths.iter().map(|&(_, w)| w).collect());
+    let bend = c / med;
+    let mut sorted = widths.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let w: Vec<f64> = sorted.iter().map(|x| x.1).collect();
+    let se = successive_noise(&w) * inv[(2, 2)].max(0.0).sqrt() / med;
+    let t = bend.signum() * (bend.abs() - NOISE_ALLOWANCE * se).max(0.0);
+    if t.is_finite() { t } else { 0.0 }
+}
+
 /// [`profile_line_full`] without the centres' slices: the line, its
 /// centres and its [`RidgeShape`] (for the tests).
 #[cfg(test)]
@@ -576,6 +630,7 @@ pub fn profile_line_full(
         width_px: width,
         amplitude_step: amplitude_step(along(|f| f.amplitude)),
         width_trend: width_trend(&along(|f| f.width)),
+        width_bend: width_bend(&along(|f| f.width)),
     };
     let (mut pts, mut ridges): (Vec<FramePoint>, Vec<(f64, f64)>) = all
         .iter()

@@ -2,7 +2,7 @@
 //! its brightness jumps").
 //!
 //! A line whose profile says it is two streaks (its brightness steps, or
-//! its width trends: [`super::uncertainty::is_blend`]) is cut along its
+//! its width trends: [`super::uncertainty::is_parted_blend`]) is cut along its
 //! length where the slices say so, from the slices' own centres,
 //! amplitudes and weights:
 //!
@@ -42,9 +42,10 @@
 use super::crowding::{Segment, segment, to_segment};
 use super::extract::{FittedLine, Refinement, principal_axis};
 use super::profile::{
-    END_TRIM_PX, MIN_SLICES, RidgeShape, amplitude_step, median, quadratic_chi2, width_trend,
+    END_TRIM_PX, MIN_SLICES, RidgeShape, amplitude_step, median, quadratic_chi2, width_bend,
+    width_trend,
 };
-use super::uncertainty::is_blend;
+use super::uncertainty::is_parted_blend;
 use super::{FramePoint, PolarLine};
 use model::frame::DiscPoint;
 
@@ -71,6 +72,13 @@ pub const MAX_PIECE_SCATTER: f64 = 5.0;
 /// B's smallest amplitude in a bright slice, as a share of the slice's:
 /// below it the slice says nothing of B.
 const MIN_B_SHARE: f64 = 0.2;
+
+/// A piece's slices beyond a gap of more than this (λ, pixels) from the
+/// rest form an island; see [`mainland`].
+pub const ISLAND_GAP_PX: f64 = 20.0;
+
+/// An island of fewer slices than this is left out of its piece.
+pub const MIN_ISLAND: usize = 5;
 
 /// One slice of a line, in the line's own (λ, e) coordinates.
 #[derive(Debug, Clone, Copy)]
@@ -180,6 +188,28 @@ fn slices_of(line: &PolarLine, pts: &[FramePoint], ridges: &[(f64, f64)]) -> Vec
 /// The frame point at (λ, e) of `line`.
 fn at(line: &PolarLine, lam: f64, e: f64) -> DiscPoint {
     DiscPoint(line.line.point_at(lam).0 + line.line.normal.into_inner() * e)
+}
+
+/// A run of slices (by λ) without its islands: the runs of fewer than
+/// [`MIN_ISLAND`] slices cut off from the others by gaps of more than
+/// [`ISLAND_GAP_PX`]. A change point is a slice index, so a piece can
+/// take a lone slice of the other streak across a long gap (where
+/// neighbours kept the profile from slicing); at the far end of a short
+/// piece such a slice is a lever that turned a line 2.6° of θ_out away
+/// from its streak (concave disc × 0.05: a dim streak's 25 slices and one
+/// of the bright streak's, 160 px off, ahead of it on the same line).
+fn mainland(sl: &[Sl]) -> Vec<Sl> {
+    let mut out = Vec::with_capacity(sl.len());
+    let mut start = 0;
+    for k in 1..=sl.len() {
+        if k == sl.len() || sl[k].lam - sl[k - 1].lam > ISLAND_GAP_PX {
+            if k - start >= MIN_ISLAND {
+                out.extend_from_slice(&sl[start..k]);
+            }
+            start = k;
+        }
+    }
+    out
 }
 
 /// A run of slices as a piece, as it is (one streak's).
@@ -343,6 +373,14 @@ fn step_split_with(line: &PolarLine, sl: &[Sl], ch: Vec<usize>) -> Option<Vec<Pi
             if !stepped(dim, bright) {
                 return None;
             }
+            if r[0].lam - l[l.len() - 1].lam > ISLAND_GAP_PX {
+                // No slice saw the two together: end to end, each its own
+                // streak (A does not run on under B).
+                return Some(vec![
+                    piece_of(line, &mainland(l)),
+                    piece_of(line, &mainland(r)),
+                ]);
+            }
             Some(vec![piece_of(line, dim), beside(line, dim, bright)?])
         }
         [c1, c2] => {
@@ -451,6 +489,7 @@ pub fn piece_line(
         width_px: median(piece.ridges.iter().map(|r| r.1).collect()),
         amplitude_step: amplitude_step(along(|r| r.0)),
         width_trend: width_trend(&along(|r| r.1)),
+        width_bend: width_bend(&along(|r| r.1)),
     };
     Some((
         FittedLine {
@@ -506,7 +545,7 @@ pub fn split_lines(
                 .any(|(j, sg)| j != i && along_segment(p, sg))
         };
         let pieces = sh
-            .filter(is_blend)
+            .filter(is_parted_blend)
             .and_then(|_| split(&l.line, &s, &r))
             .map(|ps| ps.into_iter().filter(others).collect::<Vec<_>>())
             .map(|ps| {
@@ -516,7 +555,7 @@ pub fn split_lines(
                     })
                     // A piece that is a blend itself stands for no one
                     // streak (in a crowd most are): it is dropped.
-                    .filter(|x| !is_blend(&x.2))
+                    .filter(|x| !is_parted_blend(&x.2))
                     .collect::<Vec<_>>()
             })
             .filter(|v| !v.is_empty());
@@ -596,6 +635,7 @@ mod tests {
             width_px: 1.1,
             amplitude_step: 0.2,
             width_trend: 0.0,
+            width_bend: 0.0,
         }
     }
 
@@ -630,6 +670,85 @@ mod tests {
         }
         // Slope 0 by symmetry, mean 0.5: Σ w r² = 0.25 + 2·0.25 + 0.25 = 1.
         assert!((t.ssr() - 1.0).abs() < 1e-12);
+    }
+
+    /// Two streaks end to end on nearly one line with 100 px between
+    /// them where nothing was sliced but one slice of the bright one, 50
+    /// px past its end (a neighbour kept the profile from the rest): the
+    /// bright streak B over λ 0–150, the dim A over 250–400, 2.5 px off
+    /// B's line and 0.3° across it. No slice saw the two together, so the
+    /// pieces are the two runs as they are: B's centres exactly, A's
+    /// without B's lone slice (a lever 150 px from A's far end, which the
+    /// step's change point had given A), not B taken out of A's
+    /// extrapolation.
+    #[test]
+    fn end_to_end_streaks_across_a_gap_are_their_own_runs() {
+        let eb = |l: f64| 0.2 + 0.001 * l;
+        let ea = |l: f64| 2.7 + 0.001 * l + 0.3f64.to_radians().tan() * (l - 250.0);
+        let (all_pts, all_ridges) = slices(
+            |l| if l < 225.0 { eb(l) } else { ea(l) },
+            |l| if l < 225.0 { 65.0 } else { 35.0 },
+        );
+        let keep = |l: f64| !(l > 150.0 && l < 250.0) || l == 200.0;
+        let (pts, ridges): (Vec<FramePoint>, Vec<(f64, f64)>) = all_pts
+            .into_iter()
+            .zip(all_ridges)
+            .filter(|(p, _)| keep(seed().line.along(p.pos).round()))
+            .unzip();
+        let p = split(&seed(), &pts, &ridges).expect("a split");
+        assert_eq!(p.len(), 2);
+        let (b, a) = {
+            let (x, y) = (le(&p[0]), le(&p[1]));
+            if x[0].0 < y[0].0 { (x, y) } else { (y, x) }
+        };
+        assert_eq!(b.len(), 151, "{:?}", (b.first(), b.last()));
+        assert!(
+            b.iter()
+                .all(|&(l, e)| l <= 150.0 + 1e-9 && (e - eb(l)).abs() < 1e-9)
+        );
+        assert_eq!(a.len(), 150, "{:?}", (a.first(), a.last()));
+        assert!(
+            a.iter()
+                .all(|&(l, e)| l >= 250.0 - 1e-9 && (e - ea(l)).abs() < 1e-9)
+        );
+    }
+
+    /// Islands by hand: runs of fewer than [`MIN_ISLAND`] slices beyond a
+    /// gap of more than [`ISLAND_GAP_PX`] go, longer runs and shorter
+    /// gaps stay.
+    #[test]
+    fn mainland_drops_only_short_runs_beyond_long_gaps() {
+        let sl = |lams: &[f64]| -> Vec<Sl> {
+            lams.iter()
+                .map(|&lam| Sl {
+                    lam,
+                    e: 0.0,
+                    w: 1.0,
+                    a: 1.0,
+                    s: 1.0,
+                })
+                .collect()
+        };
+        let lam = |v: &[Sl]| v.iter().map(|s| s.lam).collect::<Vec<_>>();
+        let body: Vec<f64> = (0..30).map(|k| k as f64).collect();
+        // A lone slice 21 px past the body goes; 20 px past, it stays.
+        let mut v = body.clone();
+        v.push(50.0);
+        assert_eq!(lam(&mainland(&sl(&v))), body);
+        let mut v = body.clone();
+        v.push(49.0);
+        assert_eq!(lam(&mainland(&sl(&v))), v);
+        // Four slices before a long gap go; five stay.
+        let four = [-40.0, -39.0, -38.0, -37.0];
+        let v: Vec<f64> = four.iter().copied().chain(body.iter().copied()).collect();
+        assert_eq!(lam(&mainland(&sl(&v))), body);
+        let v: Vec<f64> = [-41.0]
+            .iter()
+            .chain(&four)
+            .copied()
+            .chain(body.iter().copied())
+            .collect();
+        assert_eq!(lam(&mainland(&sl(&v))), v);
     }
 
     /// Streak A spans the line; B, 0.5 px off and 0.11° across it, runs
@@ -850,6 +969,7 @@ mod tests {
             width_px: 1.1,
             amplitude_step: step,
             width_trend: 0.0,
+            width_bend: 0.0,
         };
         let run = |step| {
             split_lines(

@@ -106,14 +106,29 @@ pub const MAX_AMPLITUDE_STEP: f64 = 0.03;
 /// ±0.02.
 pub const MAX_WIDTH_TREND: f64 = 0.05;
 
-/// Is a line's profile that of a blend: its brightness steps past
+/// A line whose slices' width bends along it by more than this fraction
+/// of their median ([`super::profile::width_bend`]) is ambiguous: two
+/// streaks crossing at a small angle inside the line, narrowest where
+/// they cross, whose width neither trends nor whose brightness steps.
+/// Calibration and figures: README, dense flows ("A crossing inside a
+/// line").
+pub const MAX_WIDTH_BEND: f64 = 0.05;
+
+/// Is a line's profile that of a blend the split of blends
+/// (`stages::split`) can cut into its streaks: its brightness steps past
 /// [`MAX_AMPLITUDE_STEP`] or its width trends past [`MAX_WIDTH_TREND`]
 /// (each statistic net of the slices' own noise,
-/// [`super::profile::NOISE_ALLOWANCE`])?
-/// Such a line is ambiguous, and the split of blends (`stages::split`)
-/// cuts it into its streaks.
-pub fn is_blend(shape: &RidgeShape) -> bool {
+/// [`super::profile::NOISE_ALLOWANCE`])? A crossing's bend is not one:
+/// its streaks share the whole line, and neither a step nor a kink parts
+/// them.
+pub fn is_parted_blend(shape: &RidgeShape) -> bool {
     shape.amplitude_step > MAX_AMPLITUDE_STEP || shape.width_trend.abs() > MAX_WIDTH_TREND
+}
+
+/// Is a line's profile that of a blend: [`is_parted_blend`], or its width
+/// bends past [`MAX_WIDTH_BEND`]? Such a line is ambiguous.
+pub fn is_blend(shape: &RidgeShape) -> bool {
+    is_parted_blend(shape) || shape.width_bend.abs() > MAX_WIDTH_BEND
 }
 
 /// The ridge width assumed for a line without one when no line of the

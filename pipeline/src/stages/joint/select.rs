@@ -257,6 +257,7 @@ impl Model {
             width_px: g[3],
             amplitude_step: amplitude_step(along),
             width_trend: 0.0,
+            width_bend: 0.0,
         }
     }
 

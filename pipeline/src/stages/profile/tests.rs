@@ -404,6 +404,94 @@ fn two_ridges_leaving_one_point_widen_their_line() {
     );
 }
 
+/// On literal images (σ = 1.1 px, the concave disc's KCl): two ridges
+/// crossing at 2° in the middle of the slices (1.5 px apart at either
+/// end), their sum fitted as one ridge, are narrowest in the middle: the
+/// width does not trend, it bends past
+/// [`crate::stages::uncertainty::MAX_WIDTH_BEND`], and the line is a
+/// blend; the single ridge along their bisector does not bend.
+#[test]
+fn two_ridges_crossing_mid_line_bend_its_width() {
+    use crate::stages::uncertainty::{MAX_WIDTH_BEND, MAX_WIDTH_TREND, is_blend};
+    let (u0, v0, m): (f64, f64, f64) = (48.0, 30.37, 0.05);
+    let tilt = |deg: f64| (m.atan() + deg.to_radians()).tan();
+    let ridge = |slope: f64| {
+        let c = 1.0 / (1.0 + slope * slope).sqrt();
+        move |u: f64, v: f64| (v - v0 - slope * (u - u0)) * c
+    };
+    let (one, other, mid) = (ridge(tilt(1.0)), ridge(tilt(-1.0)), ridge(m));
+    let shape = |img: &GrayImage| profiled(img, &seeded(frame_line(u0, v0, m)), None).2;
+    let single = shape(&image_of_width(&[&mid], 1.1));
+    assert!(
+        single.width_bend.abs() < 0.01 && !is_blend(&single),
+        "{single:?}"
+    );
+    let pair = shape(&image_of_width(&[&one, &other], 1.1));
+    assert!(
+        pair.width_trend.abs() < MAX_WIDTH_TREND && pair.width_bend > MAX_WIDTH_BEND,
+        "{pair:?}"
+    );
+    assert!(is_blend(&pair));
+}
+
+/// The width bend by hand: constant and linearly rising widths give 0
+/// (a trend is not a bend); `1 + 0.5 |u|` over u in [−1, 1], a V, gives
+/// its projection on `u² − 1/3`, 0.5 · 45/48, over its median 1.25;
+/// `1.6 + 0.2 u²` gives 0.2 over its median 1.65 (2001 slices: the
+/// sampling and the noise allowance within 1e-3); reversed, the same;
+/// too few slices, 0.
+#[test]
+fn width_bend_of_literal_widths() {
+    let n = 2001;
+    let lam: Vec<f64> = (0..n).map(|k| 40.0 + 0.1 * k as f64).collect();
+    let u = |l: f64| (l - 140.0) / 100.0;
+    let of =
+        |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> { lam.iter().map(|&l| (l, f(u(l)))).collect() };
+    assert!(width_bend(&of(&|_| 1.6)).abs() < 1e-12);
+    assert!(width_bend(&of(&|x| 1.6 + 0.16 * x)).abs() < 1e-9);
+    let v = width_bend(&of(&|x| 1.0 + 0.5 * x.abs()));
+    assert!((v - 0.5 * 45.0 / 48.0 / 1.25).abs() < 1e-3, "{v}");
+    let q = of(&|x| 1.6 + 0.2 * x * x);
+    assert!(
+        (width_bend(&q) - 0.2 / 1.65).abs() < 1e-3,
+        "{}",
+        width_bend(&q)
+    );
+    let mut r = q.clone();
+    r.reverse();
+    assert!((width_bend(&r) - width_bend(&q)).abs() < 1e-12);
+    let hump = of(&|x| 1.6 - 0.2 * x * x);
+    assert!(
+        (width_bend(&hump) + 0.2 / 1.55).abs() < 1e-3,
+        "{}",
+        width_bend(&hump)
+    );
+    assert_eq!(width_bend(&q[..3]), 0.0);
+}
+
+/// Noisy widths do not bend: 101 slices with 10 % Gaussian noise on a
+/// constant width stay inside the ambiguity limit on every seed; widths
+/// 40 % wider at the ends than in the middle (a V) under the same noise
+/// are past it.
+#[test]
+fn noisy_widths_do_not_bend_but_crossing_streaks_do() {
+    use crate::stages::uncertainty::MAX_WIDTH_BEND;
+    let lam: Vec<f64> = (0..101).map(|k| 40.0 + 2.0 * k as f64).collect();
+    for seed in 0..20 {
+        let noise = gaussian_noise(lam.len(), 0.1, 200 + seed);
+        let with = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
+            lam.iter()
+                .zip(&noise)
+                .map(|(&l, e)| (l, f((l - 140.0) / 100.0) * (1.0 + e)))
+                .collect()
+        };
+        let b = width_bend(&with(&|_| 1.6));
+        assert!(b.abs() <= MAX_WIDTH_BEND, "seed {seed}: {b}");
+        let b = width_bend(&with(&|x| 1.6 * (1.0 + 0.4 * x.abs())));
+        assert!(b > MAX_WIDTH_BEND, "seed {seed}: {b}");
+    }
+}
+
 /// The amplitude step: zero for a brightness that is a quadratic in λ,
 /// small for a smooth one with 1 % pseudo-noise, large for a step, growing
 /// with the step, and blind to the scale of the amplitudes.

@@ -172,6 +172,7 @@ fn confusion_scales_with_the_ridge_width() {
             width_px: w,
             amplitude_step: 0.0,
             width_trend: 0.0,
+            width_bend: 0.0,
         })
     };
     let sd = |widths: &[Option<RidgeShape>], b: &BinaryImage| {
@@ -342,6 +343,7 @@ fn a_stepped_brightness_makes_a_line_ambiguous() {
                 width_px: 1.0,
                 amplitude_step: step,
                 width_trend: trend,
+                width_bend: 0.0,
             })],
             &empty(&rig),
         )[0]
