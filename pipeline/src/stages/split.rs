@@ -425,6 +425,51 @@ pub fn split(line: &PolarLine, pts: &[FramePoint], ridges: &[(f64, f64)]) -> Opt
     // an even spacing.
     let min_n = ((MIN_PIECE_PX / span(&sl) * sl.len() as f64) as usize).max(MIN_SLICES);
     let pieces = step_split(line, &sl, min_n).or_else(|| kink_split(line, &sl, min_n))?;
+    kept(line, pieces)
+}
+
+/// Slices on either side of a gap, fewest, for [`gap_split`] to weigh it.
+pub const GAP_SIDE_MIN: usize = 10;
+
+/// The streaks of a profiled line whose slices part at a gap (more than
+/// [`ISLAND_GAP_PX`] without one) into runs two lines fit better than one
+/// quadratic by [`KINK_GAIN`] (as [`kink_split`] weighs a kink, the
+/// change point at the gap): two streaks end to end on nearly one line,
+/// which one Hough line took together (one streak hidden over the gap by
+/// a neighbour's crossing follows one quadratic across it). Whatever the
+/// line's shape: where the two are as bright and as wide, nothing else
+/// says so. The pieces as [`split`]'s; `None` to keep the line as it is.
+pub fn gap_split(
+    line: &PolarLine,
+    pts: &[FramePoint],
+    ridges: &[(f64, f64)],
+) -> Option<Vec<Piece>> {
+    let sl = slices_of(line, pts, ridges);
+    let n = sl.len();
+    if n < 2 * GAP_SIDE_MIN {
+        return None;
+    }
+    let p = prefix(&sl, |s| (s.w, s.lam, s.e));
+    let xy: Vec<(f64, f64)> = sl.iter().map(|s| (s.lam, s.e)).collect();
+    let w: Vec<f64> = sl.iter().map(|s| s.w).collect();
+    let ssr0 = quadratic_chi2(&xy, &w)?;
+    let (gain, c) = (GAP_SIDE_MIN..=n - GAP_SIDE_MIN)
+        .filter(|&c| sl[c].lam - sl[c - 1].lam > ISLAND_GAP_PX)
+        .map(|c| (ssr0 - p[c].ssr() - p[n].minus(&p[c]).ssr(), c))
+        .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
+    if gain < KINK_GAIN {
+        return None;
+    }
+    let (l, r) = sl.split_at(c);
+    kept(
+        line,
+        vec![piece_of(line, &mainland(l)), piece_of(line, &mainland(r))],
+    )
+}
+
+/// The pieces long enough to be a detectable streak and scattering as
+/// one streak's centres do; `None` when none is.
+fn kept(line: &PolarLine, pieces: Vec<Piece>) -> Option<Vec<Piece>> {
     let kept: Vec<Piece> = pieces
         .into_iter()
         .filter(|p| p.pts.len() >= MIN_SLICES && piece_span(line, p) >= MIN_PIECE_PX)
@@ -547,6 +592,7 @@ pub fn split_lines(
         let pieces = sh
             .filter(is_parted_blend)
             .and_then(|_| split(&l.line, &s, &r))
+            .or_else(|| gap_split(&l.line, &s, &r))
             .map(|ps| ps.into_iter().filter(others).collect::<Vec<_>>())
             .map(|ps| {
                 ps.iter()
@@ -711,6 +757,56 @@ mod tests {
             a.iter()
                 .all(|&(l, e)| l >= 250.0 - 1e-9 && (e - ea(l)).abs() < 1e-9)
         );
+    }
+
+    /// Slices 0–399 of `e`, `a` as one streak's (width 1.1) without those
+    /// in (`gap.0`, `gap.1`).
+    fn with_gap(
+        e: impl Fn(f64) -> f64,
+        a: impl Fn(f64) -> f64,
+        gap: (f64, f64),
+    ) -> (Vec<FramePoint>, Vec<(f64, f64)>) {
+        let (pts, ridges) = slices(e, a);
+        pts.into_iter()
+            .zip(ridges)
+            .filter(|(p, _)| {
+                let l = seed().line.along(p.pos).round();
+                l <= gap.0 || l >= gap.1
+            })
+            .unzip()
+    }
+
+    /// Two streaks end to end across 100 px without slices, as bright and
+    /// as wide (no step, no trend: no blend flag), B 1 px off A's line and
+    /// 0.1° across it at the gap (one Hough band holds both): two lines
+    /// beat one quadratic by about 2 700 (0.3 px off, about 150), and
+    /// the gap split gives each its own centres. One streak bent by
+    /// gravity (0.5 px of sagitta over the line) across the same gap is
+    /// one quadratic and is not split, nor is a line without a gap.
+    #[test]
+    fn a_gap_parts_two_streaks_but_not_one() {
+        let ea = |l: f64| 0.1 + 0.001 * l;
+        let eb = |l: f64| ea(250.0) + 1.0 + (0.001 + 0.1f64.to_radians()) * (l - 250.0);
+        let e = |l: f64| if l < 200.0 { ea(l) } else { eb(l) };
+        let (pts, ridges) = with_gap(e, |_| 60.0, (150.0, 250.0));
+        let p = gap_split(&seed(), &pts, &ridges).expect("a split");
+        assert_eq!(p.len(), 2);
+        let (x, y) = (le(&p[0]), le(&p[1]));
+        let (a, b) = if x[0].0 < y[0].0 { (x, y) } else { (y, x) };
+        assert_eq!((a.len(), b.len()), (151, 150));
+        assert!(
+            a.iter()
+                .all(|&(l, e)| l <= 150.0 + 1e-9 && (e - ea(l)).abs() < 1e-9)
+        );
+        assert!(
+            b.iter()
+                .all(|&(l, e)| l >= 250.0 - 1e-9 && (e - eb(l)).abs() < 1e-9)
+        );
+        let bent = |l: f64| 0.1 + 0.001 * l + 0.5 * (1.0 - ((l - 200.0) / 200.0).powi(2));
+        let (pts, ridges) = with_gap(bent, |_| 60.0, (150.0, 250.0));
+        assert!(gap_split(&seed(), &pts, &ridges).is_none());
+        let (pts, ridges) = slices(e, |_| 60.0);
+        assert!(gap_split(&seed(), &pts, &ridges).is_none());
     }
 
     /// Islands by hand: runs of fewer than [`MIN_ISLAND`] slices beyond a
