@@ -338,6 +338,13 @@ fn fit_beside(
 /// points, `x` centred on its weighted mean for conditioning; the
 /// coefficients are returned for the original `x`.
 pub(crate) fn quadratic(xy: &[(f64, f64)], w: &[f64]) -> Option<[f64; 3]> {
+    quadratic_fit(xy, w).map(|(q, _)| q)
+}
+
+/// [`quadratic`] and the variance factor of its `c₂`, the `(2, 2)` element
+/// of the inverse normal matrix (the same in `x` as in `x` centred: `c₂`'s
+/// variance is that times the points' variance for unit weights).
+pub(crate) fn quadratic_fit(xy: &[(f64, f64)], w: &[f64]) -> Option<([f64; 3], f64)> {
     let sw: f64 = w.iter().sum();
     let m = xy.iter().zip(w).map(|((x, _), w)| w * x).sum::<f64>() / sw;
     let mut a = nalgebra::Matrix3::zeros();
@@ -348,9 +355,13 @@ pub(crate) fn quadratic(xy: &[(f64, f64)], w: &[f64]) -> Option<[f64; 3]> {
         a += *w * v * v.transpose();
         b += *w * *y * v;
     }
-    let c = a.try_inverse()? * b;
+    let inv = a.try_inverse()?;
+    let c = inv * b;
     // y = c0 + c1 (x − m) + c2 (x − m)².
-    Some([c[0] - c[1] * m + c[2] * m * m, c[1] - 2.0 * c[2] * m, c[2]])
+    Some((
+        [c[0] - c[1] * m + c[2] * m * m, c[1] - 2.0 * c[2] * m, c[2]],
+        inv[(2, 2)],
+    ))
 }
 
 /// The weighted residual sum `Σ w (y − q(x))²` of the points about their
@@ -481,28 +492,18 @@ pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
     });
     let sxx: f64 = widths.iter().map(|&(l, _)| (l - ml).powi(2)).sum();
     let sxy: f64 = widths.iter().map(|&(l, w)| (l - ml) * (w - mw)).sum();
-    let (lo, hi) = widths
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(l, _)| {
-            (lo.min(l), hi.max(l))
-        });
+    let (lo, hi) = lambda_range(widths);
     let med = median(widths.iter().map(|&(_, w)| w).collect());
     let t = sxy / sxx * (hi - lo) / med;
-    // Less [`NOISE_ALLOWANCE`] standard errors of the slope, from the
-    // widths' own noise in λ order.
-    let mut sorted = widths.to_vec();
-    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let w: Vec<f64> = sorted.iter().map(|x| x.1).collect();
-    let se = successive_noise(&w) / sxx.sqrt() * (hi - lo) / med;
-    let t = t.signum() * (t.abs() - NOISE_ALLOWANCE * se).max(0.0);
-    if t.is_finite() { t } else { 0.0 }
+    let se = noise_in_lambda_order(widths) / sxx.sqrt() * (hi - lo) / med;
+    net_of_noise(t, se)
 }
 
 /// How much the widths `(λ, s)` of a line's slices bend along it: the
-/// coefficient `c` of `s = a + b u + c (u² − ⟨u²⟩)` fitted by least
-/// squares, `u` the slice's place in the λ range the slices span mapped
-/// to [−1, 1], over their median width (the quadratic's ends less its
-/// middle, as a fraction of the width), moved towards 0 by
+/// coefficient `c` of `s = a + b u + c u²` fitted by least squares
+/// ([`quadratic_fit`]), `u` the slice's place in the λ range the slices
+/// span mapped to [−1, 1], over their median width (the quadratic's ends
+/// less its middle, as a fraction of the width), moved towards 0 by
 /// [`NOISE_ALLOWANCE`] standard errors of `c` (the widths'
 /// [`successive_noise`] in λ order). Two streaks crossing at a small
 /// angle inside the line leave a single ridge narrowest where they cross
@@ -513,38 +514,45 @@ pub fn width_trend(widths: &[(f64, f64)]) -> f64 {
 /// One streak's width stays put. 0 for fewer than four slices or a
 /// degenerate spread.
 pub fn width_bend(widths: &[(f64, f64)]) -> f64 {
-    let n = widths.len();
-    if n < 4 {
+    if widths.len() < 4 {
         return 0.0;
     }
-    let (lo, hi) = widths
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(l, _)| {
-            (lo.min(l), hi.max(l))
-        });
+    let (lo, hi) = lambda_range(widths);
     if hi <= lo {
         return 0.0;
     }
-    let u = |l: f64| (2.0 * l - lo - hi) / (hi - lo);
-    let m2 = widths.iter().map(|&(l, _)| u(l).powi(2)).sum::<f64>() / n as f64;
-    let mut ata = nalgebra::Matrix3::<f64>::zeros();
-    let mut atb = nalgebra::Vector3::<f64>::zeros();
-    for &(l, w) in widths {
-        let x = nalgebra::Vector3::new(1.0, u(l), u(l).powi(2) - m2);
-        ata += x * x.transpose();
-        atb += x * w;
-    }
-    let Some(inv) = ata.try_inverse() else {
+    let Some((q, var_c)) = quadratic_fit(widths, &vec![1.0; widths.len()]) else {
         return 0.0;
     };
-    let c = (inv * atb)[2];
+    // The coefficient of u² is that of λ² times the half range squared.
+    let h2 = (0.5 * (hi - lo)).powi(2);
     let med = median(widths.iter().map(|&(_, w)| w).collect());
-    let bend = c / med;
-    let mut sorted = widths.to_vec();
+    let bend = q[2] * h2 / med;
+    let se = noise_in_lambda_order(widths) * var_c.max(0.0).sqrt() * h2 / med;
+    net_of_noise(bend, se)
+}
+
+/// The smallest and largest λ of `(λ, y)` samples.
+fn lambda_range(v: &[(f64, f64)]) -> (f64, f64) {
+    v.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(l, _)| {
+            (lo.min(l), hi.max(l))
+        })
+}
+
+/// The [`successive_noise`] of the `y` of `(λ, y)` samples taken in λ
+/// order.
+fn noise_in_lambda_order(v: &[(f64, f64)]) -> f64 {
+    let mut sorted = v.to_vec();
     sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let w: Vec<f64> = sorted.iter().map(|x| x.1).collect();
-    let se = successive_noise(&w) * inv[(2, 2)].max(0.0).sqrt() / med;
-    let t = bend.signum() * (bend.abs() - NOISE_ALLOWANCE * se).max(0.0);
+    let y: Vec<f64> = sorted.iter().map(|x| x.1).collect();
+    successive_noise(&y)
+}
+
+/// A flag statistic `t` moved towards 0 by [`NOISE_ALLOWANCE`] standard
+/// errors `se` (0 when that crosses 0, or when either is not finite).
+fn net_of_noise(t: f64, se: f64) -> f64 {
+    let t = t.signum() * (t.abs() - NOISE_ALLOWANCE * se).max(0.0);
     if t.is_finite() { t } else { 0.0 }
 }
 
@@ -626,11 +634,12 @@ pub fn profile_line_full(
             .map(|s| (fitted.line.line.along(s.pos), f(&s.fit)))
             .collect()
     };
+    let widths = along(|f| f.width);
     let shape = RidgeShape {
         width_px: width,
         amplitude_step: amplitude_step(along(|f| f.amplitude)),
-        width_trend: width_trend(&along(|f| f.width)),
-        width_bend: width_bend(&along(|f| f.width)),
+        width_trend: width_trend(&widths),
+        width_bend: width_bend(&widths),
     };
     let (mut pts, mut ridges): (Vec<FramePoint>, Vec<(f64, f64)>) = all
         .iter()

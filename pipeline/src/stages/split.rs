@@ -202,7 +202,7 @@ fn mainland(sl: &[Sl]) -> Vec<Sl> {
     let mut out = Vec::with_capacity(sl.len());
     let mut start = 0;
     for k in 1..=sl.len() {
-        if k == sl.len() || sl[k].lam - sl[k - 1].lam > ISLAND_GAP_PX {
+        if k == sl.len() || gap_before(sl, k) {
             if k - start >= MIN_ISLAND {
                 out.extend_from_slice(&sl[start..k]);
             }
@@ -210,6 +210,12 @@ fn mainland(sl: &[Sl]) -> Vec<Sl> {
         }
     }
     out
+}
+
+/// Is there a gap of more than [`ISLAND_GAP_PX`] between slices `k − 1`
+/// and `k` (by λ)?
+fn gap_before(sl: &[Sl], k: usize) -> bool {
+    sl[k].lam - sl[k - 1].lam > ISLAND_GAP_PX
 }
 
 /// A run of slices as a piece, as it is (one streak's).
@@ -373,7 +379,7 @@ fn step_split_with(line: &PolarLine, sl: &[Sl], ch: Vec<usize>) -> Option<Vec<Pi
             if !stepped(dim, bright) {
                 return None;
             }
-            if r[0].lam - l[l.len() - 1].lam > ISLAND_GAP_PX {
+            if gap_before(sl, c) {
                 // No slice saw the two together: end to end, each its own
                 // streak (A does not run on under B).
                 return Some(vec![
@@ -403,15 +409,26 @@ fn step_split_with(line: &PolarLine, sl: &[Sl], ch: Vec<usize>) -> Option<Vec<Pi
 
 /// The split at a kink of the centres, or `None`.
 fn kink_split(line: &PolarLine, sl: &[Sl], min_n: usize) -> Option<Vec<Piece>> {
+    let (gain, c) = best_kink(sl, min_n..=sl.len().saturating_sub(min_n))?;
+    (gain >= KINK_GAIN).then(|| vec![piece_of(line, &sl[..c]), piece_of(line, &sl[c..])])
+}
+
+/// The change point among `at` where two straight lines (one each side)
+/// beat one quadratic in λ through all the centres by most, and that gain
+/// (weighted squared residuals); `None` when `at` is empty or the
+/// quadratic is degenerate.
+fn best_kink(sl: &[Sl], at: impl IntoIterator<Item = usize>) -> Option<(f64, usize)> {
+    let mut at = at.into_iter().peekable();
+    at.peek()?;
     let n = sl.len();
     let p = prefix(sl, |s| (s.w, s.lam, s.e));
     let xy: Vec<(f64, f64)> = sl.iter().map(|s| (s.lam, s.e)).collect();
     let w: Vec<f64> = sl.iter().map(|s| s.w).collect();
     let ssr0 = quadratic_chi2(&xy, &w)?;
-    let (gain, c) = (min_n..=n.saturating_sub(min_n))
-        .map(|c| (ssr0 - p[c].ssr() - p[n].minus(&p[c]).ssr(), c))
-        .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
-    (gain >= KINK_GAIN).then(|| vec![piece_of(line, &sl[..c]), piece_of(line, &sl[c..])])
+    Some(
+        at.map(|c| (ssr0 - p[c].ssr() - p[n].minus(&p[c]).ssr(), c))
+            .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a }),
+    )
 }
 
 /// The streaks of a profiled line that is a blend: its pieces, or `None`
@@ -449,14 +466,9 @@ pub fn gap_split(
     if n < 2 * GAP_SIDE_MIN {
         return None;
     }
-    let p = prefix(&sl, |s| (s.w, s.lam, s.e));
-    let xy: Vec<(f64, f64)> = sl.iter().map(|s| (s.lam, s.e)).collect();
-    let w: Vec<f64> = sl.iter().map(|s| s.w).collect();
-    let ssr0 = quadratic_chi2(&xy, &w)?;
-    let (gain, c) = (GAP_SIDE_MIN..=n - GAP_SIDE_MIN)
-        .filter(|&c| sl[c].lam - sl[c - 1].lam > ISLAND_GAP_PX)
-        .map(|c| (ssr0 - p[c].ssr() - p[n].minus(&p[c]).ssr(), c))
-        .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
+    // Most lines have no gap: nothing is fitted for them.
+    let gaps = (GAP_SIDE_MIN..=n - GAP_SIDE_MIN).filter(|&c| gap_before(&sl, c));
+    let (gain, c) = best_kink(&sl, gaps)?;
     if gain < KINK_GAIN {
         return None;
     }
@@ -530,11 +542,12 @@ pub fn piece_line(
             .map(|(&l, r)| (l, f(r)))
             .collect()
     };
+    let widths = along(|r| r.1);
     let shape = RidgeShape {
         width_px: median(piece.ridges.iter().map(|r| r.1).collect()),
         amplitude_step: amplitude_step(along(|r| r.0)),
-        width_trend: width_trend(&along(|r| r.1)),
-        width_bend: width_bend(&along(|r| r.1)),
+        width_trend: width_trend(&widths),
+        width_bend: width_bend(&widths),
     };
     Some((
         FittedLine {
