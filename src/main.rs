@@ -155,6 +155,11 @@ enum Command {
         /// default.
         #[arg(long, hide = true)]
         joint_fit: Option<bool>,
+        /// Hidden, for comparing figures: measure with the twins of
+        /// profiled lines (two streaks inside one ridge) on (`true`) or
+        /// off (`false`) instead of the default.
+        #[arg(long, hide = true)]
+        twins: Option<bool>,
     },
     /// Run the built-in suite of the paper's checks.
     Check {
@@ -297,13 +302,14 @@ fn main() -> ExitCode {
             rig,
             rig_pose,
             joint_fit,
+            twins,
         } => cmd::validate::run(
             &scenario,
             &out,
             (first_image, images, reference_frames, bootstrap),
             rig.as_deref(),
             rig_pose.into(),
-            joint_fit,
+            (joint_fit, twins),
         ),
         Command::Check { out, json } => cmd::check::run(out.as_deref(), json),
         Command::Sweep {

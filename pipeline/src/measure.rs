@@ -40,6 +40,7 @@ use crate::stages::rectify::Plane;
 use crate::stages::ridges::{detect_lines, strength};
 use crate::stages::ring::Ring;
 use crate::stages::split::split_lines;
+use crate::stages::twin::twin_lines;
 use crate::stages::uncertainty::Assessment;
 use crate::stages::undistort::{UndistortMap, frame_points};
 
@@ -160,8 +161,9 @@ fn check_pixels(data: &[f32], width: usize) -> Result<(), Error> {
     })
 }
 
-/// Step 6's line fits: the profile fit along each line, the joint fit of
-/// the bundles, and the ballistic correction, each as the options ask.
+/// Step 6's line fits: the profile fit along each line, the split of
+/// blends, the twins, the joint fit of the bundles, and the ballistic
+/// correction, each as the options ask.
 /// The flag says whether the profile fit ran (else `profiled` is empty).
 #[allow(clippy::too_many_arguments)]
 fn fit_lines(
@@ -181,6 +183,11 @@ fn fit_lines(
             split_lines(points, lines, p.samples, p.shapes, p.ridges)
         } else {
             (lines, p.samples, p.shapes)
+        };
+        let (lines, samples, shapes) = if opts.twins {
+            twin_lines(image, px, frame, points, lines, samples, shapes)
+        } else {
+            (lines, samples, shapes)
         };
         if opts.joint_fit {
             joint_lines(image, px, frame, points, lines, samples, shapes)

@@ -46,6 +46,11 @@ pub struct MeasureOptions {
     /// in a crowd; on the earlier, flat-topped footprint it also split
     /// single streaks (concave × 0.05 97.6 / 95.3 % → 88.9 / 93.0 %).
     pub joint_fit: bool,
+    /// Fit two ridges along each profiled line whose profile is a blend's
+    /// or whose slices were mostly rejected, and replace it by two lines
+    /// where it holds two streaks no other line stands for (docs/model.md
+    /// §18, issue 10 item 1; `stages::twin`; needs `profile_fit`).
+    pub twins: bool,
     /// Split a profiled line whose brightness steps or whose centres
     /// kink into its streaks (docs/model.md §18, issue 10 item 1;
     /// `stages::split`; needs `profile_fit`).
@@ -93,6 +98,7 @@ impl Default for MeasureOptions {
             ballistic: true,
             profile_fit: true,
             joint_fit: false,
+            twins: true,
             split_blends: true,
             theta_cell_deg: 0.5,
             rho_cell_px: 1.5,

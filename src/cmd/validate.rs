@@ -20,7 +20,7 @@ pub fn run(
     (first_image, images, reference_frames, bootstrap): (usize, usize, usize, usize),
     rig: Option<&Path>,
     rig_pose: sim::render::camera::RigPose,
-    joint_fit: Option<bool>,
+    (joint_fit, twins): (Option<bool>, Option<bool>),
 ) -> anyhow::Result<ExitCode> {
     let s = sim::scenario::Scenario::load(scenario).context("reading the scenario")?;
     let rig = rig
@@ -37,6 +37,9 @@ pub fn run(
     };
     if let Some(j) = joint_fit {
         opts.measure.joint_fit = j;
+    }
+    if let Some(t) = twins {
+        opts.measure.twins = t;
     }
     let bar = ProgressBar::new(images as u64).with_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} images, ETA {eta}")

@@ -28,6 +28,7 @@ pub mod rectify;
 pub mod ridges;
 pub mod ring;
 pub mod split;
+pub mod twin;
 pub mod uncertainty;
 pub mod undistort;
 

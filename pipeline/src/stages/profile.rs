@@ -74,7 +74,7 @@ const AMPLITUDE_RANGE: (f64, f64) = (0.4, 2.5);
 const BAD_FIT_FACTOR: f64 = 6.0;
 
 /// The smallest noise level assumed, as a fraction of the ridge amplitude.
-const NOISE_FLOOR: f64 = 1e-4;
+pub(crate) const NOISE_FLOOR: f64 = 1e-4;
 
 /// A centre is an outlier of the refit line beyond this many of its own
 /// standard deviations (and `MIN_OUTLIER_PX`).
@@ -135,21 +135,11 @@ fn slices(
     others: Option<&Neighbours>,
     partner: Option<&[Point2<f64>]>,
 ) -> Vec<Slice> {
-    let raw = |l: f64| px.raw(frame.to_ideal(line.line.point_at(l))).0;
-    let n = ((lam.1 - lam.0).ceil() as usize).max(1);
+    let SeedTrack { poly, by_column } = SeedTrack::of(px, frame, line, lam);
+    let n = poly.len() - 1;
     let lam_at = |k: f64| lam.0 + (lam.1 - lam.0) * k / n as f64;
-    let poly: Vec<Point2<f64>> = (0..=n).map(|k| raw(lam_at(k as f64))).collect();
     let (a, b) = (poly[0], poly[n]);
-    // Slices along the axis the streak runs less along: columns for a
-    // streak flatter than 45°, rows otherwise. `along(p)` is the slice
-    // index axis, `across(p)` the sample axis.
-    let by_column = (b.x - a.x).abs() >= (b.y - a.y).abs();
-    type Axis = fn(Point2<f64>) -> f64;
-    let (along, across): (Axis, Axis) = if by_column {
-        (|p: Point2<f64>| p.x, |p: Point2<f64>| p.y)
-    } else {
-        (|p: Point2<f64>| p.y, |p: Point2<f64>| p.x)
-    };
+    let (along, across) = axes(by_column);
     let sign = if along(b) >= along(a) { 1.0 } else { -1.0 };
     // The radius within which a seed's slice is left unfitted: the crowding
     // radius less the frame distance a shift of MAX_SHIFT_PX raw pixels
@@ -229,9 +219,48 @@ fn slices(
     out
 }
 
+/// A seed line's image in the raw pixels: the polyline through its points
+/// one frame pixel of λ apart, and the axis its slices are cut along.
+pub(crate) struct SeedTrack {
+    pub poly: Vec<Point2<f64>>,
+    /// Slices by column (a streak flatter than 45° in the raw image), else
+    /// by row: the axis the streak runs less along.
+    pub by_column: bool,
+}
+
+impl SeedTrack {
+    pub(crate) fn of(
+        px: &PlanePixels,
+        frame: &DiscFrame,
+        line: &PolarLine,
+        lam: (f64, f64),
+    ) -> Self {
+        let raw = |l: f64| px.raw(frame.to_ideal(line.line.point_at(l))).0;
+        let n = ((lam.1 - lam.0).ceil() as usize).max(1);
+        let lam_at = |k: f64| lam.0 + (lam.1 - lam.0) * k / n as f64;
+        let poly: Vec<Point2<f64>> = (0..=n).map(|k| raw(lam_at(k as f64))).collect();
+        let (a, b) = (poly[0], poly[n]);
+        let by_column = (b.x - a.x).abs() >= (b.y - a.y).abs();
+        SeedTrack { poly, by_column }
+    }
+}
+
+/// A raw point's coordinate along a slicing axis.
+pub(crate) type Axis = fn(Point2<f64>) -> f64;
+
+/// `(along, across)` for slices by column or by row: `along(p)` is the
+/// slice index axis, `across(p)` the sample axis.
+pub(crate) fn axes(by_column: bool) -> (Axis, Axis) {
+    if by_column {
+        (|p: Point2<f64>| p.x, |p: Point2<f64>| p.y)
+    } else {
+        (|p: Point2<f64>| p.y, |p: Point2<f64>| p.x)
+    }
+}
+
 /// Sample `o` of slice `k`: the raw pixel at column `k`, row `o` for a
 /// slice by column, else at row `k`, column `o`; `None` outside.
-fn slice_pixel(image: &GrayImage, by_column: bool, k: i64, o: i64) -> Option<f64> {
+pub(crate) fn slice_pixel(image: &GrayImage, by_column: bool, k: i64, o: i64) -> Option<f64> {
     if by_column {
         pixel(image, k, o)
     } else {
@@ -261,7 +290,7 @@ fn lone_fit(
 }
 
 /// The start width of every slice's fit, raw pixels.
-const START_WIDTH_PX: f64 = 1.2;
+pub(crate) const START_WIDTH_PX: f64 = 1.2;
 
 /// A neighbour at most this far from a line (frame pixels) may be its
 /// partner ([`profile_lines_full`]).
@@ -277,12 +306,7 @@ fn reach_px(s: f64) -> f64 {
 
 /// Where the polyline `poly` crosses slice `k`: its across-coordinate at
 /// along-coordinate `k`, on the first of its segments that spans it.
-fn crossing(
-    poly: &[Point2<f64>],
-    k: f64,
-    along: fn(Point2<f64>) -> f64,
-    across: fn(Point2<f64>) -> f64,
-) -> Option<f64> {
+pub(crate) fn crossing(poly: &[Point2<f64>], k: f64, along: Axis, across: Axis) -> Option<f64> {
     poly.windows(2).find_map(|w| {
         let (p, q) = (along(w[0]), along(w[1]));
         let spans = (p - k) * (q - k) <= 0.0 && p != q;
@@ -801,4 +825,4 @@ pub fn member_points(points: &[FramePoint], l: &FittedLine) -> Vec<FramePoint> {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -575,50 +575,25 @@ fn along_segment(p: &Piece, s: &Segment) -> bool {
     median(d) <= DUPLICATE_PX
 }
 
-/// Every blend of `lines` split into its streaks, in place of the line.
-pub fn split_lines(
-    points: &[FramePoint],
+/// A line as a later stage gives it: its line, its samples and its shape.
+pub type LinePiece = (FittedLine, Vec<FramePoint>, RidgeShape);
+
+/// The lines, samples and shapes with each line that has a replacement
+/// (`Some`) replaced by its pieces, in its place, and the others as they
+/// are.
+pub fn replace_lines(
     lines: Vec<FittedLine>,
     samples: Vec<Vec<FramePoint>>,
     shapes: Vec<Option<RidgeShape>>,
-    ridges: Vec<Vec<(f64, f64)>>,
+    replacements: Vec<Option<Vec<LinePiece>>>,
 ) -> (
     Vec<FittedLine>,
     Vec<Vec<FramePoint>>,
     Vec<Option<RidgeShape>>,
 ) {
-    let segs: Vec<Segment> = lines.iter().map(segment).collect();
     let mut out = (Vec::new(), Vec::new(), Vec::new());
-    for (i, (((l, s), sh), r)) in lines
-        .into_iter()
-        .zip(samples)
-        .zip(shapes)
-        .zip(ridges)
-        .enumerate()
-    {
-        let others = |p: &Piece| {
-            !segs
-                .iter()
-                .enumerate()
-                .any(|(j, sg)| j != i && along_segment(p, sg))
-        };
-        let pieces = sh
-            .filter(is_parted_blend)
-            .and_then(|_| split(&l.line, &s, &r))
-            .or_else(|| gap_split(&l.line, &s, &r))
-            .map(|ps| ps.into_iter().filter(others).collect::<Vec<_>>())
-            .map(|ps| {
-                ps.iter()
-                    .filter_map(|p| {
-                        piece_line(p, &l, points).map(|(fl, shape)| (fl, p.pts.clone(), shape))
-                    })
-                    // A piece that is a blend itself stands for no one
-                    // streak (in a crowd most are): it is dropped.
-                    .filter(|x| !is_parted_blend(&x.2))
-                    .collect::<Vec<_>>()
-            })
-            .filter(|v| !v.is_empty());
-        match pieces {
+    for (((l, s), sh), r) in lines.into_iter().zip(samples).zip(shapes).zip(replacements) {
+        match r {
             Some(v) => {
                 for (fl, pts, shape) in v {
                     out.0.push(fl);
@@ -634,6 +609,49 @@ pub fn split_lines(
         }
     }
     out
+}
+
+/// Every blend of `lines` split into its streaks, in place of the line.
+pub fn split_lines(
+    points: &[FramePoint],
+    lines: Vec<FittedLine>,
+    samples: Vec<Vec<FramePoint>>,
+    shapes: Vec<Option<RidgeShape>>,
+    ridges: Vec<Vec<(f64, f64)>>,
+) -> (
+    Vec<FittedLine>,
+    Vec<Vec<FramePoint>>,
+    Vec<Option<RidgeShape>>,
+) {
+    let segs: Vec<Segment> = lines.iter().map(segment).collect();
+    let replacements = (0..lines.len())
+        .map(|i| {
+            let (l, s, r) = (&lines[i], &samples[i], &ridges[i]);
+            let others = |p: &Piece| {
+                !segs
+                    .iter()
+                    .enumerate()
+                    .any(|(j, sg)| j != i && along_segment(p, sg))
+            };
+            shapes[i]
+                .filter(is_parted_blend)
+                .and_then(|_| split(&l.line, s, r))
+                .or_else(|| gap_split(&l.line, s, r))
+                .map(|ps| ps.into_iter().filter(others).collect::<Vec<_>>())
+                .map(|ps| {
+                    ps.iter()
+                        .filter_map(|p| {
+                            piece_line(p, l, points).map(|(fl, shape)| (fl, p.pts.clone(), shape))
+                        })
+                        // A piece that is a blend itself stands for no one
+                        // streak (in a crowd most are): it is dropped.
+                        .filter(|x| !is_parted_blend(&x.2))
+                        .collect::<Vec<_>>()
+                })
+                .filter(|v| !v.is_empty())
+        })
+        .collect();
+    replace_lines(lines, samples, shapes, replacements)
 }
 
 #[cfg(test)]

@@ -7,11 +7,11 @@ use super::*;
 use model::camera::{Distortion, Intrinsics};
 use model::frame::Sense;
 
-const W: u32 = 96;
-const H: u32 = 64;
+pub(crate) const W: u32 = 96;
+pub(crate) const H: u32 = 64;
 
 /// The test lens, with no rectification.
-fn pixels() -> PlanePixels {
+pub(crate) fn pixels() -> PlanePixels {
     PlanePixels {
         lens: lens(),
         plane: Plane::none(),
@@ -34,7 +34,7 @@ fn lens() -> Lens {
 
 /// The frame about A = (−200, −300) (ideal = raw pixels here): up-left of
 /// the image, so that ridges moving to +u are outward paths of a ccw disc.
-fn frame() -> DiscFrame {
+pub(crate) fn frame() -> DiscFrame {
     DiscFrame::new(IdealPixel(Point2::new(-200.0, -300.0)), Sense::Ccw)
 }
 
@@ -45,7 +45,7 @@ fn image(ridges: &[&dyn Fn(f64, f64) -> f64]) -> GrayImage {
 }
 
 /// [`image`] with ridges of width σ: `10 + Σ 50 exp(−d_k² / 2σ²)`.
-fn image_of_width(ridges: &[&dyn Fn(f64, f64) -> f64], sigma: f64) -> GrayImage {
+pub(crate) fn image_of_width(ridges: &[&dyn Fn(f64, f64) -> f64], sigma: f64) -> GrayImage {
     let mut img = GrayImage::filled(W, H, 10.0);
     for v in 0..H {
         for u in 0..W {
@@ -62,7 +62,7 @@ fn image_of_width(ridges: &[&dyn Fn(f64, f64) -> f64], sigma: f64) -> GrayImage 
 
 /// The image line through (u0, v0) with slope `m` (v = v0 + m (u − u0)),
 /// moving to +u, as a line of the frame.
-fn frame_line(u0: f64, v0: f64, m: f64) -> PolarLine {
+pub(crate) fn frame_line(u0: f64, v0: f64, m: f64) -> PolarLine {
     let f = frame();
     let p = f.from_ideal(IdealPixel(Point2::new(u0, v0)));
     let q = f.from_ideal(IdealPixel(Point2::new(u0 + 10.0, v0 + 10.0 * m)));
@@ -72,7 +72,7 @@ fn frame_line(u0: f64, v0: f64, m: f64) -> PolarLine {
 }
 
 /// A fitted line seeded at `seed`, covering u in [4, W − 5].
-fn seeded(seed: PolarLine) -> FittedLine {
+pub(crate) fn seeded(seed: PolarLine) -> FittedLine {
     let f = frame();
     let at = |u: f64| {
         // λ of the seed's point at image column u.
@@ -555,7 +555,7 @@ fn a_coincident_streak_joining_steps_the_brightness() {
 }
 
 /// Seeded Gaussian noise, `n` values of standard deviation `sd`.
-fn gaussian_noise(n: usize, sd: f64, seed: u64) -> Vec<f64> {
+pub(crate) fn gaussian_noise(n: usize, sd: f64, seed: u64) -> Vec<f64> {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
