@@ -400,12 +400,15 @@ pub fn fit_ridge_pair(x0: f64, y: &[f64], c0: [f64; 2], s0: [f64; 2]) -> Option<
         (y[at] - b0).max(1e-3)
     };
     let mut p = P7::from([b0, amp(c0[0]), c0[0], s0[0], amp(c0[1]), c0[1], s0[1]]);
+    // JᵀJ's upper triangle only, mirrored after: each product is the
+    // same either way round, so the matrix is the full sum's to the bit,
+    // at half the work (the pairs are a third of a dense measurement).
     let eval = |p: &P7| -> (M7, P7, f64) {
-        let (mut jtj, mut jtr, mut ss) = (M7::zeros(), P7::zeros(), 0.0);
+        let (mut up, mut jtr, mut ss) = ([[0.0; 7]; 7], [0.0; 7], 0.0);
         for (i, &yi) in y.iter().enumerate() {
             let x = x0 + i as f64;
             let mut f = p[0];
-            let mut j = P7::zeros();
+            let mut j = [0.0; 7];
             j[0] = 1.0;
             for r in 0..2 {
                 let (a, c, s) = (p[1 + 3 * r], p[2 + 3 * r], p[3 + 3 * r]);
@@ -417,11 +420,16 @@ pub fn fit_ridge_pair(x0: f64, y: &[f64], c0: [f64; 2], s0: [f64; 2]) -> Option<
                 j[3 + 3 * r] = a * e * d * d / (s2 * s);
             }
             let res = yi - f;
-            jtj += j * j.transpose();
-            jtr += j * res;
+            for a in 0..7 {
+                jtr[a] += j[a] * res;
+                for b in a..7 {
+                    up[a][b] += j[a] * j[b];
+                }
+            }
             ss += res * res;
         }
-        (jtj, jtr, ss)
+        let jtj = M7::from_fn(|a, b| if a <= b { up[a][b] } else { up[b][a] });
+        (jtj, P7::from(jtr), ss)
     };
     let (mut jtj, mut jtr, mut ss) = eval(&p);
     // Nearly Gauss–Newton from the start: the start is the lone fit's
