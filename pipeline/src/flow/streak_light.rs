@@ -74,6 +74,7 @@ use rayon::prelude::*;
 use super::{bin_count, crossings};
 use crate::gray::GrayImage;
 use crate::output::{Quality, Trajectory};
+use crate::stages::crowding::to_segment;
 
 /// A bin's streak brightness is fitted over the lines within
 /// this many bins of it (±15° at 5° bins): a bin holds a handful of them
@@ -324,7 +325,13 @@ pub(super) fn bin_brightness(
     let fit = |ok: bool| -> Vec<(usize, f64)> {
         trajectories
             .par_iter()
-            .filter(|t| t.overlap <= MAX_OVERLAP && (t.quality == Quality::Ok) == ok)
+            .enumerate()
+            .filter(|&(i, t)| {
+                t.overlap <= MAX_OVERLAP
+                    && (t.quality == Quality::Ok) == ok
+                    && !alongside(trajectories, i)
+            })
+            .map(|(_, t)| t)
             .filter_map(|t| Some((bin_of(t), line_brightness(image, rig, frame, t)?)))
             .collect()
     };
@@ -340,6 +347,23 @@ pub(super) fn bin_brightness(
         v.sort_by(f64::total_cmp);
     }
     out
+}
+
+/// Is another line within a cut's half width ([`PROFILE_HALF_PX`]) of
+/// line `i`'s middle? Then the cut across it holds both ridges and its
+/// fitted light is theirs together: two twins (the two streaks one ridge
+/// held, `stages::twin`) each read as about their sum. On eight disjoint
+/// sets of 8 exposures of the paper's field case with 4 reference frames
+/// the largest |ΔCV| with the twins went 7.02 → 6.63 points on average with
+/// this, and at 1024 exposures 1.32 → 1.20 (README, "Twins inside one
+/// ridge").
+fn alongside(trajectories: &[Trajectory], i: usize) -> bool {
+    let [a, b] = trajectories[i].segment_ideal_px;
+    let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+    trajectories.iter().enumerate().any(|(j, o)| {
+        let [p, q] = o.segment_ideal_px;
+        j != i && to_segment(mid, p, q) <= PROFILE_HALF_PX
+    })
 }
 
 /// The mean of `sorted` (ascending) without its lowest and highest

@@ -539,6 +539,19 @@ fn streak_light_counts_granules_whatever_their_brightness() {
     }
     let few = angular_flow(&img, None, &rig, &crowded, 5.0).unwrap();
     assert_eq!(few.bins.iter().map(|b| b.bright_lines).sum::<usize>(), 6);
+    // A line with another alongside it (a twin 0.05° of vane angle off,
+    // within a cut's half width of its middle) gives none, nor does the
+    // twin: the cut across either holds both ridges.
+    let mut twinned = lines.clone();
+    let mut twin = lines[0].clone();
+    twin.theta_vane_deg += 0.05;
+    twin.segment_ideal_px = streak_ends(&rig, 100.0 - 12.5 + 0.05, 30.0);
+    twinned.push(twin);
+    let alongside = angular_flow(&img, None, &rig, &twinned, 5.0).unwrap();
+    assert_eq!(
+        alongside.bins.iter().map(|b| b.bright_lines).sum::<usize>(),
+        7
+    );
     let bright = |bin: usize| flow.bins[bin].line_brightness.unwrap();
     assert!(
         (bright(42) / bright(18) - 3.0).abs() < 0.1,

@@ -91,7 +91,9 @@ pub const MAX_TRACK_CHI2: f64 = 5.0;
 
 /// The separations of the pair's start about the lone ridge's centre, raw
 /// pixels: a pair nearly merged (where the lone fit sits between two
-/// ridges) and one a ridge width apart.
+/// ridges) and, only where that one fails, one a ridge width apart (the
+/// better of both, as first tried, matched the same lines but one of
+/// 2 900 on validate's runs, at 1.13× the time at × 1).
 const STARTS_PX: [f64; 2] = [1.2, 2.5];
 
 /// A twin slice: its two ridges' centres in the frame (the lower
@@ -283,8 +285,9 @@ impl Slices {
 
 /// Slice `k` across the seed `track`: `None` when it is not fitted (off
 /// the seed, near another line, out of the image, no lone ridge), else its
-/// pair when the pair fits two ridges apart and the lone ridge leaves more
-/// than `skip_below` unexplained.
+/// pair when the pair fits two ridges apart (from the first start of
+/// [`STARTS_PX`] that does) and the lone ridge leaves more than
+/// `skip_below` unexplained.
 fn fit_slice(cut: &Cut, track: &SeedTrack, k: i64, skip_below: f64) -> Option<Fitted> {
     let kf = k as f64;
     let (along, across) = axes(track.by_column);
@@ -315,14 +318,13 @@ fn fit_slice(cut: &Cut, track: &SeedTrack, k: i64, skip_below: f64) -> Option<Fi
     let pair = STARTS_PX
         .iter()
         .filter_map(|&d| fit_ridge_pair(x0 as f64, &ys, [c - 0.5 * d, c + 0.5 * d], [s0, s0]))
-        .filter(|p| {
+        .find(|p| {
             let [r, s] = p.ridges;
             (r.centre - s.centre).abs() >= MIN_SEPARATION_PX
                 && [r, s]
                     .iter()
                     .all(|f| (f.centre - seed).abs() <= HALF_PX as f64 - EDGE_PX)
-        })
-        .min_by(|p, q| p.ridges[0].ssr.total_cmp(&q.ridges[0].ssr));
+        });
     let Some(pair) = pair else {
         return Some(None);
     };

@@ -31,7 +31,7 @@ fn off_px(l: &PolarLine, u0: f64, v0: f64, m: f64) -> f64 {
 
 /// [`twin`] of the seed through (u0, v0) of slope `m` on `img`, with no
 /// other lines near.
-fn twin_of(img: &GrayImage, u0: f64, v0: f64, m: f64) -> Option<[Twin; 2]> {
+fn twin_of(img: &GrayImage, u0: f64, v0: f64, m: f64) -> Option<[LinePiece; 2]> {
     let (px, fr) = (pixels(), frame());
     let others = Neighbours::default();
     let cut = Cut {
