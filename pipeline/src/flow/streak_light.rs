@@ -354,8 +354,8 @@ pub(super) fn bin_brightness(
 /// fitted light is theirs together: two twins (the two streaks one ridge
 /// held, `stages::twin`) each read as about their sum. On eight disjoint
 /// sets of 8 exposures of the paper's field case with 4 reference frames
-/// the largest |ΔCV| with the twins went 7.02 → 6.63 points on average with
-/// this, and at 1024 exposures 1.32 → 1.20 (README, "Twins inside one
+/// the largest |ΔCV| with the twins went 7.02 → 6.65 points on average with
+/// this, and at 1024 exposures 1.32 → 1.21 (README, "Twins inside one
 /// ridge").
 fn alongside(trajectories: &[Trajectory], i: usize) -> bool {
     let [a, b] = trajectories[i].segment_ideal_px;
