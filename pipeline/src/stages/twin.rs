@@ -19,11 +19,13 @@
 //! quadratics within [`MAX_TRACK_CHI2`] of their noise, each is a line
 //! ([`split::piece_line`]) in the place of the one.
 //!
-//! Every fourth… eighth slice is fitted first ([`SCREEN_STEP`]): most
-//! blends hold no twin, and the screen leaves them after an eighth of the
-//! work. In the full pass a slice whose lone ridge leaves less than
-//! [`MIN_GAIN`] noise variances unexplained is not fitted twice: no pair
-//! can gain more than that.
+//! Every eighth slice ([`SCREEN_STEP`]) is fitted first: most blends hold
+//! no twin, and the screen leaves them after an eighth of the work. In
+//! the full pass a slice whose lone ridge leaves less than [`MIN_GAIN`]
+//! noise variances unexplained is not fitted twice: no pair can gain
+//! more than that. Nearly every line of a crowd is a blend by the
+//! profile's flags, so there the screen is most of the cost (README,
+//! "Twins inside one ridge").
 //!
 //! [`uncertainty::is_blend`]: super::uncertainty::is_blend
 //! [`split::piece_line`]: super::split::piece_line
