@@ -135,12 +135,12 @@ fn slices(
     others: Option<&Neighbours>,
     partner: Option<&[Point2<f64>]>,
 ) -> Vec<Slice> {
-    let SeedTrack { poly, by_column } = SeedTrack::of(px, frame, line, lam);
+    let track = SeedTrack::of(px, frame, line, lam);
+    let (poly, by_column) = (&track.poly, track.by_column);
     let n = poly.len() - 1;
     let lam_at = |k: f64| lam.0 + (lam.1 - lam.0) * k / n as f64;
     let (a, b) = (poly[0], poly[n]);
     let (along, across) = axes(by_column);
-    let sign = if along(b) >= along(a) { 1.0 } else { -1.0 };
     // The radius within which a seed's slice is left unfitted: the crowding
     // radius less the frame distance a shift of MAX_SHIFT_PX raw pixels
     // across can cover (the largest of the line's ends and middle, with 10 %
@@ -161,36 +161,12 @@ fn slices(
             .fold(0.0, f64::max);
         (o, o.radius_px - 1.1 * MAX_SHIFT_PX * scale)
     });
-    let (lo, hi) = (
-        along(a).min(along(b)).ceil() as i64,
-        along(a).max(along(b)).floor() as i64,
-    );
     let mut out = Vec::new();
     let mut ys = [0.0; SLICE_LEN];
-    let mut seg = 0usize;
-    // Slices in the polyline's order, so its segment index only advances.
-    let order: Box<dyn Iterator<Item = i64>> = if sign > 0.0 {
-        Box::new(lo..=hi)
-    } else {
-        Box::new((lo..=hi).rev())
-    };
-    for k in order {
-        // The seed's crossing of slice k on the raw polyline (monotone in
-        // `along` for a streak flatter than the slice's normal).
+    for SliceSeed { k, seed, at } in track.seeds() {
         let kf = k as f64;
-        while seg + 1 < n && sign * (along(poly[seg + 1]) - kf) < 0.0 {
-            seg += 1;
-        }
-        let (p, q) = (poly[seg], poly[seg + 1]);
-        let span = along(q) - along(p);
-        let t = if span != 0.0 {
-            ((kf - along(p)) / span).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let seed = across(p) + t * (across(q) - across(p));
         if let Some((o, r)) = skip_radius {
-            let at = line.line.point_at(lam_at(seg as f64 + t)).0;
+            let at = line.line.point_at(lam_at(at)).0;
             if r > 0.0 && o.within([at.x, at.y], r) {
                 continue;
             }
@@ -243,14 +219,72 @@ impl SeedTrack {
         let by_column = (b.x - a.x).abs() >= (b.y - a.y).abs();
         SeedTrack { poly, by_column }
     }
+
+    /// The first and last raw slice the polyline spans.
+    pub(crate) fn slice_range(&self) -> (i64, i64) {
+        let (along, _) = axes(self.by_column);
+        let (a, b) = (along(self.poly[0]), along(self.poly[self.poly.len() - 1]));
+        (a.min(b).ceil() as i64, a.max(b).floor() as i64)
+    }
+
+    /// Where the seed crosses each slice it spans, in the polyline's
+    /// order, so that the segment index only advances (one pass over the
+    /// polyline for all the slices; the image of a line is monotone along
+    /// the slicing axis for a streak flatter than the slice's normal).
+    pub(crate) fn seeds(&self) -> Vec<SliceSeed> {
+        let poly = &self.poly;
+        let n = poly.len() - 1;
+        let (along, across) = axes(self.by_column);
+        let sign = if along(poly[n]) >= along(poly[0]) {
+            1.0
+        } else {
+            -1.0
+        };
+        let (lo, hi) = self.slice_range();
+        let order: Box<dyn Iterator<Item = i64>> = if sign > 0.0 {
+            Box::new(lo..=hi)
+        } else {
+            Box::new((lo..=hi).rev())
+        };
+        let mut seg = 0usize;
+        order
+            .map(|k| {
+                let kf = k as f64;
+                while seg + 1 < n && sign * (along(poly[seg + 1]) - kf) < 0.0 {
+                    seg += 1;
+                }
+                let (p, q) = (poly[seg], poly[seg + 1]);
+                let span = along(q) - along(p);
+                let t = if span != 0.0 {
+                    ((kf - along(p)) / span).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                SliceSeed {
+                    k,
+                    seed: across(p) + t * (across(q) - across(p)),
+                    at: seg as f64 + t,
+                }
+            })
+            .collect()
+    }
+}
+
+/// Where a seed crosses raw slice `k`: its across-coordinate there and
+/// its place on the polyline (points from the first, fractional).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SliceSeed {
+    pub k: i64,
+    pub seed: f64,
+    pub at: f64,
 }
 
 /// A raw point's coordinate along a slicing axis.
-pub(crate) type Axis = fn(Point2<f64>) -> f64;
+type Axis = fn(Point2<f64>) -> f64;
 
 /// `(along, across)` for slices by column or by row: `along(p)` is the
 /// slice index axis, `across(p)` the sample axis.
-pub(crate) fn axes(by_column: bool) -> (Axis, Axis) {
+fn axes(by_column: bool) -> (Axis, Axis) {
     if by_column {
         (|p: Point2<f64>| p.x, |p: Point2<f64>| p.y)
     } else {
@@ -306,7 +340,7 @@ fn reach_px(s: f64) -> f64 {
 
 /// Where the polyline `poly` crosses slice `k`: its across-coordinate at
 /// along-coordinate `k`, on the first of its segments that spans it.
-pub(crate) fn crossing(poly: &[Point2<f64>], k: f64, along: Axis, across: Axis) -> Option<f64> {
+fn crossing(poly: &[Point2<f64>], k: f64, along: Axis, across: Axis) -> Option<f64> {
     poly.windows(2).find_map(|w| {
         let (p, q) = (along(w[0]), along(w[1]));
         let spans = (p - k) * (q - k) <= 0.0 && p != q;

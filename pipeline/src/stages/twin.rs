@@ -41,8 +41,8 @@ use super::crowding::{Neighbours, neighbours_among, segments};
 use super::extract::FittedLine;
 use super::profile::{
     CROWD_RADIUS_PX, END_TRIM_PX, MIN_SLICES, NOISE_FLOOR, PlanePixels, RidgeFit, RidgeShape,
-    START_WIDTH_PX, SeedTrack, axes, crossing, fit_ridge_pair, fit_ridge_unit, median,
-    quadratic_chi2, slice_pixel,
+    START_WIDTH_PX, SeedTrack, SliceSeed, fit_ridge_pair, fit_ridge_unit, median, quadratic_chi2,
+    slice_pixel,
 };
 use super::split::{LinePiece, Piece, piece_line, replace_lines};
 use super::uncertainty::is_blend;
@@ -181,16 +181,13 @@ fn twin(cut: &Cut, points: &[FramePoint], l: &FittedLine) -> Option<[LinePiece; 
         return None;
     }
     let track = SeedTrack::of(cut.px, cut.frame, &l.line, lam);
-    let (along, _) = axes(track.by_column);
-    let (a, b) = (track.poly[0], track.poly[track.poly.len() - 1]);
-    let (lo, hi) = (
-        along(a).min(along(b)).ceil() as i64,
-        along(a).max(along(b)).floor() as i64,
-    );
+    let (lo, _) = track.slice_range();
+    let seeds = track.seeds();
+    let screened = |s: &&SliceSeed| (s.k - lo) % SCREEN_STEP as i64 == 0;
     let mut slices = Slices::default();
     // The screen: every SCREEN_STEP-th slice.
-    for k in (lo..=hi).step_by(SCREEN_STEP) {
-        slices.add(fit_slice(cut, &track, k, 0.0));
+    for s in seeds.iter().filter(screened) {
+        slices.add(fit_slice(cut, track.by_column, s, 0.0));
     }
     // The pooled noise, floored for a noise-free image as the profile's.
     let amp = median(slices.found.iter().map(|t| t.fit[0].amplitude).collect());
@@ -203,8 +200,8 @@ fn twin(cut: &Cut, points: &[FramePoint], l: &FittedLine) -> Option<[LinePiece; 
         return None;
     }
     let skip_below = MIN_GAIN * noise_var;
-    for k in (lo..=hi).filter(|k| (k - lo) % SCREEN_STEP as i64 != 0) {
-        slices.add(fit_slice(cut, &track, k, skip_below));
+    for s in seeds.iter().filter(|s| !screened(s)) {
+        slices.add(fit_slice(cut, track.by_column, s, skip_below));
     }
     if slices.tried < MIN_SLICES || slices.twin_share(noise_var) < MIN_SHARE {
         return None;
@@ -285,17 +282,16 @@ impl Slices {
     }
 }
 
-/// Slice `k` across the seed `track`: `None` when it is not fitted (off
-/// the seed, near another line, out of the image, no lone ridge), else its
+/// The slice where the seed crosses at `s`: `None` when it is not fitted
+/// (near another line, out of the image, no lone ridge), else its
 /// pair when the pair fits two ridges apart (from the first start of
 /// [`STARTS_PX`] that does) and the lone ridge leaves more than
 /// `skip_below` unexplained.
-fn fit_slice(cut: &Cut, track: &SeedTrack, k: i64, skip_below: f64) -> Option<Fitted> {
+fn fit_slice(cut: &Cut, by_column: bool, s: &SliceSeed, skip_below: f64) -> Option<Fitted> {
+    let SliceSeed { k, seed, .. } = *s;
     let kf = k as f64;
-    let (along, across) = axes(track.by_column);
-    let seed = crossing(&track.poly, kf, along, across)?;
     let at = |c: f64| {
-        let r = if track.by_column {
+        let r = if by_column {
             Point2::new(kf, c)
         } else {
             Point2::new(c, kf)
@@ -309,7 +305,7 @@ fn fit_slice(cut: &Cut, track: &SeedTrack, k: i64, skip_below: f64) -> Option<Fi
     let x0 = seed.round() as i64 - HALF_PX;
     let mut ys = [0.0; WINDOW];
     for (o, y) in ys.iter_mut().enumerate() {
-        *y = slice_pixel(cut.image, track.by_column, k, x0 + o as i64)?;
+        *y = slice_pixel(cut.image, by_column, k, x0 + o as i64)?;
     }
     let lone = fit_ridge_unit(x0 as f64, &ys, seed, START_WIDTH_PX)?;
     if lone.ssr <= skip_below {
