@@ -34,7 +34,7 @@ use nalgebra::Point2;
 use rayon::prelude::*;
 
 use model::camera::{IdealPixel, Lens, RawPixel};
-use model::frame::{DiscFrame, DiscPoint};
+use model::frame::{DiscFrame, DiscPoint, Line};
 
 use super::crowding::{Neighbours, Segment, neighbour_indices_among, neighbours_among, segments};
 use super::extract::{FittedLine, Refinement, principal_axis};
@@ -460,6 +460,11 @@ pub struct RidgeShape {
     /// wider in its middle than at its ends), as a fraction of their
     /// median ([`width_bend`]).
     pub width_bend: f64,
+    /// The other ridge fitted with this one in its slices, if any (a
+    /// twin's, `stages::twin`): its pull on the centres is in their fit,
+    /// so its pixels are no unmodelled neighbour in the line's strip
+    /// ([`super::uncertainty::strip_occupancy`]).
+    pub beside: Option<Line>,
 }
 
 /// Slices per window of [`amplitude_step`]: an eighth of the line's,
@@ -698,6 +703,7 @@ pub fn profile_line_full(
         amplitude_step: amplitude_step(along(|f| f.amplitude)),
         width_trend: width_trend(&widths),
         width_bend: width_bend(&widths),
+        beside: None,
     };
     let (mut pts, mut ridges): (Vec<FramePoint>, Vec<(f64, f64)>) = all
         .iter()

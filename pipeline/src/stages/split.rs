@@ -548,6 +548,7 @@ pub fn piece_line(
         amplitude_step: amplitude_step(along(|r| r.0)),
         width_trend: width_trend(&widths),
         width_bend: width_bend(&widths),
+        beside: None,
     };
     Some((
         FittedLine {
@@ -713,6 +714,7 @@ mod tests {
             amplitude_step: 0.2,
             width_trend: 0.0,
             width_bend: 0.0,
+            beside: None,
         }
     }
 
@@ -1097,6 +1099,7 @@ mod tests {
             amplitude_step: step,
             width_trend: 0.0,
             width_bend: 0.0,
+            beside: None,
         };
         let run = |step| {
             split_lines(

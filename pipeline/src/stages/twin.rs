@@ -17,7 +17,9 @@
 //! (the swap that leaves the least χ² about two quadratics in λ, as for
 //! the centres of one streak); and when both tracks follow their
 //! quadratics within [`MAX_TRACK_CHI2`] of their noise, each is a line
-//! ([`split::piece_line`]) in the place of the one.
+//! ([`split::piece_line`]) in the place of the one. Each knows the other
+//! ([`RidgeShape::beside`]), which its strip occupancy leaves out, and
+//! its brightness step is the pair's ([`pair_step`]).
 //!
 //! Every eighth slice ([`SCREEN_STEP`]) is fitted first: most blends hold
 //! no twin, and the screen leaves them after an eighth of the work. In
@@ -41,8 +43,8 @@ use super::crowding::{Neighbours, neighbours_among, segments};
 use super::extract::FittedLine;
 use super::profile::{
     CROWD_RADIUS_PX, END_TRIM_PX, MIN_SLICES, NOISE_FLOOR, PlanePixels, RidgeFit, RidgeShape,
-    START_WIDTH_PX, SeedTrack, SliceSeed, fit_ridge_pair, fit_ridge_unit, median, quadratic_chi2,
-    slice_pixel,
+    START_WIDTH_PX, SeedTrack, SliceSeed, amplitude_step, fit_ridge_pair, fit_ridge_unit, median,
+    quadratic_chi2, slice_pixel,
 };
 use super::split::{LinePiece, Piece, piece_line, replace_lines};
 use super::uncertainty::is_blend;
@@ -242,10 +244,43 @@ fn twin(cut: &Cut, points: &[FramePoint], l: &FittedLine) -> Option<[LinePiece; 
                 .map(|t| (t.fit[s].amplitude, t.fit[s].width))
                 .collect(),
         };
-        let (fl, shape) = piece_line(&piece, l, points)?;
+        let (fl, mut shape) = piece_line(&piece, l, points)?;
+        shape.amplitude_step = pair_step(&found, s, &fl);
         Some((fl, piece.pts, shape))
     };
-    Some([side(0)?, side(1)?])
+    let mut pair = [side(0)?, side(1)?];
+    let lines = [pair[0].0.line.line, pair[1].0.line.line];
+    pair[0].2.beside = Some(lines[1]);
+    pair[1].2.beside = Some(lines[0]);
+    Some(pair)
+}
+
+/// A ridge's light across its slice, in units of √(2π): amplitude times
+/// width.
+fn flux(f: &RidgeFit) -> f64 {
+    f.amplitude * f.width
+}
+
+/// The brightness step of side `s` of a twin on its line `fl`: the step
+/// ([`amplitude_step`]) of the pair's summed light ([`flux`]) along it,
+/// as a fraction of the side's own median light. Where the two ridges
+/// come within a width or two of each other the pair fit shares their
+/// light between them loosely under noise (amplitudes and widths trade,
+/// and each ridge alone steps where they close), but their sum it fits
+/// as well as one ridge's; a third streak joining either ridge still
+/// steps the sum by its own light. On validate's twins the ridges' own
+/// amplitudes made three quarters of the right twin lines ambiguous
+/// (README, "Twins inside one ridge").
+fn pair_step(found: &[TwinSlice], s: usize, fl: &FittedLine) -> f64 {
+    let line = &fl.line.line;
+    let sum: Vec<(f64, f64)> = found
+        .iter()
+        .map(|t| (line.along(t.pos[s]), flux(&t.fit[0]) + flux(&t.fit[1])))
+        .collect();
+    let own = median(found.iter().map(|t| flux(&t.fit[s])).collect());
+    let total = median(sum.iter().map(|x| x.1).collect());
+    let step = amplitude_step(sum) * total / own;
+    if step.is_finite() { step } else { 0.0 }
 }
 
 /// The slices of a line fitted so far: how many were fitted at all, the

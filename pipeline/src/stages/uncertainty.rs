@@ -30,7 +30,7 @@ use super::profile::{CROWD_RADIUS_PX, RidgeShape, median, quadratic_chi2};
 use super::{FramePoint, PolarLine};
 use crate::gray::BinaryImage;
 use crate::output::Quality;
-use model::frame::DiscPoint;
+use model::frame::{DiscPoint, Line};
 
 /// A line whose θ_out sd passes this (degrees) is ambiguous: a fragment or
 /// a line the profile fit could not follow.
@@ -189,8 +189,15 @@ const STRIP_PX: (f64, f64) = (2.0, 6.0);
 
 /// The share of the strip beside `line` over its members' λ range that
 /// holds line pixels of `binary`: how much of its profile window other
-/// streaks occupy, whether or not they were extracted as lines.
-pub fn strip_occupancy(binary: &BinaryImage, kin: &Kinematics, l: &FittedLine) -> f64 {
+/// streaks occupy, whether or not they were extracted as lines. The
+/// ridge `beside` it, fitted with it (a twin's, [`RidgeShape::beside`]),
+/// is no such streak: the strip leaves out its own ridge, as the line's.
+pub fn strip_occupancy(
+    binary: &BinaryImage,
+    kin: &Kinematics,
+    l: &FittedLine,
+    beside: Option<&Line>,
+) -> f64 {
     let line = &l.line.line;
     let n = line.normal.into_inner();
     let (w, h) = (binary.width as i64, binary.height as i64);
@@ -212,6 +219,11 @@ pub fn strip_occupancy(binary: &BinaryImage, kin: &Kinematics, l: &FittedLine) -
         let mut o = STRIP_PX.0;
         while o <= STRIP_PX.1 {
             for side in [-1.0, 1.0] {
+                if beside
+                    .is_some_and(|b| b.distance(DiscPoint(c + n * (side * o))).abs() < STRIP_PX.0)
+                {
+                    continue;
+                }
                 let r = r0 + rn * (side * o);
                 let (u, v) = (r.x.round() as i64, r.y.round() as i64);
                 if u >= 0 && v >= 0 && u < w && v < h {
@@ -283,11 +295,25 @@ impl Assessment {
         // Only the count of neighbours is needed (the overlap): their
         // indices, not copies of their segments.
         let near = neighbour_indices(lines, CROWD_RADIUS_PX);
-        let occupancy: Vec<f64> = lines
-            .par_iter()
-            .map(|l| strip_occupancy(binary, kin, l))
+        let shape = |k: usize| shapes.get(k).copied().flatten();
+        // Each line's strip, and its own strip less a ridge fitted with it
+        // (the same for a line without one). The image's crowd is the
+        // mean of the first: a twin is two streaks in one place, as
+        // crowded as any.
+        let strips: Vec<(f64, f64)> = (0..lines.len())
+            .into_par_iter()
+            .map(|k| {
+                let all = strip_occupancy(binary, kin, &lines[k], None);
+                let own = match shape(k).and_then(|r| r.beside) {
+                    Some(b) => strip_occupancy(binary, kin, &lines[k], Some(&b)),
+                    None => all,
+                };
+                (all, own)
+            })
             .collect();
-        let image = model::stats::mean(&occupancy).unwrap_or(0.0);
+        let all: Vec<f64> = strips.iter().map(|s| s.0).collect();
+        let occupancy: Vec<f64> = strips.iter().map(|s| s.1).collect();
+        let image = model::stats::mean(&all).unwrap_or(0.0);
         let image_scale = image * (image / IMAGE_OCCUPANCY_REF).sqrt();
         let known: Vec<f64> = shapes.iter().flatten().map(|r| r.width_px).collect();
         let typical = if known.is_empty() {
@@ -295,7 +321,6 @@ impl Assessment {
         } else {
             median(known)
         };
-        let shape = |k: usize| shapes.get(k).copied().flatten();
         let width = |k: usize| shape(k).map_or(typical, |r| r.width_px);
         lines
             .iter()

@@ -258,6 +258,7 @@ impl Model {
             amplitude_step: amplitude_step(along),
             width_trend: 0.0,
             width_bend: 0.0,
+            beside: None,
         }
     }
 

@@ -7,6 +7,7 @@ use crate::stages::PolarLine;
 use crate::stages::profile::tests::{
     H, W, frame, frame_line, gaussian_noise, image_of_width, pixels, seeded,
 };
+use crate::stages::uncertainty::MAX_AMPLITUDE_STEP;
 use model::camera::IdealPixel;
 
 /// A ridge through (u0, v0) of slope `m`: the signed distance of (u, v)
@@ -106,4 +107,84 @@ fn crossing_twins_keep_their_sides() {
     // One line on each ridge, not both on one.
     let on_first = |l: &PolarLine| off_px(l, u0, v0, m1) < 0.01;
     assert_ne!(on_first(&p.0.line), on_first(&q.0.line));
+}
+
+/// Twin slices along the line `y = 0` of a frame (λ = x), both ridges at
+/// the given amplitudes and widths.
+fn slices(ridges: impl Fn(f64) -> [(f64, f64); 2]) -> Vec<TwinSlice> {
+    (0..120)
+        .map(|k| {
+            let x = k as f64;
+            let [r, s] = ridges(x).map(|(amplitude, width)| RidgeFit {
+                offset: 10.0,
+                amplitude,
+                centre: 0.0,
+                width,
+                centre_var_unit: 1.0,
+                ssr: 0.0,
+            });
+            TwinSlice {
+                pos: [
+                    DiscPoint(Point2::new(x, 0.0)),
+                    DiscPoint(Point2::new(x, 2.5)),
+                ],
+                fit: [r, s],
+                gain: 100.0,
+            }
+        })
+        .collect()
+}
+
+/// The line `y = 0`, λ growing with x.
+fn x_axis() -> FittedLine {
+    let line = PolarLine::new(-std::f64::consts::FRAC_PI_2, 0.0);
+    assert!((line.line.along(DiscPoint(Point2::new(7.0, 0.0))) - 7.0).abs() < 1e-12);
+    seeded(line)
+}
+
+/// Where two ridges close, the pair fit shares their light between them
+/// freely: light traded between the two (amplitude and width both,
+/// their summed flux a·s constant) is no step of either, though each
+/// ridge's own amplitude steps by a fifth.
+#[test]
+fn light_traded_between_twins_is_no_step() {
+    let bump = |x: f64| if (50.0..70.0).contains(&x) { 10.0 } else { 0.0 };
+    let found = slices(|x| {
+        let a = 50.0 + bump(x);
+        // Side 1 gives up the flux side 0 gains: (a·1.0) + (b·1.25) = 87.5.
+        [(a, 1.0), ((87.5 - a) / 1.25, 1.25)]
+    });
+    let l = x_axis();
+    let own: Vec<(f64, f64)> = found
+        .iter()
+        .map(|t| (t.pos[0].0.x, t.fit[0].amplitude))
+        .collect();
+    assert!(amplitude_step(own) > 0.1);
+    for s in 0..2 {
+        assert!(pair_step(&found, s, &l).abs() < 1e-9, "side {s}");
+    }
+}
+
+/// A third streak joining side 0 halfway steps the pair's light by its
+/// own: side 0's step is that of its own amplitude (side 1 constant, the
+/// same residuals), side 1's the same light over its own flux (a median
+/// of 20 against side 0's 75).
+#[test]
+fn a_streak_joining_a_twin_steps_both() {
+    let found = slices(|x| {
+        let a = if x < 60.0 { 60.0 } else { 75.0 };
+        [(a, 1.0), (20.0, 1.0)]
+    });
+    let l = x_axis();
+    let own: Vec<(f64, f64)> = found
+        .iter()
+        .map(|t| (t.pos[0].0.x, t.fit[0].amplitude))
+        .collect();
+    let alone = amplitude_step(own);
+    assert!(alone > MAX_AMPLITUDE_STEP, "{alone}");
+    let (s0, s1) = (pair_step(&found, 0, &l), pair_step(&found, 1, &l));
+    assert!((s0 / alone - 1.0).abs() < 1e-9, "{s0} {alone}");
+    // Side 0's median amplitude is 75 (60 of 120 slices at each, the
+    // upper middle), side 1's 20.
+    assert!((s1 / s0 - 75.0 / 20.0).abs() < 1e-9, "{s1} {s0}");
 }

@@ -124,12 +124,39 @@ fn strip_occupancy_counts_a_parallel_neighbour() {
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let l = fitted(line, (300.0, 500.0));
     let mark = |offset: f64| marked(&rig, &kin, &line, offset);
-    let beside = strip_occupancy(&mark(4.0), &kin, &l);
+    let beside = strip_occupancy(&mark(4.0), &kin, &l, None);
     assert!((0.09..0.16).contains(&beside), "{beside}");
     // Rounding a diagonal's samples to pixels lets a few 2 px samples land
     // on a 1 px pixel.
-    assert!(strip_occupancy(&mark(1.0), &kin, &l) < 0.02);
-    assert_eq!(strip_occupancy(&empty(&rig), &kin, &l), 0.0);
+    assert!(strip_occupancy(&mark(1.0), &kin, &l, None) < 0.02);
+    assert_eq!(strip_occupancy(&empty(&rig), &kin, &l, None), 0.0);
+}
+
+/// A twin's partner fitted with it ([`RidgeShape::beside`]) is no
+/// neighbour in its strip: the parallel 4 px beside the line occupies
+/// almost none of it then, and a neighbour 4 px on the other side fills
+/// its one offset of those left.
+#[test]
+fn strip_occupancy_leaves_out_the_ridge_beside() {
+    let rig = rig();
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
+    let l = fitted(line, (300.0, 500.0));
+    let partner = Line::from_polar(line.theta_t, line.rho() + 4.0);
+    let plus = marked(&rig, &kin, &line, 4.0);
+    let minus = marked(&rig, &kin, &line, -4.0);
+    let with = strip_occupancy(&plus, &kin, &l, Some(&partner));
+    assert!(with < 0.02, "{with}");
+    // The partner's ridge (offsets 3, 4 and 5 px on its side, within 2 px
+    // of it) is left out of the strip's samples, not counted empty: the
+    // other side's neighbour fills 1 of the 7 offsets left against 1 of
+    // the 10 without a partner.
+    let alone = strip_occupancy(&minus, &kin, &l, None);
+    let other = strip_occupancy(&minus, &kin, &l, Some(&partner));
+    assert!((0.09..0.16).contains(&alone), "{alone}");
+    assert!((other / alone - 10.0 / 7.0).abs() < 0.15, "{other} {alone}");
 }
 
 /// Line pixels along the parallel `offset` px beside `line`, λ 300–500.
@@ -164,7 +191,7 @@ fn confusion_scales_with_the_ridge_width() {
     let lam = (300.0, 500.0);
     let l = fitted(line, lam);
     let beside = marked(&rig, &kin, &line, 4.0);
-    let occ = strip_occupancy(&beside, &kin, &l);
+    let occ = strip_occupancy(&beside, &kin, &l, None);
     assert!(occ > 0.05, "{occ}");
     let s = samples(&line, lam, 100.0, || 0.0);
     let shape = |w: f64| {
@@ -173,6 +200,7 @@ fn confusion_scales_with_the_ridge_width() {
             amplitude_step: 0.0,
             width_trend: 0.0,
             width_bend: 0.0,
+            beside: None,
         })
     };
     let sd = |widths: &[Option<RidgeShape>], b: &BinaryImage| {
@@ -344,6 +372,7 @@ fn a_stepped_brightness_makes_a_line_ambiguous() {
                 amplitude_step: step,
                 width_trend: trend,
                 width_bend: 0.0,
+                beside: None,
             })],
             &empty(&rig),
         )[0]
