@@ -131,6 +131,17 @@ pub fn is_blend(shape: &RidgeShape) -> bool {
     is_parted_blend(shape) || shape.width_bend.abs() > MAX_WIDTH_BEND
 }
 
+/// A line with no other line near and less than this share of its strip
+/// occupied ([`strip_occupancy`]) takes its blend's divergence into its sd
+/// ([`Assessment::divergence_sd_deg`]); in a crowd a width trends and
+/// bends with the neighbours' light too, and the confusion terms count
+/// it. One line of the flat disc at × 0.05 (32 exposures) made validate's
+/// error / sd std 6.10: two spheres' streaks of successive vanes thrown
+/// through one place 0.30° of θ_out apart, the line between them 0.148°
+/// off one with a fit sd of 0.0014° (its width trending by 0.09, its strip
+/// empty). README, dense flows ("A blend's divergence in its sd").
+pub const ISOLATED_OCCUPANCY: f64 = 0.02;
+
 /// The ridge width assumed for a line without one when no line of the
 /// image has one either (the profile fit not run), pixels: about the
 /// concave disc's KCl, on which the constants above were fitted.
@@ -273,6 +284,52 @@ impl Assessment {
         (var.max(0.0).sqrt().to_degrees()).hypot(SD_FLOOR_DEG)
     }
 
+    /// The θ_out sd, degrees, of a line between two streaks whose width
+    /// says how far they part, for a line whose width trends past
+    /// [`MAX_WIDTH_TREND`] or bends past [`MAX_WIDTH_BEND`] (0 for any
+    /// other): a line fitted to two streaks runs between them, half their
+    /// angle off either. Two streaks of width σ a distance d apart make
+    /// one ridge of width about √(σ² + d²/4). A width that grows by the
+    /// fraction t over the λ range L of the samples (two streaks leaving
+    /// one place) puts them d = 2σ√(2t) apart at its far end, at the
+    /// angle d / L; a width that bends by b (two streaks crossing
+    /// mid-line, d = α(λ − λ_c)) has them at α = 2σ√(8b) / L. The larger
+    /// half angle is a rotation of the line about its samples' centroid,
+    /// propagated as [`Self::theta_out_sd_deg`] (less its floor).
+    pub fn divergence_sd_deg(
+        kin: &Kinematics,
+        line: &PolarLine,
+        shape: &RidgeShape,
+        samples: &[FramePoint],
+    ) -> f64 {
+        let flagged = |x: f64, limit: f64| if x.abs() > limit { x.abs() } else { 0.0 };
+        let (t, b) = (
+            flagged(shape.width_trend, MAX_WIDTH_TREND),
+            flagged(shape.width_bend, MAX_WIDTH_BEND),
+        );
+        if (t == 0.0 && b == 0.0) || samples.len() < 2 {
+            return 0.0;
+        }
+        let lam: Vec<f64> = samples.iter().map(|p| line.line.along(p.pos)).collect();
+        let (lo, hi) = lam
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, z), &x| {
+                (a.min(x), z.max(x))
+            });
+        let range = hi - lo;
+        if range.is_nan() || range <= 0.0 {
+            return 0.0;
+        }
+        let s = shape.width_px;
+        let half = (s * (2.0 * t).sqrt() / range).max(s * (8.0 * b).sqrt() / range);
+        let centre = lam.iter().sum::<f64>() / lam.len() as f64;
+        let v = half * half;
+        let cov = Matrix2::new(v, centre * v, centre * v, centre * centre * v);
+        let sd = Self::theta_out_sd_deg(kin, line, &cov);
+        // Less the floor theta_out_sd_deg adds, which the sd has already.
+        (sd * sd - SD_FLOOR_DEG * SD_FLOOR_DEG).max(0.0).sqrt()
+    }
+
     /// Every line assessed: `samples[k]` are line k's (the profile's slice
     /// centres when `profiled[k]`, else its member pixels); `profiled` is
     /// `None` when the profile fit was not run (`--no-refine`, or the
@@ -337,7 +394,13 @@ impl Assessment {
                     .or_else(|| line_covariance(s, &l.line, prof == Some(true)))
                     .map_or(f64::INFINITY, |c| Self::theta_out_sd_deg(kin, &l.line, &c))
                     .hypot(K_STRIP_DEG_PER_PX * width(k) * occ)
-                    .hypot(image_term);
+                    .hypot(image_term)
+                    .hypot(match shape(k) {
+                        Some(r) if nb.is_empty() && occ < ISOLATED_OCCUPANCY => {
+                            Self::divergence_sd_deg(kin, &l.line, &r, s)
+                        }
+                        _ => 0.0,
+                    });
                 // A neighbour crossing at a small angle is no flag of its
                 // own: the blend it may make is what the profile's two
                 // blend flags test, and the lines it flagged alone were

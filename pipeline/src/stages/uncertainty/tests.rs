@@ -245,6 +245,88 @@ fn confusion_scales_with_the_ridge_width() {
     assert!((two[0].theta_out_sd_deg - two[2].theta_out_sd_deg).abs() < 1e-15);
 }
 
+/// A line between two streaks that part: its θ_out sd is that of a
+/// rotation by half their angle about its samples' centroid. Checked
+/// against θ_out of the line so rotated (the width σ = 1 px trending by
+/// 0.08 over λ 300–500: the streaks 2σ√0.16 = 0.8 px apart at the far
+/// end, half their angle 0.002 rad); a width that bends by as much has
+/// them crossing mid-line at twice the angle; a trend or bend under its
+/// flag adds nothing.
+#[test]
+fn divergence_is_half_the_streaks_angle() {
+    let rig = rig();
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
+    let s = samples(&line, (300.0, 500.0), 1.0, || 0.0);
+    let shape = |trend: f64, bend: f64| RidgeShape {
+        width_px: 1.0,
+        amplitude_step: 0.0,
+        width_trend: trend,
+        width_bend: bend,
+        beside: None,
+    };
+    let phi = 0.002;
+    let centre = line.line.point_at(400.0).0;
+    let th = line.theta_t + phi;
+    let turned = PolarLine::new(th, centre.x * th.cos() + centre.y * th.sin());
+    let want = (kin.theta_out(&turned).unwrap() - kin.theta_out(&line).unwrap())
+        .abs()
+        .to_degrees();
+    let got = Assessment::divergence_sd_deg(&kin, &line, &shape(0.08, 0.0), &s);
+    assert!((got / want - 1.0).abs() < 0.01, "{got} against {want}");
+    let bent = Assessment::divergence_sd_deg(&kin, &line, &shape(0.0, -0.08), &s);
+    assert!((bent / got - 2.0).abs() < 1e-6, "{bent} {got}");
+    assert_eq!(
+        Assessment::divergence_sd_deg(&kin, &line, &shape(0.04, 0.04), &s),
+        0.0
+    );
+}
+
+/// The divergence counts for a line alone in its strip, and not for one
+/// with a neighbour 4 px beside it, whose sd is then that of the same
+/// line without a trend (the confusion terms count the crowd).
+#[test]
+fn divergence_counts_for_a_line_alone() {
+    let rig = rig();
+    let plane = Plane::of(&rig);
+    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
+    let kin = Kinematics::new(&rig, frame, plane);
+    let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
+    let lam = (300.0, 500.0);
+    let l = fitted(line, lam);
+    let s = samples(&line, lam, 100.0, || 0.0);
+    let shape = |trend: f64| {
+        Some(RidgeShape {
+            width_px: 1.0,
+            amplitude_step: 0.0,
+            width_trend: trend,
+            width_bend: 0.0,
+            beside: None,
+        })
+    };
+    let sd = |sh: Option<RidgeShape>, b: &BinaryImage| {
+        Assessment::of(
+            &kin,
+            std::slice::from_ref(&l),
+            std::slice::from_ref(&s),
+            Some(&[true]),
+            None,
+            &[sh],
+            b,
+        )[0]
+        .theta_out_sd_deg
+    };
+    let div = Assessment::divergence_sd_deg(&kin, &line, &shape(0.08).unwrap(), &s);
+    assert!(div > 0.01, "{div}");
+    let alone = sd(shape(0.08), &empty(&rig));
+    let plain = sd(shape(0.0), &empty(&rig));
+    assert!((alone / plain.hypot(div) - 1.0).abs() < 1e-12);
+    let beside = marked(&rig, &kin, &line, 4.0);
+    assert_eq!(sd(shape(0.08), &beside), sd(shape(0.0), &beside));
+}
+
 fn rig() -> Rig {
     Rig::from_toml_str(model::rig::EXAMPLE_RIG).unwrap()
 }
@@ -350,7 +432,9 @@ fn flat_disc_propagation_is_the_closed_form() {
 
 /// An isolated profiled line is ambiguous once its brightness steps past
 /// [`MAX_AMPLITUDE_STEP`], or its width grows or shrinks along it past
-/// [`MAX_WIDTH_TREND`], ok below; neither moves its sd.
+/// [`MAX_WIDTH_TREND`], ok below; the step does not move its sd, the
+/// trend past its flag adds its divergence
+/// ([`Assessment::divergence_sd_deg`]).
 #[test]
 fn a_stepped_brightness_makes_a_line_ambiguous() {
     let rig = rig();
@@ -396,6 +480,19 @@ fn a_stepped_brightness_makes_a_line_ambiguous() {
             (below.quality, above.quality),
             (Quality::Ok, Quality::Ambiguous)
         );
-        assert_eq!(below.theta_out_sd_deg, above.theta_out_sd_deg);
+        // Past the flag, and alone in its strip, the line takes in the
+        // divergence its width implies; under it, nothing.
+        assert_eq!(below.theta_out_sd_deg, shaped(0.0, 0.0).theta_out_sd_deg);
+        let shape = RidgeShape {
+            width_px: 1.0,
+            amplitude_step: 0.0,
+            width_trend: sign * 1.01 * MAX_WIDTH_TREND,
+            width_bend: 0.0,
+            beside: None,
+        };
+        let div = Assessment::divergence_sd_deg(&kin, &line, &shape, &s);
+        assert!(div > 0.0);
+        let want = below.theta_out_sd_deg.hypot(div);
+        assert!((above.theta_out_sd_deg / want - 1.0).abs() < 1e-12);
     }
 }
