@@ -118,9 +118,7 @@ fn empty(rig: &Rig) -> BinaryImage {
 #[test]
 fn strip_occupancy_counts_a_parallel_neighbour() {
     let rig = rig();
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let l = fitted(line, (300.0, 500.0));
     let mark = |offset: f64| marked(&rig, &kin, &line, offset);
@@ -139,9 +137,7 @@ fn strip_occupancy_counts_a_parallel_neighbour() {
 #[test]
 fn strip_occupancy_leaves_out_the_ridge_beside() {
     let rig = rig();
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let l = fitted(line, (300.0, 500.0));
     let partner = Line::from_polar(line.theta_t, line.rho() + 4.0);
@@ -184,9 +180,7 @@ fn marked(rig: &Rig, kin: &Kinematics, line: &PolarLine, offset: f64) -> BinaryI
 #[test]
 fn confusion_scales_with_the_ridge_width() {
     let rig = rig();
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let lam = (300.0, 500.0);
     let l = fitted(line, lam);
@@ -194,26 +188,9 @@ fn confusion_scales_with_the_ridge_width() {
     let occ = strip_occupancy(&beside, &kin, &l, None);
     assert!(occ > 0.05, "{occ}");
     let s = samples(&line, lam, 100.0, || 0.0);
-    let shape = |w: f64| {
-        Some(RidgeShape {
-            width_px: w,
-            amplitude_step: 0.0,
-            width_trend: 0.0,
-            width_bend: 0.0,
-            beside: None,
-        })
-    };
+    let shape = |w: f64| Some(ridge(w, 0.0, 0.0, 0.0));
     let sd = |widths: &[Option<RidgeShape>], b: &BinaryImage| {
-        Assessment::of(
-            &kin,
-            std::slice::from_ref(&l),
-            std::slice::from_ref(&s),
-            Some(&[true]),
-            None,
-            widths,
-            b,
-        )[0]
-        .theta_out_sd_deg
+        assess_one(&kin, &l, &s, widths, b).theta_out_sd_deg
     };
     let sd0 = sd(&[shape(1.0)], &empty(&rig));
     let want = |w: f64| {
@@ -255,18 +232,10 @@ fn confusion_scales_with_the_ridge_width() {
 #[test]
 fn divergence_is_half_the_streaks_angle() {
     let rig = rig();
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let s = samples(&line, (300.0, 500.0), 1.0, || 0.0);
-    let shape = |trend: f64, bend: f64| RidgeShape {
-        width_px: 1.0,
-        amplitude_step: 0.0,
-        width_trend: trend,
-        width_bend: bend,
-        beside: None,
-    };
+    let shape = |trend: f64, bend: f64| ridge(1.0, 0.0, trend, bend);
     let phi = 0.002;
     let centre = line.line.point_at(400.0).0;
     let th = line.theta_t + phi;
@@ -290,33 +259,14 @@ fn divergence_is_half_the_streaks_angle() {
 #[test]
 fn divergence_counts_for_a_line_alone() {
     let rig = rig();
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let lam = (300.0, 500.0);
     let l = fitted(line, lam);
     let s = samples(&line, lam, 100.0, || 0.0);
-    let shape = |trend: f64| {
-        Some(RidgeShape {
-            width_px: 1.0,
-            amplitude_step: 0.0,
-            width_trend: trend,
-            width_bend: 0.0,
-            beside: None,
-        })
-    };
+    let shape = |trend: f64| Some(ridge(1.0, 0.0, trend, 0.0));
     let sd = |sh: Option<RidgeShape>, b: &BinaryImage| {
-        Assessment::of(
-            &kin,
-            std::slice::from_ref(&l),
-            std::slice::from_ref(&s),
-            Some(&[true]),
-            None,
-            &[sh],
-            b,
-        )[0]
-        .theta_out_sd_deg
+        assess_one(&kin, &l, &s, &[sh], b).theta_out_sd_deg
     };
     let div = Assessment::divergence_sd_deg(&kin, &line, &shape(0.08).unwrap(), &s);
     assert!(div > 0.01, "{div}");
@@ -325,6 +275,45 @@ fn divergence_counts_for_a_line_alone() {
     assert!((alone / plain.hypot(div) - 1.0).abs() < 1e-12);
     let beside = marked(&rig, &kin, &line, 4.0);
     assert_eq!(sd(shape(0.08), &beside), sd(shape(0.0), &beside));
+}
+
+/// [`Assessment::of`] the one profiled line `l` with samples `s` and
+/// shapes `shapes` (none, or its own) on `binary`.
+fn assess_one(
+    kin: &Kinematics,
+    l: &FittedLine,
+    s: &[FramePoint],
+    shapes: &[Option<RidgeShape>],
+    binary: &BinaryImage,
+) -> Assessment {
+    Assessment::of(
+        kin,
+        std::slice::from_ref(l),
+        std::slice::from_ref(&s.to_vec()),
+        Some(&[true]),
+        None,
+        shapes,
+        binary,
+    )[0]
+}
+
+/// The kinematics of `rig` in its own frame.
+fn kinematics(rig: &Rig) -> Kinematics {
+    let plane = Plane::of(rig);
+    let frame = DiscFrame::new(plane.disc_centre(rig), rig.disc.sense);
+    Kinematics::new(rig, frame, plane)
+}
+
+/// A ridge of width `width_px` with the given blend statistics and no
+/// ridge beside it.
+fn ridge(width_px: f64, amplitude_step: f64, width_trend: f64, width_bend: f64) -> RidgeShape {
+    RidgeShape {
+        width_px,
+        amplitude_step,
+        width_trend,
+        width_bend,
+        beside: None,
+    }
 }
 
 fn rig() -> Rig {
@@ -352,9 +341,7 @@ fn fitted(line: PolarLine, lam: (f64, f64)) -> FittedLine {
 #[test]
 fn quality_of_a_crossing_pair() {
     let rig = rig();
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let r = kin.r_vane_px;
     let a = PolarLine::new(0.5, 0.5 * r);
     let lam_e = r * (0.5f64).acos().sin();
@@ -412,9 +399,7 @@ fn flat_disc_propagation_is_the_closed_form() {
     let mut rig = rig();
     rig.disc.cone_angle_deg = 0.0;
     rig.disc.vane_pitch_deg = 0.0;
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let r = kin.r_vane_px;
     let line = PolarLine::new(1.0, 0.4 * r);
     let sigma_rho = 0.05;
@@ -438,28 +423,18 @@ fn flat_disc_propagation_is_the_closed_form() {
 #[test]
 fn a_stepped_brightness_makes_a_line_ambiguous() {
     let rig = rig();
-    let plane = Plane::of(&rig);
-    let frame = DiscFrame::new(plane.disc_centre(&rig), rig.disc.sense);
-    let kin = Kinematics::new(&rig, frame, plane);
+    let kin = kinematics(&rig);
     let line = PolarLine::new(0.5, 0.5 * kin.r_vane_px);
     let lam = (300.0, 500.0);
     let s = samples(&line, lam, 100.0, || 0.0);
     let shaped = |step: f64, trend: f64| {
-        Assessment::of(
+        assess_one(
             &kin,
-            &[fitted(line, lam)],
-            std::slice::from_ref(&s),
-            Some(&[true]),
-            None,
-            &[Some(RidgeShape {
-                width_px: 1.0,
-                amplitude_step: step,
-                width_trend: trend,
-                width_bend: 0.0,
-                beside: None,
-            })],
+            &fitted(line, lam),
+            &s,
+            &[Some(ridge(1.0, step, trend, 0.0))],
             &empty(&rig),
-        )[0]
+        )
     };
     let with = |step: f64| shaped(step, 0.0);
     let (below, above) = (
@@ -483,13 +458,7 @@ fn a_stepped_brightness_makes_a_line_ambiguous() {
         // Past the flag, and alone in its strip, the line takes in the
         // divergence its width implies; under it, nothing.
         assert_eq!(below.theta_out_sd_deg, shaped(0.0, 0.0).theta_out_sd_deg);
-        let shape = RidgeShape {
-            width_px: 1.0,
-            amplitude_step: 0.0,
-            width_trend: sign * 1.01 * MAX_WIDTH_TREND,
-            width_bend: 0.0,
-            beside: None,
-        };
+        let shape = ridge(1.0, 0.0, sign * 1.01 * MAX_WIDTH_TREND, 0.0);
         let div = Assessment::divergence_sd_deg(&kin, &line, &shape, &s);
         assert!(div > 0.0);
         let want = below.theta_out_sd_deg.hypot(div);
