@@ -16,6 +16,13 @@
 //!   generic one, which was a sixth of the whole measurement.
 //!
 //! A test holds the two to the same fits on noisy slices.
+//!
+//! [`fit_ridge_pair`], two ridges on one offset (a neighbour's flank in
+//! the profile's slices, a twin in `stages::twin`), takes the second and
+//! third shortcuts on its 7 parameters (it stays Levenberg–Marquardt):
+//! without them its exponentials, nalgebra's solves and its divisions
+//! were half of a measurement's time since the twins. A test holds it to
+//! the plain fit on 600 noisy pairs 0.8–7 px apart.
 
 #[cfg(test)]
 use nalgebra::{Matrix4, Vector4};
@@ -182,10 +189,10 @@ fn pass(x0: f64, y: &[f64], p: &[f64; 4], out: &mut Pass) {
 /// Solves `A x = b` for a symmetric positive definite `A` by its LDLᵀ
 /// factors (one reciprocal per pivot, no square roots: this solve runs
 /// once per iteration); `None` when `A` is not positive definite.
-fn cholesky_solve(a: &M4, b: &[f64; 4]) -> Option<[f64; 4]> {
-    let mut l = [[0.0; 4]; 4];
-    let (mut dd, mut inv_d) = ([0.0; 4], [0.0; 4]);
-    for i in 0..4 {
+fn cholesky_solve<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) -> Option<[f64; N]> {
+    let mut l = [[0.0; N]; N];
+    let (mut dd, mut inv_d) = ([0.0; N], [0.0; N]);
+    for i in 0..N {
         for j in 0..i {
             let mut sum = a[i][j];
             for k in 0..j {
@@ -205,16 +212,16 @@ fn cholesky_solve(a: &M4, b: &[f64; 4]) -> Option<[f64; 4]> {
     }
     // L z = b, D y = z, Lᵀ x = y.
     let mut x = *b;
-    for i in 0..4 {
+    for i in 0..N {
         for k in 0..i {
             x[i] -= l[i][k] * x[k];
         }
     }
-    for i in 0..4 {
+    for i in 0..N {
         x[i] *= inv_d[i];
     }
-    for i in (0..4).rev() {
-        for k in i + 1..4 {
+    for i in (0..N).rev() {
+        for k in i + 1..N {
             x[i] -= l[k][i] * x[k];
         }
     }
@@ -377,8 +384,89 @@ const PAIR_STEP_TOL: f64 = 1e-5;
 const PAIR_ITERATIONS: usize = 25;
 
 /// Parameters of a pair: `(b, a₁, c₁, s₁, a₂, c₂, s₂)`.
-type P7 = nalgebra::SVector<f64, 7>;
-type M7 = nalgebra::SMatrix<f64, 7, 7>;
+type P7 = [f64; 7];
+type M7 = [[f64; 7]; 7];
+
+/// One ridge's exponentials `e_k = exp(−(x0 + k − c)² / 2 s²)` along a
+/// window by [`pass`]'s recurrence (three exponentials instead of one a
+/// sample), each taken alone where the recurrence's first factor would
+/// underflow.
+struct Exps {
+    e: f64,
+    r: f64,
+    ratio: f64,
+    q: f64,
+    d0: f64,
+    inv_s: f64,
+    direct: bool,
+}
+
+impl Exps {
+    fn new(x0: f64, n: usize, c: f64, s: f64) -> Exps {
+        let inv_s = 1.0 / s;
+        let q = 0.5 * inv_s * inv_s;
+        let d0 = x0 - c;
+        let d_last = d0 + (n - 1) as f64;
+        Exps {
+            e: (-q * d0 * d0).exp(),
+            r: (-q * (2.0 * d0 + 1.0)).exp(),
+            ratio: (-2.0 * q).exp(),
+            q,
+            d0,
+            inv_s,
+            direct: q * d0.abs().max(d_last.abs()).powi(2) > MAX_RECURRENCE_EXP,
+        }
+    }
+
+    /// Sample `k`'s offset d and exponential (`k` counted up from 0, one
+    /// call each).
+    fn at(&mut self, k: usize) -> (f64, f64) {
+        let d = self.d0 + k as f64;
+        let e = if self.direct {
+            (-self.q * d * d).exp()
+        } else {
+            self.e
+        };
+        self.e *= self.r;
+        self.r *= self.ratio;
+        (d, e)
+    }
+}
+
+/// One pass of the pair's model at `p` over `y[k]` at `x0 + k`: JᵀJ, Jᵀr
+/// and the residual sum of squares. JᵀJ's upper triangle only, mirrored
+/// after (the pairs are a third of a dense measurement).
+fn pair_pass(x0: f64, y: &[f64], p: &P7) -> (M7, P7, f64) {
+    let (mut jtj, mut jtr, mut ss) = ([[0.0; 7]; 7], [0.0; 7], 0.0);
+    let mut exps = [0, 1].map(|r| Exps::new(x0, y.len(), p[2 + 3 * r], p[3 + 3 * r]));
+    for (k, &yk) in y.iter().enumerate() {
+        let mut f = p[0];
+        let mut j = [0.0; 7];
+        j[0] = 1.0;
+        for (r, ex) in exps.iter_mut().enumerate() {
+            let a = p[1 + 3 * r];
+            let (d, e) = ex.at(k);
+            // u = d / s², w = d² / s³: J = (e, a e u, a e w).
+            let u = d * ex.inv_s * ex.inv_s;
+            let w = u * d * ex.inv_s;
+            let ae = a * e;
+            f += ae;
+            j[1 + 3 * r] = e;
+            j[2 + 3 * r] = ae * u;
+            j[3 + 3 * r] = ae * w;
+        }
+        let res = yk - f;
+        for a in 0..7 {
+            jtr[a] += j[a] * res;
+            for b in a..7 {
+                jtj[a][b] += j[a] * j[b];
+            }
+        }
+        ss += res * res;
+    }
+    let mirrored = std::array::from_fn(|a| std::array::from_fn(|b| jtj[a.min(b)][a.max(b)]));
+    (mirrored, jtr, ss)
+}
 
 /// Two Gaussian ridges on one offset, `b + Σ a_j exp(−(x − c_j)² / 2 s_j²)`,
 /// fitted together to `y[k]` at `x0 + k` by Levenberg–Marquardt (as
@@ -386,7 +474,10 @@ type M7 = nalgebra::SMatrix<f64, 7, 7>;
 /// with a neighbour's ridge beside it, whose flank a lone Gaussian would
 /// lean toward. Each ridge's `centre_var_unit` is its centre's entry of
 /// (JᵀJ)⁻¹. `None` unless both converge to positive ridges of accepted
-/// width, with at least two samples more than parameters.
+/// width, with at least two samples more than parameters. The passes take
+/// the lone fit's shortcuts (the exponentials' recurrence, the LDLᵀ
+/// solve on arrays); the tests hold them to a plain fit on nalgebra's
+/// matrices with every exponential taken.
 pub fn fit_ridge_pair(x0: f64, y: &[f64], c0: [f64; 2], s0: [f64; 2]) -> Option<RidgePair> {
     let n = y.len();
     if n < 9 {
@@ -399,51 +490,20 @@ pub fn fit_ridge_pair(x0: f64, y: &[f64], c0: [f64; 2], s0: [f64; 2]) -> Option<
         let at = ((c - x0).round().max(0.0) as usize).min(n - 1);
         (y[at] - b0).max(1e-3)
     };
-    let mut p = P7::from([b0, amp(c0[0]), c0[0], s0[0], amp(c0[1]), c0[1], s0[1]]);
-    // JᵀJ's upper triangle only, mirrored after: each product is the
-    // same either way round, so the matrix is the full sum's to the bit,
-    // at half the work (the pairs are a third of a dense measurement).
-    let eval = |p: &P7| -> (M7, P7, f64) {
-        let (mut up, mut jtr, mut ss) = ([[0.0; 7]; 7], [0.0; 7], 0.0);
-        for (i, &yi) in y.iter().enumerate() {
-            let x = x0 + i as f64;
-            let mut f = p[0];
-            let mut j = [0.0; 7];
-            j[0] = 1.0;
-            for r in 0..2 {
-                let (a, c, s) = (p[1 + 3 * r], p[2 + 3 * r], p[3 + 3 * r]);
-                let (d, s2) = (x - c, s * s);
-                let e = (-0.5 * d * d / s2).exp();
-                f += a * e;
-                j[1 + 3 * r] = e;
-                j[2 + 3 * r] = a * e * d / s2;
-                j[3 + 3 * r] = a * e * d * d / (s2 * s);
-            }
-            let res = yi - f;
-            for a in 0..7 {
-                jtr[a] += j[a] * res;
-                for b in a..7 {
-                    up[a][b] += j[a] * j[b];
-                }
-            }
-            ss += res * res;
-        }
-        let jtj = M7::from_fn(|a, b| if a <= b { up[a][b] } else { up[b][a] });
-        (jtj, P7::from(jtr), ss)
-    };
-    let (mut jtj, mut jtr, mut ss) = eval(&p);
+    let mut p: P7 = [b0, amp(c0[0]), c0[0], s0[0], amp(c0[1]), c0[1], s0[1]];
+    let (mut jtj, mut jtr, mut ss) = pair_pass(x0, y, &p);
     // Nearly Gauss–Newton from the start: the start is the lone fit's
     // centre and width and the partner's seed, close to the minimum.
     let mut mu = 1e-6;
     let mut converged = false;
     for _ in 0..PAIR_ITERATIONS {
         let mut a = jtj;
-        for d in 0..7 {
-            a[(d, d)] *= 1.0 + mu;
+        for (d, row) in a.iter_mut().enumerate() {
+            row[d] *= 1.0 + mu;
         }
-        let step = a.cholesky()?.solve(&jtr);
-        let q = p + step;
-        let (jtj_q, jtr_q, ss_q) = eval(&q);
+        let step = cholesky_solve(&a, &jtr)?;
+        let q: P7 = std::array::from_fn(|d| p[d] + step[d]);
+        let (jtj_q, jtr_q, ss_q) = pair_pass(x0, y, &q);
         let small = [2, 3, 5, 6].iter().all(|&d| step[d].abs() < PAIR_STEP_TOL);
         if ss_q.is_finite() && ss_q <= ss && q[3] > 0.0 && q[6] > 0.0 {
             (p, jtj, jtr, ss) = (q, jtj_q, jtr_q, ss_q);
@@ -468,13 +528,11 @@ pub fn fit_ridge_pair(x0: f64, y: &[f64], c0: [f64; 2], s0: [f64; 2]) -> Option<
     if !converged {
         return None;
     }
-    let cov = jtj.try_inverse()?;
+    // Each centre's entry of (JᵀJ)⁻¹: the solution of JᵀJ z = e_c.
     let ridge = |r: usize| {
-        accepted(
-            [p[0], p[1 + 3 * r], p[2 + 3 * r], p[3 + 3 * r]],
-            cov[(2 + 3 * r, 2 + 3 * r)],
-            ss,
-        )
+        let c = 2 + 3 * r;
+        let z = cholesky_solve(&jtj, &std::array::from_fn(|d| f64::from(d == c)))?;
+        accepted([p[0], p[1 + 3 * r], p[c], p[3 + 3 * r]], z[c], ss)
     };
     Some(RidgePair {
         ridges: [ridge(0)?, ridge(1)?],

@@ -174,3 +174,150 @@ fn pair_centre_sd_is_honest() {
         "z mean {mean}, sd {sd}"
     );
 }
+
+/// Parameters and normal matrix of the plain pair fit, on nalgebra's types.
+type RP7 = nalgebra::SVector<f64, 7>;
+type RM7 = nalgebra::SMatrix<f64, 7, 7>;
+
+/// The plain pair fit [`fit_ridge_pair`] is held to: the same
+/// Levenberg–Marquardt steps from the same start, every exponential
+/// taken, nalgebra's Cholesky and inverse.
+fn pair_reference(x0: f64, y: &[f64], c0: [f64; 2], s0: [f64; 2]) -> Option<RidgePair> {
+    let n = y.len();
+    if n < 9 {
+        return None;
+    }
+    // The offset from the window's darkest sample (an end may lie on the
+    // neighbour's flank), each amplitude from the sample nearest its centre.
+    let b0 = y.iter().copied().fold(f64::INFINITY, f64::min);
+    let amp = |c: f64| {
+        let at = ((c - x0).round().max(0.0) as usize).min(n - 1);
+        (y[at] - b0).max(1e-3)
+    };
+    let mut p = RP7::from([b0, amp(c0[0]), c0[0], s0[0], amp(c0[1]), c0[1], s0[1]]);
+    let eval = |p: &RP7| -> (RM7, RP7, f64) {
+        let (mut up, mut jtr, mut ss) = ([[0.0; 7]; 7], [0.0; 7], 0.0);
+        for (i, &yi) in y.iter().enumerate() {
+            let x = x0 + i as f64;
+            let mut f = p[0];
+            let mut j = [0.0; 7];
+            j[0] = 1.0;
+            for r in 0..2 {
+                let (a, c, s) = (p[1 + 3 * r], p[2 + 3 * r], p[3 + 3 * r]);
+                let (d, s2) = (x - c, s * s);
+                let e = (-0.5 * d * d / s2).exp();
+                f += a * e;
+                j[1 + 3 * r] = e;
+                j[2 + 3 * r] = a * e * d / s2;
+                j[3 + 3 * r] = a * e * d * d / (s2 * s);
+            }
+            let res = yi - f;
+            for a in 0..7 {
+                jtr[a] += j[a] * res;
+                for b in a..7 {
+                    up[a][b] += j[a] * j[b];
+                }
+            }
+            ss += res * res;
+        }
+        let jtj = RM7::from_fn(|a, b| if a <= b { up[a][b] } else { up[b][a] });
+        (jtj, RP7::from(jtr), ss)
+    };
+    let (mut jtj, mut jtr, mut ss) = eval(&p);
+    // Nearly Gauss–Newton from the start: the start is the lone fit's
+    // centre and width and the partner's seed, close to the minimum.
+    let mut mu = 1e-6;
+    let mut converged = false;
+    for _ in 0..PAIR_ITERATIONS {
+        let mut a = jtj;
+        for d in 0..7 {
+            a[(d, d)] *= 1.0 + mu;
+        }
+        let step = a.cholesky()?.solve(&jtr);
+        let q = p + step;
+        let (jtj_q, jtr_q, ss_q) = eval(&q);
+        let small = [2, 3, 5, 6].iter().all(|&d| step[d].abs() < PAIR_STEP_TOL);
+        if ss_q.is_finite() && ss_q <= ss && q[3] > 0.0 && q[6] > 0.0 {
+            (p, jtj, jtr, ss) = (q, jtj_q, jtr_q, ss_q);
+            mu = (mu * 0.3).max(1e-9);
+            if p[3] > WIDTH_GIVE_UP || p[6] > WIDTH_GIVE_UP {
+                return None;
+            }
+            if small {
+                converged = true;
+                break;
+            }
+        } else {
+            // A step this small that does not descend is at the minimum
+            // to rounding: raising the damping would only shrink it.
+            mu *= 10.0;
+            if mu > 1e8 || small {
+                converged = true;
+                break;
+            }
+        }
+    }
+    if !converged {
+        return None;
+    }
+    let cov = jtj.try_inverse()?;
+    let ridge = |r: usize| {
+        accepted(
+            [p[0], p[1 + 3 * r], p[2 + 3 * r], p[3 + 3 * r]],
+            cov[(2 + 3 * r, 2 + 3 * r)],
+            ss,
+        )
+    };
+    Some(RidgePair {
+        ridges: [ridge(0)?, ridge(1)?],
+        dof: n - 7,
+    })
+}
+
+/// Two ridges as close or as far apart as the twins' and the partners'
+/// (0.8–7 px), under noise: the fast pair fit is the plain one (the same
+/// minimum to 1e-6 in every centre and width, the centre variances and
+/// the residual to 1e-6 relative, or both without a fit), from starts
+/// 0.3 px off.
+#[test]
+fn fast_pair_is_the_reference() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal, Uniform};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(35);
+    let noise = Normal::new(0.0, 1.5).unwrap();
+    let u = Uniform::new(0.0, 1.0).unwrap();
+    let (mut both, mut neither) = (0, 0);
+    for _ in 0..600 {
+        let mut draw = |lo: f64, hi: f64| lo + (hi - lo) * u.sample(&mut rng);
+        let (a1, a2) = (draw(15.0, 45.0), draw(15.0, 45.0));
+        let (s1, s2) = (draw(0.8, 1.8), draw(0.8, 1.8));
+        let (c1, gap) = (draw(104.5, 105.5), draw(0.8, 7.0));
+        let e: Vec<f64> = (0..13).map(|_| noise.sample(&mut rng)).collect();
+        let y = pair_slice(100.0, 15.0, [(a1, c1, s1), (a2, c1 + gap, s2)], &e);
+        let start = [c1 - 0.3, c1 + gap + 0.3];
+        let (r, f) = (
+            pair_reference(100.0, &y, start, [1.2, 1.2]),
+            fit_ridge_pair(100.0, &y, start, [1.2, 1.2]),
+        );
+        match (r, f) {
+            (Some(r), Some(f)) => {
+                both += 1;
+                assert_eq!(r.dof, f.dof);
+                for (a, b) in r.ridges.iter().zip(&f.ridges) {
+                    assert!(
+                        (a.centre - b.centre).abs() < 1e-6
+                            && (a.width - b.width).abs() < 1e-6
+                            && ((a.centre_var_unit - b.centre_var_unit) / a.centre_var_unit).abs()
+                                < 1e-6
+                            && (a.ssr - b.ssr).abs() <= 1e-6 * a.ssr,
+                        "{a:?} {b:?}"
+                    );
+                }
+            }
+            (None, None) => neither += 1,
+            (r, f) => panic!("reference {r:?}, fast {f:?}"),
+        }
+    }
+    // Both outcomes are exercised.
+    assert!(both > 300 && neither > 10, "{both} {neither}");
+}
