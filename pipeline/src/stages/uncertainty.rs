@@ -18,7 +18,10 @@
 //! [`Kinematics::theta_out`] — the one function that turns a line into
 //! θ_out. A floor for the model's residual (drag, which the ballistic
 //! model leaves out, and the pixel-phase bias of the cross profiles) is
-//! added in quadrature.
+//! added in quadrature, and so are the confusion terms (the line's strip
+//! occupancy, less a twin's ridge fitted with it, and the image's) and,
+//! for a blend alone in its strip, the divergence its width implies
+//! ([`Assessment::divergence_sd_deg`]).
 
 use nalgebra::{Matrix2, Vector2};
 use rayon::prelude::*;
