@@ -23,6 +23,12 @@
 //! neighbours the streaks no line stands for make the pair a worse model
 //! than the lone ridge, and the slices stay lone.
 //!
+//! The neighbours are the lines' segments over their member pixels. A
+//! line whose profile fails then is profiled once more beside the λ
+//! ranges the others' profiles accepted: a line whose members run on into
+//! a streak it meets end to end covers that streak's slices with its
+//! segment, though its own slices there were rejected.
+//!
 //! [`profile_line_full`] does one line and returns a [`Profiled`]: the new
 //! line with the slice centres (which the ballistic correction samples)
 //! and each centre's slice amplitude and width (which the split of blends,
@@ -834,6 +840,8 @@ pub fn profile_lines_full(
             }
         })
         .collect();
+    let mut each = each;
+    retry_unprofiled(image, px, frame, lines, &segs, &mut each);
     let mut out = ProfiledLines::default();
     for (pts, shape, ridges) in each {
         out.samples.push(pts);
@@ -841,6 +849,78 @@ pub fn profile_lines_full(
         out.ridges.push(ridges);
     }
     out
+}
+
+/// One line's profile: its samples, its shape (`None` when the profile
+/// failed and the samples are its member pixels) and its slices.
+type LineProfile = (Vec<FramePoint>, Option<RidgeShape>, Vec<(f64, f64)>);
+
+/// Each line whose profile failed profiled again, its neighbours taken
+/// over the λ range their own profiles accepted rather than their member
+/// pixels': a line whose members run on into a streak it meets end to end
+/// (two streaks nearly collinear, one leaving where the other arrives)
+/// covers that streak's whole slice track with its segment, and the
+/// streak's slices were all left out as crowded (concave KCl × 0.05,
+/// exposure 0: a streak 0.06° off from its member pixels, `ambiguous`).
+fn retry_unprofiled(
+    image: &GrayImage,
+    px: &PlanePixels,
+    frame: &DiscFrame,
+    lines: &mut [FittedLine],
+    segs: &[Segment],
+    each: &mut [LineProfile],
+) {
+    if each.iter().all(|e| e.1.is_some()) {
+        return;
+    }
+    let profiled: Vec<Segment> = lines
+        .iter()
+        .zip(each.iter())
+        .zip(segs)
+        .map(|((l, e), seg)| match e.1 {
+            Some(_) => accepted_segment(l, &e.0).unwrap_or(*seg),
+            None => *seg,
+        })
+        .collect();
+    let near = neighbours_among(&profiled, CROWD_RADIUS_PX);
+    let wide = neighbour_indices_among(&profiled, PARTNER_RADIUS_PX);
+    let again: Vec<Option<LineProfile>> = lines
+        .par_iter_mut()
+        .enumerate()
+        .map(|(i, l)| {
+            if each[i].1.is_some() {
+                return None;
+            }
+            let partner = match wide[i][..] {
+                [j] => Some(&profiled[j]),
+                _ => None,
+            };
+            let p = profile_line_full(image, px, frame, l, &near[i], partner)?;
+            l.line = p.line;
+            Some((p.pts, Some(p.shape), p.ridges))
+        })
+        .collect();
+    for (e, a) in each.iter_mut().zip(again) {
+        if let Some(a) = a {
+            *e = a;
+        }
+    }
+}
+
+/// The segment of `l`'s line over the λ range its accepted centres span.
+fn accepted_segment(l: &FittedLine, pts: &[FramePoint]) -> Option<Segment> {
+    let line = &l.line.line;
+    let (lo, hi) = pts
+        .iter()
+        .map(|p| line.along(p.pos))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return None;
+    }
+    let (a, b) = (line.point_at(lo).0, line.point_at(hi).0);
+    Some(([a.x, a.y], [b.x, b.y]))
 }
 
 /// Nodes this far apart (frame pixels) along a neighbour's segment make

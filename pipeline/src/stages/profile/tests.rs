@@ -672,3 +672,58 @@ fn noisy_widths_do_not_trend_but_diverging_streaks_do() {
         assert!(t > MAX_WIDTH_TREND, "seed {seed}: {t}");
     }
 }
+
+/// Two ridges end to end, 3 px apart across (within the crowding radius)
+/// where one ends and the other begins: the first's line covers its own
+/// ridge (u ≤ 50), the second's line runs on over the whole image, as a
+/// line whose members overrun into a streak it meets. Every slice of the
+/// first lies beside the second's segment, so its profile fails; profiled
+/// again beside the λ range the second's own profile accepted, it is on
+/// its ridge to 0.01 px.
+#[test]
+fn a_line_beside_an_overrunning_neighbour_is_profiled_again() {
+    let m: f64 = 0.1;
+    let c = 1.0 / (1.0 + m * m).sqrt();
+    let first = move |u: f64, v: f64| {
+        if u <= 50.0 {
+            (v - 30.0 - m * (u - 48.0)) * c
+        } else {
+            1e3
+        }
+    };
+    let second = move |u: f64, v: f64| {
+        if u >= 56.0 {
+            (v - 33.0 - m * (u - 48.0)) * c
+        } else {
+            1e3
+        }
+    };
+    let img = image(&[&first, &second]);
+    let (px, f) = (pixels(), frame());
+    // The first line's λ range ends at its ridge's end, u = 50.
+    let mut a = seeded(frame_line(48.0, 30.0, m));
+    let end = f.from_ideal(IdealPixel(Point2::new(50.0, 30.0 + 2.0 * m)));
+    let l_end = a.line.line.along(end);
+    if l_end < a.lam_max && (a.lam_max - l_end) < (l_end - a.lam_min) {
+        a.lam_max = l_end;
+    } else {
+        a.lam_min = l_end;
+    }
+    let b = seeded(frame_line(48.0, 33.0, m));
+    // Beside the second's whole segment, the first has no slice to fit.
+    let near = crate::stages::crowding::neighbours_among(
+        &crate::stages::crowding::segments(&[a.clone(), b.clone()]),
+        CROWD_RADIUS_PX,
+    );
+    assert!(profile_line(&img, &px, &f, &a, &near[0], None).is_none());
+    let mut lines = [a, b];
+    let out = profile_lines_full(&img, &px, &f, &[], &mut lines);
+    assert!(out.shapes.iter().all(Option::is_some), "{:?}", out.shapes);
+    let truth = frame_line(48.0, 30.0, m);
+    for u in [10.0, 45.0] {
+        let p = f.from_ideal(IdealPixel(Point2::new(u, 30.0 + m * (u - 48.0))));
+        assert!(truth.line.distance(p).abs() < 1e-9);
+        let d = lines[0].line.line.distance(p).abs();
+        assert!(d < 0.01, "u {u}: {d} px off");
+    }
+}
