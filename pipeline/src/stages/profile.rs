@@ -603,9 +603,14 @@ pub fn width_bend(widths: &[(f64, f64)]) -> f64 {
 
 /// The smallest and largest λ of `(λ, y)` samples.
 fn lambda_range(v: &[(f64, f64)]) -> (f64, f64) {
-    v.iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(l, _)| {
-            (lo.min(l), hi.max(l))
+    span(v.iter().map(|x| x.0))
+}
+
+/// The smallest and largest of `xs` (∞ and −∞ when there are none).
+pub(crate) fn span(xs: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    xs.into_iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
         })
 }
 
@@ -821,26 +826,19 @@ pub fn profile_lines_full(
     // above, before any line moves) and writes only its own line, so the
     // lines run in parallel, collected in their order: the same result
     // whatever the threads.
-    let each: Vec<_> = lines
+    let mut each: Vec<LineProfile> = lines
         .par_iter_mut()
         .enumerate()
         .map(|(i, l)| {
-            // One neighbour within reach is a partner; in a crowd (two or
-            // more) the slices stay lone (see the module's overview).
-            let partner = match wide[i][..] {
-                [j] => Some(&segs[j]),
-                _ => None,
+            let neighbours = Around {
+                near: &near[i],
+                wide: &wide[i],
+                segs: &segs,
             };
-            match profile_line_full(image, px, frame, l, &near[i], partner) {
-                Some(p) => {
-                    l.line = p.line;
-                    (p.pts, Some(p.shape), p.ridges)
-                }
-                None => (member_points(points, l), None, Vec::new()),
-            }
+            profile_one(image, px, frame, l, &neighbours)
+                .unwrap_or_else(|| (member_points(points, l), None, Vec::new()))
         })
         .collect();
-    let mut each = each;
     retry_unprofiled(image, px, frame, lines, &segs, &mut each);
     let mut out = ProfiledLines::default();
     for (pts, shape, ridges) in each {
@@ -854,6 +852,35 @@ pub fn profile_lines_full(
 /// One line's profile: its samples, its shape (`None` when the profile
 /// failed and the samples are its member pixels) and its slices.
 type LineProfile = (Vec<FramePoint>, Option<RidgeShape>, Vec<(f64, f64)>);
+
+/// A line's neighbours: those within the crowding radius, whose slices
+/// it leaves out, and the indices into `segs` of those within the
+/// partner's reach.
+struct Around<'a> {
+    near: &'a Neighbours,
+    wide: &'a [usize],
+    segs: &'a [Segment],
+}
+
+/// `l` profiled among its neighbours, moved onto its profiled line, or
+/// `None` when the profile fails. One neighbour within reach is a
+/// partner; in a crowd (two or more) the slices stay lone (see the
+/// module's overview).
+fn profile_one(
+    image: &GrayImage,
+    px: &PlanePixels,
+    frame: &DiscFrame,
+    l: &mut FittedLine,
+    around: &Around,
+) -> Option<LineProfile> {
+    let partner = match around.wide {
+        [j] => Some(&around.segs[*j]),
+        _ => None,
+    };
+    let p = profile_line_full(image, px, frame, l, around.near, partner)?;
+    l.line = p.line;
+    Some((p.pts, Some(p.shape), p.ridges))
+}
 
 /// Each line whose profile failed profiled again, its neighbours taken
 /// over the λ range their own profiles accepted rather than their member
@@ -891,13 +918,12 @@ fn retry_unprofiled(
             if each[i].1.is_some() {
                 return None;
             }
-            let partner = match wide[i][..] {
-                [j] => Some(&profiled[j]),
-                _ => None,
+            let neighbours = Around {
+                near: &near[i],
+                wide: &wide[i],
+                segs: &profiled,
             };
-            let p = profile_line_full(image, px, frame, l, &near[i], partner)?;
-            l.line = p.line;
-            Some((p.pts, Some(p.shape), p.ridges))
+            profile_one(image, px, frame, l, &neighbours)
         })
         .collect();
     for (e, a) in each.iter_mut().zip(again) {
@@ -910,13 +936,8 @@ fn retry_unprofiled(
 /// The segment of `l`'s line over the λ range its accepted centres span.
 fn accepted_segment(l: &FittedLine, pts: &[FramePoint]) -> Option<Segment> {
     let line = &l.line.line;
-    let (lo, hi) = pts
-        .iter()
-        .map(|p| line.along(p.pos))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-            (a.min(x), b.max(x))
-        });
-    if lo.is_nan() || hi.is_nan() || lo > hi {
+    let (lo, hi) = span(pts.iter().map(|p| line.along(p.pos)));
+    if lo > hi {
         return None;
     }
     let (a, b) = (line.point_at(lo).0, line.point_at(hi).0);

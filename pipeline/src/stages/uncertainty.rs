@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use super::crowding::neighbour_indices;
 use super::extract::FittedLine;
 use super::geometry::Kinematics;
-use super::profile::{CROWD_RADIUS_PX, RidgeShape, median, quadratic_chi2};
+use super::profile::{CROWD_RADIUS_PX, RidgeShape, median, quadratic_chi2, span};
 use super::{FramePoint, PolarLine};
 use crate::gray::BinaryImage;
 use crate::output::Quality;
@@ -314,13 +314,9 @@ impl Assessment {
             return 0.0;
         }
         let lam: Vec<f64> = samples.iter().map(|p| line.line.along(p.pos)).collect();
-        let (lo, hi) = lam
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, z), &x| {
-                (a.min(x), z.max(x))
-            });
+        let (lo, hi) = span(lam.iter().copied());
         let range = hi - lo;
-        if range.is_nan() || range <= 0.0 {
+        if range <= 0.0 {
             return 0.0;
         }
         let s = shape.width_px;

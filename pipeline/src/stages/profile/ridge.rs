@@ -139,22 +139,11 @@ const EMPTY: Pass = Pass {
 /// (the fit keeps two and swaps their roles instead of moving them).
 fn pass(x0: f64, y: &[f64], p: &[f64; 4], out: &mut Pass) {
     let [b, a, c, s] = *p;
-    let inv_s = 1.0 / s;
-    let q = 0.5 * inv_s * inv_s;
-    let d0 = x0 - c;
-    let d_last = d0 + (y.len() - 1) as f64;
-    let direct = q * d0.abs().max(d_last.abs()).powi(2) > MAX_RECURRENCE_EXP;
-    // e_k = exp(−q d_k²); e_{k+1} / e_k = exp(−q (2 d_k + 1)), whose ratio
-    // from one k to the next is exp(−2q).
-    let mut e = (-q * d0 * d0).exp();
-    let mut r = (-q * (2.0 * d0 + 1.0)).exp();
-    let ratio = (-2.0 * q).exp();
+    let mut exps = Exps::new(x0, y.len(), c, s);
+    let inv_s = exps.inv_s;
     *out = EMPTY;
     for (k, &yk) in y.iter().enumerate() {
-        let d = d0 + k as f64;
-        if direct {
-            e = (-q * d * d).exp();
-        }
+        let (d, e) = exps.at(k);
         let res = yk - (b + a * e);
         // u = d / s², w = d² / s³: J = (1, e, a e u, a e w).
         let u = d * inv_s * inv_s;
@@ -175,8 +164,6 @@ fn pass(x0: f64, y: &[f64], p: &[f64; 4], out: &mut Pass) {
         out.curv[2][3] += res * ae * (u * w - 2.0 * u * inv_s);
         out.curv[3][3] += res * ae * (w * w - 3.0 * w * inv_s);
         out.ss += res * res;
-        e *= r;
-        r *= ratio;
     }
     for m in 0..4 {
         for l in 0..m {
@@ -387,10 +374,12 @@ const PAIR_ITERATIONS: usize = 25;
 type P7 = [f64; 7];
 type M7 = [[f64; 7]; 7];
 
-/// One ridge's exponentials `e_k = exp(−(x0 + k − c)² / 2 s²)` along a
-/// window by [`pass`]'s recurrence (three exponentials instead of one a
-/// sample), each taken alone where the recurrence's first factor would
-/// underflow.
+/// One ridge's exponentials `e_k = exp(−q d_k²)`, `d_k = x0 + k − c`,
+/// `q = 1 / 2 s²`, along a window by a recurrence: `e_{k+1} / e_k =
+/// exp(−q (2 d_k + 1))`, whose ratio from one k to the next is `exp(−2q)`
+/// (three exponentials instead of one a sample), each taken alone where
+/// the recurrence's first factor would underflow. The lone fit's
+/// [`pass`] and the pair's [`pair_pass`] take theirs from it.
 struct Exps {
     e: f64,
     r: f64,
